@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.25)
+project(consensus VERSION 0.1.0 LANGUAGES C CXX)
+
+# Release by default: the simulator and agents are numerically heavy.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(CONSENSUS_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CONSENSUS_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(CONSENSUS_WITH_DDS "Build the Cyclone DDS agents, clock and launcher" ON)
+
+# Same scenario -> same bits on every host: no fused multiply-add contraction, no fast-math.
+add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+add_subdirectory(plant)
+add_subdirectory(agent)
+if(CONSENSUS_WITH_DDS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/idl/CMakeLists.txt)
+  find_package(CycloneDDS REQUIRED)
+  add_subdirectory(idl)
+  add_subdirectory(launch)
+endif()
+add_subdirectory(tools)
+
+if(CONSENSUS_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(CONSENSUS_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,43 @@
+#pragma once
+// Generation of the Cyclone XML configuration. The generated config always disables multicast,
+// sets ParticipantIndex auto (unicast discovery is impossible without it) and lists explicit
+// unicast peers; by default everything stays on the loopback interface.
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace consensus::dds {
+
+struct NetworkConfig {
+  /// Interface name ("lo") or its IPv4 address. Only non-loopback for test namespaces.
+  std::string network_interface = "lo";
+  /// Unicast discovery peers, IPv4 dotted quads; multicast (224.0.0.0/4) is rejected.
+  std::vector<std::string> peers{"127.0.0.1"};
+  /// MaxAutoParticipantIndex. Cyclone 0.10.2 admits at most this many processes per domain on
+  /// one host (not +1): size it with participant_index_for().
+  int max_participant_index = 16;
+  /// Discovery/Tag: only participants with the same tag discover each other, which keeps
+  /// concurrent runs apart. [A-Za-z0-9_-]{0,64}; empty means no tag.
+  std::string tag;
+  /// Participant lease: a killed process is dropped (matched counts fall) after this long.
+  std::chrono::milliseconds lease_duration{1000};
+  /// Discovery/ExternalDomainId: domains with different local ids in one process appear as
+  /// this one domain on the network, so they talk over loopback UDP (used by tests).
+  std::optional<std::uint32_t> external_domain_id;
+};
+
+/// MaxAutoParticipantIndex for `processes` DDS processes on one host plus headroom for tools.
+int participant_index_for(int processes, int headroom = 4);
+
+/// Throws std::invalid_argument naming the offending field.
+void validate(const NetworkConfig& config);
+
+/// The CycloneDDS XML for dds_create_domain (Domain id="any"). Validates first.
+std::string cyclone_xml(const NetworkConfig& config);
+
+/// True for a syntactically valid IPv4 dotted quad in 224.0.0.0/4.
+bool is_ipv4_multicast(const std::string& address);
+
+}  // namespace consensus::dds

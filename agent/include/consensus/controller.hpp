@@ -1,0 +1,90 @@
+#pragma once
+// One agent's method (SPEC section 3): reference velocity, estimated reference acceleration,
+// distributed sliding observer, adaptive controller and parameter update law. It sees only
+// measured positions of its own robot and its in-neighbours' transmitted (q_j, vhat_j); it
+// knows nothing about transport, delays or the plant backend.
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+#include "consensus/plant/planar_arm.hpp"
+
+namespace consensus {
+
+enum class SignFunction {
+  Smooth,  ///< sgn_a(y) = tanh(a y / 2) = (1 - e^{-ay}) / (1 + e^{-ay}), the paper's choice
+  Exact,   ///< sign(y), sign(0) = 0; chatters, needs a much smaller step (SPEC 8.3)
+};
+
+enum class UpdateLaw {
+  SlidingCorrected,  ///< da/dt = -Gamma Y' s_bar (SPEC (15)/(36), the default)
+  ObservedSliding,   ///< da/dt = -Gamma Y' s_hat (the variant of SPEC 3)
+};
+
+/// Gains and options of one agent. Matrices of the paper are diagonal here.
+struct ControllerGains {
+  double alpha = 1.0;      ///< consensus gain of the reference velocity
+  Eigen::VectorXd K;       ///< diag(K_i), size dof
+  Eigen::VectorXd Gamma;   ///< diag(Gamma_di), size num_parameters
+  double lambda1 = 4.0;    ///< Lambda1 = lambda1 I (observer position gain)
+  double lambda2 = 200.0;  ///< Lambda2 = lambda2 I (observer velocity gain)
+  SignFunction sign = SignFunction::Smooth;
+  double sign_slope = 200.0;  ///< a of sgn_a
+  UpdateLaw update_law = UpdateLaw::SlidingCorrected;
+  double eigen_floor = 0.005;  ///< epsilon_H of SPEC 6.1
+};
+
+double sign_function(SignFunction kind, double slope, double y);
+
+/// What the in-neighbours contribute at one evaluation: column j holds neighbour j's
+/// transmitted position and observed velocity at the delayed stage time, with weight w_ij.
+/// Columns are in a fixed order (ascending sender id) so sums are bit-reproducible.
+struct NeighbourInputs {
+  NeighbourInputs() = default;
+  NeighbourInputs(int dof, int count);
+  Eigen::VectorXd weights;
+  Eigen::MatrixXd q;     ///< dof x count
+  Eigen::MatrixXd vhat;  ///< dof x count
+  int count() const { return int(weights.size()); }
+};
+
+/// The controller's own continuous state: observer (xhat, vhat) and parameter estimate ahat.
+/// Everything the controller returns for one evaluation.
+struct ControllerOutput {
+  explicit ControllerOutput(const plant::PlanarArmModel& model);
+  Eigen::VectorXd tau;                  ///< tau_i = Y_di ahat_i - K_i s_hat_i
+  Eigen::VectorXd qdot_r;               ///< reference velocity (31)
+  Eigen::VectorXd qddot_r_hat;          ///< estimated reference acceleration (33)
+  Eigen::VectorXd dxhat, dvhat, dahat;  ///< observer and update-law derivatives
+  bool floor_active = false;            ///< the eigenvalue floor of SPEC 6.1 was used
+};
+
+/// Reference velocity alone, -alpha sum_j w_ij (q_i - q_j): used by the controller and for the
+/// monitoring value the agent transmits.
+void reference_velocity(double alpha, const Eigen::Ref<const Eigen::VectorXd>& q,
+                        const NeighbourInputs& in, Eigen::Ref<Eigen::VectorXd> out);
+
+class ObserverController {
+ public:
+  ObserverController(plant::PlanarArmModel model, ControllerGains gains);
+
+  const plant::PlanarArmModel& model() const { return model_; }
+  const ControllerGains& gains() const { return gains_; }
+
+  /// Evaluates the method at one instant from the measured position q, the controller state
+  /// (xhat, vhat, ahat) and the neighbour inputs. Allocation-free.
+  void evaluate(const Eigen::Ref<const Eigen::VectorXd>& q,
+                const Eigen::Ref<const Eigen::VectorXd>& xhat,
+                const Eigen::Ref<const Eigen::VectorXd>& vhat,
+                const Eigen::Ref<const Eigen::VectorXd>& ahat, const NeighbourInputs& in,
+                ControllerOutput& out);
+
+ private:
+  plant::PlanarArmModel model_;
+  ControllerGains gains_;
+  plant::PlanarArmData data_;
+  Eigen::MatrixXd Y_, H_hat_;
+  Eigen::VectorXd sign_, s_hat_, s_update_, coriolis_, gravity_, rhs_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+};
+
+}  // namespace consensus

@@ -1,0 +1,54 @@
+#pragma once
+// Numerical safeguards of SPEC section 6 (not in the paper): the eigenvalue floor on the
+// estimated inertia before the observer inverts it, and the retraction of the parameter
+// estimate onto the Property-1 set after every step.
+#include <Eigen/Core>
+#include <vector>
+
+#include "consensus/plant/planar_arm.hpp"
+
+namespace consensus {
+
+/// Smallest eigenvalue of a symmetric matrix (closed form for 2x2, as SPEC 6.1).
+double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
+/// Largest eigenvalue of a symmetric matrix.
+double symmetric_max_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
+
+/// SPEC 6.1: if lambda_min(H) < floor, shift H by (floor - lambda_min) I. Returns whether the
+/// floor was active.
+bool apply_eigenvalue_floor(Eigen::Ref<Eigen::MatrixXd> H, double floor);
+
+struct RetractionSettings {
+  bool enabled = true;
+  Eigen::VectorXd center;  ///< a_c: a fixed interior point of the feasible set
+  double lambda_lo = 0.015;
+  double lambda_hi = 6.0;
+  int bisection_iterations = 30;
+};
+
+/// The Property-1 set P = { a : lambda_lo I <= H(a, q) <= lambda_hi I for all q }.
+/// H depends on q_2..q_n only. For n <= 2 the check configurations {q_2 = 0, q_2 = pi} make the
+/// test exact (SPEC 6.2: det(H(a,c) - lambda I) is concave in c = cos q_2). For n >= 3 a grid
+/// over q_2..q_n is used (a documented approximation: P is then slightly larger than checked).
+class Property1Set {
+ public:
+  Property1Set(const plant::PlanarArmModel& model, double lambda_lo, double lambda_hi);
+  bool contains(const Eigen::Ref<const Eigen::VectorXd>& a) const;
+  /// Worst margin min(lambda_min - lambda_lo, lambda_hi - lambda_max) over the check set.
+  double margin(const Eigen::Ref<const Eigen::VectorXd>& a) const;
+  double lambda_lo() const { return lambda_lo_; }
+  double lambda_hi() const { return lambda_hi_; }
+
+ private:
+  const plant::PlanarArmModel* model_;
+  double lambda_lo_, lambda_hi_;
+  std::vector<plant::PlanarArmData> configurations_;
+  mutable Eigen::MatrixXd H_;
+};
+
+/// SPEC 6.2: if a is outside P, replace it by center + theta (a - center) with the largest
+/// feasible theta in [0, 1] found by bisection. Returns whether a was changed.
+bool retract_parameters(const Property1Set& set, const RetractionSettings& settings,
+                        Eigen::Ref<Eigen::VectorXd> a);
+
+}  // namespace consensus

@@ -1,0 +1,24 @@
+#pragma once
+// The in-process reference simulator: every robot's Agent in one process, stepped in lockstep
+// and wired exactly as the DDS agents are (each sample delivered to the robot's out-neighbours
+// through their delay queues). It is the reference that distributed runs must equal bit for bit.
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "consensus/scenario.hpp"
+
+namespace consensus {
+
+struct SimulationOutcome {
+  std::int64_t steps_done = 0;
+  std::string failure;  ///< "" when the horizon was reached
+};
+
+/// Runs `scenario` and writes robot CSVs and metrics into the existing folder `dir`.
+/// `progress(k)` is called every `progress_every` steps when given.
+SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
+                           const std::function<void(std::int64_t)>& progress = {},
+                           std::int64_t progress_every = 1000);
+
+}  // namespace consensus

@@ -1,0 +1,113 @@
+#include "consensus/delay_queue.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+namespace consensus {
+
+DelayQueue::DelayQueue(int sender, int dof, std::int64_t delay_steps)
+    : sender_(sender),
+      dof_(dof),
+      delay_steps_(delay_steps),
+      capacity_(std::size_t(delay_steps) + 2),
+      ring_(capacity_ * 2 * std::size_t(dof)),
+      initial_q_(Eigen::VectorXd::Zero(dof)) {
+  if (dof < 1) throw std::invalid_argument("DelayQueue: dof must be >= 1");
+  if (delay_steps < 0) throw std::invalid_argument("DelayQueue: negative delay");
+}
+
+std::int64_t DelayQueue::newest_needed(std::int64_t k) const {
+  const std::int64_t needed = delay_steps_ == 0 ? k : k - delay_steps_ + 1;
+  return std::max<std::int64_t>(needed, 0);
+}
+
+void DelayQueue::grow() {
+  // Rehash into a ring twice as large; happens only while a sender runs ahead further than
+  // before, so memory stays proportional to delay + lookahead.
+  const std::size_t bigger = capacity_ * 2;
+  std::vector<double> ring(bigger * 2 * std::size_t(dof_));
+  for (std::int64_t s = oldest_; s <= newest_; ++s)
+    std::copy_n(slot(s), 2 * dof_, ring.data() + (std::size_t(s) % bigger) * 2 * dof_);
+  ring_.swap(ring);
+  capacity_ = bigger;
+}
+
+const double* DelayQueue::slot(std::int64_t step) const {
+  return ring_.data() + (std::size_t(step) % capacity_) * 2 * std::size_t(dof_);
+}
+
+void DelayQueue::push(const Sample& sample) {
+  const std::string who = "delay queue for robot " + std::to_string(sender_);
+  if (sample.robot != sender_)
+    throw std::runtime_error(who + ": got a sample from robot " + std::to_string(sample.robot));
+  if (sample.q.size() != dof_ || sample.vhat.size() != dof_)
+    throw std::runtime_error(who + ": sample of step " + std::to_string(sample.step) +
+                             " has dimension " + std::to_string(sample.q.size()) + "/" +
+                             std::to_string(sample.vhat.size()) + ", expected " +
+                             std::to_string(dof_));
+  if (sample.step == newest_) return;  // a retransmission of the last sample
+  if (sample.step != newest_ + 1)
+    throw std::runtime_error(who + ": expected step " + std::to_string(newest_ + 1) + ", got " +
+                             std::to_string(sample.step));
+  if (std::size_t(sample.step - oldest_ + 1) > capacity_) grow();
+  double* target = ring_.data() + (std::size_t(sample.step) % capacity_) * 2 * std::size_t(dof_);
+  std::copy_n(sample.q.data(), dof_, target);
+  std::copy_n(sample.vhat.data(), dof_, target + dof_);
+  if (sample.step == 0) initial_q_ = sample.q;
+  newest_ = sample.step;
+}
+
+void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd> q,
+                        Eigen::Ref<Eigen::VectorXd> vhat) const {
+  if (!ready_for(k))
+    throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": step " +
+                           std::to_string(k) + " needs sample " + std::to_string(newest_needed(k)) +
+                           ", newest is " + std::to_string(newest_));
+  auto fetch = [&](std::int64_t s, Eigen::Ref<Eigen::VectorXd> q_out,
+                   Eigen::Ref<Eigen::VectorXd> v_out) {
+    if (s < 0) {  // initial history: at rest at the first transmitted position
+      q_out = initial_q_;
+      v_out.setZero();
+      return;
+    }
+    if (s < oldest_)
+      throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
+                             std::to_string(s) + " was already released");
+    const double* p = slot(s);
+    q_out = Eigen::Map<const Eigen::VectorXd>(p, dof_);
+    v_out = Eigen::Map<const Eigen::VectorXd>(p + dof_, dof_);
+  };
+  if (delay_steps_ == 0) {
+    fetch(k, q, vhat);
+    return;
+  }
+  const std::int64_t first = k - delay_steps_;
+  switch (stage) {
+    case Stage::Start:
+      fetch(first, q, vhat);
+      break;
+    case Stage::End:
+      fetch(first + 1, q, vhat);
+      break;
+    case Stage::Middle: {
+      // Linear interpolation at the half step: the mean of the two grid samples.
+      double buffer[2][64];
+      if (dof_ > 64) throw std::logic_error("delay queue: dof above 64");
+      Eigen::Map<Eigen::VectorXd> q_next(buffer[0], dof_), v_next(buffer[1], dof_);
+      fetch(first, q, vhat);
+      fetch(first + 1, q_next, v_next);
+      q = 0.5 * (q + q_next);
+      vhat = 0.5 * (vhat + v_next);
+      break;
+    }
+  }
+}
+
+void DelayQueue::release_before_step(std::int64_t k) {
+  // Step k reads nothing older than k - n.
+  const std::int64_t keep_from = std::min(std::max<std::int64_t>(k - delay_steps_, 0), newest_ + 1);
+  if (keep_from > oldest_) oldest_ = keep_from;
+}
+
+}  // namespace consensus

@@ -1,0 +1,102 @@
+#include "consensus/safeguards.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace consensus {
+
+namespace {
+void symmetric_extreme_eigenvalues(const Eigen::Ref<const Eigen::MatrixXd>& H, double& lo,
+                                   double& hi) {
+  if (H.rows() == 1) {
+    lo = hi = H(0, 0);
+  } else if (H.rows() == 2) {
+    const double mean = 0.5 * (H(0, 0) + H(1, 1));
+    const double half_diff = 0.5 * (H(0, 0) - H(1, 1));
+    const double radius = std::sqrt(half_diff * half_diff + H(0, 1) * H(0, 1));
+    lo = mean - radius;
+    hi = mean + radius;
+  } else {
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(H, Eigen::EigenvaluesOnly);
+    lo = solver.eigenvalues()[0];
+    hi = solver.eigenvalues()[H.rows() - 1];
+  }
+}
+}  // namespace
+
+double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H) {
+  double lo, hi;
+  symmetric_extreme_eigenvalues(H, lo, hi);
+  return lo;
+}
+
+double symmetric_max_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H) {
+  double lo, hi;
+  symmetric_extreme_eigenvalues(H, lo, hi);
+  return hi;
+}
+
+bool apply_eigenvalue_floor(Eigen::Ref<Eigen::MatrixXd> H, double floor) {
+  const double lo = symmetric_min_eigenvalue(H);
+  if (!(lo < floor)) return false;
+  H.diagonal().array() += floor - lo;
+  return true;
+}
+
+Property1Set::Property1Set(const plant::PlanarArmModel& model, double lambda_lo, double lambda_hi)
+    : model_(&model), lambda_lo_(lambda_lo), lambda_hi_(lambda_hi), H_(model.dof(), model.dof()) {
+  if (!(lambda_lo > 0.0) || !(lambda_hi > lambda_lo))
+    throw std::invalid_argument("Property1Set: need 0 < lambda_lo < lambda_hi");
+  const int n = model.dof();
+  const int free_joints = n - 1;  // H does not depend on q_1
+  const int per_joint = n <= 2 ? 2 : 8;
+  int count = 1;
+  for (int j = 0; j < free_joints; ++j) count *= per_joint;
+  Eigen::VectorXd q = Eigen::VectorXd::Zero(n);
+  for (int c = 0; c < count; ++c) {
+    int code = c;
+    for (int j = 1; j < n; ++j) {
+      q[j] = 2.0 * M_PI * double(code % per_joint) / double(per_joint);  // includes 0 and pi
+      code /= per_joint;
+    }
+    plant::PlanarArmData data(model);
+    plant::update_configuration(model, data, q);
+    configurations_.push_back(std::move(data));
+  }
+}
+
+double Property1Set::margin(const Eigen::Ref<const Eigen::VectorXd>& a) const {
+  double worst = std::numeric_limits<double>::infinity();
+  for (const auto& data : configurations_) {
+    plant::inertia(*model_, data, a, H_);
+    double lo, hi;
+    symmetric_extreme_eigenvalues(H_, lo, hi);
+    worst = std::min({worst, lo - lambda_lo_, lambda_hi_ - hi});
+  }
+  return worst;
+}
+
+bool Property1Set::contains(const Eigen::Ref<const Eigen::VectorXd>& a) const {
+  return margin(a) >= 0.0;
+}
+
+bool retract_parameters(const Property1Set& set, const RetractionSettings& settings,
+                        Eigen::Ref<Eigen::VectorXd> a) {
+  if (!settings.enabled || set.contains(a)) return false;
+  const Eigen::VectorXd direction = a - settings.center;
+  double feasible = 0.0, infeasible = 1.0;
+  for (int i = 0; i < settings.bisection_iterations; ++i) {
+    const double mid = 0.5 * (feasible + infeasible);
+    if (set.contains(settings.center + mid * direction))
+      feasible = mid;
+    else
+      infeasible = mid;
+  }
+  a = settings.center + feasible * direction;
+  return true;
+}
+
+}  // namespace consensus

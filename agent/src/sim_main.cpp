@@ -1,0 +1,55 @@
+// consensus-sim SCENARIO [--out DIR]: the in-process reference simulator.
+#include <CLI/CLI.hpp>
+#include <filesystem>
+#include <iostream>
+
+#include "consensus/run_output.hpp"
+#include "consensus/scenario.hpp"
+#include "consensus/scenario_schema.hpp"
+#include "consensus/simulator.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"Runs every robot of a scenario in one process (the reference simulator)."};
+  std::string scenario_path, out;
+  bool overwrite = false, quiet = false, schema = false;
+  app.add_option("scenario", scenario_path, "Scenario YAML file");
+  app.add_option("--out,-o", out, "Run folder to write (default: runs/<scenario name>)");
+  app.add_flag("--overwrite", overwrite, "Replace an existing run folder");
+  app.add_flag("--quiet,-q", quiet, "Print only the one-line summary");
+  app.add_flag("--schema", schema, "Print the scenario schema as Markdown and exit");
+  CLI11_PARSE(app, argc, argv);
+
+  if (schema) {
+    std::cout << consensus::scenario_schema_markdown();
+    return 0;
+  }
+  if (scenario_path.empty()) {
+    std::cerr << "consensus-sim: a SCENARIO file is required (see --help)\n";
+    return 2;
+  }
+  std::string command_line;
+  for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
+  try {
+    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path);
+    if (out.empty()) out = "runs/" + scenario.name;
+    const auto parent = std::filesystem::path(out).parent_path();
+    if (!parent.empty()) std::filesystem::create_directories(parent);
+    consensus::RunFolder folder(out, overwrite);
+    auto progress = [&](std::int64_t k) {
+      if (!quiet)
+        std::cerr << "\r  t = " << double(k) * scenario.step << " / " << scenario.horizon() << " s"
+                  << std::flush;
+    };
+    const auto outcome = consensus::simulate(scenario, folder.staging(), progress, 2000);
+    if (!quiet) std::cerr << "\r";
+    consensus::write_run_metadata(folder.staging(), scenario, command_line);
+    const auto summary = consensus::summarize_run(folder.staging(), scenario, outcome.failure);
+    folder.commit();
+    std::cout << summary.one_line(scenario) << "\n";
+    if (!quiet) std::cout << "run folder: " << folder.target() << "\n";
+    return outcome.failure.empty() ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::cerr << "consensus-sim: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,33 @@
+#pragma once
+// Simulated robot: the planar arm's true dynamics H(q) qdd + C(q,qd) qd + g(q) = tau.
+#include <Eigen/Cholesky>
+
+#include "consensus/plant/planar_arm.hpp"
+#include "consensus/plant/plant.hpp"
+
+namespace consensus::plant {
+
+class AnalyticPlant final : public ContinuousPlant {
+ public:
+  /// `parameters` is the true parameter vector a (see physical_parameters).
+  AnalyticPlant(PlanarArmModel model, Eigen::VectorXd parameters);
+
+  int dof() const override { return model_.dof(); }
+  const PlanarArmModel& model() const { return model_; }
+  const Eigen::VectorXd& parameters() const { return parameters_; }
+
+  void acceleration(const Eigen::Ref<const Eigen::VectorXd>& q,
+                    const Eigen::Ref<const Eigen::VectorXd>& v,
+                    const Eigen::Ref<const Eigen::VectorXd>& tau,
+                    Eigen::Ref<Eigen::VectorXd> qdd) override;
+
+ private:
+  PlanarArmModel model_;
+  Eigen::VectorXd parameters_;
+  PlanarArmData data_;
+  Eigen::MatrixXd H_;
+  Eigen::VectorXd bias_, gravity_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+};
+
+}  // namespace consensus::plant
