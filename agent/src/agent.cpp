@@ -124,9 +124,9 @@ void Agent::derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
   dx.tail(num_parameters_) = out_.dahat;
 }
 
-AgentRecord Agent::make_record(const ControllerOutput& at_tk) {
+void Agent::make_record(const ControllerOutput& at_tk) {
   const int n = dof_;
-  AgentRecord r;
+  AgentRecord& r = record_;
   r.step = k_;
   r.t = double(k_) * h_;
   r.q = x_.segment(0, n);
@@ -139,25 +139,24 @@ AgentRecord Agent::make_record(const ControllerOutput& at_tk) {
   metrics_.peak_torque = std::max(metrics_.peak_torque, torque);
   if (r.t >= 0.5)
     metrics_.peak_torque_after_settle = std::max(metrics_.peak_torque_after_settle, torque);
-  const Eigen::VectorXd error = r.vhat - r.qdot;
-  metrics_.patch_ratio =
-      std::max(metrics_.patch_ratio, error.lpNorm<Eigen::Infinity>() / controller_.gains().lambda1);
+  velocity_error_ = r.vhat - r.qdot;
+  const double error = velocity_error_.lpNorm<Eigen::Infinity>();
+  metrics_.patch_ratio = std::max(metrics_.patch_ratio, error / controller_.gains().lambda1);
   if (r.t >= 1.0)
-    metrics_.max_velocity_error_after_1s =
-        std::max(metrics_.max_velocity_error_after_1s, error.lpNorm<Eigen::Infinity>());
+    metrics_.max_velocity_error_after_1s = std::max(metrics_.max_velocity_error_after_1s, error);
   metrics_.final_velocity = r.qdot.lpNorm<Eigen::Infinity>();
-  metrics_.final_velocity_error = error.lpNorm<Eigen::Infinity>();
-  return r;
+  metrics_.final_velocity_error = error;
 }
 
-AgentRecord Agent::record() {
+const AgentRecord& Agent::record() {
   require_ready("record");
   fill_inputs(Stage::Start, in_start_);
   derivative(x_, in_start_, k1_);
-  return make_record(out_);
+  make_record(out_);
+  return record_;
 }
 
-AgentRecord Agent::step() {
+const AgentRecord& Agent::step() {
   require_ready("compute");
   fill_inputs(Stage::Start, in_start_);
   fill_inputs(Stage::Middle, in_middle_);
@@ -165,7 +164,7 @@ AgentRecord Agent::step() {
 
   // Classic RK4 over this agent's own states; tau is re-evaluated at every stage (SPEC 7.1).
   derivative(x_, in_start_, k1_);
-  AgentRecord record = make_record(out_);
+  make_record(out_);
   stage_x_ = x_ + (0.5 * h_) * k1_;
   derivative(stage_x_, in_middle_, k2_);
   stage_x_ = x_ + (0.5 * h_) * k2_;
@@ -182,7 +181,7 @@ AgentRecord Agent::step() {
                            std::to_string(time()) + " s (step " + std::to_string(k_) + ")");
   // Samples that no later step can read are released, keeping memory bounded.
   for (DelayQueue& queue : queues_) queue.release_before_step(k_);
-  return record;
+  return record_;
 }
 
 }  // namespace consensus

@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "consensus/plant/spd_solve.hpp"
 #include "consensus/safeguards.hpp"
 
 namespace consensus {
@@ -43,8 +44,7 @@ ObserverController::ObserverController(plant::PlanarArmModel model, ControllerGa
       s_update_(model_.dof()),
       coriolis_(model_.dof()),
       gravity_(model_.dof()),
-      rhs_(model_.dof()),
-      llt_(model_.dof()) {
+      rhs_(model_.dof()) {
   const int n = model_.dof();
   if (gains_.K.size() != n)
     throw std::invalid_argument("ObserverController: K has " + std::to_string(gains_.K.size()) +
@@ -80,11 +80,19 @@ void ObserverController::evaluate(const Eigen::Ref<const Eigen::VectorXd>& q,
   // (13) Y_di = Y(q, vhat, qdot_r, qddot_r_hat); (14) tau = Y_di ahat - K s_hat.
   plant::update_configuration(model_, data_, q);
   plant::regressor(model_, data_, vhat, out.qdot_r, out.qddot_r_hat, Y_);
-  out.tau.noalias() = Y_ * ahat;
-  out.tau -= gains_.K.cwiseProduct(s_hat_);
+  // Plain loops: Eigen's dynamic-size matrix-vector kernels cost more than the arithmetic here.
+  const int n = model_.dof(), p = model_.num_parameters();
+  for (int i = 0; i < n; ++i) {
+    double sum = 0.0;
+    for (int c = 0; c < p; ++c) sum += Y_(i, c) * ahat[c];
+    out.tau[i] = sum - gains_.K[i] * s_hat_[i];
+  }
   // (15) update law; the retraction is applied by the caller after each full step.
-  out.dahat.noalias() = Y_.transpose() * s_update_;
-  out.dahat = -gains_.Gamma.cwiseProduct(out.dahat);
+  for (int c = 0; c < p; ++c) {
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) sum += Y_(i, c) * s_update_[i];
+    out.dahat[c] = -gains_.Gamma[c] * sum;
+  }
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.
   out.dxhat = vhat - gains_.lambda1 * sign_;
@@ -93,8 +101,8 @@ void ObserverController::evaluate(const Eigen::Ref<const Eigen::VectorXd>& q,
   plant::coriolis_product(model_, data_, ahat, vhat, vhat, coriolis_);
   plant::gravity_torque(model_, data_, ahat, gravity_);
   rhs_ = out.tau - coriolis_ - gravity_;
-  llt_.compute(H_hat_);  // positive definite after the floor
-  out.dvhat = llt_.solve(rhs_);
+  if (!plant::solve_spd_in_place(H_hat_, rhs_, out.dvhat))  // positive definite after the floor
+    throw std::domain_error("observer: estimated inertia is not positive definite");
   out.dvhat -= gains_.lambda2 * sign_;
 }
 

@@ -38,7 +38,7 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
   try {
     for (std::int64_t k = 0; k < scenario.steps; ++k) {
       for (std::size_t i = 0; i < count; ++i) {
-        const AgentRecord record = agents[i]->step();
+        const AgentRecord& record = agents[i]->step();
         if (is_output_step(scenario, record.step)) writers[i]->write(record);
       }
       publish_all();

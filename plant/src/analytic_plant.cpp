@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "consensus/plant/spd_solve.hpp"
+
 namespace consensus::plant {
 
 AnalyticPlant::AnalyticPlant(PlanarArmModel model, Eigen::VectorXd parameters)
@@ -11,8 +13,7 @@ AnalyticPlant::AnalyticPlant(PlanarArmModel model, Eigen::VectorXd parameters)
       data_(model_),
       H_(model_.dof(), model_.dof()),
       bias_(model_.dof()),
-      gravity_(model_.dof()),
-      llt_(model_.dof()) {
+      gravity_(model_.dof()) {
   if (parameters_.size() != model_.num_parameters())
     throw std::invalid_argument("AnalyticPlant: " + std::to_string(parameters_.size()) +
                                 " parameters for a model with " +
@@ -28,8 +29,8 @@ void AnalyticPlant::acceleration(const Eigen::Ref<const Eigen::VectorXd>& q,
   coriolis_product(model_, data_, parameters_, v, v, bias_);
   gravity_torque(model_, data_, parameters_, gravity_);
   bias_ = tau - bias_ - gravity_;
-  llt_.compute(H_);  // H is symmetric positive definite for physical parameters
-  qdd = llt_.solve(bias_);
+  if (!solve_spd_in_place(H_, bias_, qdd))
+    throw std::domain_error("AnalyticPlant: inertia matrix is not positive definite");
 }
 
 }  // namespace consensus::plant

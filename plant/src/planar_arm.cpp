@@ -94,11 +94,26 @@ void inertia(const PlanarArmModel& model, const PlanarArmData& data,
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) H(i, j) = a[model.diagonal_parameter(std::max(i, j))];
   const auto& pairs = model.pairs();
-  for (std::size_t p = 0; p < pairs.size(); ++p)
-    H.noalias() += (a[pairs[p].parameter] * data.pair_cos[p]) * pairs[p].pattern;
+  for (std::size_t p = 0; p < pairs.size(); ++p) {
+    const double scale = a[pairs[p].parameter] * data.pair_cos[p];
+    const Eigen::MatrixXd& S = pairs[p].pattern;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) H(i, j) += scale * S(i, j);
+  }
 }
 
 namespace {
+// out = S v for the small pattern matrices; plain loops beat Eigen's dynamic-size dispatch here.
+void pattern_product(const Eigen::MatrixXd& S, const Eigen::Ref<const Eigen::VectorXd>& v,
+                     Eigen::VectorXd& out) {
+  const Eigen::Index n = S.rows();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    double sum = 0.0;
+    for (Eigen::Index j = 0; j < n; ++j) sum += S(i, j) * v[j];
+    out[i] = sum;
+  }
+}
+
 // One pair's Christoffel contribution to C(q,x)y, per unit beta:
 // -1/2 sin(phi) [ (S y)(chi.x) + (S x)(chi.y) - chi (y' S x) ], chi = indicator of (k, l].
 template <class Out>
@@ -106,8 +121,8 @@ void add_pair_coriolis(const PlanarArmModel::Pair& pair, double scale, double si
                        const Eigen::Ref<const Eigen::VectorXd>& x,
                        const Eigen::Ref<const Eigen::VectorXd>& y, Eigen::VectorXd& Sx,
                        Eigen::VectorXd& Sy, Out&& out) {
-  Sx.noalias() = pair.pattern * x;
-  Sy.noalias() = pair.pattern * y;
+  pattern_product(pair.pattern, x, Sx);
+  pattern_product(pair.pattern, y, Sy);
   double chi_x = 0.0, chi_y = 0.0;
   for (int m = pair.k + 1; m <= pair.l; ++m) {
     chi_x += x[m];
@@ -176,7 +191,8 @@ void regressor(const PlanarArmModel& model, PlanarArmData& data,
   const auto& pairs = model.pairs();
   for (std::size_t p = 0; p < pairs.size(); ++p) {
     auto column = Y.col(pairs[p].parameter);
-    column.noalias() = data.pair_cos[p] * (pairs[p].pattern * psi);
+    pattern_product(pairs[p].pattern, psi, data.scratch_a);
+    column = data.pair_cos[p] * data.scratch_a;
     add_pair_coriolis(pairs[p], 1.0, data.pair_sin[p], x, zeta, data.scratch_a, data.scratch_b,
                       column);
   }

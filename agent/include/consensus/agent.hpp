@@ -65,10 +65,11 @@ class Agent {
   void receive(const Sample& sample);
   /// Whether every in-neighbour sample that step k reads has arrived.
   bool ready() const;
-  /// Advances t_k -> t_{k+1}; returns the record of t_k. Requires ready().
-  AgentRecord step();
+  /// Advances t_k -> t_{k+1}; returns the record of t_k (valid until the next call).
+  /// Requires ready().
+  const AgentRecord& step();
   /// The record of the current time without stepping (the last CSV row). Requires ready().
-  AgentRecord record();
+  const AgentRecord& record();
 
   const AgentMetrics& metrics() const { return metrics_; }
   const ObserverController& controller() const { return controller_; }
@@ -76,7 +77,7 @@ class Agent {
  private:
   void fill_inputs(Stage stage, NeighbourInputs& inputs) const;
   void derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs, Eigen::VectorXd& dx);
-  AgentRecord make_record(const ControllerOutput& at_tk);
+  void make_record(const ControllerOutput& at_tk);
   void require_ready(const char* what) const;
 
   int id_;
@@ -96,6 +97,8 @@ class Agent {
   NeighbourInputs in_start_, in_middle_, in_end_;
   ControllerOutput out_, out_start_;
   AgentMetrics metrics_;
+  AgentRecord record_;
+  Eigen::VectorXd velocity_error_;
 };
 
 }  // namespace consensus

@@ -3,7 +3,6 @@
 // distributed sliding observer, adaptive controller and parameter update law. It sees only
 // measured positions of its own robot and its in-neighbours' transmitted (q_j, vhat_j); it
 // knows nothing about transport, delays or the plant backend.
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "consensus/plant/planar_arm.hpp"
@@ -84,7 +83,6 @@ class ObserverController {
   plant::PlanarArmData data_;
   Eigen::MatrixXd Y_, H_hat_;
   Eigen::VectorXd sign_, s_hat_, s_update_, coriolis_, gravity_, rhs_;
-  Eigen::LLT<Eigen::MatrixXd> llt_;
 };
 
 }  // namespace consensus

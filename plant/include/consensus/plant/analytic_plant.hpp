@@ -1,7 +1,5 @@
 #pragma once
 // Simulated robot: the planar arm's true dynamics H(q) qdd + C(q,qd) qd + g(q) = tau.
-#include <Eigen/Cholesky>
-
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/plant.hpp"
 
@@ -27,7 +25,6 @@ class AnalyticPlant final : public ContinuousPlant {
   PlanarArmData data_;
   Eigen::MatrixXd H_;
   Eigen::VectorXd bias_, gravity_;
-  Eigen::LLT<Eigen::MatrixXd> llt_;
 };
 
 }  // namespace consensus::plant

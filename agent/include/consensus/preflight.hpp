@@ -1,0 +1,92 @@
+#pragma once
+// Pre-flight check of a scenario (consensus-check, and consensus-sim before it runs): which of
+// the paper's theorems covers the graph and delays, whether the initial conditions sit in the
+// sliding patch, whether the RK4 step is below the stiffness estimate of SPEC 7, and whether
+// the true parameters satisfy Property 1. Errors break a theorem's assumptions (or the
+// integrator); warnings only weaken the guarantee.
+#include <Eigen/Core>
+#include <complex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "consensus/scenario.hpp"
+
+namespace consensus {
+
+enum class Severity { Info, Warning, Error };
+const char* severity_name(Severity severity);
+
+/// Stable finding codes, so tests and scripts can match a finding without parsing its message.
+namespace check_code {
+inline constexpr const char* kTheorem1 = "theorem-1";  ///< info: Theorem 1 applies
+inline constexpr const char* kTheorem2 = "theorem-2";  ///< info: Theorem 2 applies
+inline constexpr const char* kNoSpanningTree = "no-spanning-tree";
+inline constexpr const char* kDelaysNotStronglyConnected = "delays-not-strongly-connected";
+inline constexpr const char* kStepUnstable = "step-unstable";       ///< h > h_max
+inline constexpr const char* kStepMargin = "step-margin";           ///< h > h_max / 2
+inline constexpr const char* kExactSignStep = "exact-sign-step";    ///< exact sign, h > 1e-4
+inline constexpr const char* kC1 = "c1-observer-position";          ///< xhat0 != q0
+inline constexpr const char* kC2 = "c2-velocity-error";             ///< |vhat0 - v0| >= lambda1
+inline constexpr const char* kParameters = "true-parameters-outside-p";
+}  // namespace check_code
+
+struct Finding {
+  Severity severity = Severity::Info;
+  std::string code;  ///< one of check_code
+  std::string message;
+};
+
+struct GraphProperties {
+  std::vector<int> roots;  ///< robot ids
+  bool spanning_tree = false;
+  bool strongly_connected = false;
+  std::vector<std::complex<double>> laplacian_eigenvalues;
+  std::optional<Eigen::VectorXd> gamma;  ///< gamma' L = 0, sum 1; only with a spanning tree
+  double max_degree = 0.0;               ///< D
+  double max_delay = 0.0;                ///< max T_ij [s]
+  bool has_delays() const { return max_delay > 0.0; }
+};
+
+/// SPEC 7 stiffness estimate: the fastest mode is the larger of the observer mode
+/// a lambda1 / 2 (smooth sign only) and the controller-through-inertia mode max K / lambda_min,
+/// maximised over the robots.
+struct StepEstimate {
+  double step = 0.0;            ///< h [s]
+  double observer_mode = 0.0;   ///< [1/s], 0 with the exact sign
+  double inertia_bound = 0.0;   ///< lambda_min bound of the estimated inertia used for it
+  double controller_mode = 0.0; ///< [1/s]
+  double fastest_mode = 0.0;    ///< |lambda| [1/s]
+  double h_max = 0.0;           ///< 2.785 / |lambda| [s]
+  bool exact_sign = false;      ///< some robot uses the discontinuous sign
+};
+
+struct PreflightReport {
+  std::string scenario;  ///< name
+  std::string source_file;
+  int robots = 0;
+  int edges = 0;
+  GraphProperties graph;
+  bool theorem1 = false;  ///< spanning tree and no delays
+  bool theorem2 = false;  ///< strongly connected (delays allowed)
+  StepEstimate step;
+  double min_parameter_margin = 0.0;  ///< worst Property-1 margin of the true parameters
+  std::vector<Finding> findings;
+
+  int count(Severity severity) const;
+  bool ok() const { return count(Severity::Error) == 0; }
+  /// First finding with this code, or nullptr.
+  const Finding* find(const std::string& code) const;
+};
+
+/// RK4's stability limit on the negative real axis, |h lambda| <= 2.785.
+inline constexpr double kRk4RealAxisLimit = 2.785;
+/// Largest step at which the exact (discontinuous) sign still behaves (SPEC 8.3).
+inline constexpr double kExactSignMaxStep = 1e-4;
+
+PreflightReport preflight(const Scenario& scenario);
+
+/// The report as readable text (several lines, ending with the verdict).
+std::string format_report(const PreflightReport& report);
+
+}  // namespace consensus
