@@ -10,6 +10,7 @@ add_library(consensus_core
   src/scenario.cpp
   src/run_output.cpp
   src/simulator.cpp
+  src/preflight.cpp
 )
 target_include_directories(consensus_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_core PUBLIC consensus_plant Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json)

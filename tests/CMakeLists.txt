@@ -20,3 +20,27 @@ consensus_test(test_controller)
 consensus_test(test_observer)
 consensus_test(test_scenario)
 consensus_test(test_simulator)
+
+# docs/scenario.md is generated from the loader's schema table; fail when it drifts.
+add_test(NAME scenario_schema_doc
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_schema_doc.sh $<TARGET_FILE:consensus-sim>
+          ${PROJECT_SOURCE_DIR}/docs/scenario.md)
+
+# DDS layer (agent/dds): loopback-only domains generated per test, every wait bounded.
+if(CONSENSUS_WITH_DDS)
+  find_package(Threads REQUIRED)
+  add_executable(test_dds_layer test_dds_layer.cpp)
+  target_link_libraries(test_dds_layer PRIVATE consensus_dds GTest::gtest_main Threads::Threads)
+  target_compile_definitions(test_dds_layer PRIVATE CONSENSUS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(test_dds_layer DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+endif()
+
+# Pre-flight check (consensus-check) and the figures of a run (tools/consensus-plot).
+consensus_test(test_preflight)
+add_test(NAME plot_figures
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_plot.sh $<TARGET_FILE:consensus-sim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(plot_figures PROPERTIES TIMEOUT 120)
+add_test(NAME check_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_check_cli.sh $<TARGET_FILE:consensus-check>
+          $<TARGET_FILE:consensus-sim> ${PROJECT_SOURCE_DIR})
+set_tests_properties(check_cli PROPERTIES TIMEOUT 120)

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/scenario.hpp"
 #include "consensus/scenario_schema.hpp"
@@ -11,12 +12,13 @@
 int main(int argc, char** argv) {
   CLI::App app{"Runs every robot of a scenario in one process (the reference simulator)."};
   std::string scenario_path, out;
-  bool overwrite = false, quiet = false, schema = false;
+  bool overwrite = false, quiet = false, schema = false, ignore_check = false;
   app.add_option("scenario", scenario_path, "Scenario YAML file");
   app.add_option("--out,-o", out, "Run folder to write (default: runs/<scenario name>)");
   app.add_flag("--overwrite", overwrite, "Replace an existing run folder");
   app.add_flag("--quiet,-q", quiet, "Print only the one-line summary");
   app.add_flag("--schema", schema, "Print the scenario schema as Markdown and exit");
+  app.add_flag("--ignore-check", ignore_check, "Run even if the pre-flight check finds errors");
   CLI11_PARSE(app, argc, argv);
 
   if (schema) {
@@ -31,6 +33,17 @@ int main(int argc, char** argv) {
   for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
   try {
     const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path);
+    // The pre-flight check of consensus-check; on errors nothing is written.
+    const consensus::PreflightReport check = consensus::preflight(scenario);
+    for (const consensus::Finding& f : check.findings)
+      if (f.severity != consensus::Severity::Info)
+        std::cerr << "consensus-sim: " << consensus::severity_name(f.severity) << ": " << f.message
+                  << " [" << f.code << "]\n";
+    if (!check.ok() && !ignore_check) {
+      std::cerr << "consensus-sim: refusing to run '" << scenario.name
+                << "' (see consensus-check; --ignore-check runs it anyway)\n";
+      return 1;
+    }
     if (out.empty()) out = "runs/" + scenario.name;
     const auto parent = std::filesystem::path(out).parent_path();
     if (!parent.empty()) std::filesystem::create_directories(parent);

@@ -1,6 +1,7 @@
 #include "consensus/dds/topic.hpp"
 
 #include <algorithm>
+#include <utility>
 
 #include "check.hpp"
 
@@ -45,16 +46,18 @@ class Loan {
 
 TopicBase::TopicBase(const Participant& participant, const dds_topic_descriptor* descriptor,
                      const std::string& name)
-    : Entity(check(dds_create_topic(participant.handle(), descriptor, name.c_str(), nullptr,
-                                    nullptr),
-                   "dds_create_topic(\"" + name + "\")")),
+    : Entity(
+          check(dds_create_topic(participant.handle(), descriptor, name.c_str(), nullptr, nullptr),
+                "dds_create_topic(\"" + name + "\")")),
       name_(name) {}
 
 WriterBase::WriterBase(const Participant& participant, const TopicBase& topic, const Qos& qos)
     : Entity(check(dds_create_writer(participant.handle(), topic.handle(), qos.get(), nullptr),
                    "dds_create_writer(\"" + topic.name() + "\")")) {}
 
-void WriterBase::write_erased(const void* sample) { check(dds_write(handle(), sample), "dds_write"); }
+void WriterBase::write_erased(const void* sample) {
+  check(dds_write(handle(), sample), "dds_write");
+}
 
 ReaderBase::ReaderBase(const Participant& participant, const TopicBase& topic, const Qos& qos)
     : Entity(check(dds_create_reader(participant.handle(), topic.handle(), qos.get(), nullptr),
@@ -69,8 +72,8 @@ std::size_t ReaderBase::take_erased(std::size_t max_samples, SampleFn fn, void* 
     // Null entries ask Cyclone to loan its own buffers (no copy, no allocation by us).
     void* samples[kBatch] = {nullptr};
     dds_sample_info_t infos[kBatch];
-    const dds_return_t n = check(dds_take(handle(), samples, infos, want, static_cast<uint32_t>(want)),
-                                 "dds_take");
+    const dds_return_t n =
+        check(dds_take(handle(), samples, infos, want, static_cast<uint32_t>(want)), "dds_take");
     if (n == 0) break;
     Loan loan(handle(), samples, n);
     for (dds_return_t i = 0; i < n; ++i) {

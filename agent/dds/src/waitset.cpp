@@ -47,9 +47,9 @@ bool WaitSet::wait(std::chrono::nanoseconds timeout) {
 
 bool WaitSet::wait(std::chrono::nanoseconds timeout, std::vector<std::intptr_t>& triggered) {
   std::vector<dds_attach_t> xs(std::max<std::size_t>(attached_, 1));
-  const dds_return_t n = detail::check(
-      dds_waitset_wait(handle(), xs.data(), xs.size(), detail::to_duration(timeout)),
-      "dds_waitset_wait");
+  const dds_return_t n =
+      detail::check(dds_waitset_wait(handle(), xs.data(), xs.size(), detail::to_duration(timeout)),
+                    "dds_waitset_wait");
   // n counts all triggered entities, possibly more than fit (cannot happen: xs >= attached).
   xs.resize(std::min(xs.size(), static_cast<std::size_t>(n)));
   triggered.assign(xs.begin(), xs.end());

@@ -23,11 +23,11 @@ inline constexpr const char* kTheorem1 = "theorem-1";  ///< info: Theorem 1 appl
 inline constexpr const char* kTheorem2 = "theorem-2";  ///< info: Theorem 2 applies
 inline constexpr const char* kNoSpanningTree = "no-spanning-tree";
 inline constexpr const char* kDelaysNotStronglyConnected = "delays-not-strongly-connected";
-inline constexpr const char* kStepUnstable = "step-unstable";       ///< h > h_max
-inline constexpr const char* kStepMargin = "step-margin";           ///< h > h_max / 2
-inline constexpr const char* kExactSignStep = "exact-sign-step";    ///< exact sign, h > 1e-4
-inline constexpr const char* kC1 = "c1-observer-position";          ///< xhat0 != q0
-inline constexpr const char* kC2 = "c2-velocity-error";             ///< |vhat0 - v0| >= lambda1
+inline constexpr const char* kStepUnstable = "step-unstable";     ///< h > h_max
+inline constexpr const char* kStepMargin = "step-margin";         ///< h > h_max / 2
+inline constexpr const char* kExactSignStep = "exact-sign-step";  ///< exact sign, h > 1e-4
+inline constexpr const char* kC1 = "c1-observer-position";        ///< xhat0 != q0
+inline constexpr const char* kC2 = "c2-velocity-error";           ///< |vhat0 - v0| >= lambda1
 inline constexpr const char* kParameters = "true-parameters-outside-p";
 }  // namespace check_code
 
@@ -35,6 +35,7 @@ struct Finding {
   Severity severity = Severity::Info;
   std::string code;  ///< one of check_code
   std::string message;
+  int robot = 0;  ///< robot id the finding is about, 0 for the whole network
 };
 
 struct GraphProperties {
@@ -52,13 +53,13 @@ struct GraphProperties {
 /// a lambda1 / 2 (smooth sign only) and the controller-through-inertia mode max K / lambda_min,
 /// maximised over the robots.
 struct StepEstimate {
-  double step = 0.0;            ///< h [s]
-  double observer_mode = 0.0;   ///< [1/s], 0 with the exact sign
-  double inertia_bound = 0.0;   ///< lambda_min bound of the estimated inertia used for it
-  double controller_mode = 0.0; ///< [1/s]
-  double fastest_mode = 0.0;    ///< |lambda| [1/s]
-  double h_max = 0.0;           ///< 2.785 / |lambda| [s]
-  bool exact_sign = false;      ///< some robot uses the discontinuous sign
+  double step = 0.0;             ///< h [s]
+  double observer_mode = 0.0;    ///< [1/s], 0 with the exact sign
+  double inertia_bound = 0.0;    ///< lambda_min bound of the estimated inertia used for it
+  double controller_mode = 0.0;  ///< [1/s]
+  double fastest_mode = 0.0;     ///< |lambda| [1/s]
+  double h_max = 0.0;            ///< 2.785 / |lambda| [s]
+  bool exact_sign = false;       ///< some robot uses the discontinuous sign
 };
 
 struct PreflightReport {
@@ -70,6 +71,8 @@ struct PreflightReport {
   bool theorem1 = false;  ///< spanning tree and no delays
   bool theorem2 = false;  ///< strongly connected (delays allowed)
   StepEstimate step;
+  double max_c1_deviation = 0.0;      ///< max |xhat0 - q0| [rad]
+  double max_c2_ratio = 0.0;          ///< max |vhat0 - v0| / lambda1 (< 1: in the patch)
   double min_parameter_margin = 0.0;  ///< worst Property-1 margin of the true parameters
   std::vector<Finding> findings;
 

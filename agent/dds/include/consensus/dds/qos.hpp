@@ -37,6 +37,9 @@ inline constexpr Duration kDefaultLivelinessLease = std::chrono::milliseconds(50
 /// How long a reliable write may block on a full history before it fails with kTimeout.
 inline constexpr Duration kDefaultMaxBlocking = std::chrono::seconds(1);
 
+// Both sample profiles are VOLATILE: a sample reaches only readers its writer has already
+// matched, so check wait_for_publication_matched (the Ready handshake) before the first write.
+
 /// Grid samples, reliable KEEP_LAST(depth) per robot, volatile. Only the last `depth` samples
 /// per robot are guaranteed (older unread ones are overwritten): use it where losing old
 /// samples is acceptable (monitors), not for agents that need every step.

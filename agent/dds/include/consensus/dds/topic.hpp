@@ -92,15 +92,16 @@ class Reader : public detail::ReaderBase {
 
   /// Takes up to `max_samples` samples (valid or not) and calls f(sample) or f(sample, info)
   /// for each one with valid data. The sample is loaned from Cyclone and only valid during the
-  /// call: copy what you keep. The loan is returned even if f throws. Returns the number of
-  /// valid samples passed to f; samples without data (instance disposed / no writers) are
-  /// consumed silently.
+  /// call: copy what you keep. The loan is returned even if f throws; the exception then
+  /// propagates and the rest of that batch (at most 32 samples already taken) is dropped.
+  /// Returns the number of valid samples passed to f; samples without data (instance disposed
+  /// / no writers) are consumed silently.
   template <class F>
   std::size_t take(F&& f, std::size_t max_samples = kAll) {
     using Fn = std::remove_reference_t<F>;
-    static_assert(std::is_invocable_v<Fn&, const T&, const SampleInfo&> ||
-                      std::is_invocable_v<Fn&, const T&>,
-                  "take() needs f(const T&) or f(const T&, const SampleInfo&)");
+    static_assert(
+        std::is_invocable_v<Fn&, const T&, const SampleInfo&> || std::is_invocable_v<Fn&, const T&>,
+        "take() needs f(const T&) or f(const T&, const SampleInfo&)");
     SampleFn trampoline = [](void* context, const void* sample, const SampleInfo& info) {
       Fn& fn = *static_cast<Fn*>(context);
       const T& typed = *static_cast<const T*>(sample);

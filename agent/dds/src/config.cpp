@@ -1,0 +1,140 @@
+#include "consensus/dds/config.hpp"
+
+#include <array>
+#include <cctype>
+#include <sstream>
+#include <stdexcept>
+
+namespace consensus::dds {
+
+namespace {
+
+// Cyclone's unicast port mapping (7400 + 250 d + 11 + 2 i) leaves room for indices 0..119.
+constexpr int kMaxParticipantIndexLimit = 119;
+constexpr std::size_t kMaxTagLength = 64;
+
+[[noreturn]] void reject(const std::string& what) {
+  throw std::invalid_argument("consensus::dds::NetworkConfig: " + what);
+}
+
+// Strict dotted quad: four decimal octets 0..255, no leading '+', no spaces, no port.
+bool parse_ipv4(const std::string& s, std::array<int, 4>& octets) {
+  std::size_t pos = 0;
+  for (int k = 0; k < 4; ++k) {
+    if (k > 0) {
+      if (pos >= s.size() || s[pos] != '.') return false;
+      ++pos;
+    }
+    const std::size_t start = pos;
+    int value = 0;
+    while (pos < s.size() && std::isdigit(static_cast<unsigned char>(s[pos])) && pos - start < 3) {
+      value = value * 10 + (s[pos] - '0');
+      ++pos;
+    }
+    if (pos == start || value > 255) return false;
+    octets[k] = value;
+  }
+  return pos == s.size();
+}
+
+bool is_multicast(const std::array<int, 4>& o) { return o[0] >= 224 && o[0] <= 239; }
+
+bool valid_interface_name(const std::string& s) {
+  // Linux interface names: at most 15 bytes, no '/', no whitespace. Restrict further to
+  // characters that need no XML escaping.
+  if (s.empty() || s.size() > 15) return false;
+  for (char c : s) {
+    const bool ok = std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' ||
+                    c == '.' || c == ':' || c == '@';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+bool is_ipv4_multicast(const std::string& address) {
+  std::array<int, 4> o{};
+  return parse_ipv4(address, o) && is_multicast(o);
+}
+
+int participant_index_for(int processes, int headroom) {
+  if (processes < 1 || headroom < 0) {
+    throw std::invalid_argument("participant_index_for: processes >= 1, headroom >= 0");
+  }
+  // 0.10.2 admits MaxAutoParticipantIndex processes, not one more as documented.
+  return processes + headroom;
+}
+
+void validate(const NetworkConfig& c) {
+  if (c.network_interface.empty()) reject("network_interface is empty");
+  std::array<int, 4> o{};
+  if (parse_ipv4(c.network_interface, o)) {
+    if (is_multicast(o)) reject("network_interface " + c.network_interface + " is multicast");
+    if (o == std::array<int, 4>{0, 0, 0, 0}) reject("network_interface 0.0.0.0");
+  } else if (!valid_interface_name(c.network_interface)) {
+    reject("network_interface '" + c.network_interface + "' is neither a name nor an IPv4 address");
+  }
+
+  if (c.peers.empty()) reject("no peers: without multicast, discovery needs unicast peers");
+  for (const std::string& p : c.peers) {
+    if (!parse_ipv4(p, o)) reject("peer '" + p + "' is not an IPv4 dotted quad");
+    if (is_multicast(o)) reject("peer " + p + " is multicast (224.0.0.0/4)");
+    if (o == std::array<int, 4>{0, 0, 0, 0} || o == std::array<int, 4>{255, 255, 255, 255}) {
+      reject("peer " + p + " is not a unicast address");
+    }
+  }
+
+  if (c.max_participant_index < 1 || c.max_participant_index > kMaxParticipantIndexLimit) {
+    reject("max_participant_index must be in 1.." + std::to_string(kMaxParticipantIndexLimit));
+  }
+
+  if (c.tag.size() > kMaxTagLength) reject("tag longer than 64 characters");
+  for (char ch : c.tag) {
+    const bool ok = std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-';
+    if (!ok) reject("tag '" + c.tag + "' may only contain [A-Za-z0-9_-]");
+  }
+
+  // Below ~10 ms the lease is shorter than Cyclone's own scheduling jitter on a busy host.
+  if (c.lease_duration < std::chrono::milliseconds(10) ||
+      c.lease_duration > std::chrono::hours(1)) {
+    reject("lease_duration must be in [10 ms, 1 h]");
+  }
+  if (c.external_domain_id && *c.external_domain_id > 230) {
+    reject("external_domain_id must be <= 230 (UDP port range)");
+  }
+}
+
+std::string cyclone_xml(const NetworkConfig& c) {
+  validate(c);
+  std::array<int, 4> o{};
+  const char* attribute = parse_ipv4(c.network_interface, o) ? "address" : "name";
+  std::ostringstream x;
+  x << "<CycloneDDS xmlns=\"https://cdds.io/config\">\n"
+    << "  <Domain id=\"any\">\n"
+    << "    <General>\n"
+    << "      <Interfaces>\n"
+    << "        <NetworkInterface " << attribute << "=\"" << c.network_interface
+    << "\" multicast=\"false\"/>\n"
+    << "      </Interfaces>\n"
+    << "      <AllowMulticast>false</AllowMulticast>\n"
+    << "    </General>\n"
+    << "    <Discovery>\n"
+    << "      <ParticipantIndex>auto</ParticipantIndex>\n"
+    << "      <MaxAutoParticipantIndex>" << c.max_participant_index
+    << "</MaxAutoParticipantIndex>\n"
+    << "      <Peers>\n";
+  for (const std::string& p : c.peers) x << "        <Peer address=\"" << p << "\"/>\n";
+  x << "      </Peers>\n";
+  if (!c.tag.empty()) x << "      <Tag>" << c.tag << "</Tag>\n";
+  if (c.external_domain_id) {
+    x << "      <ExternalDomainId>" << *c.external_domain_id << "</ExternalDomainId>\n";
+  }
+  x << "      <LeaseDuration>" << c.lease_duration.count() << "ms</LeaseDuration>\n"
+    << "    </Discovery>\n"
+    << "  </Domain>\n"
+    << "</CycloneDDS>\n";
+  return x.str();
+}
+
+}  // namespace consensus::dds

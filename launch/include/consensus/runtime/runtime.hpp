@@ -1,0 +1,81 @@
+#pragma once
+// Entry points of the three processes of a distributed run. Each returns the process exit code
+// (see ExitCode); the mains only parse the command line.
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "consensus/scenario.hpp"
+
+namespace consensus::runtime {
+
+enum ExitCode : int {
+  kSuccess = 0,
+  kFailure = 1,         ///< this process failed (numerics, DDS, timeout, refused peer, ...)
+  kBadInput = 2,        ///< bad command line or scenario
+  kStoppedByClock = 3,  ///< another process failed and the clock stopped the run
+  kInterrupted = 130,   ///< SIGINT / SIGTERM
+};
+
+/// Steps the clock lets agents run ahead: max(smallest edge delay in steps, kFlowControlFloor).
+/// Any window gives the same results (agents wait for the samples they need, SPEC 7.1); the
+/// delays are lookahead inside which no agent waits, and the floor keeps a master round trip
+/// off the per-step path of zero-delay graphs.
+inline constexpr std::int64_t kFlowControlFloor = 50;
+std::int64_t automatic_window(const Scenario& scenario);
+/// `requested` > 0 is used as is; 0 means automatic.
+std::int64_t resolve_window(const Scenario& scenario, std::int64_t requested);
+/// Per-robot bound of the DDS sample histories: window, largest delay and slack.
+std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window);
+
+/// How a process reaches the others of its run.
+struct Connection {
+  std::string dds_config_file;  ///< Cyclone XML written by the launcher; "" = loopback default
+  std::uint32_t domain_id = 0;
+  std::uint64_t run_id = 0;  ///< 0 = derived from the scenario hash
+};
+/// The run id a Connection resolves to for `scenario`.
+std::uint64_t resolve_run_id(const Connection& connection, const Scenario& scenario);
+
+struct Timeouts {
+  std::chrono::milliseconds discovery{30000};  ///< peers to match / robots to become ready
+  std::chrono::milliseconds stall{30000};      ///< no step possible for this long -> fail
+  std::chrono::milliseconds silence{1500};     ///< clock: a robot silent this long has died
+  std::chrono::milliseconds heartbeat{200};    ///< agents report at least this often
+};
+
+struct AgentOptions {
+  std::string scenario_file;
+  int robot = 0;
+  std::string out_dir;
+  Connection connection;
+  std::int64_t window = 0;
+  Timeouts timeouts;
+};
+int run_agent(const AgentOptions& options);
+
+struct ClockOptions {
+  std::string scenario_file;
+  Connection connection;
+  std::int64_t window = 0;
+  Timeouts timeouts;
+  bool quiet = false;  ///< no progress lines
+};
+int run_clock(const ClockOptions& options);
+
+struct LaunchOptions {
+  std::string scenario_file;
+  std::string out_dir;  ///< "" = runs/<scenario name>
+  std::string host;     ///< "" = run every robot locally
+  bool overwrite = false;
+  std::int64_t window = 0;
+  std::uint64_t run_id = 0;  ///< 0 = random (local) / scenario hash (multi-host)
+  bool ignore_check = false;
+  std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
+  Timeouts timeouts;
+  std::string command_line;
+};
+int run_launch(const LaunchOptions& options);
+
+}  // namespace consensus::runtime

@@ -1,0 +1,43 @@
+#pragma once
+// The DDS side shared by the agent and clock processes: the domain from the run's config, the
+// participant and the five topics of idl/consensus.idl.
+#include <atomic>
+#include <string>
+#include <vector>
+
+#include "consensus/dds/dds.hpp"
+#include "consensus/runtime/runtime.hpp"
+
+namespace consensus::runtime {
+
+struct Session {
+  Session(const Connection& connection, std::uint64_t run_id);
+
+  /// One sample topic per sending robot, so each sample travels only to the robots that
+  /// receive from that sender (its out-neighbours), not to every process of the run.
+  static std::string sample_topic_name(int robot);
+
+  std::uint64_t run_id;
+  dds::Domain domain;
+  dds::Participant participant;
+  dds::Topic<dds::wire::Hello> hello;
+  dds::Topic<dds::wire::Grant> grant;
+  dds::Topic<dds::wire::Progress> progress;
+  dds::Topic<dds::wire::Stop> stop;
+};
+
+/// The XML of `connection`: the launcher's file, or a loopback-only config tagged by run id.
+std::string connection_xml(const Connection& connection, std::uint64_t run_id);
+/// Discovery tag of a run: "consensus-<run id in hex>".
+std::string run_tag(std::uint64_t run_id);
+
+/// SIGINT/SIGTERM set this flag (installed by install_stop_signals); loops poll it.
+extern std::atomic<bool> stop_requested;
+void install_stop_signals();
+
+/// Progress sample borrowing `message` and `q`.
+dds::wire::Progress make_progress(std::uint64_t run_id, int robot, std::int64_t step,
+                                  std::int32_t status, const std::string& message,
+                                  const std::vector<double>& q);
+
+}  // namespace consensus::runtime

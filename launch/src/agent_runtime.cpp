@@ -1,0 +1,305 @@
+// consensus-agent: one robot as its own process. The method is the core's Agent, unchanged;
+// this file only moves its samples over DDS and obeys the clock's grants.
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <thread>
+
+#include "consensus/agent.hpp"
+#include "consensus/run_output.hpp"
+#include "consensus/runtime/runtime.hpp"
+#include "consensus/runtime/session.hpp"
+
+namespace consensus::runtime {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+namespace wire = dds::wire;
+
+/// Why the loop ended early.
+struct Stopped {
+  int exit_code;
+  std::string reason;
+};
+
+class AgentProcess {
+ public:
+  AgentProcess(const AgentOptions& options, const Scenario& scenario)
+      : options_(options),
+        scenario_(scenario),
+        agent_(scenario, options.robot),
+        window_(resolve_window(scenario, options.window)),
+        session_(options.connection, resolve_run_id(options.connection, scenario)),
+        sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),
+        control_qos_(dds::qos::control()),
+        own_topic_(session_.participant, Session::sample_topic_name(options.robot)),
+        sample_writer_(session_.participant, own_topic_, sample_qos_),
+        hello_writer_(session_.participant, session_.hello, control_qos_),
+        progress_writer_(session_.participant, session_.progress, control_qos_),
+        grant_reader_(session_.participant, session_.grant, control_qos_),
+        stop_reader_(session_.participant, session_.stop, control_qos_),
+        grant_ready_(grant_reader_),
+        stop_ready_(stop_reader_),
+        waitset_(session_.participant),
+        csv_((std::filesystem::path(options.out_dir) / robot_csv_name(options.robot)).string(),
+             agent_.dof(),
+             scenario.model_of(scenario.robots[scenario.robot_index(options.robot)])
+                 .num_parameters()) {
+    waitset_.attach(grant_ready_, 1);
+    waitset_.attach(stop_ready_, 2);
+    for (int sender : agent_.in_neighbours()) {
+      auto in = std::make_unique<Inbound>(session_, sender, sample_qos_);
+      waitset_.attach(in->ready, 10 + sender);
+      inbound_.push_back(std::move(in));
+    }
+    for (const EdgeSpec& edge : scenario.edges)
+      if (edge.from == options.robot) ++out_degree_;
+    report_every_ = std::max<std::int64_t>(1, window_ / 4);
+  }
+
+  int run() {
+    std::string failure;
+    int code = kSuccess;
+    try {
+      announce(false);
+      discover();
+      announce(true);
+      compute();
+    } catch (const Stopped& stopped) {
+      failure = stopped.reason;
+      code = stopped.exit_code;
+    } catch (const std::exception& e) {
+      failure = e.what();
+      code = kFailure;
+    }
+    finish(failure, code);
+    return code;
+  }
+
+ private:
+  int id() const { return options_.robot; }
+  std::string who() const { return "robot " + std::to_string(id()); }
+
+  void announce(bool ready) {
+    const std::string hash = scenario_hash(scenario_);
+    wire::Hello hello{};
+    hello.robot = id();
+    hello.protocol_version = wire::kProtocolVersion;
+    hello.run_id = session_.run_id;
+    hello.dof = agent_.dof();
+    hello.scenario_hash = wire::borrow(hash);
+    hello.ready = ready;
+    hello_writer_.write(hello);
+  }
+
+  // Volatile sample streams reach only matched readers, and a reader accepts data only from
+  // writers it has discovered itself. So each agent waits until its writer has matched every
+  // other robot's reader and its reader every other robot's writer, then says it is ready; the
+  // clock's first grant (all robots ready) is what allows sample 0 to be written.
+  void discover() {
+    const auto deadline = Clock::now() + options_.timeouts.discovery;
+    auto missing = [&] {
+      std::string text;
+      const auto readers = dds::publication_matched(sample_writer_).current_count;
+      if (readers < out_degree_)
+        text = std::to_string(readers) + " of " + std::to_string(out_degree_) +
+               " out-neighbours subscribed";
+      for (const auto& in : inbound_)
+        if (dds::subscription_matched(in->reader).current_count < 1)
+          text += std::string(text.empty() ? "" : "; ") + "no sample writer of robot " +
+                  std::to_string(in->sender);
+      return text;
+    };
+    for (std::string gap = missing(); !gap.empty(); gap = missing()) {
+      check_stop();
+      if (Clock::now() > deadline)
+        throw Stopped{kFailure, who() + ": discovery timed out after " +
+                                    std::to_string(options_.timeouts.discovery.count() / 1000.0) +
+                                    " s: " + gap};
+      std::this_thread::sleep_for(2ms);
+    }
+  }
+
+  void publish_sample() {
+    const Sample s = agent_.sample();
+    const wire::AgentSample message =
+        wire::make_agent_sample(session_.run_id, id(), s.step, s.t, s.q.data(), s.vhat.data(),
+                                s.qdot_r.data(), std::size_t(agent_.dof()));
+    sample_writer_.write(message);
+    last_q_.assign(s.q.data(), s.q.data() + s.q.size());
+  }
+
+  void report(std::int32_t status, const std::string& message = {}) {
+    progress_writer_.write(
+        make_progress(session_.run_id, id(), agent_.step_index(), status, message, last_q_));
+    last_report_ = Clock::now();
+  }
+
+  // Moves everything that arrived into the agent's delay queues and the grant/stop state.
+  void pump() {
+    for (auto& in : inbound_)
+      in->reader.take([&](const wire::AgentSample& m) {
+        if (m.run_id != session_.run_id || m.robot != in->sender) return;
+        if (m.protocol_version != wire::kProtocolVersion)
+          throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) +
+                                      " speaks protocol " + std::to_string(m.protocol_version) +
+                                      ", this agent " + std::to_string(wire::kProtocolVersion)};
+        Sample s;
+        s.robot = m.robot;
+        s.step = m.step;
+        s.t = m.t;
+        s.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer, m.q._length);
+        s.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer, m.vhat._length);
+        agent_.receive(s);
+      });
+    grant_reader_.take([&](const wire::Grant& g) {
+      if (g.run_id == session_.run_id) granted_ = std::max<std::int64_t>(granted_, g.until_step);
+    });
+    check_stop();
+  }
+
+  void check_stop() {
+    if (stop_requested.load()) throw Stopped{kInterrupted, who() + ": interrupted"};
+    stop_reader_.take([&](const wire::Stop& stop) {
+      if (stop.run_id != session_.run_id) return;
+      const std::string text = stop.reason_text ? stop.reason_text : "";
+      if (stop.reason == wire::kStopHorizon && agent_.step_index() >= scenario_.steps) return;
+      throw Stopped{kStoppedByClock, who() + ": stopped by the clock: " + text};
+    });
+  }
+
+  void compute() {
+    const std::int64_t K = scenario_.steps;
+    auto last_step = Clock::now();
+    bool final_recorded = false;
+    std::vector<std::intptr_t> triggered;
+    bool initial_sent = false;
+    while (!final_recorded) {
+      pump();
+      if (!initial_sent && granted_ > 0) {
+        publish_sample();  // sample 0: every robot of the run has matched every other
+        initial_sent = true;
+      }
+      const std::int64_t k = agent_.step_index();
+      if (initial_sent && agent_.ready() && (k == K || k < granted_)) {
+        if (k == K) {
+          csv_.write(agent_.record());
+          final_recorded = true;
+        } else {
+          const AgentRecord& record = agent_.step();
+          if (is_output_step(scenario_, record.step)) csv_.write(record);
+          publish_sample();
+          const std::int64_t done = agent_.step_index();
+          if (done % report_every_ == 0 || done == granted_ || done == K)
+            report(wire::kProgressRunning);
+        }
+        last_step = Clock::now();
+        if (Clock::now() - last_report_ > options_.timeouts.heartbeat)
+          report(wire::kProgressRunning);
+        continue;
+      }
+      if (Clock::now() - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
+      if (Clock::now() - last_step > options_.timeouts.stall)
+        throw Stopped{kFailure, stall_reason()};
+      waitset_.wait(50ms, triggered);
+    }
+  }
+
+  std::string stall_reason() const {
+    const std::int64_t k = agent_.step_index();
+    std::string reason = who() + ": no progress for " +
+                         std::to_string(options_.timeouts.stall.count() / 1000.0) + " s at step " +
+                         std::to_string(k) + ": ";
+    if (k < scenario_.steps && k >= granted_)
+      return reason + "waiting for a grant beyond step " + std::to_string(granted_);
+    for (int sender : agent_.in_neighbours()) {
+      const DelayQueue& queue = agent_.queue(sender);
+      if (!queue.ready_for(k))
+        return reason + "waiting for sample " + std::to_string(queue.newest_needed(k)) +
+               " of robot " + std::to_string(sender) + " (newest " +
+               std::to_string(queue.newest()) + ")";
+    }
+    return reason + "waiting";
+  }
+
+  void finish(const std::string& failure, int code) {
+    try {
+      csv_.close();
+      write_robot_metrics(options_.out_dir, scenario_, id(), agent_.metrics(), agent_.step_index(),
+                          failure);
+    } catch (const std::exception& e) {
+      std::cerr << "consensus-agent: " << who() << ": " << e.what() << "\n";
+    }
+    if (!failure.empty()) std::cerr << "consensus-agent: " << failure << "\n";
+    try {
+      report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
+      // Everything written must reach the neighbours and the clock before this process leaves.
+      dds::wait_for_acks(sample_writer_, 5s);
+      dds::wait_for_acks(progress_writer_, 5s);
+    } catch (const std::exception& e) {
+      std::cerr << "consensus-agent: " << who() << ": while finishing: " << e.what() << "\n";
+    }
+  }
+
+  /// The sample stream of one in-neighbour.
+  struct Inbound {
+    Inbound(Session& session, int from, const dds::Qos& qos)
+        : sender(from),
+          topic(session.participant, Session::sample_topic_name(from)),
+          reader(session.participant, topic, qos),
+          ready(reader) {}
+    int sender;
+    dds::Topic<wire::AgentSample> topic;
+    dds::Reader<wire::AgentSample> reader;
+    dds::ReadCondition ready;
+  };
+
+  const AgentOptions& options_;
+  const Scenario& scenario_;
+  Agent agent_;
+  std::int64_t window_;
+  Session session_;
+  dds::Qos sample_qos_, control_qos_;
+  dds::Topic<wire::AgentSample> own_topic_;
+  dds::Writer<wire::AgentSample> sample_writer_;
+  dds::Writer<wire::Hello> hello_writer_;
+  dds::Writer<wire::Progress> progress_writer_;
+  std::vector<std::unique_ptr<Inbound>> inbound_;
+  std::uint32_t out_degree_ = 0;
+  dds::Reader<wire::Grant> grant_reader_;
+  dds::Reader<wire::Stop> stop_reader_;
+  dds::ReadCondition grant_ready_, stop_ready_;
+  dds::WaitSet waitset_;
+  RobotCsvWriter csv_;
+  std::int64_t granted_ = 0;
+  std::int64_t report_every_ = 1;
+  std::vector<double> last_q_;
+  Clock::time_point last_report_ = Clock::now();
+};
+
+}  // namespace
+
+int run_agent(const AgentOptions& options) {
+  install_stop_signals();
+  std::optional<Scenario> scenario;
+  try {
+    scenario = load_scenario_file(options.scenario_file);
+    scenario->robot_index(options.robot);
+  } catch (const std::exception& e) {
+    std::cerr << "consensus-agent: " << e.what() << "\n";
+    return kBadInput;
+  }
+  try {
+    AgentProcess process(options, *scenario);
+    return process.run();
+  } catch (const std::exception& e) {
+    std::cerr << "consensus-agent: robot " << options.robot << ": " << e.what() << "\n";
+    return kFailure;
+  }
+}
+
+}  // namespace consensus::runtime

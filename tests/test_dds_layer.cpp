@@ -1,0 +1,564 @@
+// Tests of the DDS layer (agent/dds). Every domain is created from a generated loopback config
+// with a Tag unique to the test, never from CYCLONEDDS_URI; ExternalDomainId lets several
+// domains of this one process talk over loopback UDP as separate processes would. Every wait
+// is bounded (a few seconds at most), so no test can hang.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <regex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "consensus/dds/dds.hpp"
+
+// The layer's public headers (and the generated wire header) must not drag dds.h in.
+#ifdef DDS_H
+#error "consensus/dds public headers include dds/dds.h"
+#endif
+
+namespace {
+
+namespace cdds = consensus::dds;
+namespace wire = consensus::dds::wire;
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+
+constexpr auto kMatchTimeout = 5s;
+
+// pid + counter: unique across concurrent test processes and across tests (and --gtest_repeat)
+// of this one, and short enough for the 64-character tag limit.
+std::string unique_tag() {
+  static int counter = 0;
+  return "test_dds_" + std::to_string(::getpid()) + "_" + std::to_string(++counter);
+}
+
+// Network domain id shared by the in-process domains; derived from the pid so concurrent test
+// processes (ctest -j) and other users of the machine rarely share ports.
+std::uint32_t external_domain_id() { return 20 + static_cast<std::uint32_t>(::getpid()) % 200; }
+
+std::string loopback_xml(const std::string& tag) {
+  cdds::NetworkConfig c;  // lo, peer 127.0.0.1
+  c.tag = tag;
+  c.max_participant_index = 16;
+  c.external_domain_id = external_domain_id();
+  return cdds::cyclone_xml(c);
+}
+
+// One "process": a domain (local id unique in this process) and a participant in it.
+struct Node {
+  Node(std::uint32_t local_id, const std::string& xml)
+      : domain(local_id, xml), participant(domain) {}
+  cdds::Domain domain;
+  cdds::Participant participant;
+};
+
+struct ReceivedSample {
+  std::int32_t robot;
+  std::int64_t step;
+  double t;
+  std::vector<double> q, vhat, qdot_r;
+  std::uint64_t instance;
+};
+
+// Takes samples until `count` have arrived or the deadline passes.
+std::vector<ReceivedSample> receive(cdds::Participant& p, cdds::Reader<wire::AgentSample>& r,
+                                    std::size_t count, std::chrono::nanoseconds timeout) {
+  cdds::WaitSet ws(p);
+  cdds::ReadCondition rc(r);
+  ws.attach(rc, 1);
+  std::vector<ReceivedSample> got;
+  const auto deadline = Clock::now() + timeout;
+  while (got.size() < count && ws.wait_until(deadline)) {
+    r.take([&](const wire::AgentSample& s, const cdds::SampleInfo& info) {
+      got.push_back({s.robot, s.step, s.t, wire::to_vector(s.q), wire::to_vector(s.vhat),
+                     wire::to_vector(s.qdot_r), info.instance_handle});
+    });
+  }
+  return got;
+}
+
+void write_sample(cdds::Writer<wire::AgentSample>& w, std::int32_t robot, std::int64_t step,
+                  const std::vector<double>& q, const std::vector<double>& vhat,
+                  const std::vector<double>& qdot_r) {
+  wire::AgentSample s = wire::make_agent_sample(42, robot, step, step * 1e-3, q.data(), vhat.data(),
+                                                qdot_r.data(), q.size());
+  s.vhat = wire::borrow(vhat);  // lengths may differ from q in these tests
+  s.qdot_r = wire::borrow(qdot_r);
+  w.write(s);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Config generation
+
+TEST(DdsConfig, DefaultIsLoopbackUnicastOnly) {
+  cdds::NetworkConfig c;
+  c.tag = "run_1-A";
+  const std::string xml = cdds::cyclone_xml(c);
+  EXPECT_NE(xml.find("<NetworkInterface name=\"lo\" multicast=\"false\"/>"), std::string::npos);
+  EXPECT_NE(xml.find("<AllowMulticast>false</AllowMulticast>"), std::string::npos);
+  EXPECT_NE(xml.find("<ParticipantIndex>auto</ParticipantIndex>"), std::string::npos);
+  EXPECT_NE(xml.find("<MaxAutoParticipantIndex>16</MaxAutoParticipantIndex>"), std::string::npos);
+  EXPECT_NE(xml.find("<Peer address=\"127.0.0.1\"/>"), std::string::npos);
+  EXPECT_NE(xml.find("<Tag>run_1-A</Tag>"), std::string::npos);
+  EXPECT_NE(xml.find("<LeaseDuration>1000ms</LeaseDuration>"), std::string::npos);
+  EXPECT_NE(xml.find("<Domain id=\"any\">"), std::string::npos);
+  EXPECT_EQ(xml.find("ExternalDomainId"), std::string::npos);
+  EXPECT_EQ(xml.find("multicast=\"true\""), std::string::npos);
+  EXPECT_EQ(xml.find("<AllowMulticast>true"), std::string::npos);
+}
+
+TEST(DdsConfig, FieldsAreRendered) {
+  cdds::NetworkConfig c;
+  c.network_interface = "127.0.0.1";
+  c.peers = {"127.0.0.1", "10.23.0.2"};
+  c.max_participant_index = cdds::participant_index_for(7, 3);
+  c.lease_duration = 250ms;
+  c.external_domain_id = 7;
+  const std::string xml = cdds::cyclone_xml(c);
+  EXPECT_NE(xml.find("<NetworkInterface address=\"127.0.0.1\""), std::string::npos);
+  EXPECT_NE(xml.find("<Peer address=\"10.23.0.2\"/>"), std::string::npos);
+  EXPECT_NE(xml.find("<MaxAutoParticipantIndex>10</MaxAutoParticipantIndex>"), std::string::npos);
+  EXPECT_NE(xml.find("<LeaseDuration>250ms</LeaseDuration>"), std::string::npos);
+  EXPECT_NE(xml.find("<ExternalDomainId>7</ExternalDomainId>"), std::string::npos);
+  EXPECT_EQ(xml.find("<Tag>"), std::string::npos);  // empty tag: element omitted
+}
+
+TEST(DdsConfig, ValidationRejectsBadInput) {
+  auto rejects = [](auto mutate) {
+    cdds::NetworkConfig c;
+    mutate(c);
+    EXPECT_THROW(cdds::validate(c), std::invalid_argument);
+    EXPECT_THROW(cdds::cyclone_xml(c), std::invalid_argument);
+  };
+  rejects([](cdds::NetworkConfig& c) { c.network_interface = ""; });
+  rejects([](cdds::NetworkConfig& c) { c.network_interface = "lo\"/><x"; });
+  rejects([](cdds::NetworkConfig& c) { c.network_interface = "239.1.2.3"; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"224.0.0.1"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1", "239.255.0.1"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"255.255.255.255"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"localhost"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.256"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1:7410"}; });
+  rejects([](cdds::NetworkConfig& c) { c.tag = "has space"; });
+  rejects([](cdds::NetworkConfig& c) { c.tag = "x<y"; });
+  rejects([](cdds::NetworkConfig& c) { c.tag = "${HOME}"; });
+  rejects([](cdds::NetworkConfig& c) { c.tag = std::string(65, 'a'); });
+  rejects([](cdds::NetworkConfig& c) { c.max_participant_index = 0; });
+  rejects([](cdds::NetworkConfig& c) { c.max_participant_index = 120; });
+  rejects([](cdds::NetworkConfig& c) { c.lease_duration = 0ms; });
+  rejects([](cdds::NetworkConfig& c) { c.external_domain_id = 231; });
+
+  cdds::NetworkConfig ok;
+  ok.peers = {"223.255.255.255", "240.0.0.1", "127.0.0.1"};  // just outside 224.0.0.0/4
+  ok.tag = "Az09_-";
+  EXPECT_NO_THROW(cdds::validate(ok));
+  EXPECT_TRUE(cdds::is_ipv4_multicast("224.0.0.0"));
+  EXPECT_TRUE(cdds::is_ipv4_multicast("239.255.255.255"));
+  EXPECT_FALSE(cdds::is_ipv4_multicast("223.255.255.255"));
+  EXPECT_FALSE(cdds::is_ipv4_multicast("240.0.0.0"));
+  EXPECT_THROW(cdds::participant_index_for(0), std::invalid_argument);
+  EXPECT_EQ(cdds::participant_index_for(7), 11);
+}
+
+TEST(DdsConfig, GeneratedConfigIsAcceptedAndEnvironmentIgnored) {
+  // A broken CYCLONEDDS_URI must not matter: the domain is created from the explicit config.
+  const char* old = std::getenv("CYCLONEDDS_URI");
+  const std::optional<std::string> saved = old ? std::optional<std::string>(old) : std::nullopt;
+  ::setenv("CYCLONEDDS_URI", "file:///nonexistent/cyclonedds.xml", 1);
+  std::optional<Node> node;
+  EXPECT_NO_THROW(node.emplace(1, loopback_xml(unique_tag())));
+  node.reset();
+  if (saved) {
+    ::setenv("CYCLONEDDS_URI", saved->c_str(), 1);
+  } else {
+    ::unsetenv("CYCLONEDDS_URI");
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Errors
+
+TEST(DdsLayer, InvalidOperationThrowsErrorWithReturnCode) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml);
+  try {
+    cdds::Domain again(1, xml);  // a domain id exists once per process
+    FAIL() << "second dds_create_domain succeeded";
+  } catch (const cdds::Error& e) {
+    EXPECT_EQ(e.code(), cdds::retcode::kPreconditionNotMet);
+    EXPECT_EQ(e.code_text(), cdds::retcode_text(cdds::retcode::kPreconditionNotMet));
+    EXPECT_NE(e.operation().find("dds_create_domain"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find(e.code_text()), std::string::npos);
+  }
+  try {
+    cdds::Topic<wire::Grant> bad(a.participant, "no-dashes-allowed");
+    FAIL() << "invalid topic name accepted";
+  } catch (const cdds::Error& e) {
+    EXPECT_EQ(e.code(), cdds::retcode::kBadParameter);
+    EXPECT_NE(e.operation().find("no-dashes-allowed"), std::string::npos);
+  }
+  EXPECT_THROW(cdds::Domain(2, ""), cdds::Error);  // empty config would mean Cyclone defaults
+
+  cdds::Domain moved_from = std::move(a.domain);
+  EXPECT_FALSE(a.domain);
+  EXPECT_THROW(cdds::Participant{a.domain}, cdds::Error);  // never an implicit default domain
+}
+
+// ---------------------------------------------------------------------------------------------
+// Data exchange
+
+TEST(DdsLayer, TwoParticipantsExchangeSequencesIntact) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
+  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
+  const cdds::Qos qos = cdds::qos::sample_stream_lossless(64);
+  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
+  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+  EXPECT_EQ(cdds::publication_matched(w).current_count, 1u);
+
+  const std::vector<double> q2{0.9, -0.5}, v2{1e-300, -0.0}, r2{10.2, -7.8};
+  const std::vector<double> q3{0.1, 0.2, 0.3}, v3{-1.5, 2.5, 3.25}, r3{4.0, 5.0, 6.0};
+  write_sample(w, 3, 1, q2, v2, r2);
+  write_sample(w, 3, 2, q3, v3, r3);
+  EXPECT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
+
+  const auto got = receive(b.participant, r, 2, kMatchTimeout);
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].robot, 3);
+  EXPECT_EQ(got[0].step, 1);
+  EXPECT_EQ(got[0].t, 1 * 1e-3);
+  EXPECT_EQ(got[0].q, q2);
+  EXPECT_EQ(got[0].vhat, v2);
+  EXPECT_TRUE(std::signbit(got[0].vhat[1]));  // bit-exact, even -0.0
+  EXPECT_EQ(got[0].qdot_r, r2);
+  EXPECT_EQ(got[1].step, 2);
+  EXPECT_EQ(got[1].q, q3);
+  EXPECT_EQ(got[1].vhat, v3);
+  EXPECT_EQ(got[1].qdot_r, r3);
+}
+
+void expect_stream_lossless_in_order(const cdds::Qos& qos, bool concurrent) {
+  constexpr int kCount = 1000;
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
+  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
+  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
+  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+
+  std::exception_ptr writer_error;
+  auto write_all = [&] {
+    try {
+      const std::vector<double> q{0.0, 0.0};
+      for (int k = 0; k < kCount; ++k) {
+        const std::vector<double> qk{double(k), -double(k)};
+        write_sample(w, 5, k, qk, q, q);
+      }
+    } catch (...) {
+      writer_error = std::current_exception();
+    }
+  };
+  std::thread writer;
+  if (concurrent) {
+    writer = std::thread(write_all);  // back pressure: the reader drains while it writes
+  } else {
+    write_all();
+    EXPECT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
+  }
+  const auto got = receive(b.participant, r, kCount, 20s);
+  if (writer.joinable()) writer.join();
+  if (writer_error) std::rethrow_exception(writer_error);
+
+  ASSERT_EQ(got.size(), std::size_t(kCount));
+  for (int k = 0; k < kCount; ++k) {
+    ASSERT_EQ(got[k].step, k);
+    ASSERT_EQ(got[k].q[0], double(k));
+  }
+  EXPECT_EQ(cdds::sample_lost(r).total_count, 0u);
+}
+
+TEST(DdsLayer, KeepAllWithBackPressureDelivers1000InOrder) {
+  // Per-robot bound far below the sample count: only back pressure can avoid losses.
+  expect_stream_lossless_in_order(cdds::qos::sample_stream_lossless(16), true);
+}
+
+TEST(DdsLayer, DeepKeepLastDelivers1000InOrder) {
+  // Everything is written before the reader takes anything: the history must hold it all.
+  expect_stream_lossless_in_order(cdds::qos::sample_stream(1000), false);
+}
+
+TEST(DdsLayer, KeySeparatesRobots) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
+  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
+  const cdds::Qos qos = cdds::qos::sample_stream(1);  // depth 1 *per robot*
+  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
+  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+
+  const std::vector<double> z{0.0, 0.0};
+  for (int k = 0; k < 5; ++k) {
+    write_sample(w, 1, k, {1.0, double(k)}, z, z);
+    write_sample(w, 2, k, {2.0, double(k)}, z, z);
+  }
+  ASSERT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
+  std::this_thread::sleep_for(100ms);  // acked samples are in the reader cache; margin anyway
+
+  // Without the key, robot 2's last write would have replaced robot 1's in a depth-1 history.
+  std::map<std::int32_t, ReceivedSample> last;
+  std::size_t n = 0;
+  const auto got = receive(b.participant, r, 2, kMatchTimeout);
+  for (const auto& s : got) {
+    last[s.robot] = s;
+    ++n;
+  }
+  EXPECT_EQ(n, 2u);
+  ASSERT_EQ(last.size(), 2u);
+  EXPECT_EQ(last[1].step, 4);
+  EXPECT_EQ(last[1].q[0], 1.0);
+  EXPECT_EQ(last[2].step, 4);
+  EXPECT_EQ(last[2].q[0], 2.0);
+  EXPECT_NE(last[1].instance, last[2].instance);
+}
+
+TEST(DdsLayer, DifferentTagDoesNotSeeData) {
+  const std::string tag = unique_tag();
+  const std::string xml = loopback_xml(tag);
+  const std::string other_xml = loopback_xml(tag + "_other");
+  Node a(1, xml), same(2, xml), other(3, other_xml);
+  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
+  cdds::Topic<wire::AgentSample> ts(same.participant, wire::kAgentSampleTopic);
+  cdds::Topic<wire::AgentSample> to(other.participant, wire::kAgentSampleTopic);
+  const cdds::Qos qos = cdds::qos::sample_stream_lossless(64);
+  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
+  cdds::Reader<wire::AgentSample> r_same(same.participant, ts, qos);
+  cdds::Reader<wire::AgentSample> r_other(other.participant, to, qos);
+
+  // Positive control: the same-tag reader matches and receives.
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r_same, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  const std::vector<double> z{0.0, 0.0};
+  for (int k = 0; k < 5; ++k) write_sample(w, 1, k, z, z, z);
+  ASSERT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
+  EXPECT_EQ(receive(same.participant, r_same, 5, kMatchTimeout).size(), 5u);
+
+  // The other tag never matches and gets nothing, although it has had as long as the control.
+  EXPECT_FALSE(cdds::wait_for_subscription_matched(r_other, 1, 1s));
+  EXPECT_EQ(cdds::subscription_matched(r_other).total_count, 0u);
+  EXPECT_EQ(cdds::publication_matched(w).current_count, 1u);
+  EXPECT_TRUE(receive(other.participant, r_other, 1, 300ms).empty());
+}
+
+TEST(DdsLayer, ControlProfileDeliversToLateJoinersWithStrings) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::Hello> ta(a.participant, wire::kHelloTopic);
+  cdds::Topic<wire::Hello> tb(b.participant, wire::kHelloTopic);
+  const cdds::Qos qos = cdds::qos::control();
+  cdds::Writer<wire::Hello> w(a.participant, ta, qos);
+
+  const std::string hash = "sha256:0123456789abcdef";
+  for (bool ready : {false, true}) {  // KEEP_LAST(1): only the latest state per robot survives
+    wire::Hello h{};
+    h.robot = 4;
+    h.protocol_version = wire::kProtocolVersion;
+    h.run_id = 0xfeedbeefcafe1234ull;
+    h.dof = 2;
+    h.scenario_hash = wire::borrow(hash);
+    h.ready = ready;
+    w.write(h);
+  }
+  // Reader created after the writes: transient-local hands it the stored Hello.
+  cdds::Reader<wire::Hello> r(b.participant, tb, qos);
+  cdds::WaitSet ws(b.participant);
+  cdds::ReadCondition rc(r);
+  ws.attach(rc, 7);
+  std::vector<std::intptr_t> triggered;
+  std::vector<std::pair<std::string, bool>> got;
+  const auto deadline = Clock::now() + kMatchTimeout;
+  while (got.empty() && ws.wait_until(deadline, triggered)) {
+    EXPECT_EQ(triggered, std::vector<std::intptr_t>{7});
+    r.take([&](const wire::Hello& h) {
+      EXPECT_EQ(h.robot, 4);
+      EXPECT_EQ(h.run_id, 0xfeedbeefcafe1234ull);
+      EXPECT_EQ(h.protocol_version, wire::kProtocolVersion);
+      got.emplace_back(h.scenario_hash, h.ready);
+    });
+  }
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].first, hash);
+  EXPECT_TRUE(got[0].second);
+}
+
+TEST(DdsLayer, ExceptionInTakeCallbackPropagates) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
+  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
+  const cdds::Qos qos = cdds::qos::sample_stream_lossless(64);
+  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
+  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  const std::vector<double> z{0.0, 0.0};
+  for (int k = 0; k < 4; ++k) write_sample(w, 1, k, z, z, z);
+  ASSERT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
+  std::this_thread::sleep_for(100ms);
+
+  // Take one at a time: the loan of the throwing call is returned and the reader stays usable.
+  EXPECT_THROW(r.take([](const wire::AgentSample&) { throw std::runtime_error("boom"); }, 1),
+               std::runtime_error);
+  const auto rest = receive(b.participant, r, 3, kMatchTimeout);
+  ASSERT_EQ(rest.size(), 3u);
+  EXPECT_EQ(rest[0].step, 1);
+  EXPECT_EQ(rest[2].step, 3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Waiting and status
+
+TEST(DdsLayer, WaitSetTimesOutCleanly) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml);
+  cdds::Topic<wire::Grant> t(a.participant, wire::kGrantTopic);
+  cdds::Reader<wire::Grant> r(a.participant, t, cdds::qos::control());
+  cdds::WaitSet ws(a.participant);
+  cdds::ReadCondition rc(r);
+  ws.attach(rc, 1);
+
+  auto start = Clock::now();
+  EXPECT_FALSE(ws.wait(300ms));
+  auto elapsed = Clock::now() - start;
+  EXPECT_GE(elapsed, 250ms);
+  EXPECT_LT(elapsed, 2s);
+
+  std::vector<std::intptr_t> triggered{99};
+  start = Clock::now();
+  EXPECT_FALSE(ws.wait_until(start + 200ms, triggered));
+  EXPECT_TRUE(triggered.empty());
+  EXPECT_LT(Clock::now() - start, 2s);
+  EXPECT_FALSE(ws.wait(-5s));  // a deadline in the past polls once
+
+  // A guard condition wakes the wait at once (shutdown path).
+  cdds::GuardCondition gc(a.participant);
+  ws.attach(gc, 2);
+  std::thread waker([&] {
+    std::this_thread::sleep_for(50ms);
+    gc.set();
+  });
+  start = Clock::now();
+  EXPECT_TRUE(ws.wait(5s, triggered));
+  waker.join();
+  EXPECT_LT(Clock::now() - start, 2s);
+  EXPECT_EQ(triggered, std::vector<std::intptr_t>{2});
+  EXPECT_TRUE(gc.take());
+  EXPECT_FALSE(gc.take());
+  ws.detach(gc);
+  EXPECT_FALSE(ws.wait(10ms));
+}
+
+TEST(DdsLayer, LivelinessAndMatchDropWhenWriterGoes) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::Progress> ta(a.participant, wire::kProgressTopic);
+  cdds::Topic<wire::Progress> tb(b.participant, wire::kProgressTopic);
+  const cdds::Qos qos = cdds::qos::control(200ms);
+  std::optional<cdds::Writer<wire::Progress>> w;
+  w.emplace(a.participant, ta, qos);
+  cdds::Reader<wire::Progress> r(b.participant, tb, qos);
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+
+  const std::string msg;
+  wire::Progress p{};
+  p.robot = 2;
+  p.completed_step = 10;
+  p.status = wire::kProgressRunning;
+  p.message = wire::borrow(msg);
+  w->write(p);  // automatic liveliness: the writer is alive from its first write/match on
+  ASSERT_TRUE(cdds::wait_for_acks(*w, kMatchTimeout));
+  const auto deadline = Clock::now() + kMatchTimeout;
+  while (cdds::liveliness_changed(r).alive_count < 1 && Clock::now() < deadline) {
+    std::this_thread::sleep_for(5ms);
+  }
+  EXPECT_EQ(cdds::liveliness_changed(r).alive_count, 1u);
+  EXPECT_EQ(cdds::requested_incompatible_qos(r).total_count, 0u);
+  EXPECT_EQ(cdds::offered_incompatible_qos(*w).total_count, 0u);
+
+  w.reset();  // clean delete: seen within milliseconds (a crash would take one lease)
+  const auto deadline2 = Clock::now() + 3s;
+  while (cdds::subscription_matched(r).current_count > 0 && Clock::now() < deadline2) {
+    std::this_thread::sleep_for(5ms);
+  }
+  EXPECT_EQ(cdds::subscription_matched(r).current_count, 0u);
+  EXPECT_EQ(cdds::liveliness_changed(r).alive_count, 0u);
+}
+
+TEST(DdsLayer, MoveTransfersOwnership) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node a(1, xml);
+  cdds::Topic<wire::Stop> t(a.participant, wire::kStopTopic);
+  cdds::Writer<wire::Stop> w1(a.participant, t, cdds::qos::control());
+  const cdds::Handle h = w1.handle();
+  cdds::Writer<wire::Stop> w2(std::move(w1));
+  EXPECT_FALSE(w1);
+  EXPECT_EQ(w2.handle(), h);
+  const std::string text = "horizon";
+  wire::Stop s{};
+  s.reason = wire::kStopHorizon;
+  s.reason_text = wire::borrow(text);
+  EXPECT_NO_THROW(w2.write(s));
+  cdds::Qos q1 = cdds::qos::sample_stream(4);
+  cdds::Qos q2 = q1;  // deep copy
+  cdds::Qos q3 = std::move(q1);
+  EXPECT_NE(q2.get(), q3.get());
+  EXPECT_NE(q1.get(), nullptr);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Project rule: only agent/dds/src includes dds.h.
+
+TEST(DdsLayer, OnlyTheDdsLayerIncludesDdsH) {
+  namespace fs = std::filesystem;
+  const fs::path root = CONSENSUS_SOURCE_DIR;
+  const fs::path allowed = root / "agent" / "dds" / "src";
+  const std::regex include_dds(R"(^\s*#\s*include\s*[<"]dds/dds\.h[>"])");
+  std::vector<std::string> offenders;
+  for (const char* top : {"agent", "plant", "tools", "launch", "tests", "bench", "idl"}) {
+    const fs::path dir = root / top;
+    if (!fs::is_directory(dir)) continue;
+    for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+      if (!entry.is_regular_file()) continue;
+      const std::string ext = entry.path().extension().string();
+      if (ext != ".hpp" && ext != ".cpp" && ext != ".h" && ext != ".c" && ext != ".cc") continue;
+      const auto rel = entry.path().lexically_relative(allowed);
+      if (!rel.empty() && rel.native().rfind("..", 0) != 0) continue;  // inside agent/dds/src
+      std::ifstream in(entry.path());
+      for (std::string line; std::getline(in, line);) {
+        if (std::regex_search(line, include_dds)) offenders.push_back(entry.path().string());
+      }
+    }
+  }
+  std::string list;
+  for (const auto& f : offenders) list += "\n  " + f;
+  EXPECT_TRUE(offenders.empty()) << "dds.h included outside agent/dds/src:" << list;
+}
+
+}  // namespace

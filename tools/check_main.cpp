@@ -1,0 +1,23 @@
+// consensus-check SCENARIO: pre-flight report (graph, theorem, initial conditions, step).
+// Exit status: 0 ok or warnings only, 1 errors, 2 the scenario does not load.
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "consensus/preflight.hpp"
+#include "consensus/scenario.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"Checks a scenario against the assumptions of the paper's theorems."};
+  std::string scenario_path;
+  app.add_option("scenario", scenario_path, "Scenario YAML file")->required();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path);
+    const consensus::PreflightReport report = consensus::preflight(scenario);
+    std::cout << consensus::format_report(report);
+    return report.ok() ? 0 : 1;
+  } catch (const consensus::ScenarioError& e) {
+    std::cerr << "consensus-check: " << e.what() << "\n";
+    return 2;
+  }
+}
