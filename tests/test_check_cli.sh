@@ -30,9 +30,13 @@ for t in 0.02 1; do
 done
 
 # Short scenarios: case 1 with delays (error), and with xhat0 != q0 for robot 5 (warning).
-short() { sed -e 's/^  horizon: 20.0/  horizon: 0.1/' -e 's/^  checkpoints: .*/  checkpoints: []/' "$@"; }
-short -e 's/^  delay: 0.0$/  delay: 0.02/' "$scenarios/paper-case1.yaml" >"$work/delays.yaml"
-short -e 's/^    q0: \[0.5, 0.8\]$/&\n    xhat0: [0.6, 0.8]/' "$scenarios/paper-case1.yaml" >"$work/c1.yaml"
+short() {
+  sed -e 's/^  horizon: 20.0/  horizon: 0.1/' -e 's/^  checkpoints: .*/  checkpoints: []/' \
+    -e "$1" "$scenarios/paper-case1.yaml"
+}
+short 's/^  delay: 0.0$/  delay: 0.02/' >"$work/delays.yaml"
+short 's/^    q0: \[0.5, 0.8\]$/&\n    xhat0: [0.6, 0.8]/' >"$work/c1.yaml"
+grep -q "delay: 0.02" "$work/delays.yaml" && grep -q "xhat0" "$work/c1.yaml" || fail "sed edits"
 printf 'name: x\nbogus: 1\n' >"$work/bad.yaml"
 
 run 1 "$work/out" "$work/err" "$check" "$work/delays.yaml"

@@ -56,8 +56,13 @@ class AgentProcess {
       waitset_.attach(in->ready, 10 + sender);
       inbound_.push_back(std::move(in));
     }
+    std::int64_t smallest_out_delay = kMaxBatch;
     for (const EdgeSpec& edge : scenario.edges)
-      if (edge.from == options.robot) ++out_degree_;
+      if (edge.from == options.robot) {
+        ++out_degree_;
+        smallest_out_delay = std::min(smallest_out_delay, edge.delay_steps);
+      }
+    batch_ = std::int32_t(std::clamp<std::int64_t>(smallest_out_delay, 1, kMaxBatch));
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
   }
 
@@ -124,13 +129,32 @@ class AgentProcess {
     }
   }
 
+  // Samples are sent in batches of up to batch_ steps, never more than the smallest delay of
+  // this robot's out-edges: a receiver then never waits for a sample still held here, and
+  // everything pending is flushed before this agent waits for anything (no deadlock).
   void publish_sample() {
     const Sample s = agent_.sample();
-    const wire::AgentSample message =
-        wire::make_agent_sample(session_.run_id, id(), s.step, s.t, s.q.data(), s.vhat.data(),
-                                s.qdot_r.data(), std::size_t(agent_.dof()));
-    sample_writer_.write(message);
+    if (pending_count_ == 0) pending_first_ = s.step;
+    pending_q_.insert(pending_q_.end(), s.q.data(), s.q.data() + s.q.size());
+    pending_vhat_.insert(pending_vhat_.end(), s.vhat.data(), s.vhat.data() + s.vhat.size());
+    pending_qdot_r_.insert(pending_qdot_r_.end(), s.qdot_r.data(),
+                           s.qdot_r.data() + s.qdot_r.size());
+    ++pending_count_;
     last_q_.assign(s.q.data(), s.q.data() + s.q.size());
+    if (pending_count_ >= batch_) flush();
+  }
+
+  void flush() {
+    if (pending_count_ == 0) return;
+    const wire::AgentSample message = wire::make_agent_sample(
+        session_.run_id, id(), pending_first_, double(pending_first_) * scenario_.step,
+        pending_q_.data(), pending_vhat_.data(), pending_qdot_r_.data(), std::size_t(agent_.dof()),
+        pending_count_);
+    sample_writer_.write(message);
+    pending_count_ = 0;
+    pending_q_.clear();
+    pending_vhat_.clear();
+    pending_qdot_r_.clear();
   }
 
   void report(std::int32_t status, const std::string& message = {}) {
@@ -148,13 +172,20 @@ class AgentProcess {
           throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) +
                                       " speaks protocol " + std::to_string(m.protocol_version) +
                                       ", this agent " + std::to_string(wire::kProtocolVersion)};
-        Sample s;
-        s.robot = m.robot;
-        s.step = m.step;
-        s.t = m.t;
-        s.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer, m.q._length);
-        s.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer, m.vhat._length);
-        agent_.receive(s);
+        const std::uint32_t dof = std::uint32_t(agent_.dof());
+        if (m.count < 1 || m.q._length != std::uint32_t(m.count) * dof ||
+            m.vhat._length != std::uint32_t(m.count) * dof)
+          throw Stopped{kFailure, who() + ": malformed sample message from robot " +
+                                      std::to_string(m.robot) + " at step " +
+                                      std::to_string(m.step)};
+        for (std::int32_t i = 0; i < m.count; ++i) {
+          incoming_.robot = m.robot;
+          incoming_.step = m.step + i;
+          incoming_.t = double(incoming_.step) * scenario_.step;
+          incoming_.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer + i * dof, dof);
+          incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer + i * dof, dof);
+          agent_.receive(incoming_);
+        }
       });
     grant_reader_.take([&](const wire::Grant& g) {
       if (g.run_id == session_.run_id) granted_ = std::max<std::int64_t>(granted_, g.until_step);
@@ -178,10 +209,18 @@ class AgentProcess {
     bool final_recorded = false;
     std::vector<std::intptr_t> triggered;
     bool initial_sent = false;
+    std::int64_t unpumped = 0;
     while (!final_recorded) {
-      pump();
+      // While the agent can run freely, the readers are drained every few steps only: each
+      // take costs a few microseconds, a step about one.
+      const bool can_run = initial_sent && agent_.step_index() < granted_ && agent_.ready();
+      if (!can_run || ++unpumped >= kPumpEvery) {
+        pump();
+        unpumped = 0;
+      }
       if (!initial_sent && granted_ > 0) {
         publish_sample();  // sample 0: every robot of the run has matched every other
+        flush();
         initial_sent = true;
       }
       const std::int64_t k = agent_.step_index();
@@ -202,6 +241,7 @@ class AgentProcess {
           report(wire::kProgressRunning);
         continue;
       }
+      flush();  // about to wait: neighbours must hold everything computed so far
       if (Clock::now() - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
       if (Clock::now() - last_step > options_.timeouts.stall)
         throw Stopped{kFailure, stall_reason()};
@@ -236,6 +276,7 @@ class AgentProcess {
     }
     if (!failure.empty()) std::cerr << "consensus-agent: " << failure << "\n";
     try {
+      flush();
       report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
       // Everything written must reach the neighbours and the clock before this process leaves.
       dds::wait_for_acks(sample_writer_, 5s);
@@ -278,6 +319,13 @@ class AgentProcess {
   std::int64_t granted_ = 0;
   std::int64_t report_every_ = 1;
   std::vector<double> last_q_;
+  static constexpr std::int64_t kMaxBatch = 64;  ///< keeps one message a few kB
+  static constexpr std::int64_t kPumpEvery = 16;
+  std::int32_t batch_ = 1;
+  std::int32_t pending_count_ = 0;
+  std::int64_t pending_first_ = 0;
+  std::vector<double> pending_q_, pending_vhat_, pending_qdot_r_;
+  Sample incoming_;
   Clock::time_point last_report_ = Clock::now();
 };
 

@@ -134,6 +134,11 @@ class ClockMaster {
     }
     started_ = Clock::now();
     last_print_ = started_;
+    if (!options_.quiet)
+      std::cout
+          << "clock: " << robots_.size() << " robots ready after "
+          << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
+          << " ms; window " << window_ << " steps" << std::endl;
     grant(std::min(window_, scenario_.steps));
   }
 
@@ -238,7 +243,7 @@ class ClockMaster {
   std::string hash_;
   std::map<int, RobotState> robots_;
   std::int64_t granted_ = 0;
-  Clock::time_point started_, last_print_;
+  Clock::time_point created_ = Clock::now(), started_, last_print_;
 };
 
 }  // namespace

@@ -57,19 +57,22 @@ inline std::vector<double> to_vector(const dds_sequence_double& s) {
   return std::vector<double>(s._buffer, s._buffer + s._length);
 }
 
-/// An AgentSample of protocol kProtocolVersion whose three sequences borrow `dof` doubles each.
+/// An AgentSample of protocol kProtocolVersion holding `count` consecutive samples from `step`
+/// on; its three sequences borrow `count * dof` doubles each.
 inline AgentSample make_agent_sample(std::uint64_t run_id, std::int32_t robot, std::int64_t step,
                                      double t, const double* q, const double* vhat,
-                                     const double* qdot_r, std::size_t dof) {
+                                     const double* qdot_r, std::size_t dof,
+                                     std::int32_t count = 1) {
   AgentSample s;
   s.robot = robot;
   s.protocol_version = kProtocolVersion;
   s.run_id = run_id;
   s.step = step;
   s.t = t;
-  s.q = borrow(q, dof);
-  s.vhat = borrow(vhat, dof);
-  s.qdot_r = borrow(qdot_r, dof);
+  s.count = count;
+  s.q = borrow(q, dof * std::size_t(count));
+  s.vhat = borrow(vhat, dof * std::size_t(count));
+  s.qdot_r = borrow(qdot_r, dof * std::size_t(count));
   return s;
 }
 
