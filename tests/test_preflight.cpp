@@ -171,8 +171,10 @@ TEST(Preflight, WithoutRetractionTheEigenFloorBoundsTheInertia) {
       replace_once(scenario_text("paper-case2-T0.02"), "  enabled: true", "  enabled: false"));
   EXPECT_DOUBLE_EQ(r.step.inertia_bound, 0.005);
   EXPECT_NEAR(r.step.fastest_mode, 3000.0, 1e-9);
-  expect_finding(r, check_code::kStepUnstable, Severity::Error,
+  // A worst case only (the floor is a last resort), so a warning rather than a refusal.
+  expect_finding(r, check_code::kStepUnstable, Severity::Warning,
                  "h_max = 2.785/|lambda| = 0.9283 ms");
+  EXPECT_TRUE(r.ok());
 }
 
 TEST(Preflight, C1ViolatedIsAWarning) {

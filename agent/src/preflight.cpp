@@ -164,9 +164,16 @@ PreflightReport preflight(const Scenario& s) {
   const StepEstimate& e = r.step;
   const std::string limit = "RK4 limit h_max = 2.785/|lambda| = " + ms(e.h_max) +
                             " for the fastest mode |lambda| ~ " + num(e.fastest_mode) + " 1/s";
-  if (s.step > e.h_max)
+  if (s.step > e.h_max && s.retraction.enabled)
     add(Severity::Error, check_code::kStepUnstable,
         "step h = " + ms(s.step) + " is above the " + limit + "; reduce h");
+  else if (s.step > e.h_max)
+    // Without the retraction only the eigenvalue floor bounds lambda_min(H_hat): a worst case
+    // that nominal runs never reach (SPEC 8.3: case 2 without safeguard converges at 1 ms).
+    add(Severity::Warning, check_code::kStepUnstable,
+        "step h = " + ms(s.step) + " is above the worst-case " + limit +
+            " (the retraction is off, so only the eigenvalue floor bounds the estimated "
+            "inertia); watch the transient");
   else if (s.step > e.h_max / 2)
     add(Severity::Warning, check_code::kStepMargin,
         "step h = " + ms(s.step) + " is above h_max/2 = " + ms(e.h_max / 2) + " (" + limit +

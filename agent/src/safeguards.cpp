@@ -47,7 +47,7 @@ bool apply_eigenvalue_floor(Eigen::Ref<Eigen::MatrixXd> H, double floor) {
 }
 
 Property1Set::Property1Set(const plant::PlanarArmModel& model, double lambda_lo, double lambda_hi)
-    : model_(&model), lambda_lo_(lambda_lo), lambda_hi_(lambda_hi), H_(model.dof(), model.dof()) {
+    : model_(model), lambda_lo_(lambda_lo), lambda_hi_(lambda_hi), H_(model.dof(), model.dof()) {
   if (!(lambda_lo > 0.0) || !(lambda_hi > lambda_lo))
     throw std::invalid_argument("Property1Set: need 0 < lambda_lo < lambda_hi");
   const int n = model.dof();
@@ -71,7 +71,7 @@ Property1Set::Property1Set(const plant::PlanarArmModel& model, double lambda_lo,
 double Property1Set::margin(const Eigen::Ref<const Eigen::VectorXd>& a) const {
   double worst = std::numeric_limits<double>::infinity();
   for (const auto& data : configurations_) {
-    plant::inertia(*model_, data, a, H_);
+    plant::inertia(model_, data, a, H_);
     double lo, hi;
     symmetric_extreme_eigenvalues(H_, lo, hi);
     worst = std::min({worst, lo - lambda_lo_, lambda_hi_ - hi});

@@ -1,4 +1,6 @@
 // consensus-sim SCENARIO [--out DIR]: the in-process reference simulator.
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <iostream>
@@ -48,13 +50,14 @@ int main(int argc, char** argv) {
     const auto parent = std::filesystem::path(out).parent_path();
     if (!parent.empty()) std::filesystem::create_directories(parent);
     consensus::RunFolder folder(out, overwrite);
+    const bool show_progress = !quiet && ::isatty(STDERR_FILENO);  // no \r litter in logs
     auto progress = [&](std::int64_t k) {
-      if (!quiet)
+      if (show_progress)
         std::cerr << "\r  t = " << double(k) * scenario.step << " / " << scenario.horizon() << " s"
                   << std::flush;
     };
     const auto outcome = consensus::simulate(scenario, folder.staging(), progress, 2000);
-    if (!quiet) std::cerr << "\r";
+    if (show_progress) std::cerr << "\r";
     consensus::write_run_metadata(folder.staging(), scenario, command_line);
     const auto summary = consensus::summarize_run(folder.staging(), scenario, outcome.failure);
     folder.commit();

@@ -40,7 +40,7 @@ class Property1Set {
   double lambda_hi() const { return lambda_hi_; }
 
  private:
-  const plant::PlanarArmModel* model_;
+  plant::PlanarArmModel model_;  // a copy: the set must not depend on its creator's lifetime
   double lambda_lo_, lambda_hi_;
   std::vector<plant::PlanarArmData> configurations_;
   mutable Eigen::MatrixXd H_;

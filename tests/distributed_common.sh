@@ -1,0 +1,92 @@
+# Helpers shared by the tests of the distributed runtime (tests/test_distributed_*.sh); sourced,
+# not run. Every test is called as
+#   test_distributed_X.sh CONSENSUS_SIM CONSENSUS_LAUNCH CONSENSUS_CLOCK CONSENSUS_AGENT SOURCE_DIR
+# DDS stays on loopback: the launcher generates loopback-only configs for local runs, and the
+# tests that start processes by hand write the same kind of config themselves.
+set -euo pipefail
+
+sim=$1
+launch=$2
+clock=$3
+agent=$4
+src=$5
+scenarios=$src/launch/scenarios
+
+# One work folder per test run; its path is in the command line of every process the test
+# starts (scenario copies, --out, --dds-config), which is how leftovers are found.
+work=$(mktemp -d /tmp/consensus-dist.XXXXXX)
+
+fail() {
+  echo "FAIL: $*" >&2
+  exit 1
+}
+
+now_ms() { date +%s%3N; }
+
+# Processes whose command line mentions the work folder (ours only: the path is unique).
+our_pids() { pgrep -f -- "$work" || true; }
+
+# Kills, by pid, whatever this test started and left running, then removes the work folder.
+# Tests that need more cleanup set extra_cleanup to a function name.
+extra_cleanup=
+cleanup() {
+  local status=$? pid
+  for pid in $(our_pids); do kill -9 "$pid" 2>/dev/null || true; done
+  if [[ -n $extra_cleanup ]]; then "$extra_cleanup" || true; fi
+  if [[ -n ${KEEP_WORK:-} ]]; then
+    echo "work folder kept (KEEP_WORK): $work" >&2
+  else
+    rm -rf "$work"
+  fi
+  exit "$status"
+}
+trap cleanup EXIT
+
+# shorten SOURCE DEST HORIZON CHECKPOINTS: a copy of a paper scenario with another horizon
+# (the checkpoints must lie inside it).
+shorten() {
+  local source=$1 dest=$2 horizon=$3 checkpoints=$4
+  sed -E -e "s/^  horizon: [0-9.]+/  horizon: $horizon/" \
+    -e "s/^  checkpoints: .*/  checkpoints: $checkpoints/" "$source" >"$dest"
+  grep -q "^  horizon: $horizon\$" "$dest" || fail "could not shorten $source"
+}
+
+# reference SCENARIO DIR: the in-process simulator's run folder, the ground truth.
+reference() {
+  timeout 120 "$sim" "$1" --out "$2" --quiet >"$2.log" 2>&1 ||
+    fail "consensus-sim $1 failed: $(tail -n 5 "$2.log")"
+}
+
+# distributed SCENARIO DIR [launcher options...]: one run of consensus-launch, which must succeed.
+# `timeout` bounds it; SIGTERM makes the launcher stop its children, the cleanup trap gets the
+# rest.
+distributed() {
+  local scenario=$1 dir=$2
+  shift 2
+  local status=0
+  timeout --kill-after=5 120 "$launch" "$scenario" --out "$dir" "$@" >"$dir.log" 2>&1 || status=$?
+  ((status == 0)) ||
+    fail "consensus-launch $(basename "$scenario") $* exited with $status:$(printf '\n')$(tail -n 15 "$dir.log")"
+}
+
+# same_csvs REFERENCE DIR WHAT: every robot_<id>.csv of the reference exists in DIR and is byte
+# for byte the same, and DIR has no other robot CSV.
+same_csvs() {
+  local ref=$1 dir=$2 what=$3 f count=0
+  for f in "$ref"/robot_*.csv; do
+    [[ -f $f ]] || fail "$what: the reference $ref has no robot CSV"
+    [[ -f $dir/${f##*/} ]] || fail "$what: ${f##*/} missing in $dir"
+    cmp "$f" "$dir/${f##*/}" >&2 || fail "$what: ${f##*/} differs from consensus-sim's"
+    count=$((count + 1))
+  done
+  local here
+  here=$(find "$dir" -maxdepth 1 -name 'robot_*.csv' | wc -l)
+  ((here == count)) || fail "$what: $dir has $here robot CSVs, the reference $count"
+  echo "  $what: $count CSVs identical to consensus-sim's"
+}
+
+# elapsed START_MS: seconds since START_MS, one decimal.
+elapsed() {
+  local ms=$(($(now_ms) - $1))
+  printf '%d.%01d' $((ms / 1000)) $((ms % 1000 / 100))
+}
