@@ -278,11 +278,31 @@ class AgentProcess {
     try {
       flush();
       report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
-      // Everything written must reach the neighbours and the clock before this process leaves.
-      dds::wait_for_acks(sample_writer_, 5s);
-      dds::wait_for_acks(progress_writer_, 5s);
+      // Leave only when nobody can still need this robot's samples: after a success, that is
+      // when the clock says every robot reached the horizon; after a failure, once the clock
+      // has the report.
+      if (code == kSuccess)
+        await_horizon_stop();
+      else
+        dds::wait_for_acks(progress_writer_, 2s);
     } catch (const std::exception& e) {
       std::cerr << "consensus-agent: " << who() << ": while finishing: " << e.what() << "\n";
+    }
+  }
+
+  void await_horizon_stop() {
+    const auto deadline = Clock::now() + options_.timeouts.stall;
+    bool stopped = false;
+    while (!stopped) {
+      if (Clock::now() > deadline) {
+        std::cerr << "consensus-agent: " << who() << ": no stop from the clock within "
+                  << options_.timeouts.stall.count() / 1000.0 << " s after the horizon\n";
+        return;
+      }
+      // Keep draining: a neighbour still finishing must never block on this robot's history.
+      for (auto& in : inbound_) in->reader.take([](const wire::AgentSample&) {});
+      stop_reader_.take([&](const wire::Stop& stop) { stopped |= stop.run_id == session_.run_id; });
+      if (!stopped) waitset_.wait(20ms);
     }
   }
 

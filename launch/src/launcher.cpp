@@ -5,7 +5,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -136,7 +138,7 @@ int run_launch(const LaunchOptions& options) {
       run_id = (std::uint64_t(random()) << 32 | random()) | 1;
     }
   }
-  const std::uint32_t domain_id = std::uint32_t(1 + run_id % 200);
+  const std::uint32_t domain_id = std::uint32_t(1 + run_id % 220);  // Cyclone admits 0..232
 
   dds::NetworkConfig network;
   network.tag = run_tag(run_id);
@@ -144,10 +146,12 @@ int run_launch(const LaunchOptions& options) {
     network.network_interface = host->address;
     network.peers.clear();
     for (const HostSpec& h : scenario.hosts) network.peers.push_back(h.address);
-    network.max_participant_index = dds::participant_index_for(int(robots.size()) + 1);
-  } else {
-    network.max_participant_index = dds::participant_index_for(int(robots.size()) + 1);
   }
+  // Participant indices are per domain and host. Runs whose random domain ids collide then
+  // share the range, so leave room for a few of them besides tools such as ddsperf.
+  const int processes = int(robots.size()) + 1;
+  network.max_participant_index =
+      std::min(119, std::max(dds::participant_index_for(processes), 3 * processes + 8));
 
   try {
     std::string out = options.out_dir.empty() ? "runs/" + scenario.name : options.out_dir;
@@ -224,6 +228,9 @@ int run_launch(const LaunchOptions& options) {
           if (child.pid == pid) {
             child.running = false;
             child.status = status;
+            if (std::getenv("CONSENSUS_TRACE"))
+              std::cerr << "trace: " << child.name << " exited after "
+                        << std::chrono::duration<double>(Clock::now() - started).count() << " s\n";
             if (failed(child) && failure.empty()) failure = describe_exit(child);
           }
         continue;
