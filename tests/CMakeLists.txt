@@ -44,3 +44,41 @@ add_test(NAME check_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_check_cli.sh $<TARGET_FILE:consensus-check>
           $<TARGET_FILE:consensus-sim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(check_cli PROPERTIES TIMEOUT 120)
+
+# The distributed runtime end to end (test_distributed_*.sh, helpers in distributed_common.sh):
+# real consensus-clock and consensus-agent processes, started by consensus-launch or by hand,
+# on loopback or in network namespaces the test creates itself, compared byte for byte with
+# consensus-sim. Every process runs under `timeout`. One resource lock serialises them: they
+# measure latencies (kill detection) and would otherwise compete for this 2-core machine.
+if(CONSENSUS_WITH_DDS)
+  set(consensus_distributed_args
+    $<TARGET_FILE:consensus-sim> $<TARGET_FILE:consensus-launch>
+    $<TARGET_FILE:consensus-clock> $<TARGET_FILE:consensus-agent> ${PROJECT_SOURCE_DIR})
+  add_test(NAME distributed_paper
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_paper.sh ${consensus_distributed_args})
+  add_test(NAME distributed_twelve
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_twelve.sh ${consensus_distributed_args})
+  add_test(NAME distributed_kill
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_kill.sh ${consensus_distributed_args})
+  add_test(NAME distributed_concurrent
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args})
+  # Two concurrent runs whose run ids map to one DDS domain.
+  add_test(NAME distributed_concurrent_same_domain
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
+            same-domain)
+  add_test(NAME distributed_missing
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_missing.sh ${consensus_distributed_args})
+  # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.
+  add_test(NAME distributed_multihost
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_multihost.sh ${consensus_distributed_args})
+  set_tests_properties(distributed_paper PROPERTIES TIMEOUT 300)
+  set_tests_properties(distributed_twelve PROPERTIES TIMEOUT 200)
+  set_tests_properties(distributed_kill PROPERTIES TIMEOUT 200)
+  set_tests_properties(distributed_concurrent distributed_concurrent_same_domain
+    PROPERTIES TIMEOUT 300)
+  set_tests_properties(distributed_missing PROPERTIES TIMEOUT 120)
+  set_tests_properties(distributed_multihost PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
+  set_tests_properties(distributed_paper distributed_twelve distributed_kill
+    distributed_concurrent distributed_concurrent_same_domain distributed_missing
+    distributed_multihost PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
+endif()

@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # Helpers shared by the tests of the distributed runtime (tests/test_distributed_*.sh); sourced,
 # not run. Every test is called as
 #   test_distributed_X.sh CONSENSUS_SIM CONSENSUS_LAUNCH CONSENSUS_CLOCK CONSENSUS_AGENT SOURCE_DIR
@@ -5,12 +6,16 @@
 # tests that start processes by hand write the same kind of config themselves.
 set -euo pipefail
 
-sim=$1
-launch=$2
-clock=$3
-agent=$4
-src=$5
-scenarios=$src/launch/scenarios
+# Used by the sourcing tests (clock and agent by those that start processes by hand).
+# shellcheck disable=SC2034
+{
+  sim=$1
+  launch=$2
+  clock=$3
+  agent=$4
+  src=$5
+  scenarios=$src/launch/scenarios
+}
 
 # One work folder per test run; its path is in the command line of every process the test
 # starts (scenario copies, --out, --dds-config), which is how leftovers are found.
@@ -41,6 +46,8 @@ cleanup() {
   exit "$status"
 }
 trap cleanup EXIT
+trap 'exit 130' INT  # so that the EXIT trap also runs when the test is interrupted
+trap 'exit 143' TERM
 
 # shorten SOURCE DEST HORIZON CHECKPOINTS: a copy of a paper scenario with another horizon
 # (the checkpoints must lie inside it).
@@ -67,6 +74,17 @@ distributed() {
   timeout --kill-after=5 120 "$launch" "$scenario" --out "$dir" "$@" >"$dir.log" 2>&1 || status=$?
   ((status == 0)) ||
     fail "consensus-launch $(basename "$scenario") $* exited with $status:$(printf '\n')$(tail -n 15 "$dir.log")"
+  loopback_only "$dir/dds.xml"
+}
+
+# loopback_only CONFIG: the launcher's DDS config of a local run keeps every packet on lo.
+loopback_only() {
+  [[ -f $1 ]] || fail "no DDS config $1"
+  grep -q '<NetworkInterface name="lo"' "$1" || fail "$1 is not bound to lo"
+  grep -q '<AllowMulticast>false</AllowMulticast>' "$1" || fail "$1 allows multicast"
+  local peers
+  peers=$(grep -o '<Peer address="[^"]*"' "$1" | sort -u | tr '\n' ' ')
+  [[ $peers == '<Peer address="127.0.0.1" ' ]] || fail "$1 has peers $peers"
 }
 
 # same_csvs REFERENCE DIR WHAT: every robot_<id>.csv of the reference exists in DIR and is byte

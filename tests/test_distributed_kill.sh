@@ -25,7 +25,7 @@ launcher=$!
 # samples are in use.
 rows_of_victim() {
   local f
-  for f in "$out".partial-*/robot_$victim.csv; do [[ -f $f ]] && wc -l <"$f" && return; done
+  for f in "$out".partial-*/"robot_$victim.csv"; do [[ -f $f ]] && wc -l <"$f" && return; done
   echo 0
 }
 for ((i = 0; i < 1500; i++)); do
@@ -42,10 +42,13 @@ kill -9 "$pids"
 killed_at=$(now_ms)
 echo "  killed robot $victim (pid $pids) at $(elapsed "$started") s"
 
-# The clock's verdict goes to the launcher's stderr (inherited).
+# The clock's verdict goes to the launcher's stderr (inherited). The processes share that file
+# and write their messages in pieces, so lines can interleave: match only the part that is
+# written at once. The survivors repeat the verdict, but only after the clock sent it.
+verdict="robot $victim (went silent|failed)"
 detected_at=
 for ((i = 0; i < 1000; i++)); do
-  if grep -q "consensus-clock: run stopped: robot $victim" "$work/launch.err"; then
+  if grep -qE "$verdict" "$work/launch.err"; then
     detected_at=$(now_ms)
     break
   fi
@@ -55,7 +58,8 @@ done
 [[ -n $detected_at ]] ||
   fail "the clock never reported robot $victim: $(cat "$work/launch.err")"
 latency=$((detected_at - killed_at))
-echo "  the clock reported robot $victim after $latency ms: $(grep "consensus-clock: run stopped" "$work/launch.err")"
+echo "  the clock reported robot $victim after $latency ms: $(grep -m 1 -oE "$verdict.*" "$work/launch.err")"
+grep -q "consensus-clock: run stopped" "$work/launch.err" || fail "the clock did not stop the run: $(cat "$work/launch.err")"
 ((latency <= detect_limit_ms)) || fail "the clock needed $latency ms (limit $detect_limit_ms ms)"
 
 status=0
@@ -72,12 +76,13 @@ left=$(pgrep -af -- "$out" || true)
 
 # The survivors were stopped by the clock's stop message, not by the launcher's SIGTERM.
 for id in 1 2 4 5 6; do
-  grep -q "consensus-agent: robot $id: stopped by the clock" "$work/launch.err" ||
+  grep -q "robot $id: stopped by the clock" "$work/launch.err" ||
     fail "robot $id was not stopped by the clock: $(cat "$work/launch.err")"
 done
 
 # The launcher keeps the partial folder under the run's name.
 [[ -d $out ]] || fail "no partial run folder $out"
+loopback_only "$out/dds.xml"
 python3 - "$out" "$victim" <<'EOF' || fail "the survivors' files are incomplete (above)"
 import csv, json, sys
 out, victim = sys.argv[1], int(sys.argv[2])

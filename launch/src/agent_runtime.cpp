@@ -272,9 +272,9 @@ class AgentProcess {
       write_robot_metrics(options_.out_dir, scenario_, id(), agent_.metrics(), agent_.step_index(),
                           failure);
     } catch (const std::exception& e) {
-      std::cerr << "consensus-agent: " << who() << ": " << e.what() << "\n";
+      log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
     }
-    if (!failure.empty()) std::cerr << "consensus-agent: " << failure << "\n";
+    if (!failure.empty()) log_line(std::string("consensus-agent: ") + failure);
     try {
       flush();
       report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
@@ -286,7 +286,7 @@ class AgentProcess {
       else
         dds::wait_for_acks(progress_writer_, 2s);
     } catch (const std::exception& e) {
-      std::cerr << "consensus-agent: " << who() << ": while finishing: " << e.what() << "\n";
+      log_line(std::string("consensus-agent: ") + who() + ": while finishing: " + e.what());
     }
   }
 
@@ -295,8 +295,8 @@ class AgentProcess {
     bool stopped = false;
     while (!stopped) {
       if (Clock::now() > deadline) {
-        std::cerr << "consensus-agent: " << who() << ": no stop from the clock within "
-                  << options_.timeouts.stall.count() / 1000.0 << " s after the horizon\n";
+        log_line("consensus-agent: " + who() + ": no stop from the clock within " +
+                 std::to_string(options_.timeouts.stall.count() / 1000.0) + " s after the horizon");
         return;
       }
       // Keep draining: a neighbour still finishing must never block on this robot's history.
@@ -358,14 +358,15 @@ int run_agent(const AgentOptions& options) {
     scenario = load_scenario_file(options.scenario_file);
     scenario->robot_index(options.robot);
   } catch (const std::exception& e) {
-    std::cerr << "consensus-agent: " << e.what() << "\n";
+    log_line(std::string("consensus-agent: ") + e.what());
     return kBadInput;
   }
   try {
     AgentProcess process(options, *scenario);
     return process.run();
   } catch (const std::exception& e) {
-    std::cerr << "consensus-agent: robot " << options.robot << ": " << e.what() << "\n";
+    log_line(std::string("consensus-agent: robot ") + std::to_string(options.robot) + ": " +
+             e.what());
     return kFailure;
   }
 }

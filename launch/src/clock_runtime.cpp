@@ -23,7 +23,8 @@ using namespace std::chrono_literals;
 namespace wire = dds::wire;
 
 struct RobotState {
-  bool ready = false;
+  bool joined = false;  ///< any Hello seen
+  bool ready = false;   ///< Hello(ready): its sample streams are matched
   std::int32_t status = wire::kProgressRunning;
   std::int64_t completed = 0;
   Clock::time_point last_heard;
@@ -72,7 +73,7 @@ class ClockMaster {
       std::cout << "clock: run complete: " << end.text << std::endl;
       return kSuccess;
     }
-    std::cerr << "consensus-clock: run stopped: " << end.text << std::endl;
+    log_line(std::string("consensus-clock: run stopped: ") + end.text);
     return end.reason == wire::kStopInterrupted ? kInterrupted : kFailure;
   }
 
@@ -86,7 +87,7 @@ class ClockMaster {
       stop_writer_.write(message);
       dds::wait_for_acks(stop_writer_, 2s);
     } catch (const std::exception& e) {
-      std::cerr << "consensus-clock: could not send stop: " << e.what() << std::endl;
+      log_line(std::string("consensus-clock: could not send stop: ") + e.what());
     }
   }
 
@@ -95,6 +96,23 @@ class ClockMaster {
     for (const auto& [id, state] : robots_)
       if (!state.ready) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
     return ids;
+  }
+
+  /// Who never appeared, and who appeared but still waits for its neighbours' streams.
+  std::string admission_gap() const {
+    std::string absent, waiting;
+    for (const auto& [id, state] : robots_) {
+      if (!state.joined)
+        absent += (absent.empty() ? "" : ", ") + std::to_string(id);
+      else if (!state.ready)
+        waiting += (waiting.empty() ? "" : ", ") + std::to_string(id);
+    }
+    std::string text;
+    if (!absent.empty()) text = "robot(s) " + absent + " never joined";
+    if (!waiting.empty())
+      text += (text.empty() ? "" : "; ") + std::string("robot(s) ") + waiting +
+              " joined but still wait for their neighbours' sample streams";
+    return text;
   }
 
   void take_hellos() {
@@ -114,6 +132,7 @@ class ClockMaster {
         throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) +
                                              " runs another scenario (hash " + hash +
                                              ", the clock has " + hash_ + "): refused"};
+      it->second.joined = true;
       if (h.ready) {
         it->second.ready = true;
         it->second.last_heard = Clock::now();
@@ -127,8 +146,9 @@ class ClockMaster {
       if (stop_requested.load()) throw RunEnd{wire::kStopInterrupted, "interrupted"};
       if (Clock::now() > deadline)
         throw RunEnd{wire::kStopFailure,
-                     "robots " + missing_ready() + " not ready after " +
-                         std::to_string(options_.timeouts.discovery.count() / 1000.0) + " s"};
+                     "not all robots ready after " +
+                         std::to_string(options_.timeouts.discovery.count() / 1000.0) +
+                         " s: " + admission_gap()};
       take_hellos();
       waitset_.wait(50ms);
     }
@@ -254,14 +274,14 @@ int run_clock(const ClockOptions& options) {
   try {
     scenario = load_scenario_file(options.scenario_file);
   } catch (const std::exception& e) {
-    std::cerr << "consensus-clock: " << e.what() << "\n";
+    log_line(std::string("consensus-clock: ") + e.what());
     return kBadInput;
   }
   try {
     ClockMaster clock(options, *scenario);
     return clock.run();
   } catch (const std::exception& e) {
-    std::cerr << "consensus-clock: " << e.what() << "\n";
+    log_line(std::string("consensus-clock: ") + e.what());
     return kFailure;
   }
 }

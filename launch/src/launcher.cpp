@@ -91,18 +91,19 @@ int run_launch(const LaunchOptions& options) {
   try {
     loaded = load_scenario_file(options.scenario_file);
   } catch (const std::exception& e) {
-    std::cerr << "consensus-launch: " << e.what() << "\n";
+    log_line(std::string("consensus-launch: ") + e.what());
     return kBadInput;
   }
   const Scenario& scenario = *loaded;
   const PreflightReport report = preflight(scenario);
   for (const Finding& finding : report.findings)
     if (finding.severity != Severity::Info)
-      std::cerr << "consensus-launch: " << severity_name(finding.severity) << ": "
-                << finding.message << "\n";
+      log_line(std::string("consensus-launch: ") + severity_name(finding.severity) + ": " +
+               finding.message);
   if (!report.ok() && !options.ignore_check) {
-    std::cerr << "consensus-launch: the scenario breaks the method's assumptions (see "
-                 "consensus-check); --ignore-check runs it anyway\n";
+    log_line(
+        "consensus-launch: the scenario breaks the method's assumptions (see consensus-check); "
+        "--ignore-check runs it anyway");
     return kBadInput;
   }
 
@@ -112,8 +113,7 @@ int run_launch(const LaunchOptions& options) {
   if (multi_host) {
     host = find_host(scenario, options.host);
     if (!host) {
-      std::cerr << "consensus-launch: host '" << options.host
-                << "' is not in the scenario's hosts\n";
+      log_line("consensus-launch: host '" + options.host + "' is not in the scenario's hosts");
       return kBadInput;
     }
   }
@@ -122,8 +122,8 @@ int run_launch(const LaunchOptions& options) {
     if (!multi_host || robot.host == options.host) robots.push_back(robot.id);
   const bool runs_clock = !multi_host || scenario.clock_host == options.host;
   if (robots.empty() && !runs_clock) {
-    std::cerr << "consensus-launch: nothing of scenario '" << scenario.name << "' runs on host '"
-              << options.host << "'\n";
+    log_line("consensus-launch: nothing of scenario '" + scenario.name + "' runs on host '" +
+             options.host + "'");
     return kBadInput;
   }
 
@@ -229,8 +229,10 @@ int run_launch(const LaunchOptions& options) {
             child.running = false;
             child.status = status;
             if (std::getenv("CONSENSUS_TRACE"))
-              std::cerr << "trace: " << child.name << " exited after "
-                        << std::chrono::duration<double>(Clock::now() - started).count() << " s\n";
+              log_line(
+                  "trace: " + child.name + " exited after " +
+                  std::to_string(std::chrono::duration<double>(Clock::now() - started).count()) +
+                  " s");
             if (failed(child) && failure.empty()) failure = describe_exit(child);
           }
         continue;
@@ -257,9 +259,9 @@ int run_launch(const LaunchOptions& options) {
     }
 
     if (!failure.empty()) {
-      std::cerr << "consensus-launch: run failed: " << failure << "\n";
+      log_line(std::string("consensus-launch: run failed: ") + failure);
       if (folder) folder->commit();  // keep what the survivors wrote, for inspection
-      std::cerr << "consensus-launch: partial run folder: " << out << "\n";
+      log_line(std::string("consensus-launch: partial run folder: ") + out);
       return failure == "interrupted" ? kInterrupted : kFailure;
     }
     if (runs_clock) {
@@ -281,7 +283,7 @@ int run_launch(const LaunchOptions& options) {
     }
     return kSuccess;
   } catch (const std::exception& e) {
-    std::cerr << "consensus-launch: " << e.what() << "\n";
+    log_line(std::string("consensus-launch: ") + e.what());
     return kFailure;
   }
 }

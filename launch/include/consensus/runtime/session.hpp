@@ -31,6 +31,10 @@ std::string connection_xml(const Connection& connection, std::uint64_t run_id);
 /// Discovery tag of a run: "consensus-<run id in hex>".
 std::string run_tag(std::uint64_t run_id);
 
+/// Writes `line` and a newline to stderr in one write(2), so that the lines of processes
+/// sharing the launcher's terminal never interleave mid-line.
+void log_line(const std::string& line);
+
 /// SIGINT/SIGTERM set this flag (installed by install_stop_signals); loops poll it.
 extern std::atomic<bool> stop_requested;
 void install_stop_signals();

@@ -1,0 +1,128 @@
+#!/bin/bash
+# A multi-host run on one machine: three network namespaces h1..h3 stand for three hosts, each
+# with a veth into a kernel bridge that lives in a fourth namespace, and private addresses
+# 10.213.0.1-3 assigned inside them. One consensus-launch --host hK per namespace, all writing into
+# one shared folder; the CSVs must equal consensus-sim's. Nothing is created in, or sent from,
+# the default namespace, and the namespaces are removed on every exit path (trap).
+# Needs root and `ip netns`; otherwise skipped with status 77.
+# Usage: test_distributed_multihost.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
+source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
+
+skip() {
+  echo "SKIP: $*"
+  exit 77
+}
+((EUID == 0)) || skip "needs root to create network namespaces"
+command -v ip >/dev/null || skip "ip (iproute2) is not installed"
+ip netns list >/dev/null 2>&1 || skip "ip netns is unavailable"
+
+started=$(now_ms)
+# Names unique to this test run, so concurrent runs of the suite do not collide.
+prefix=cns$$
+hosts=(h1 h2 h3)
+bridge_ns=${prefix}-br
+created=()
+remove_namespaces() {
+  local ns
+  for ns in "${created[@]}"; do ip netns del "$ns" 2>/dev/null || true; done
+}
+extra_cleanup=remove_namespaces # runs after our processes are killed (distributed_common.sh)
+
+# Namespaces a killed earlier run of this test left behind (its pid is in the name).
+for ns in $(ip netns list | grep -oE '^cns[0-9]+-(br|h[123])' || true); do
+  owner=${ns#cns}
+  owner=${owner%%-*}
+  kill -0 "$owner" 2>/dev/null || ip netns del "$ns" 2>/dev/null || true
+done
+ip netns add "$bridge_ns" || skip "cannot create a network namespace"
+created+=("$bridge_ns")
+ip -n "$bridge_ns" link set lo up
+ip -n "$bridge_ns" link add br0 type bridge
+ip -n "$bridge_ns" link set br0 up
+for k in 1 2 3; do
+  ns=$prefix-h$k
+  ip netns add "$ns"
+  created+=("$ns")
+  # The veth is created inside the host namespace with its peer directly in the bridge's.
+  ip -n "$ns" link add eth0 type veth peer name port$k netns "$bridge_ns"
+  ip -n "$bridge_ns" link set port$k master br0
+  ip -n "$bridge_ns" link set port$k up
+  ip -n "$ns" addr add 10.213.0.$k/24 dev eth0
+  ip -n "$ns" link set eth0 up
+  ip -n "$ns" link set lo up
+done
+# The hosts must reach each other before DDS starts (bridge ports and ARP come up
+# asynchronously; lost first discovery packets would only be resent much later). No ping here:
+# a UDP datagram from h1 to each other host, with python3's standard library.
+for k in 2 3; do
+  timeout 10 ip netns exec "$prefix-h$k" python3 -c '
+import socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind((sys.argv[1], 7399))
+s.settimeout(8)
+s.recvfrom(64)' "10.213.0.$k" &
+  listener=$!
+  sleep 0.2
+  for ((i = 0; i < 50; i++)); do
+    timeout 5 ip netns exec "$prefix-h1" python3 -c '
+import socket, sys
+socket.socket(socket.AF_INET, socket.SOCK_DGRAM).sendto(b"probe", (sys.argv[1], 7399))' \
+      "10.213.0.$k" 2>/dev/null || true
+    kill -0 "$listener" 2>/dev/null || break
+    sleep 0.1
+  done
+  wait "$listener" || fail "h1 cannot reach 10.213.0.$k through the bridge"
+done
+echo "  namespaces up after $(elapsed "$started") s"
+
+# Short case 2 (T = 0.02 s) with robots 1-2 and the clock on h1, 3-4 on h2, 5-6 on h3.
+scenario=$work/case2-multihost.yaml
+shorten "$scenarios/paper-case2-T0.02.yaml" "$scenario" 2.0 "[1, 2]"
+sed -i -E -e 's/^  - id: ([12])$/&\n    host: h1/' -e 's/^  - id: ([34])$/&\n    host: h2/' \
+  -e 's/^  - id: ([56])$/&\n    host: h3/' "$scenario"
+cat >>"$scenario" <<EOF
+hosts:
+  - {name: h1, address: 10.213.0.1}
+  - {name: h2, address: 10.213.0.2}
+  - {name: h3, address: 10.213.0.3}
+clock_host: h1
+EOF
+[[ $(grep -c '^    host: h[123]$' "$scenario") == 6 ]] || fail "could not assign the robots to hosts"
+
+reference "$scenario" "$work/ref"
+
+out=$work/shared-run
+t0=$(now_ms)
+declare -A pid
+for host in "${hosts[@]}"; do
+  timeout --kill-after=5 90 ip netns exec "$prefix-$host" \
+    "$launch" "$scenario" --host "$host" --out "$out" >"$work/$host.log" 2>&1 &
+  pid[$host]=$!
+done
+for host in "${hosts[@]}"; do
+  status=0
+  wait "${pid[$host]}" || status=$?
+  ((status == 0)) || fail "consensus-launch --host $host exited with $status: $(tail -n 15 "$work/$host.log")"
+done
+grep -q "clock + 2 robot process(es) on h1" "$work/h1.log" || fail "h1 did not run the clock + 2 robots"
+grep -q "2 robot process(es) on h2" "$work/h2.log" || fail "h2 did not run 2 robots"
+echo "  three hosts done in $(elapsed "$t0") s"
+same_csvs "$work/ref" "$out" "3 hosts, shared folder"
+
+# Each host's DDS config names only its namespace address and the three namespace peers.
+for k in 1 2 3; do
+  xml=$out/dds-h$k.xml
+  [[ -f $xml ]] || fail "no $xml"
+  grep -q "NetworkInterface address=\"10.213.0.$k\"" "$xml" || fail "h$k's config is not bound to 10.213.0.$k"
+  peers=$(grep -o 'Peer address="[^"]*"' "$xml" | sort | tr '\n' ' ')
+  [[ $peers == 'Peer address="10.213.0.1" Peer address="10.213.0.2" Peer address="10.213.0.3" ' ]] ||
+    fail "h$k's peers are $peers"
+done
+# The samples really crossed the bridge: every port forwarded traffic.
+for k in 1 2 3; do
+  rx=$(ip -n "$bridge_ns" -s -j link show port$k | python3 -c 'import json,sys; print(json.load(sys.stdin)[0]["stats64"]["rx"]["bytes"])')
+  ((rx > 100000)) || fail "only $rx bytes from h$k crossed the bridge"
+  echo "  h$k sent $rx bytes through the bridge"
+done
+
+echo "PASS: test_distributed_multihost ($(elapsed "$started") s)"
