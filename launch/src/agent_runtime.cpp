@@ -123,8 +123,7 @@ class AgentProcess {
       check_stop();
       if (Clock::now() > deadline)
         throw Stopped{kFailure, who() + ": discovery timed out after " +
-                                    std::to_string(options_.timeouts.discovery.count() / 1000.0) +
-                                    " s: " + gap};
+                                    seconds_text(options_.timeouts.discovery) + ": " + gap};
       std::this_thread::sleep_for(2ms);
     }
   }
@@ -251,9 +250,8 @@ class AgentProcess {
 
   std::string stall_reason() const {
     const std::int64_t k = agent_.step_index();
-    std::string reason = who() + ": no progress for " +
-                         std::to_string(options_.timeouts.stall.count() / 1000.0) + " s at step " +
-                         std::to_string(k) + ": ";
+    std::string reason = who() + ": no progress for " + seconds_text(options_.timeouts.stall) +
+                         " at step " + std::to_string(k) + ": ";
     if (k < scenario_.steps && k >= granted_)
       return reason + "waiting for a grant beyond step " + std::to_string(granted_);
     for (int sender : agent_.in_neighbours()) {
@@ -296,7 +294,7 @@ class AgentProcess {
     while (!stopped) {
       if (Clock::now() > deadline) {
         log_line("consensus-agent: " + who() + ": no stop from the clock within " +
-                 std::to_string(options_.timeouts.stall.count() / 1000.0) + " s after the horizon");
+                 seconds_text(options_.timeouts.stall) + " after the horizon");
         return;
       }
       // Keep draining: a neighbour still finishing must never block on this robot's history.

@@ -145,10 +145,9 @@ class ClockMaster {
     while (!missing_ready().empty()) {
       if (stop_requested.load()) throw RunEnd{wire::kStopInterrupted, "interrupted"};
       if (Clock::now() > deadline)
-        throw RunEnd{wire::kStopFailure,
-                     "not all robots ready after " +
-                         std::to_string(options_.timeouts.discovery.count() / 1000.0) +
-                         " s: " + admission_gap()};
+        throw RunEnd{wire::kStopFailure, "not all robots ready after " +
+                                             seconds_text(options_.timeouts.discovery) + ": " +
+                                             admission_gap()};
       take_hellos();
       waitset_.wait(50ms);
     }
@@ -200,11 +199,10 @@ class ClockMaster {
         if (state.status != wire::kProgressDone) {
           all_done = false;
           if (now - state.last_heard > options_.timeouts.silence)
-            return {wire::kStopFailure,
-                    "robot " + std::to_string(id) + " went silent at step " +
-                        std::to_string(state.completed) + " (no report for " +
-                        std::to_string(options_.timeouts.silence.count() / 1000.0) +
-                        " s: crashed or hung)"};
+            return {wire::kStopFailure, "robot " + std::to_string(id) + " went silent at step " +
+                                            std::to_string(state.completed) + " (no report for " +
+                                            seconds_text(options_.timeouts.silence) +
+                                            ": crashed or hung)"};
         }
       }
       if (all_done) {
@@ -217,9 +215,8 @@ class ClockMaster {
         last_min = slowest;
         last_advance = now;
       } else if (now - last_advance > options_.timeouts.stall) {
-        return {wire::kStopFailure,
-                "no robot advanced beyond step " + std::to_string(slowest) + " for " +
-                    std::to_string(options_.timeouts.stall.count() / 1000.0) + " s"};
+        return {wire::kStopFailure, "no robot advanced beyond step " + std::to_string(slowest) +
+                                        " for " + seconds_text(options_.timeouts.stall)};
       }
       grant(std::min(slowest + window_, K));
       if (!options_.quiet && now - last_print_ > 1s) print_progress(false);

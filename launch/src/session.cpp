@@ -24,6 +24,12 @@ void install_stop_signals() {
   sigaction(SIGTERM, &action, nullptr);
 }
 
+std::string seconds_text(std::chrono::milliseconds duration) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%g s", double(duration.count()) / 1000.0);
+  return buffer;
+}
+
 void log_line(const std::string& line) {
   const std::string text = line + "\n";
   std::size_t done = 0;

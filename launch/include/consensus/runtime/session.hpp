@@ -2,6 +2,7 @@
 // The DDS side shared by the agent and clock processes: the domain from the run's config, the
 // participant and the five topics of idl/consensus.idl.
 #include <atomic>
+#include <chrono>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,9 @@ struct Session {
 std::string connection_xml(const Connection& connection, std::uint64_t run_id);
 /// Discovery tag of a run: "consensus-<run id in hex>".
 std::string run_tag(std::uint64_t run_id);
+
+/// "1.5 s": a duration for messages.
+std::string seconds_text(std::chrono::milliseconds duration);
 
 /// Writes `line` and a newline to stderr in one write(2), so that the lines of processes
 /// sharing the launcher's terminal never interleave mid-line.
