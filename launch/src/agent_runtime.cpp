@@ -1,6 +1,7 @@
 // consensus-agent: one robot as its own process. The method is the core's Agent, unchanged;
 // this file only moves its samples over DDS and obeys the clock's grants.
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -67,13 +68,16 @@ class AgentProcess {
   }
 
   int run() {
+    trace("constructed");
     std::string failure;
     int code = kSuccess;
     try {
       announce(false);
       discover();
       announce(true);
+      trace("ready");
       compute();
+      trace("computed");
     } catch (const Stopped& stopped) {
       failure = stopped.reason;
       code = stopped.exit_code;
@@ -87,6 +91,12 @@ class AgentProcess {
 
  private:
   int id() const { return options_.robot; }
+  void trace(const char* what) const {
+    if (std::getenv("CONSENSUS_TRACE"))
+      log_line(
+          "trace: robot " + std::to_string(id()) + " " + what + " at " +
+          std::to_string(std::chrono::duration<double>(Clock::now().time_since_epoch()).count()));
+  }
   std::string who() const { return "robot " + std::to_string(id()); }
 
   void announce(bool ready) {
@@ -244,7 +254,7 @@ class AgentProcess {
       if (Clock::now() - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
       if (Clock::now() - last_step > options_.timeouts.stall)
         throw Stopped{kFailure, stall_reason()};
-      waitset_.wait(50ms, triggered);
+      waitset_.wait(20ms, triggered);
     }
   }
 
@@ -279,9 +289,11 @@ class AgentProcess {
       // Leave only when nobody can still need this robot's samples: after a success, that is
       // when the clock says every robot reached the horizon; after a failure, once the clock
       // has the report.
-      if (code == kSuccess)
+      trace("reported");
+      if (code == kSuccess) {
         await_horizon_stop();
-      else
+        trace("stop received");
+      } else
         dds::wait_for_acks(progress_writer_, 2s);
     } catch (const std::exception& e) {
       log_line(std::string("consensus-agent: ") + who() + ": while finishing: " + e.what());

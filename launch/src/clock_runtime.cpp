@@ -149,7 +149,7 @@ class ClockMaster {
                                              seconds_text(options_.timeouts.discovery) + ": " +
                                              admission_gap()};
       take_hellos();
-      waitset_.wait(50ms);
+      waitset_.wait(5ms);
     }
     started_ = Clock::now();
     last_print_ = started_;
@@ -220,7 +220,7 @@ class ClockMaster {
       }
       grant(std::min(slowest + window_, K));
       if (!options_.quiet && now - last_print_ > 1s) print_progress(false);
-      waitset_.wait(50ms, triggered);
+      waitset_.wait(20ms, triggered);
     }
   }
 

@@ -214,6 +214,9 @@ int run_launch(const LaunchOptions& options) {
                            : std::chrono::duration_cast<Clock::duration>(
                                  std::chrono::duration<double>(120.0 + 10.0 * scenario.horizon()));
     const auto started = Clock::now();
+    if (std::getenv("CONSENSUS_TRACE"))
+      log_line("trace: spawned at " +
+               std::to_string(std::chrono::duration<double>(started.time_since_epoch()).count()));
     std::string failure;
     std::optional<Clock::time_point> terminate_at, kill_at;
     auto running = [&] {
@@ -229,10 +232,9 @@ int run_launch(const LaunchOptions& options) {
             child.running = false;
             child.status = status;
             if (std::getenv("CONSENSUS_TRACE"))
-              log_line(
-                  "trace: " + child.name + " exited after " +
-                  std::to_string(std::chrono::duration<double>(Clock::now() - started).count()) +
-                  " s");
+              log_line("trace: " + child.name + " exited at " +
+                       std::to_string(
+                           std::chrono::duration<double>(Clock::now().time_since_epoch()).count()));
             if (failed(child) && failure.empty()) failure = describe_exit(child);
           }
         continue;
