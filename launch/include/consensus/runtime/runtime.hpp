@@ -22,7 +22,7 @@ enum ExitCode : int {
 /// Any window gives the same results (agents wait for the samples they need, SPEC 7.1); the
 /// delays are lookahead inside which no agent waits, and the floor keeps a master round trip
 /// off the per-step path of zero-delay graphs.
-inline constexpr std::int64_t kFlowControlFloor = 200;
+inline constexpr std::int64_t kFlowControlFloor = 1000;
 std::int64_t automatic_window(const Scenario& scenario);
 /// `requested` > 0 is used as is; 0 means automatic.
 std::int64_t resolve_window(const Scenario& scenario, std::int64_t requested);
