@@ -118,6 +118,13 @@ for rid in (1, 2, 3, 4, 5, 6):
         bad.append("robot %d: steps_done %r but the last row is step %d" % (rid, done, last_step))
     print("  robot %d: %d whole rows up to t = %s, steps_done %s, status %s"
           % (rid, len(data), data[-1][0], done, metrics.get("status")))
+summary = json.load(open("%s/summary.json" % out))
+if summary.get("status") != "failed" or ("robot %d" % victim) not in summary.get("failure", ""):
+    bad.append("summary.json: status %r, failure %r" % (summary.get("status"), summary.get("failure")))
+victim_entry = [r for r in summary.get("robots", []) if r.get("id") == victim]
+if not victim_entry or "did not finish" not in victim_entry[0].get("status", ""):
+    bad.append("summary.json does not say robot %d left no metrics: %r" % (victim, victim_entry))
+print("  summary.json: %s (%s)" % (summary.get("status"), summary.get("failure")))
 for b in bad:
     print("FAIL: " + b, file=sys.stderr)
 sys.exit(1 if bad else 0)

@@ -256,6 +256,32 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
   return s;
 }
 
+void write_failed_run_summary(const std::string& dir, const Scenario& scenario,
+                              const std::string& failure) {
+  nlohmann::json j;
+  j["scenario"] = scenario.name;
+  j["scenario_hash"] = scenario_hash(scenario);
+  j["status"] = "failed";
+  j["failure"] = failure;
+  nlohmann::json robots = nlohmann::json::array();
+  for (const RobotSpec& robot : scenario.robots) {
+    nlohmann::json r;
+    r["id"] = robot.id;
+    std::ifstream in(fs::path(dir) / robot_metrics_name(robot.id));
+    const nlohmann::json m = in ? nlohmann::json::parse(in, nullptr, false) : nlohmann::json();
+    if (m.is_object()) {
+      r["status"] = m.value("status", "unknown");
+      r["steps_done"] = m.value("steps_done", std::int64_t(0));
+      if (m.contains("failure")) r["failure"] = m["failure"];
+    } else {
+      r["status"] = "no metrics written (the process did not finish)";
+    }
+    robots.push_back(r);
+  }
+  j["robots"] = robots;
+  write_json(fs::path(dir) / "summary.json", j);
+}
+
 std::string RunSummary::one_line(const Scenario& scenario) const {
   std::ostringstream line;
   line << scenario.name << ": " << status << " at t = " << final_time << " s, spread "

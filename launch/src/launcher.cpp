@@ -262,6 +262,7 @@ int run_launch(const LaunchOptions& options) {
 
     if (!failure.empty()) {
       log_line(std::string("consensus-launch: run failed: ") + failure);
+      if (runs_clock) write_failed_run_summary(dir, scenario, failure);
       if (folder) folder->commit();  // keep what the survivors wrote, for inspection
       log_line(std::string("consensus-launch: partial run folder: ") + out);
       return failure == "interrupted" ? kInterrupted : kFailure;

@@ -75,6 +75,11 @@ struct RunSummary {
 RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
                          const std::string& failure);
 
+/// summary.json of a run that did not finish: status "failed", the reason, and per robot what
+/// its own files say (steps done, status), also when some robot left nothing readable.
+void write_failed_run_summary(const std::string& dir, const Scenario& scenario,
+                              const std::string& failure);
+
 /// A run folder that appears complete or not at all: files go into a staging folder next to
 /// the target, which is renamed into place by commit().
 class RunFolder {
