@@ -509,7 +509,7 @@ TEST(InvalidScenarioFile, MissingFile) {
     EXPECT_EQ(e.file(), path);
     EXPECT_EQ(e.line(), 0);
     EXPECT_EQ(e.field(), "");
-    EXPECT_EQ(std::string(e.what()), path + ":0:0: cannot open the file");
+    EXPECT_EQ(std::string(e.what()), path + ": cannot open the file");
   }
 }
 

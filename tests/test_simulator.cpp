@@ -455,7 +455,7 @@ TEST(ConsensusSim, InvalidScenarioFailsWithLocationAndWritesNothing) {
   }
   const Process missing = consensus_sim(dir, "absent.yaml --out run");
   EXPECT_NE(missing.exit_code, 0);
-  EXPECT_NE(missing.err.find("absent.yaml:0:0: cannot open the file"), std::string::npos)
+  EXPECT_NE(missing.err.find("absent.yaml: cannot open the file"), std::string::npos)
       << missing.err;
   EXPECT_EQ(entries(dir), 1u);
 }

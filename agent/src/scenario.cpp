@@ -17,8 +17,9 @@ namespace consensus {
 
 ScenarioError::ScenarioError(std::string file, int line, int column, std::string field,
                              std::string problem)
-    : std::runtime_error(file + ":" + std::to_string(line) + ":" + std::to_string(column) + ": " +
-                         (field.empty() ? std::string() : field + ": ") + problem),
+    : std::runtime_error(
+          file + (line > 0 ? ":" + std::to_string(line) + ":" + std::to_string(column) : "") +
+          ": " + (field.empty() ? std::string() : field + ": ") + problem),
       file_(std::move(file)),
       field_(std::move(field)),
       problem_(std::move(problem)),

@@ -363,9 +363,10 @@ class AgentProcess {
 
 int run_agent(const AgentOptions& options) {
   install_stop_signals();
-  std::optional<Scenario> scenario;
+  const std::optional<Scenario> scenario =
+      load_scenario_or_log(options.scenario_file, "consensus-agent");
+  if (!scenario) return kBadInput;
   try {
-    scenario = load_scenario_file(options.scenario_file);
     scenario->robot_index(options.robot);
   } catch (const std::exception& e) {
     log_line(std::string("consensus-agent: ") + e.what());

@@ -267,13 +267,9 @@ class ClockMaster {
 
 int run_clock(const ClockOptions& options) {
   install_stop_signals();
-  std::optional<Scenario> scenario;
-  try {
-    scenario = load_scenario_file(options.scenario_file);
-  } catch (const std::exception& e) {
-    log_line(std::string("consensus-clock: ") + e.what());
-    return kBadInput;
-  }
+  const std::optional<Scenario> scenario =
+      load_scenario_or_log(options.scenario_file, "consensus-clock");
+  if (!scenario) return kBadInput;
   try {
     ClockMaster clock(options, *scenario);
     return clock.run();

@@ -87,13 +87,9 @@ const HostSpec* find_host(const Scenario& scenario, const std::string& name) {
 
 int run_launch(const LaunchOptions& options) {
   install_stop_signals();
-  std::optional<Scenario> loaded;
-  try {
-    loaded = load_scenario_file(options.scenario_file);
-  } catch (const std::exception& e) {
-    log_line(std::string("consensus-launch: ") + e.what());
-    return kBadInput;
-  }
+  const std::optional<Scenario> loaded =
+      load_scenario_or_log(options.scenario_file, "consensus-launch");
+  if (!loaded) return kBadInput;
   const Scenario& scenario = *loaded;
   const PreflightReport report = preflight(scenario);
   for (const Finding& finding : report.findings)

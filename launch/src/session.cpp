@@ -24,6 +24,15 @@ void install_stop_signals() {
   sigaction(SIGTERM, &action, nullptr);
 }
 
+std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program) {
+  try {
+    return load_scenario_file(file);
+  } catch (const std::exception& e) {
+    log_line(program + ": " + e.what());
+    return std::nullopt;
+  }
+}
+
 std::string seconds_text(std::chrono::milliseconds duration) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%g s", double(duration.count()) / 1000.0);

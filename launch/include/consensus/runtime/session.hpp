@@ -3,6 +3,7 @@
 // participant and the five topics of idl/consensus.idl.
 #include <atomic>
 #include <chrono>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,10 @@ std::string seconds_text(std::chrono::milliseconds duration);
 /// Writes `line` and a newline to stderr in one write(2), so that the lines of processes
 /// sharing the launcher's terminal never interleave mid-line.
 void log_line(const std::string& line);
+
+/// Loads a scenario for `program` ("consensus-agent", ...); on error logs
+/// "program: file:line:column: field: problem" and returns nothing.
+std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program);
 
 /// SIGINT/SIGTERM set this flag (installed by install_stop_signals); loops poll it.
 extern std::atomic<bool> stop_requested;
