@@ -66,6 +66,10 @@ if(CONSENSUS_WITH_DDS)
   add_test(NAME distributed_concurrent_same_domain
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
             same-domain)
+  add_test(NAME distributed_interrupt
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
+  set_tests_properties(distributed_interrupt PROPERTIES TIMEOUT 120
+    RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_missing
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_missing.sh ${consensus_distributed_args})
   # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.
