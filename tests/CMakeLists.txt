@@ -66,6 +66,7 @@ if(CONSENSUS_WITH_DDS)
   add_test(NAME distributed_concurrent_same_domain
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
             same-domain)
+  consensus_test(test_runtime consensus_runtime)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
   set_tests_properties(distributed_interrupt PROPERTIES TIMEOUT 120

@@ -1,0 +1,72 @@
+// The distributed runtime's transport-free decisions: grant windows, history bounds, run ids.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "consensus/runtime/runtime.hpp"
+#include "consensus/runtime/session.hpp"
+#include "consensus/scenario.hpp"
+
+namespace {
+
+using consensus::load_scenario_file;
+using namespace consensus::runtime;
+
+consensus::Scenario paper(const std::string& name) {
+  return load_scenario_file(std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/" + name +
+                            ".yaml");
+}
+
+TEST(Runtime, AutomaticWindowIsTheSmallestDelayWithAFloor) {
+  // Zero delays (case 1) and short delays (20 steps) get the flow-control floor; 1000-step
+  // delays are lookahead on their own.
+  EXPECT_EQ(automatic_window(paper("paper-case1")), kFlowControlFloor);
+  EXPECT_EQ(automatic_window(paper("paper-case2-T0.02")),
+            std::max<std::int64_t>(20, kFlowControlFloor));
+  EXPECT_EQ(automatic_window(paper("paper-case2-T1")),
+            std::max<std::int64_t>(1000, kFlowControlFloor));
+}
+
+TEST(Runtime, RequestedWindowWins) {
+  const auto s = paper("paper-case1");
+  EXPECT_EQ(resolve_window(s, 1), 1);
+  EXPECT_EQ(resolve_window(s, 7), 7);
+  EXPECT_EQ(resolve_window(s, 0), automatic_window(s));
+}
+
+TEST(Runtime, SampleHistoryCoversTwoWindowsAndTheLargestDelay) {
+  const auto s = paper("paper-case2-T1");  // delays of 1000 steps
+  EXPECT_GE(sample_history_limit(s, 1), 2 * 1 + 1000);
+  EXPECT_GE(sample_history_limit(s, 1000), 2 * 1000 + 1000);
+  EXPECT_LT(sample_history_limit(s, 1000), 2 * 1000 + 1000 + 1000);  // bounded, not "all"
+}
+
+TEST(Runtime, RunIdFromTheScenarioUnlessGiven) {
+  const auto a = paper("paper-case1"), b = paper("paper-case2-T1");
+  EXPECT_EQ(resolve_run_id(Connection{}, a), resolve_run_id(Connection{}, a));
+  EXPECT_NE(resolve_run_id(Connection{}, a), resolve_run_id(Connection{}, b));
+  EXPECT_NE(resolve_run_id(Connection{}, a), 0u);
+  Connection given;
+  given.run_id = 42;
+  EXPECT_EQ(resolve_run_id(given, a), 42u);
+}
+
+TEST(Runtime, DefaultConnectionStaysOnLoopbackAndIsTaggedByRun) {
+  const std::string xml = connection_xml(Connection{}, 0xabcdef);
+  EXPECT_NE(xml.find("<NetworkInterface name=\"lo\""), std::string::npos) << xml;
+  EXPECT_NE(xml.find("<AllowMulticast>false</AllowMulticast>"), std::string::npos) << xml;
+  EXPECT_NE(xml.find("127.0.0.1"), std::string::npos) << xml;
+  EXPECT_NE(xml.find(run_tag(0xabcdef)), std::string::npos) << xml;
+  EXPECT_EQ(run_tag(0xabcdef), "consensus-0000000000abcdef");
+}
+
+TEST(Runtime, SampleTopicsArePerSender) {
+  EXPECT_NE(Session::sample_topic_name(1), Session::sample_topic_name(2));
+  EXPECT_EQ(Session::sample_topic_name(12), "consensus_AgentSample_r12");
+}
+
+TEST(Runtime, MissingScenarioIsReportedNotThrown) {
+  EXPECT_FALSE(load_scenario_or_log("/nonexistent/scenario.yaml", "test").has_value());
+}
+
+}  // namespace
