@@ -70,17 +70,21 @@ const DelayQueue& Agent::queue(int sender) const {
 
 Sample Agent::sample() const {
   Sample s;
+  sample_into(s);
+  return s;
+}
+
+void Agent::sample_into(Sample& s) const {
   s.robot = id_;
   s.step = k_;
   s.t = double(k_) * h_;
-  s.q = x_.segment(0, dof_);
+  s.q = x_.segment(0, dof_);  // reuses s's storage when the size already matches
   s.vhat = x_.segment(3 * dof_, dof_);
   // Monitoring value: the reference velocity at t_k with the neighbour data of the last RK4
   // stage of the step that led here (for zero-delay edges the zero-order-held sample k-1), so
   // it never depends on when neighbours' samples happen to arrive. Zero for k = 0.
-  s.qdot_r = Eigen::VectorXd::Zero(dof_);
+  s.qdot_r.setZero(dof_);
   if (k_ > 0) reference_velocity(controller_.gains().alpha, s.q, in_end_, s.qdot_r);
-  return s;
 }
 
 void Agent::receive(const Sample& sample) {

@@ -26,9 +26,10 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
     receivers[std::size_t(scenario.robot_index(edge.from))].push_back(
         std::size_t(scenario.robot_index(edge.to)));
 
+  Sample sample;
   auto publish_all = [&] {
     for (std::size_t i = 0; i < count; ++i) {
-      const Sample sample = agents[i]->sample();
+      agents[i]->sample_into(sample);
       for (std::size_t r : receivers[i]) agents[r]->receive(sample);
     }
   };

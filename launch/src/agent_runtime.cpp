@@ -142,7 +142,8 @@ class AgentProcess {
   // this robot's out-edges: a receiver then never waits for a sample still held here, and
   // everything pending is flushed before this agent waits for anything (no deadlock).
   void publish_sample() {
-    const Sample s = agent_.sample();
+    agent_.sample_into(outgoing_);
+    const Sample& s = outgoing_;
     if (pending_count_ == 0) pending_first_ = s.step;
     pending_q_.insert(pending_q_.end(), s.q.data(), s.q.data() + s.q.size());
     pending_vhat_.insert(pending_vhat_.end(), s.vhat.data(), s.vhat.data() + s.vhat.size());
@@ -355,7 +356,7 @@ class AgentProcess {
   std::int32_t pending_count_ = 0;
   std::int64_t pending_first_ = 0;
   std::vector<double> pending_q_, pending_vhat_, pending_qdot_r_;
-  Sample incoming_;
+  Sample incoming_, outgoing_;
   Clock::time_point last_report_ = Clock::now();
 };
 

@@ -60,6 +60,8 @@ class Agent {
 
   /// The sample this agent transmits for its current time t_k (SPEC 3.3).
   Sample sample() const;
+  /// The same into an existing sample, without allocating once its vectors have the size.
+  void sample_into(Sample& sample) const;
   /// Feeds an in-neighbour's sample into its delay queue. Throws std::runtime_error for a
   /// sender that is not an in-neighbour, or a sample out of order.
   void receive(const Sample& sample);
