@@ -350,7 +350,7 @@ class AgentProcess {
   std::int64_t granted_ = 0;
   std::int64_t report_every_ = 1;
   std::vector<double> last_q_;
-  static constexpr std::int64_t kMaxBatch = 64;  ///< keeps one message a few kB
+  static constexpr std::int64_t kMaxBatch = 256;  ///< one message stays below 16 kB
   static constexpr std::int64_t kPumpEvery = 16;
   std::int32_t batch_ = 1;
   std::int32_t pending_count_ = 0;

@@ -143,6 +143,10 @@ int run_launch(const LaunchOptions& options) {
     network.peers.clear();
     for (const HostSpec& h : scenario.hosts) network.peers.push_back(h.address);
   }
+  if (!multi_host) {
+    network.max_message_size = 65000;  // loopback's MTU is 64 KiB: one datagram per batch
+    network.fragment_size = 16000;
+  }
   // Participant indices are per domain and host. Runs whose random domain ids collide then
   // share the range, so leave room for a few of them besides tools such as ddsperf.
   const int processes = int(robots.size()) + 1;

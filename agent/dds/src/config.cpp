@@ -100,6 +100,12 @@ void validate(const NetworkConfig& c) {
       c.lease_duration > std::chrono::hours(1)) {
     reject("lease_duration must be in [10 ms, 1 h]");
   }
+  for (const auto& [value, name] : {std::pair{c.max_message_size, "max_message_size"},
+                                    std::pair{c.fragment_size, "fragment_size"}})
+    if (value && (*value < 1024 || *value > 65000))
+      reject(std::string(name) + " must be in [1024, 65000] bytes");
+  if (c.max_message_size && c.fragment_size && *c.fragment_size > *c.max_message_size)
+    reject("fragment_size must not exceed max_message_size");
   if (c.external_domain_id && *c.external_domain_id > 230) {
     reject("external_domain_id must be <= 230 (UDP port range)");
   }
@@ -117,8 +123,11 @@ std::string cyclone_xml(const NetworkConfig& c) {
     << "        <NetworkInterface " << attribute << "=\"" << c.network_interface
     << "\" multicast=\"false\"/>\n"
     << "      </Interfaces>\n"
-    << "      <AllowMulticast>false</AllowMulticast>\n"
-    << "    </General>\n"
+    << "      <AllowMulticast>false</AllowMulticast>\n";
+  if (c.max_message_size)
+    x << "      <MaxMessageSize>" << *c.max_message_size << "B</MaxMessageSize>\n";
+  if (c.fragment_size) x << "      <FragmentSize>" << *c.fragment_size << "B</FragmentSize>\n";
+  x << "    </General>\n"
     << "    <Discovery>\n"
     << "      <ParticipantIndex>auto</ParticipantIndex>\n"
     << "      <MaxAutoParticipantIndex>" << c.max_participant_index

@@ -26,6 +26,11 @@ struct NetworkConfig {
   /// Discovery/ExternalDomainId: domains with different local ids in one process appear as
   /// this one domain on the network, so they talk over loopback UDP (used by tests).
   std::optional<std::uint32_t> external_domain_id;
+  /// General/MaxMessageSize and General/FragmentSize [bytes]. Cyclone's defaults (14720 and
+  /// 1344) suit an Ethernet MTU; on loopback (MTU 65536) larger fragments carry a batch of
+  /// samples in one datagram instead of ten.
+  std::optional<int> max_message_size;
+  std::optional<int> fragment_size;
 };
 
 /// MaxAutoParticipantIndex for `processes` DDS processes on one host plus headroom for tools.
