@@ -159,6 +159,12 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   rejects([](cdds::NetworkConfig& c) { c.max_participant_index = 120; });
   rejects([](cdds::NetworkConfig& c) { c.lease_duration = 0ms; });
   rejects([](cdds::NetworkConfig& c) { c.external_domain_id = 231; });
+  rejects([](cdds::NetworkConfig& c) { c.fragment_size = 512; });
+  rejects([](cdds::NetworkConfig& c) { c.max_message_size = 70000; });
+  rejects([](cdds::NetworkConfig& c) {
+    c.max_message_size = 8000;
+    c.fragment_size = 16000;
+  });
 
   cdds::NetworkConfig ok;
   ok.peers = {"223.255.255.255", "240.0.0.1", "127.0.0.1"};  // just outside 224.0.0.0/4
@@ -170,6 +176,19 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   EXPECT_FALSE(cdds::is_ipv4_multicast("240.0.0.0"));
   EXPECT_THROW(cdds::participant_index_for(0), std::invalid_argument);
   EXPECT_EQ(cdds::participant_index_for(7), 11);
+}
+
+TEST(DdsConfig, LargeLoopbackFragmentsAreRenderedAndAccepted) {
+  cdds::NetworkConfig c;
+  c.tag = unique_tag();
+  c.max_message_size = 65000;
+  c.fragment_size = 16000;
+  const std::string xml = cdds::cyclone_xml(c);
+  EXPECT_NE(xml.find("<MaxMessageSize>65000B</MaxMessageSize>"), std::string::npos) << xml;
+  EXPECT_NE(xml.find("<FragmentSize>16000B</FragmentSize>"), std::string::npos) << xml;
+  EXPECT_EQ(cdds::cyclone_xml(cdds::NetworkConfig{}).find("FragmentSize"), std::string::npos);
+  std::optional<Node> node;
+  EXPECT_NO_THROW(node.emplace(1, xml));  // Cyclone accepts it
 }
 
 TEST(DdsConfig, GeneratedConfigIsAcceptedAndEnvironmentIgnored) {
