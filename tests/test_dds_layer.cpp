@@ -49,7 +49,8 @@ std::uint32_t external_domain_id() { return 20 + static_cast<std::uint32_t>(::ge
 std::string loopback_xml(const std::string& tag) {
   cdds::NetworkConfig c;  // lo, peer 127.0.0.1
   c.tag = tag;
-  c.max_participant_index = 16;
+  // Room for a distributed run of another test that lands in the same domain.
+  c.max_participant_index = 48;
   c.external_domain_id = external_domain_id();
   return cdds::cyclone_xml(c);
 }
@@ -60,6 +61,21 @@ struct Node {
       : domain(local_id, xml), participant(domain) {}
   cdds::Domain domain;
   cdds::Participant participant;
+};
+
+// Two nodes and one AgentSample stream from a's writer to b's reader, both with `qos`.
+struct SampleLink {
+  SampleLink(const std::string& xml, const cdds::Qos& qos)
+      : a(1, xml),
+        b(2, xml),
+        ta(a.participant, wire::kAgentSampleTopic),
+        tb(b.participant, wire::kAgentSampleTopic),
+        w(a.participant, ta, qos),
+        r(b.participant, tb, qos) {}
+  Node a, b;
+  cdds::Topic<wire::AgentSample> ta, tb;
+  cdds::Writer<wire::AgentSample> w;
+  cdds::Reader<wire::AgentSample> r;
 };
 
 struct ReceivedSample {
@@ -240,12 +256,11 @@ TEST(DdsLayer, InvalidOperationThrowsErrorWithReturnCode) {
 
 TEST(DdsLayer, TwoParticipantsExchangeSequencesIntact) {
   const std::string xml = loopback_xml(unique_tag());
-  Node a(1, xml), b(2, xml);
-  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
-  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
   const cdds::Qos qos = cdds::qos::sample_stream_lossless(64);
-  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
-  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  SampleLink link(xml, qos);
+  Node& b = link.b;
+  auto& w = link.w;
+  auto& r = link.r;
   ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
   ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
   EXPECT_EQ(cdds::publication_matched(w).current_count, 1u);
@@ -274,11 +289,10 @@ TEST(DdsLayer, TwoParticipantsExchangeSequencesIntact) {
 void expect_stream_lossless_in_order(const cdds::Qos& qos, bool concurrent) {
   constexpr int kCount = 1000;
   const std::string xml = loopback_xml(unique_tag());
-  Node a(1, xml), b(2, xml);
-  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
-  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
-  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
-  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  SampleLink link(xml, qos);
+  Node& b = link.b;
+  auto& w = link.w;
+  auto& r = link.r;
   ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
   ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
 
@@ -325,12 +339,11 @@ TEST(DdsLayer, DeepKeepLastDelivers1000InOrder) {
 
 TEST(DdsLayer, KeySeparatesRobots) {
   const std::string xml = loopback_xml(unique_tag());
-  Node a(1, xml), b(2, xml);
-  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
-  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
   const cdds::Qos qos = cdds::qos::sample_stream(1);  // depth 1 *per robot*
-  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
-  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  SampleLink link(xml, qos);
+  Node& b = link.b;
+  auto& w = link.w;
+  auto& r = link.r;
   ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
   ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
 
@@ -430,12 +443,11 @@ TEST(DdsLayer, ControlProfileDeliversToLateJoinersWithStrings) {
 
 TEST(DdsLayer, ExceptionInTakeCallbackPropagates) {
   const std::string xml = loopback_xml(unique_tag());
-  Node a(1, xml), b(2, xml);
-  cdds::Topic<wire::AgentSample> ta(a.participant, wire::kAgentSampleTopic);
-  cdds::Topic<wire::AgentSample> tb(b.participant, wire::kAgentSampleTopic);
   const cdds::Qos qos = cdds::qos::sample_stream_lossless(64);
-  cdds::Writer<wire::AgentSample> w(a.participant, ta, qos);
-  cdds::Reader<wire::AgentSample> r(b.participant, tb, qos);
+  SampleLink link(xml, qos);
+  Node& b = link.b;
+  auto& w = link.w;
+  auto& r = link.r;
   ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
   const std::vector<double> z{0.0, 0.0};
   for (int k = 0; k < 4; ++k) write_sample(w, 1, k, z, z, z);
