@@ -108,6 +108,14 @@ TEST(GraphCase1, OnlyRootIsRobot5) {
   EXPECT_FALSE(g.strongly_connected());
 }
 
+TEST(GraphCase1, OnlyRobots236FormACycle) {
+  // 2 <- 6 <- 3 <- 2 is the only cycle; robots 1, 4, 5 each form their own component.
+  const Digraph g = case1();
+  EXPECT_EQ(g.strong_components(), std::vector<int>({0, 1, 1, 2, 3, 1}));
+  for (int i : {1, 2, 5}) EXPECT_TRUE(g.on_cycle(i)) << "node " << i;
+  for (int i : {0, 3, 4}) EXPECT_FALSE(g.on_cycle(i)) << "node " << i;
+}
+
 TEST(GraphCase1, LeftNullVectorIsUnitVectorOfRoot) {
   const Digraph g = case1();
   const Eigen::VectorXd gamma = g.left_null_vector();
@@ -146,6 +154,12 @@ TEST(GraphCase2, StronglyConnectedAndEveryNodeIsRoot) {
   EXPECT_TRUE(g.strongly_connected());
   EXPECT_TRUE(g.has_spanning_tree());
   EXPECT_EQ(g.roots(), std::vector<int>({0, 1, 2, 3, 4, 5}));
+}
+
+TEST(GraphCase2, OneComponentEveryNodeOnACycle) {
+  const Digraph g = case2();
+  EXPECT_EQ(g.strong_components(), std::vector<int>(6, 0));
+  for (int i = 0; i < 6; ++i) EXPECT_TRUE(g.on_cycle(i)) << "node " << i;
 }
 
 TEST(GraphCase2, LeftNullVectorPositive) {
@@ -200,6 +214,16 @@ TEST(GraphCounterexample, DirectedChainHasOneRoot) {
   EXPECT_FALSE(g.strongly_connected());
   expect_vector_near(g.left_null_vector(), {1, 0, 0, 0}, 1e-12);
   expect_eigenvalues_near(g.laplacian_eigenvalues(), {{0, 0}, {1, 0}, {1, 0}, {1, 0}}, 1e-4);
+}
+
+TEST(GraphCounterexample, ComponentsOfTwoCyclesJoinedOneWay) {
+  // {1 <-> 2} -> {3 <-> 4} -> 5: three components, numbered by their smallest node.
+  const Digraph g = paper_graph(5, {{1, 2}, {2, 1}, {3, 2}, {3, 4}, {4, 3}, {5, 4}});
+  EXPECT_EQ(g.strong_components(), std::vector<int>({0, 0, 1, 1, 2}));
+  EXPECT_TRUE(g.on_cycle(0));
+  EXPECT_TRUE(g.on_cycle(3));
+  EXPECT_FALSE(g.on_cycle(4));
+  EXPECT_THROW(g.on_cycle(5), std::invalid_argument);
 }
 
 TEST(GraphCounterexample, SingleNode) {

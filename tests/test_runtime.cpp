@@ -41,6 +41,40 @@ TEST(Runtime, SampleHistoryCoversTwoWindowsAndTheLargestDelay) {
   EXPECT_LT(sample_history_limit(s, 1000), 2 * 1000 + 1000 + 1000);  // bounded, not "all"
 }
 
+TEST(Runtime, SampleBatchIsBoundedByDelaysInsideTheSendersCycle) {
+  // Case 1: 2 -> 3 -> 6 -> 2 is a zero-delay cycle (one message per step); 5, 1 and 4 are on
+  // no cycle, so nothing they hold back can hold themselves up.
+  const auto case1 = paper("paper-case1");
+  for (int id : {2, 3, 6}) EXPECT_EQ(sample_batch(case1, id), 1) << "robot " << id;
+  for (int id : {1, 4, 5}) EXPECT_EQ(sample_batch(case1, id), kMaxSampleBatch) << "robot " << id;
+  // Case 2 is strongly connected: every robot batches its (uniform) delay, capped.
+  for (int id = 1; id <= 6; ++id) {
+    EXPECT_EQ(sample_batch(paper("paper-case2-T0.02"), id), 20) << "robot " << id;
+    EXPECT_EQ(sample_batch(paper("paper-case2-T1"), id), kMaxSampleBatch) << "robot " << id;
+  }
+}
+
+TEST(Runtime, SampleBatchIgnoresEdgesLeavingTheComponent) {
+  // {1 <-> 2} feeds 3 over a zero-delay edge; inside the cycle the delays are 5 and 8 steps.
+  const auto s = consensus::load_scenario_string(R"(
+name: batch
+time: {step: 0.001, horizon: 0.1}
+controller: {alpha: 1, K: 1, Gamma: 0, lambda1: 1, lambda2: 10}
+robots:
+  - {id: 1, links: [{mass: 1, length: 1}], q0: [0.1], ahat0: [0.5]}
+  - {id: 2, links: [{mass: 1, length: 1}], q0: [0.2], ahat0: [0.5]}
+  - {id: 3, links: [{mass: 1, length: 1}], q0: [0.3], ahat0: [0.5]}
+graph:
+  edges:
+    - {from: 1, to: 2, delay: 0.005}
+    - {from: 2, to: 1, delay: 0.008}
+    - {from: 2, to: 3, delay: 0.0}
+)");
+  EXPECT_EQ(sample_batch(s, 1), 5);
+  EXPECT_EQ(sample_batch(s, 2), 8);
+  EXPECT_EQ(sample_batch(s, 3), kMaxSampleBatch);
+}
+
 TEST(Runtime, RunIdFromTheScenarioUnlessGiven) {
   const auto a = paper("paper-case1"), b = paper("paper-case2-T1");
   EXPECT_EQ(resolve_run_id(Connection{}, a), resolve_run_id(Connection{}, a));

@@ -117,6 +117,27 @@ std::vector<int> Digraph::roots() const {
 
 bool Digraph::strongly_connected() const { return int(roots().size()) == size(); }
 
+std::vector<int> Digraph::strong_components() const {
+  const int n = size();
+  std::vector<std::vector<bool>> reach(n);
+  for (int a = 0; a < n; ++a) reach[a] = reachable_from(adjacency_, a);
+  std::vector<int> component(n, -1);
+  int next = 0;
+  for (int a = 0; a < n; ++a) {
+    if (component[a] >= 0) continue;
+    for (int b = a; b < n; ++b)
+      if (reach[a][b] && reach[b][a]) component[b] = next;
+    ++next;
+  }
+  return component;
+}
+
+bool Digraph::on_cycle(int i) const {
+  check_index(i, size(), "node");
+  const std::vector<int> component = strong_components();
+  return std::count(component.begin(), component.end(), component[i]) > 1;
+}
+
 Eigen::VectorXd Digraph::left_null_vector() const {
   const std::vector<int> root_set = roots();
   if (root_set.empty()) {

@@ -43,12 +43,9 @@ std::string complex_text(std::complex<double> z) {
 }
 
 GraphProperties graph_properties(const Scenario& s) {
-  Digraph graph(int(s.robots.size()));
+  const Digraph graph = s.graph();
   GraphProperties g;
-  for (const EdgeSpec& e : s.edges) {
-    graph.add_edge(s.robot_index(e.from), s.robot_index(e.to), e.weight);
-    g.max_delay = std::max(g.max_delay, e.delay);
-  }
+  for (const EdgeSpec& e : s.edges) g.max_delay = std::max(g.max_delay, e.delay);
   for (int index : graph.roots()) g.roots.push_back(s.robots[std::size_t(index)].id);
   g.spanning_tree = graph.has_spanning_tree();
   g.strongly_connected = graph.strongly_connected();

@@ -613,6 +613,12 @@ std::vector<EdgeSpec> Scenario::in_edges(int id) const {
   return result;  // edges are sorted by (to, from): ascending sender
 }
 
+Digraph Scenario::graph() const {
+  Digraph g(int(robots.size()));
+  for (const EdgeSpec& e : edges) g.add_edge(robot_index(e.from), robot_index(e.to), e.weight);
+  return g;
+}
+
 Scenario load_scenario_string(const std::string& yaml, const std::string& name) {
   Context ctx{name};
   YAML::Node root;

@@ -57,13 +57,8 @@ class AgentProcess {
       waitset_.attach(in->ready, 10 + sender);
       inbound_.push_back(std::move(in));
     }
-    std::int64_t smallest_out_delay = kMaxBatch;
-    for (const EdgeSpec& edge : scenario.edges)
-      if (edge.from == options.robot) {
-        ++out_degree_;
-        smallest_out_delay = std::min(smallest_out_delay, edge.delay_steps);
-      }
-    batch_ = std::int32_t(std::clamp<std::int64_t>(smallest_out_delay, 1, kMaxBatch));
+    for (const EdgeSpec& edge : scenario.edges) out_degree_ += edge.from == options.robot;
+    batch_ = sample_batch(scenario, options.robot);
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
   }
 
@@ -138,9 +133,8 @@ class AgentProcess {
     }
   }
 
-  // Samples are sent in batches of up to batch_ steps, never more than the smallest delay of
-  // this robot's out-edges: a receiver then never waits for a sample still held here, and
-  // everything pending is flushed before this agent waits for anything (no deadlock).
+  // Samples are sent in batches of batch_ steps (see sample_batch); everything pending is
+  // flushed before this agent waits for anything, so no neighbour waits on it forever.
   void publish_sample() {
     agent_.sample_into(outgoing_);
     const Sample& s = outgoing_;
@@ -350,7 +344,6 @@ class AgentProcess {
   std::int64_t granted_ = 0;
   std::int64_t report_every_ = 1;
   std::vector<double> last_q_;
-  static constexpr std::int64_t kMaxBatch = 256;  ///< one message stays below 16 kB
   static constexpr std::int64_t kPumpEvery = 16;
   std::int32_t batch_ = 1;
   std::int32_t pending_count_ = 0;

@@ -26,6 +26,16 @@ std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window)
   return std::int32_t(std::min<std::int64_t>(limit, 1 << 20));
 }
 
+std::int32_t sample_batch(const Scenario& scenario, int id) {
+  const std::vector<int> component = scenario.graph().strong_components();
+  const int self = component[std::size_t(scenario.robot_index(id))];
+  std::int64_t batch = kMaxSampleBatch;
+  for (const EdgeSpec& edge : scenario.edges)
+    if (edge.from == id && component[std::size_t(scenario.robot_index(edge.to))] == self)
+      batch = std::min(batch, edge.delay_steps);
+  return std::int32_t(std::max<std::int64_t>(batch, 1));
+}
+
 std::uint64_t resolve_run_id(const Connection& connection, const Scenario& scenario) {
   if (connection.run_id != 0) return connection.run_id;
   const std::uint64_t hash = std::stoull(scenario_hash(scenario), nullptr, 16);

@@ -34,6 +34,11 @@ class Digraph {
   std::vector<int> roots() const;
   bool has_spanning_tree() const { return !roots().empty(); }
   bool strongly_connected() const;
+  /// Strongly connected component of every node: c[a] == c[b] iff a and b reach each other.
+  /// Components are numbered 0, 1, ... in the order of their smallest node.
+  std::vector<int> strong_components() const;
+  /// True iff some directed cycle passes through i (its component has another node).
+  bool on_cycle(int i) const;
 
   /// gamma >= 0 with gamma' L = 0 and sum(gamma) = 1 (Lemma 1). Requires a spanning tree
   /// (throws std::logic_error otherwise); positive everywhere iff strongly connected.

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "consensus/controller.hpp"
+#include "consensus/graph.hpp"
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/safeguards.hpp"
 
@@ -75,6 +76,8 @@ struct Scenario {
   int robot_index(int id) const;
   /// Edges into robot `id`, ascending sender id.
   std::vector<EdgeSpec> in_edges(int id) const;
+  /// The communication graph over robot indices (node i = robots[i]).
+  Digraph graph() const;
   plant::PlanarArmModel model_of(const RobotSpec& robot) const {
     return plant::PlanarArmModel(robot.dof(), gravity);
   }

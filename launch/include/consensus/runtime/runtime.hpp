@@ -29,6 +29,19 @@ std::int64_t resolve_window(const Scenario& scenario, std::int64_t requested);
 /// Per-robot bound of the DDS sample histories: window, largest delay and slack.
 std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window);
 
+/// Most steps one sample message carries: 256 steps of a 2-joint arm are 12 kB, inside one
+/// 16 kB loopback fragment.
+inline constexpr std::int32_t kMaxSampleBatch = 256;
+/// Steps robot `id` collects into one sample message. A robot on a directed cycle holds back at
+/// most the smallest delay of its out-edges into its own strong component (at least 1): its
+/// neighbours there need those samples before they can send what it needs itself, and with
+/// such batches no robot waits for a sample still held by a sender. Out-edges leaving the
+/// component lead to robots that can never hold this one up, so they do not limit the batch;
+/// a robot on no cycle sends kMaxSampleBatch steps per message. Everything held is flushed
+/// before the robot waits, so no batch size can deadlock; it only decides how many messages
+/// flow (a zero-delay edge inside a cycle costs one message per step).
+std::int32_t sample_batch(const Scenario& scenario, int id);
+
 /// How a process reaches the others of its run.
 struct Connection {
   std::string dds_config_file;  ///< Cyclone XML written by the launcher; "" = loopback default
