@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <regex>
 #include <string>
@@ -147,6 +148,20 @@ TEST(DdsConfig, FieldsAreRendered) {
   EXPECT_NE(xml.find("<LeaseDuration>250ms</LeaseDuration>"), std::string::npos);
   EXPECT_NE(xml.find("<ExternalDomainId>7</ExternalDomainId>"), std::string::npos);
   EXPECT_EQ(xml.find("<Tag>"), std::string::npos);  // empty tag: element omitted
+}
+
+TEST(DdsConfig, WriterHistoryWatermarkIsFixedNotAdaptive) {
+  cdds::NetworkConfig c;
+  c.writer_history_watermark = 300000;
+  const std::string xml = cdds::cyclone_xml(c);
+  EXPECT_NE(xml.find("<WhcHigh>300000B</WhcHigh>"), std::string::npos);
+  // Cyclone starts a writer at WhcHighInit whether or not the watermark adapts.
+  EXPECT_NE(xml.find("<WhcHighInit>300000B</WhcHighInit>"), std::string::npos);
+  EXPECT_NE(xml.find("<WhcAdaptive>false</WhcAdaptive>"), std::string::npos);
+  for (std::uint32_t bad : {1000u, (1u << 30) + 1}) {
+    c.writer_history_watermark = bad;
+    EXPECT_THROW(cdds::validate(c), std::invalid_argument) << bad;
+  }
 }
 
 TEST(DdsConfig, ValidationRejectsBadInput) {
@@ -335,6 +350,76 @@ TEST(DdsLayer, KeepAllWithBackPressureDelivers1000InOrder) {
 TEST(DdsLayer, DeepKeepLastDelivers1000InOrder) {
   // Everything is written before the reader takes anything: the history must hold it all.
   expect_stream_lossless_in_order(cdds::qos::sample_stream(1000), false);
+}
+
+// What the agents do: a listener on b takes each sample in Cyclone's receive thread and relays
+// it at once on a writer of the listener profile, from inside the callback, back to a. 1000
+// such relays (each waiting for the previous one) must neither lose nor block anything, and
+// after the listener is gone no call happens.
+TEST(DdsLayer, ListenerTakesAndWritesInTheReceiveThread) {
+  constexpr int kCount = 1000;
+  cdds::NetworkConfig c;
+  c.tag = unique_tag();
+  c.max_participant_index = 48;
+  c.external_domain_id = external_domain_id();
+  c.writer_history_watermark = 128u << 10;
+  const std::string xml = cdds::cyclone_xml(c);
+  const cdds::Qos reader_qos = cdds::qos::sample_stream_lossless(16);
+  const cdds::Qos writer_qos = cdds::qos::sample_stream_lossless_writer();
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::AgentSample> out_a(a.participant, "relay_out"),
+      out_b(b.participant, "relay_out");
+  cdds::Topic<wire::AgentSample> back_a(a.participant, "relay_back"),
+      back_b(b.participant, "relay_back");
+  cdds::Writer<wire::AgentSample> w(a.participant, out_a, writer_qos);
+  cdds::Reader<wire::AgentSample> r(b.participant, out_b, reader_qos);
+  cdds::Writer<wire::AgentSample> relay(b.participant, back_b, writer_qos);
+  cdds::Reader<wire::AgentSample> back(a.participant, back_a, reader_qos);
+  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_publication_matched(relay, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(back, 1, kMatchTimeout));
+
+  std::mutex mutex;
+  std::vector<std::int64_t> relayed;
+  std::atomic<int> calls{0};
+  std::string error;
+  const std::thread::id test_thread = std::this_thread::get_id();
+  bool other_thread = true;
+  auto listener = std::make_unique<cdds::DataAvailableListener>(r, [&] {
+    std::lock_guard<std::mutex> lock(mutex);
+    ++calls;
+    other_thread &= std::this_thread::get_id() != test_thread;
+    try {
+      r.take([&](const wire::AgentSample& s) {
+        relayed.push_back(s.step);
+        const std::vector<double> q = wire::to_vector(s.q);
+        write_sample(relay, s.robot, s.step, q, q, q);
+      });
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  });
+  const std::vector<double> zero{0.0, 0.0};
+  for (int k = 0; k < kCount; ++k) {
+    write_sample(w, 3, k, {double(k), 0.5}, zero, zero);
+    const auto got = receive(a.participant, back, 1, 5s);  // the relay of step k
+    ASSERT_EQ(got.size(), 1u) << "step " << k;
+    ASSERT_EQ(got[0].step, k);
+    ASSERT_EQ(got[0].q[0], double(k));
+  }
+  listener.reset();
+  const int calls_before = calls.load();
+  write_sample(w, 3, kCount, {0.0, 0.0}, zero, zero);
+  EXPECT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
+  std::this_thread::sleep_for(50ms);
+  std::lock_guard<std::mutex> lock(mutex);
+  EXPECT_EQ(error, "");
+  EXPECT_TRUE(other_thread);
+  EXPECT_EQ(calls.load(), calls_before);  // removed: the last sample stays in the reader
+  ASSERT_EQ(relayed.size(), std::size_t(kCount));
+  for (int k = 0; k < kCount; ++k) ASSERT_EQ(relayed[std::size_t(k)], k);
+  EXPECT_EQ(r.take([](const wire::AgentSample&) {}), 1u);
 }
 
 TEST(DdsLayer, KeySeparatesRobots) {

@@ -7,6 +7,7 @@ add_library(consensus_dds STATIC
   src/qos.cpp
   src/topic.cpp
   src/waitset.cpp
+  src/listener.cpp
   src/status.cpp
   src/config.cpp
 )

@@ -1,10 +1,18 @@
 // consensus-agent: one robot as its own process. The method is the core's Agent, unchanged;
 // this file only moves its samples over DDS and obeys the clock's grants.
+//
+// Threads: samples are processed where they arrive. A listener on each in-neighbour's stream
+// runs in Cyclone's receive thread, moves the samples into the delay queues and steps the agent
+// as far as its inputs and the grant allow, publishing as it goes. The main thread handles the
+// clock (grants, stop), heartbeats and timeouts, and steps the agent when a grant unblocks it.
+// One mutex guards the agent and everything it writes. Waking a thread blocked in a waitset for
+// every sample cost more than the step itself on a busy 2-core host.
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <thread>
 
@@ -27,6 +35,12 @@ struct Stopped {
   std::string reason;
 };
 
+Connection with_watermark(Connection connection, const Scenario& scenario, std::int64_t window) {
+  if (connection.writer_history_watermark == 0)
+    connection.writer_history_watermark = writer_history_watermark(scenario, window);
+  return connection;
+}
+
 class AgentProcess {
  public:
   AgentProcess(const AgentOptions& options, const Scenario& scenario)
@@ -34,17 +48,20 @@ class AgentProcess {
         scenario_(scenario),
         agent_(scenario, options.robot),
         window_(resolve_window(scenario, options.window)),
-        session_(options.connection, resolve_run_id(options.connection, scenario)),
+        session_(with_watermark(options.connection, scenario, window_),
+                 resolve_run_id(options.connection, scenario)),
         sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),
+        sample_writer_qos_(dds::qos::sample_stream_lossless_writer()),
         control_qos_(dds::qos::control()),
         own_topic_(session_.participant, Session::sample_topic_name(options.robot)),
-        sample_writer_(session_.participant, own_topic_, sample_qos_),
+        sample_writer_(session_.participant, own_topic_, sample_writer_qos_),
         hello_writer_(session_.participant, session_.hello, control_qos_),
         progress_writer_(session_.participant, session_.progress, control_qos_),
         grant_reader_(session_.participant, session_.grant, control_qos_),
         stop_reader_(session_.participant, session_.stop, control_qos_),
         grant_ready_(grant_reader_),
         stop_ready_(stop_reader_),
+        wake_(session_.participant),
         waitset_(session_.participant),
         csv_((std::filesystem::path(options.out_dir) / robot_csv_name(options.robot)).string(),
              agent_.dof(),
@@ -52,11 +69,9 @@ class AgentProcess {
                  .num_parameters()) {
     waitset_.attach(grant_ready_, 1);
     waitset_.attach(stop_ready_, 2);
-    for (int sender : agent_.in_neighbours()) {
-      auto in = std::make_unique<Inbound>(session_, sender, sample_qos_);
-      waitset_.attach(in->ready, 10 + sender);
-      inbound_.push_back(std::move(in));
-    }
+    waitset_.attach(wake_, 3);
+    for (int sender : agent_.in_neighbours())
+      inbound_.push_back(std::make_unique<Inbound>(session_, sender, sample_qos_));
     for (const EdgeSpec& edge : scenario.edges) out_degree_ += edge.from == options.robot;
     batch_ = sample_batch(scenario, options.robot);
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
@@ -69,6 +84,9 @@ class AgentProcess {
     try {
       announce(false);
       discover();
+      for (auto& in : inbound_)
+        in->listener =
+            std::make_unique<dds::DataAvailableListener>(in->reader, [this] { on_samples(); });
       announce(true);
       trace("ready");
       compute();
@@ -81,6 +99,7 @@ class AgentProcess {
       code = kFailure;
     }
     finish(failure, code);
+    for (auto& in : inbound_) in->listener.reset();  // waits for a call in progress
     return code;
   }
 
@@ -167,8 +186,8 @@ class AgentProcess {
     last_report_ = Clock::now();
   }
 
-  // Moves everything that arrived into the agent's delay queues and the grant/stop state.
-  void pump() {
+  // Moves everything that arrived into the agent's delay queues. Callers hold mutex_.
+  void take_samples() {
     for (auto& in : inbound_)
       in->reader.take([&](const wire::AgentSample& m) {
         if (m.run_id != session_.run_id || m.robot != in->sender) return;
@@ -191,10 +210,33 @@ class AgentProcess {
           agent_.receive(incoming_);
         }
       });
-    grant_reader_.take([&](const wire::Grant& g) {
-      if (g.run_id == session_.run_id) granted_ = std::max<std::int64_t>(granted_, g.until_step);
-    });
-    check_stop();
+  }
+
+  // The listener of every sample stream, in Cyclone's receive thread. Nothing may escape into
+  // the C library: a failure is handed to the main thread, which ends the run.
+  void on_samples() noexcept {
+    std::lock_guard<std::mutex> lock(mutex_);
+    try {
+      if (finishing_ || failure_) {
+        // Keep draining: a neighbour still finishing must never block on this robot's history.
+        for (auto& in : inbound_) in->reader.take([](const wire::AgentSample&) {});
+        return;
+      }
+      take_samples();
+      advance();
+    } catch (const Stopped& stopped) {
+      fail(stopped);
+    } catch (const std::exception& e) {
+      fail(Stopped{kFailure, e.what()});
+    }
+  }
+
+  void fail(Stopped stopped) noexcept {
+    failure_ = std::move(stopped);
+    try {
+      wake_.set();
+    } catch (...) {  // the main thread still sees failure_ within one wait
+    }
   }
 
   void check_stop() {
@@ -207,49 +249,57 @@ class AgentProcess {
     });
   }
 
-  void compute() {
+  // Steps while inputs and grant allow, then flushes: neighbours must hold everything computed
+  // before this robot waits. Callers hold mutex_.
+  void advance() {
     const std::int64_t K = scenario_.steps;
-    auto last_step = Clock::now();
-    bool final_recorded = false;
-    std::vector<std::intptr_t> triggered;
-    bool initial_sent = false;
-    std::int64_t unpumped = 0;
-    while (!final_recorded) {
-      // While the agent can run freely, the readers are drained every few steps only: each
-      // take costs a few microseconds, a step about one.
-      const bool can_run = initial_sent && agent_.step_index() < granted_ && agent_.ready();
-      if (!can_run || ++unpumped >= kPumpEvery) {
-        pump();
-        unpumped = 0;
-      }
-      if (!initial_sent && granted_ > 0) {
-        publish_sample();  // sample 0: every robot of the run has matched every other
-        flush();
-        initial_sent = true;
-      }
-      const std::int64_t k = agent_.step_index();
-      if (initial_sent && agent_.ready() && (k == K || k < granted_)) {
-        if (k == K) {
-          csv_.write(agent_.record());
-          final_recorded = true;
-        } else {
-          const AgentRecord& record = agent_.step();
-          if (is_output_step(scenario_, record.step)) csv_.write(record);
-          publish_sample();
-          const std::int64_t done = agent_.step_index();
-          if (done % report_every_ == 0 || done == granted_ || done == K)
-            report(wire::kProgressRunning);
-        }
-        last_step = Clock::now();
-        if (Clock::now() - last_report_ > options_.timeouts.heartbeat)
+    while (!final_recorded_ && initial_sent_ && agent_.ready() &&
+           (agent_.step_index() == K || agent_.step_index() < granted_)) {
+      if (agent_.step_index() == K) {
+        csv_.write(agent_.record());
+        final_recorded_ = true;
+        wake_.set();  // the main thread finishes the run
+      } else {
+        const AgentRecord& record = agent_.step();
+        if (is_output_step(scenario_, record.step)) csv_.write(record);
+        publish_sample();
+        const std::int64_t done = agent_.step_index();
+        if (done % report_every_ == 0 || done == granted_ || done == K)
           report(wire::kProgressRunning);
-        continue;
       }
-      flush();  // about to wait: neighbours must hold everything computed so far
-      if (Clock::now() - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
-      if (Clock::now() - last_step > options_.timeouts.stall)
-        throw Stopped{kFailure, stall_reason()};
+      last_step_ = Clock::now();
+      if (last_step_ - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
+    }
+    flush();
+  }
+
+  void compute() {
+    std::vector<std::intptr_t> triggered;
+    last_step_ = Clock::now();
+    while (true) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (failure_) throw *failure_;
+        grant_reader_.take([&](const wire::Grant& g) {
+          if (g.run_id == session_.run_id)
+            granted_ = std::max<std::int64_t>(granted_, g.until_step);
+        });
+        check_stop();
+        if (!initial_sent_ && granted_ > 0) {
+          publish_sample();  // sample 0: every robot of the run has matched every other
+          flush();
+          initial_sent_ = true;
+          last_step_ = Clock::now();
+        }
+        take_samples();  // normally the listener's job; this keeps a missed call harmless
+        advance();
+        if (final_recorded_) return;
+        const auto now = Clock::now();
+        if (now - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
+        if (now - last_step_ > options_.timeouts.stall) throw Stopped{kFailure, stall_reason()};
+      }
       waitset_.wait(20ms, triggered);
+      wake_.take();
     }
   }
 
@@ -270,6 +320,11 @@ class AgentProcess {
   }
 
   void finish(const std::string& failure, int code) {
+    {
+      // From here on the listener only drains, and this thread alone uses agent and writers.
+      std::lock_guard<std::mutex> lock(mutex_);
+      finishing_ = true;
+    }
     try {
       csv_.close();
       write_robot_metrics(options_.out_dir, scenario_, id(), agent_.metrics(), agent_.step_index(),
@@ -316,12 +371,11 @@ class AgentProcess {
     Inbound(Session& session, int from, const dds::Qos& qos)
         : sender(from),
           topic(session.participant, Session::sample_topic_name(from)),
-          reader(session.participant, topic, qos),
-          ready(reader) {}
+          reader(session.participant, topic, qos) {}
     int sender;
     dds::Topic<wire::AgentSample> topic;
     dds::Reader<wire::AgentSample> reader;
-    dds::ReadCondition ready;
+    std::unique_ptr<dds::DataAvailableListener> listener;  ///< set once discovery is done
   };
 
   const AgentOptions& options_;
@@ -329,7 +383,7 @@ class AgentProcess {
   Agent agent_;
   std::int64_t window_;
   Session session_;
-  dds::Qos sample_qos_, control_qos_;
+  dds::Qos sample_qos_, sample_writer_qos_, control_qos_;
   dds::Topic<wire::AgentSample> own_topic_;
   dds::Writer<wire::AgentSample> sample_writer_;
   dds::Writer<wire::Hello> hello_writer_;
@@ -339,18 +393,22 @@ class AgentProcess {
   dds::Reader<wire::Grant> grant_reader_;
   dds::Reader<wire::Stop> stop_reader_;
   dds::ReadCondition grant_ready_, stop_ready_;
+  dds::GuardCondition wake_;  ///< set by the listener: finished or failed
   dds::WaitSet waitset_;
   RobotCsvWriter csv_;
   std::int64_t granted_ = 0;
   std::int64_t report_every_ = 1;
   std::vector<double> last_q_;
-  static constexpr std::int64_t kPumpEvery = 16;
   std::int32_t batch_ = 1;
   std::int32_t pending_count_ = 0;
   std::int64_t pending_first_ = 0;
   std::vector<double> pending_q_, pending_vhat_, pending_qdot_r_;
   Sample incoming_, outgoing_;
-  Clock::time_point last_report_ = Clock::now();
+  Clock::time_point last_report_ = Clock::now(), last_step_ = Clock::now();
+
+  std::mutex mutex_;  ///< guards the agent, its CSV and writers, and the flags below
+  bool initial_sent_ = false, final_recorded_ = false, finishing_ = false;
+  std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
 };
 
 }  // namespace

@@ -106,6 +106,8 @@ void validate(const NetworkConfig& c) {
       reject(std::string(name) + " must be in [1024, 65000] bytes");
   if (c.max_message_size && c.fragment_size && *c.fragment_size > *c.max_message_size)
     reject("fragment_size must not exceed max_message_size");
+  if (c.writer_history_watermark < (64u << 10) || c.writer_history_watermark > (1u << 30))
+    reject("writer_history_watermark must be in [64 KiB, 1 GiB]");
   if (c.external_domain_id && *c.external_domain_id > 230) {
     reject("external_domain_id must be <= 230 (UDP port range)");
   }
@@ -141,6 +143,13 @@ std::string cyclone_xml(const NetworkConfig& c) {
   }
   x << "      <LeaseDuration>" << c.lease_duration.count() << "ms</LeaseDuration>\n"
     << "    </Discovery>\n"
+    << "    <Internal>\n"
+    << "      <Watermarks>\n"
+    << "        <WhcHigh>" << c.writer_history_watermark << "B</WhcHigh>\n"
+    << "        <WhcHighInit>" << c.writer_history_watermark << "B</WhcHighInit>\n"
+    << "        <WhcAdaptive>false</WhcAdaptive>\n"
+    << "      </Watermarks>\n"
+    << "    </Internal>\n"
     << "  </Domain>\n"
     << "</CycloneDDS>\n";
   return x.str();

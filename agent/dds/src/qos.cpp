@@ -85,6 +85,15 @@ Qos sample_stream_lossless(std::int32_t max_samples_per_instance, Duration livel
   return q;
 }
 
+Qos sample_stream_lossless_writer(Duration liveliness_lease, Duration max_blocking) {
+  Qos q = base(liveliness_lease, max_blocking);
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
+  dds_qset_resource_limits(q.get(), DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED,
+                           DDS_LENGTH_UNLIMITED);
+  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  return q;
+}
+
 Qos control(Duration liveliness_lease) {
   Qos q = base(liveliness_lease, kDefaultMaxBlocking);
   // KEEP_LAST(1) per instance: Hello and Progress are keyed by robot (latest state of each

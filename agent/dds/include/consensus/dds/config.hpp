@@ -31,6 +31,13 @@ struct NetworkConfig {
   /// samples in one datagram instead of ten.
   std::optional<int> max_message_size;
   std::optional<int> fragment_size;
+  /// Internal/Watermarks/WhcHigh and WhcHighInit [bytes] (a writer starts at the initial value),
+  /// with the adaptive watermark off: a reliable writer
+  /// holding more unacknowledged data than this blocks in dds_write until acks arrive. Writers
+  /// used from a receive thread must never block there (the acks would wait behind them): size
+  /// it from what such a writer can hold unacknowledged. Acks are requested at half of it, and
+  /// a larger history costs time, so do not make it larger than needed.
+  std::uint32_t writer_history_watermark = 256u << 10;
 };
 
 /// MaxAutoParticipantIndex for `processes` DDS processes on one host plus headroom for tools.

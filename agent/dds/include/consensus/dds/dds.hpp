@@ -4,6 +4,7 @@
 #include "consensus/dds/domain.hpp"
 #include "consensus/dds/entity.hpp"
 #include "consensus/dds/error.hpp"
+#include "consensus/dds/listener.hpp"
 #include "consensus/dds/qos.hpp"
 #include "consensus/dds/status.hpp"
 #include "consensus/dds/topic.hpp"

@@ -49,10 +49,20 @@ Qos sample_stream(std::int32_t depth, Duration liveliness_lease = kDefaultLiveli
 /// Never loses a sample: a full reader history makes the writer block (up to `max_blocking`,
 /// then write throws Error kTimeout), which is the back pressure the agents need. Size the
 /// bound from the grant window plus the largest delay (in steps). Do not write from a listener
-/// callback with this profile (the notes record a deadlock).
+/// callback with this profile (the notes record a deadlock): use the writer profile below.
 Qos sample_stream_lossless(std::int32_t max_samples_per_instance,
                            Duration liveliness_lease = kDefaultLivelinessLease,
                            Duration max_blocking = kDefaultMaxBlocking);
+
+/// The writer side of sample_stream_lossless for writers used from a receive thread (see
+/// DataAvailableListener): the same reliability, liveliness and durability (so it matches those
+/// readers), but no per-instance limit, so a write never waits for acknowledgements the busy
+/// receive thread would have to process. The readers' bound still applies (a full reader
+/// refuses samples and the writer retransmits them); what the writer holds unacknowledged must
+/// be bounded by the application (the agents' grant window) and stay below the config's
+/// writer-history watermark (NetworkConfig::writer_history_watermark).
+Qos sample_stream_lossless_writer(Duration liveliness_lease = kDefaultLivelinessLease,
+                                  Duration max_blocking = kDefaultMaxBlocking);
 
 /// Clock protocol (Hello, Grant, Progress, Stop): reliable, transient-local, KEEP_LAST(1) per
 /// instance, so a late reader still gets the latest message of each robot (or the latest
