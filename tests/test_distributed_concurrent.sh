@@ -5,7 +5,7 @@
 #   test_distributed_concurrent.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR [same-domain]
 # With "same-domain" the two runs get run ids 5 and 2205, which the launcher maps to one DDS domain
 # (1 + id % 220, and % 200 before): the case random run ids hit once in a few hundred pairs.
-# The test reads the domains from the processes' command lines and fails if they differ, so a
+# The test reads the domains the launchers recorded in run.json and fails if they differ, so a
 # change of the mapping cannot turn it into a second copy of the random case.
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 mode=${6:-random}
@@ -21,10 +21,9 @@ if [[ $mode == same-domain ]]; then
   ids_a=(--run-id 5) ids_b=(--run-id 2205)
 fi
 
-# domain_of_run RUN_ID: the --domain of that run's clock process, "" while there is none.
-domain_of_run() {
-  { pgrep -af -- "consensus-clock .*--run-id $1 " || true; } |
-    sed -nE 's/.* --domain ([0-9]+).*/\1/p' | head -n 1
+# domain_of RUN_DIR: the DDS domain the launcher recorded in run.json.
+domain_of() {
+  sed -nE 's/.*"domain": ([0-9]+).*/\1/p' "$1/run.json" | head -n 1
 }
 
 # together NAME SCENARIO_A REF_A SCENARIO_B REF_B: both launchers start at once.
@@ -35,24 +34,18 @@ together() {
   local a=$!
   timeout --kill-after=5 120 "$launch" "$sb" --out "$work/$name.b" "${ids_b[@]}" >"$work/$name.b.log" 2>&1 &
   local b=$!
-  if [[ $mode == same-domain ]]; then
-    local da db
-    for ((i = 0; i < 500; i++)); do
-      da=${da:-$(domain_of_run "${ids_a[1]}")}
-      db=${db:-$(domain_of_run "${ids_b[1]}")}
-      [[ -n $da && -n $db ]] && break
-      kill -0 "$a" 2>/dev/null || kill -0 "$b" 2>/dev/null || break
-      sleep 0.01
-    done
-    [[ -n $da && -n $db ]] || fail "$name: could not see both runs' DDS domains ('$da', '$db')"
-    [[ $da == "$db" ]] ||
-      fail "$name: run ids ${ids_a[1]} and ${ids_b[1]} now map to domains $da and $db: pick ids that share one"
-    echo "  $name: both runs in DDS domain $da"
-  fi
   wait "$a" || status_a=$?
   wait "$b" || status_b=$?
   ((status_a == 0)) || fail "$name: run a exited with $status_a: $(tail -n 12 "$work/$name.a.log")"
   ((status_b == 0)) || fail "$name: run b exited with $status_b: $(tail -n 12 "$work/$name.b.log")"
+  local da db
+  da=$(domain_of "$work/$name.a") db=$(domain_of "$work/$name.b")
+  [[ -n $da && -n $db ]] || fail "$name: run.json lacks the DDS domain ('$da', '$db')"
+  if [[ $mode == same-domain ]]; then
+    [[ $da == "$db" ]] ||
+      fail "$name: run ids ${ids_a[1]} and ${ids_b[1]} now map to domains $da and $db: pick ids that share one"
+    echo "  $name: both runs in DDS domain $da"
+  fi
   loopback_only "$work/$name.a/dds.xml"
   loopback_only "$work/$name.b/dds.xml"
   same_csvs "$ra" "$work/$name.a" "$name, run a"

@@ -115,7 +115,8 @@ void write_robot_metrics(const std::string& dir, const Scenario& scenario, int r
 }
 
 void write_run_metadata(const std::string& dir, const Scenario& scenario,
-                        const std::string& command_line) {
+                        const std::string& command_line,
+                        const std::optional<TransportInfo>& transport) {
   {
     std::ofstream out(fs::path(dir) / "scenario.yaml", std::ios::binary);
     out << scenario.source_text;
@@ -131,6 +132,7 @@ void write_run_metadata(const std::string& dir, const Scenario& scenario,
   j["robots"] = int(scenario.robots.size());
   j["step"] = scenario.step;
   j["steps"] = scenario.steps;
+  if (transport) j["dds"] = {{"tag", transport->tag}, {"domain", transport->domain}};
   write_json(fs::path(dir) / "run.json", j);
 }
 

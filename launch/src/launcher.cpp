@@ -181,7 +181,9 @@ int run_launch(const LaunchOptions& options) {
       xml << dds::cyclone_xml(network);
       if (!xml) throw std::runtime_error("cannot write " + config_file);
     }
-    if (runs_clock) write_run_metadata(dir, scenario, options.command_line);
+    if (runs_clock)
+      write_run_metadata(dir, scenario, options.command_line,
+                         TransportInfo{network.tag, domain_id});
 
     const std::string window = std::to_string(resolve_window(scenario, options.window));
     const std::vector<std::string> common = {

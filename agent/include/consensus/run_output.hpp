@@ -48,9 +48,17 @@ void write_robot_metrics(const std::string& dir, const Scenario& scenario, int r
                          const AgentMetrics& metrics, std::int64_t steps_done,
                          const std::string& failure);
 
-/// scenario.yaml (the text as run) and run.json (name, hash, version, command line).
+/// Where a distributed run met: recorded in run.json as "dds": {"tag", "domain"}.
+struct TransportInfo {
+  std::string tag;           ///< Cyclone discovery tag
+  std::uint32_t domain = 0;  ///< DDS domain id
+};
+
+/// scenario.yaml (the text as run) and run.json (name, hash, version, command line, and the
+/// DDS tag and domain of a distributed run).
 void write_run_metadata(const std::string& dir, const Scenario& scenario,
-                        const std::string& command_line);
+                        const std::string& command_line,
+                        const std::optional<TransportInfo>& transport = std::nullopt);
 
 struct RunSummary {
   std::string status;  ///< "completed" or "failed"
