@@ -13,7 +13,6 @@
 #include <iostream>
 #include <optional>
 #include <random>
-#include <thread>
 
 #include "consensus/dds/config.hpp"
 #include "consensus/preflight.hpp"
@@ -47,6 +46,23 @@ std::string find_program(const std::string& name) {
   throw std::runtime_error("cannot find " + name + " next to " + here.string());
 }
 
+// SIGCHLD stays blocked in the launcher, so that it waits for the next child exit with a
+// timeout instead of sleeping a fixed period (the run ends when its last process does).
+void block_child_exit_signal() {
+  sigset_t child_exits;
+  sigemptyset(&child_exits);
+  sigaddset(&child_exits, SIGCHLD);
+  sigprocmask(SIG_BLOCK, &child_exits, nullptr);
+}
+
+void wait_for_child_exit(std::chrono::milliseconds timeout) {
+  sigset_t child_exits;
+  sigemptyset(&child_exits);
+  sigaddset(&child_exits, SIGCHLD);
+  const timespec limit{0, long(std::chrono::nanoseconds(timeout).count())};
+  sigtimedwait(&child_exits, nullptr, &limit);  // EINTR (Ctrl-C) and EAGAIN are fine
+}
+
 pid_t spawn(const std::vector<std::string>& argv) {
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
@@ -57,6 +73,10 @@ pid_t spawn(const std::vector<std::string>& argv) {
     setpgid(0, 0);  // Ctrl-C reaches the launcher only; it forwards a clean SIGTERM
     signal(SIGINT, SIG_DFL);
     signal(SIGTERM, SIG_DFL);
+    sigset_t child_exits;  // blocked in the launcher only (see wait_for_child_exit)
+    sigemptyset(&child_exits);
+    sigaddset(&child_exits, SIGCHLD);
+    sigprocmask(SIG_UNBLOCK, &child_exits, nullptr);
     execv(args[0], args.data());
     std::perror(("exec " + argv[0]).c_str());
     _exit(127);
@@ -200,6 +220,7 @@ int run_launch(const LaunchOptions& options) {
         "--stall-timeout",
         std::to_string(options.timeouts.stall.count() / 1000.0)};
     std::vector<Child> children;
+    block_child_exit_signal();
     auto launch = [&](const std::string& name, std::vector<std::string> argv) {
       argv.insert(argv.end(), common.begin(), common.end());
       children.push_back(Child{name, spawn(argv), true, 0});
@@ -261,7 +282,7 @@ int run_launch(const LaunchOptions& options) {
       if (kill_at && now >= *kill_at)
         for (const Child& child : children)
           if (child.running) kill(child.pid, SIGKILL);
-      std::this_thread::sleep_for(10ms);
+      wait_for_child_exit(10ms);
     }
 
     if (!failure.empty()) {
