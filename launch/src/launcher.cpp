@@ -2,12 +2,14 @@
 // robot, supervises them, and turns their files into a run folder.
 #include <fcntl.h>
 #include <signal.h>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -63,25 +65,31 @@ void wait_for_child_exit(std::chrono::milliseconds timeout) {
   sigtimedwait(&child_exits, nullptr, &limit);  // EINTR (Ctrl-C) and EAGAIN are fine
 }
 
+// posix_spawn, not fork: fork would copy the launcher's page tables and make every page it
+// touches afterwards fault copy-on-write (with TLB shootdowns, expensive on a virtual machine),
+// once per robot.
 pid_t spawn(const std::vector<std::string>& argv) {
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
-  const pid_t pid = fork();
-  if (pid < 0) throw std::runtime_error("fork failed");
-  if (pid == 0) {
-    setpgid(0, 0);  // Ctrl-C reaches the launcher only; it forwards a clean SIGTERM
-    signal(SIGINT, SIG_DFL);
-    signal(SIGTERM, SIG_DFL);
-    sigset_t child_exits;  // blocked in the launcher only (see wait_for_child_exit)
-    sigemptyset(&child_exits);
-    sigaddset(&child_exits, SIGCHLD);
-    sigprocmask(SIG_UNBLOCK, &child_exits, nullptr);
-    execv(args[0], args.data());
-    std::perror(("exec " + argv[0]).c_str());
-    _exit(127);
-  }
-  setpgid(pid, pid);
+  posix_spawnattr_t attributes;
+  posix_spawnattr_init(&attributes);
+  // Own process group: Ctrl-C reaches the launcher only, which forwards a clean SIGTERM.
+  // Default SIGINT/SIGTERM handling and no blocked signals (SIGCHLD is blocked here).
+  sigset_t defaults, none;
+  sigemptyset(&defaults);
+  sigaddset(&defaults, SIGINT);
+  sigaddset(&defaults, SIGTERM);
+  sigemptyset(&none);
+  posix_spawnattr_setflags(&attributes,
+                           POSIX_SPAWN_SETPGROUP | POSIX_SPAWN_SETSIGDEF | POSIX_SPAWN_SETSIGMASK);
+  posix_spawnattr_setpgroup(&attributes, 0);
+  posix_spawnattr_setsigdefault(&attributes, &defaults);
+  posix_spawnattr_setsigmask(&attributes, &none);
+  pid_t pid = 0;
+  const int error = posix_spawn(&pid, args[0], nullptr, &attributes, args.data(), environ);
+  posix_spawnattr_destroy(&attributes);
+  if (error != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(error));
   return pid;
 }
 
