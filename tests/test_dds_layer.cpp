@@ -422,6 +422,58 @@ TEST(DdsLayer, ListenerTakesAndWritesInTheReceiveThread) {
   EXPECT_EQ(r.take([](const wire::AgentSample&) {}), 1u);
 }
 
+// The writer profile for receive threads never waits: once its unacknowledged data pass the
+// watermark (here a reader that refuses everything beyond 4 samples), a write fails at once with
+// kTimeout and sends nothing; after the reader drains and acknowledges, writing goes on, and the
+// reader sees every sample that was written, in order.
+TEST(DdsLayer, ListenerWriterProfileFailsAtOnceInsteadOfBlocking) {
+  cdds::NetworkConfig c;
+  c.tag = unique_tag();
+  c.max_participant_index = 48;
+  c.external_domain_id = external_domain_id();
+  c.writer_history_watermark = 64u << 10;
+  const std::string xml = cdds::cyclone_xml(c);
+  Node a(1, xml), b(2, xml);
+  cdds::Topic<wire::AgentSample> ta(a.participant, "no_wait"), tb(b.participant, "no_wait");
+  cdds::Writer<wire::AgentSample> w(a.participant, ta, cdds::qos::sample_stream_lossless_writer());
+  cdds::Reader<wire::AgentSample> r(b.participant, tb, cdds::qos::sample_stream_lossless(4));
+  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+
+  const std::vector<double> big(500, 0.25);  // ~12 kB per sample
+  std::int64_t written = 0;
+  bool refused = false;
+  const auto start = Clock::now();
+  while (written < 200 && !refused) {
+    const auto before = Clock::now();
+    try {
+      write_sample(w, 1, written, big, big, big);
+      ++written;
+    } catch (const cdds::Error& e) {
+      ASSERT_EQ(e.code(), cdds::retcode::kTimeout) << e.what();
+      refused = true;
+    }
+    EXPECT_LT(Clock::now() - before, 100ms) << "write " << written << " waited";
+  }
+  ASSERT_TRUE(refused) << written << " writes of 36 kB, none refused, in "
+                       << std::chrono::duration<double>(Clock::now() - start).count() << " s";
+  EXPECT_LT(written, 20);
+  // Drain; the writer retransmits what the reader refused, then everything is acknowledged.
+  std::vector<std::int64_t> steps;
+  const auto deadline = Clock::now() + 10s;
+  while (std::int64_t(steps.size()) < written && Clock::now() < deadline) {
+    r.take([&](const wire::AgentSample& s) { steps.push_back(s.step); });
+    std::this_thread::sleep_for(1ms);
+  }
+  ASSERT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
+  write_sample(w, 1, written, big, big, big);  // room again
+  const auto last = receive(b.participant, r, 1, 5s);
+  ASSERT_EQ(last.size(), 1u);
+  steps.push_back(last[0].step);
+  ASSERT_EQ(std::int64_t(steps.size()), written + 1);
+  for (std::int64_t k = 0; k <= written; ++k) ASSERT_EQ(steps[std::size_t(k)], k);
+}
+
 TEST(DdsLayer, KeySeparatesRobots) {
   const std::string xml = loopback_xml(unique_tag());
   const cdds::Qos qos = cdds::qos::sample_stream(1);  // depth 1 *per robot*

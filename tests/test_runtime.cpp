@@ -75,22 +75,6 @@ graph:
   EXPECT_EQ(sample_batch(s, 3), kMaxSampleBatch);
 }
 
-TEST(Runtime, WriterWatermarkExceedsTwiceAWindowOfSamples) {
-  // Case 1's cycle robots send one message (~64 B + 48 B of samples) per step.
-  const auto case1 = paper("paper-case1");
-  const std::uint32_t w1000 = writer_history_watermark(case1, 1000);
-  EXPECT_GE(w1000, 2u * 1000u * (64u + 48u));
-  EXPECT_LE(w1000, 2u * 1000u * (64u + 48u) + (128u << 10));  // tight: larger is slower
-  EXPECT_GT(writer_history_watermark(case1, 100000), 100u * w1000 / 2);
-  // Never below Cyclone's useful minimum, never absurd.
-  EXPECT_EQ(writer_history_watermark(case1, 1), 128u << 10);
-  EXPECT_EQ(writer_history_watermark(case1, std::int64_t(1) << 40), 1u << 30);
-  // Case 2 at T = 0.02 s: 20 steps per message.
-  const std::uint32_t w = writer_history_watermark(paper("paper-case2-T0.02"), 1000);
-  EXPECT_GE(w, 2u * (1000u * 48u + 50u * 64u));
-  EXPECT_LT(w, w1000);
-}
-
 TEST(Runtime, RunIdFromTheScenarioUnlessGiven) {
   const auto a = paper("paper-case1"), b = paper("paper-case2-T1");
   EXPECT_EQ(resolve_run_id(Connection{}, a), resolve_run_id(Connection{}, a));

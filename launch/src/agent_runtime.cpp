@@ -1,10 +1,10 @@
 // consensus-agent: one robot as its own process. The method is the core's Agent, unchanged;
 // this file only moves its samples over DDS and obeys the clock's grants.
 //
-// Threads: samples are processed where they arrive. A listener on each in-neighbour's stream
-// runs in Cyclone's receive thread, moves the samples into the delay queues and steps the agent
-// as far as its inputs and the grant allow, publishing as it goes. The main thread handles the
-// clock (grants, stop), heartbeats and timeouts, and steps the agent when a grant unblocks it.
+// Threads: inputs are processed where they arrive. Listeners on the grants and on each
+// in-neighbour's stream run in Cyclone's receive thread, move the samples into the delay queues
+// and step the agent as far as its inputs and the grant allow, publishing as it goes. The main
+// thread handles the stop, heartbeats and timeouts (and catches up on anything left over).
 // One mutex guards the agent and everything it writes. Waking a thread blocked in a waitset for
 // every sample cost more than the step itself on a busy 2-core host.
 #include <chrono>
@@ -35,12 +35,6 @@ struct Stopped {
   std::string reason;
 };
 
-Connection with_watermark(Connection connection, const Scenario& scenario, std::int64_t window) {
-  if (connection.writer_history_watermark == 0)
-    connection.writer_history_watermark = writer_history_watermark(scenario, window);
-  return connection;
-}
-
 class AgentProcess {
  public:
   AgentProcess(const AgentOptions& options, const Scenario& scenario)
@@ -48,8 +42,7 @@ class AgentProcess {
         scenario_(scenario),
         agent_(scenario, options.robot),
         window_(resolve_window(scenario, options.window)),
-        session_(with_watermark(options.connection, scenario, window_),
-                 resolve_run_id(options.connection, scenario)),
+        session_(options.connection, resolve_run_id(options.connection, scenario)),
         sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),
         sample_writer_qos_(dds::qos::sample_stream_lossless_writer()),
         control_qos_(dds::qos::control()),
@@ -59,7 +52,6 @@ class AgentProcess {
         progress_writer_(session_.participant, session_.progress, control_qos_),
         grant_reader_(session_.participant, session_.grant, control_qos_),
         stop_reader_(session_.participant, session_.stop, control_qos_),
-        grant_ready_(grant_reader_),
         stop_ready_(stop_reader_),
         wake_(session_.participant),
         waitset_(session_.participant),
@@ -67,7 +59,6 @@ class AgentProcess {
              agent_.dof(),
              scenario.model_of(scenario.robots[scenario.robot_index(options.robot)])
                  .num_parameters()) {
-    waitset_.attach(grant_ready_, 1);
     waitset_.attach(stop_ready_, 2);
     waitset_.attach(wake_, 3);
     for (int sender : agent_.in_neighbours())
@@ -86,11 +77,14 @@ class AgentProcess {
       discover();
       for (auto& in : inbound_)
         in->listener =
-            std::make_unique<dds::DataAvailableListener>(in->reader, [this] { on_samples(); });
+            std::make_unique<dds::DataAvailableListener>(in->reader, [this] { on_input(); });
+      grant_listener_ =
+          std::make_unique<dds::DataAvailableListener>(grant_reader_, [this] { on_input(); });
       announce(true);
       trace("ready");
       compute();
-      trace("computed");
+      trace(("computed (writer history full " + std::to_string(publish_blocked_count_) + " times)")
+                .c_str());
     } catch (const Stopped& stopped) {
       failure = stopped.reason;
       code = stopped.exit_code;
@@ -99,7 +93,8 @@ class AgentProcess {
       code = kFailure;
     }
     finish(failure, code);
-    for (auto& in : inbound_) in->listener.reset();  // waits for a call in progress
+    grant_listener_.reset();  // each waits for a call in progress
+    for (auto& in : inbound_) in->listener.reset();
     return code;
   }
 
@@ -164,20 +159,49 @@ class AgentProcess {
                            s.qdot_r.data() + s.qdot_r.size());
     ++pending_count_;
     last_q_.assign(s.q.data(), s.q.data() + s.q.size());
-    if (pending_count_ >= batch_) flush();
+    if (pending_count_ >= batch_) try_flush();
   }
 
-  void flush() {
-    if (pending_count_ == 0) return;
+  // Sends the pending batch; false if the writer's history is full of unacknowledged samples.
+  // The write then fails at once (the writer profile never blocks: in the receive thread, a
+  // wait for acks could never end, that thread processes them), the batch stays pending,
+  // publish_blocked_ stops the stepping, and the main thread waits for the acks without the
+  // lock before the next attempt.
+  bool try_flush() {
+    if (pending_count_ == 0) return true;
     const wire::AgentSample message = wire::make_agent_sample(
         session_.run_id, id(), pending_first_, double(pending_first_) * scenario_.step,
         pending_q_.data(), pending_vhat_.data(), pending_qdot_r_.data(), std::size_t(agent_.dof()),
         pending_count_);
-    sample_writer_.write(message);
+    try {
+      sample_writer_.write(message);
+    } catch (const dds::Error& e) {
+      if (e.code() != dds::retcode::kTimeout) throw;
+      if (!publish_blocked_) {
+        wake_.set();
+        ++publish_blocked_count_;
+      }
+      publish_blocked_ = true;
+      return false;
+    }
+    publish_blocked_ = false;
     pending_count_ = 0;
     pending_q_.clear();
     pending_vhat_.clear();
     pending_qdot_r_.clear();
+    return true;
+  }
+
+  // Main thread, when only it uses the writer (finishing): sends what is pending, waiting for
+  // acks as long as the history is full.
+  void flush_waiting(std::chrono::milliseconds limit) {
+    const auto deadline = Clock::now() + limit;
+    while (!try_flush()) {
+      if (Clock::now() > deadline)
+        throw std::runtime_error("out-neighbours acknowledged no samples for " +
+                                 seconds_text(limit));
+      dds::wait_for_acks(sample_writer_, 20ms);
+    }
   }
 
   void report(std::int32_t status, const std::string& message = {}) {
@@ -212,9 +236,15 @@ class AgentProcess {
       });
   }
 
-  // The listener of every sample stream, in Cyclone's receive thread. Nothing may escape into
-  // the C library: a failure is handed to the main thread, which ends the run.
-  void on_samples() noexcept {
+  void take_grants() {
+    grant_reader_.take([&](const wire::Grant& g) {
+      if (g.run_id == session_.run_id) granted_ = std::max<std::int64_t>(granted_, g.until_step);
+    });
+  }
+
+  // The listener of the grants and of every sample stream, in Cyclone's receive thread. Nothing
+  // may escape into the C library: a failure is handed to the main thread, which ends the run.
+  void on_input() noexcept {
     std::lock_guard<std::mutex> lock(mutex_);
     try {
       if (finishing_ || failure_) {
@@ -222,6 +252,7 @@ class AgentProcess {
         for (auto& in : inbound_) in->reader.take([](const wire::AgentSample&) {});
         return;
       }
+      take_grants();
       take_samples();
       advance();
     } catch (const Stopped& stopped) {
@@ -252,8 +283,16 @@ class AgentProcess {
   // Steps while inputs and grant allow, then flushes: neighbours must hold everything computed
   // before this robot waits. Callers hold mutex_.
   void advance() {
+    if (publish_blocked_ && !try_flush()) return;
+    if (!initial_sent_) {
+      if (granted_ == 0) return;
+      publish_sample();  // sample 0: every robot of the run has matched every other
+      initial_sent_ = true;
+      last_step_ = Clock::now();
+      if (!try_flush()) return;
+    }
     const std::int64_t K = scenario_.steps;
-    while (!final_recorded_ && initial_sent_ && agent_.ready() &&
+    while (!publish_blocked_ && !final_recorded_ && agent_.ready() &&
            (agent_.step_index() == K || agent_.step_index() < granted_)) {
       if (agent_.step_index() == K) {
         csv_.write(agent_.record());
@@ -270,35 +309,31 @@ class AgentProcess {
       last_step_ = Clock::now();
       if (last_step_ - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
     }
-    flush();
+    try_flush();
   }
 
   void compute() {
     std::vector<std::intptr_t> triggered;
     last_step_ = Clock::now();
     while (true) {
+      bool blocked = false;
       {
         std::lock_guard<std::mutex> lock(mutex_);
         if (failure_) throw *failure_;
-        grant_reader_.take([&](const wire::Grant& g) {
-          if (g.run_id == session_.run_id)
-            granted_ = std::max<std::int64_t>(granted_, g.until_step);
-        });
         check_stop();
-        if (!initial_sent_ && granted_ > 0) {
-          publish_sample();  // sample 0: every robot of the run has matched every other
-          flush();
-          initial_sent_ = true;
-          last_step_ = Clock::now();
-        }
-        take_samples();  // normally the listener's job; this keeps a missed call harmless
+        take_grants();  // normally the listeners' job; this keeps a missed call harmless
+        take_samples();
         advance();
         if (final_recorded_) return;
         const auto now = Clock::now();
         if (now - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
         if (now - last_step_ > options_.timeouts.stall) throw Stopped{kFailure, stall_reason()};
+        blocked = publish_blocked_;
       }
-      waitset_.wait(20ms, triggered);
+      if (blocked)  // the receive thread, free of the lock, processes the acks meanwhile
+        dds::wait_for_acks(sample_writer_, 20ms);
+      else
+        waitset_.wait(20ms, triggered);
       wake_.take();
     }
   }
@@ -307,6 +342,8 @@ class AgentProcess {
     const std::int64_t k = agent_.step_index();
     std::string reason = who() + ": no progress for " + seconds_text(options_.timeouts.stall) +
                          " at step " + std::to_string(k) + ": ";
+    if (publish_blocked_)
+      return reason + "out-neighbours acknowledge no samples (the writer's history is full)";
     if (k < scenario_.steps && k >= granted_)
       return reason + "waiting for a grant beyond step " + std::to_string(granted_);
     for (int sender : agent_.in_neighbours()) {
@@ -334,7 +371,7 @@ class AgentProcess {
     }
     if (!failure.empty()) log_line(std::string("consensus-agent: ") + failure);
     try {
-      flush();
+      flush_waiting(code == kSuccess ? options_.timeouts.stall : std::chrono::milliseconds(2000));
       report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
       // Leave only when nobody can still need this robot's samples: after a success, that is
       // when the clock says every robot reached the horizon; after a failure, once the clock
@@ -392,8 +429,9 @@ class AgentProcess {
   std::uint32_t out_degree_ = 0;
   dds::Reader<wire::Grant> grant_reader_;
   dds::Reader<wire::Stop> stop_reader_;
-  dds::ReadCondition grant_ready_, stop_ready_;
+  dds::ReadCondition stop_ready_;
   dds::GuardCondition wake_;  ///< set by the listener: finished or failed
+  std::unique_ptr<dds::DataAvailableListener> grant_listener_;
   dds::WaitSet waitset_;
   RobotCsvWriter csv_;
   std::int64_t granted_ = 0;
@@ -408,6 +446,8 @@ class AgentProcess {
 
   std::mutex mutex_;  ///< guards the agent, its CSV and writers, and the flags below
   bool initial_sent_ = false, final_recorded_ = false, finishing_ = false;
+  bool publish_blocked_ = false;            ///< the last write found the writer's history full
+  std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
 };
 

@@ -7,6 +7,8 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <sstream>
 
@@ -49,11 +51,11 @@ class ClockMaster {
         hello_reader_(session_.participant, session_.hello, control_qos_),
         progress_reader_(session_.participant, session_.progress, control_qos_),
         hello_ready_(hello_reader_),
-        progress_ready_(progress_reader_),
+        wake_(session_.participant),
         waitset_(session_.participant),
         hash_(scenario_hash(scenario)) {
     waitset_.attach(hello_ready_, 1);
-    waitset_.attach(progress_ready_, 2);
+    waitset_.attach(wake_, 2);
     for (const RobotSpec& robot : scenario.robots) robots_[robot.id] = RobotState{};
   }
 
@@ -67,6 +69,7 @@ class ClockMaster {
     } catch (const std::exception& e) {
       end = {wire::kStopFailure, std::string("clock: ") + e.what()};
     }
+    progress_listener_.reset();  // waits for a call in progress
     stop(end);
     if (end.reason == wire::kStopHorizon) {
       if (!options_.quiet) print_progress(true);
@@ -158,7 +161,56 @@ class ClockMaster {
           << "clock: " << robots_.size() << " robots ready after "
           << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
           << " ms; window " << window_ << " steps" << std::endl;
+    // From here on progress reports are handled where they arrive (Cyclone's receive thread):
+    // each one may extend the grant at once, without waking this thread.
+    progress_listener_ =
+        std::make_unique<dds::DataAvailableListener>(progress_reader_, [this] { on_progress(); });
+    std::lock_guard<std::mutex> lock(mutex_);
     grant(std::min(window_, scenario_.steps));
+  }
+
+  std::int64_t slowest() const {
+    std::int64_t slowest = scenario_.steps;
+    for (const auto& [id, state] : robots_) slowest = std::min(slowest, state.completed);
+    return slowest;
+  }
+
+  // Callers hold mutex_. Throws RunEnd when a robot reports a failure.
+  void take_progress() {
+    progress_reader_.take([&](const wire::Progress& p) {
+      if (p.run_id != session_.run_id) return;
+      const auto it = robots_.find(p.robot);
+      if (it == robots_.end()) return;
+      RobotState& state = it->second;
+      state.completed = std::max(state.completed, std::int64_t(p.completed_step));
+      state.status = p.status;
+      state.last_heard = Clock::now();
+      state.q.assign(p.q._buffer, p.q._buffer + p.q._length);
+      if (p.status == wire::kProgressFailed || p.status == wire::kProgressRefused)
+        throw RunEnd{wire::kStopFailure, "robot " + std::to_string(p.robot) +
+                                             " failed: " + (p.message ? p.message : "")};
+    });
+  }
+
+  // The progress listener, in Cyclone's receive thread: nothing may escape into the C library.
+  void on_progress() noexcept {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (listener_end_) return;
+    try {
+      take_progress();
+      grant(std::min(slowest() + window_, scenario_.steps));
+      if (std::all_of(robots_.begin(), robots_.end(),
+                      [](const auto& robot) { return robot.second.status == wire::kProgressDone; }))
+        wake_.set();
+    } catch (const RunEnd& e) {
+      listener_end_ = e;
+    } catch (const std::exception& e) {
+      listener_end_ = RunEnd{wire::kStopFailure, std::string("clock: ") + e.what()};
+    }
+    if (listener_end_) try {
+        wake_.set();
+      } catch (...) {  // the main thread still sees it within one wait
+      }
   }
 
   void grant(std::int64_t until) {
@@ -176,59 +228,49 @@ class ClockMaster {
     auto last_advance = Clock::now();
     std::int64_t last_min = -1;
     while (true) {
-      if (stop_requested.load()) return {wire::kStopInterrupted, "interrupted"};
-      take_hellos();
-      progress_reader_.take([&](const wire::Progress& p) {
-        if (p.run_id != session_.run_id) return;
-        const auto it = robots_.find(p.robot);
-        if (it == robots_.end()) return;
-        RobotState& state = it->second;
-        state.completed = std::max(state.completed, std::int64_t(p.completed_step));
-        state.status = p.status;
-        state.last_heard = Clock::now();
-        state.q.assign(p.q._buffer, p.q._buffer + p.q._length);
-        if (p.status == wire::kProgressFailed || p.status == wire::kProgressRefused)
-          throw RunEnd{wire::kStopFailure, "robot " + std::to_string(p.robot) +
-                                               " failed: " + (p.message ? p.message : "")};
-      });
-      std::int64_t slowest = K;
-      bool all_done = true;
-      const auto now = Clock::now();
-      for (const auto& [id, state] : robots_) {
-        slowest = std::min(slowest, state.completed);
-        if (state.status != wire::kProgressDone) {
-          all_done = false;
-          if (now - state.last_heard > options_.timeouts.silence)
-            return {wire::kStopFailure, "robot " + std::to_string(id) + " went silent at step " +
-                                            std::to_string(state.completed) + " (no report for " +
-                                            seconds_text(options_.timeouts.silence) +
-                                            ": crashed or hung)"};
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (listener_end_) return *listener_end_;
+        if (stop_requested.load()) return {wire::kStopInterrupted, "interrupted"};
+        take_hellos();
+        take_progress();  // normally the listener's job; this keeps a missed call harmless
+        bool all_done = true;
+        const auto now = Clock::now();
+        for (const auto& [id, state] : robots_) {
+          if (state.status != wire::kProgressDone) {
+            all_done = false;
+            if (now - state.last_heard > options_.timeouts.silence)
+              return {wire::kStopFailure, "robot " + std::to_string(id) + " went silent at step " +
+                                              std::to_string(state.completed) + " (no report for " +
+                                              seconds_text(options_.timeouts.silence) +
+                                              ": crashed or hung)"};
+          }
         }
+        if (all_done) {
+          std::ostringstream text;
+          text << "horizon t = " << scenario_.horizon() << " s reached by all " << robots_.size()
+               << " robots";
+          return {wire::kStopHorizon, text.str()};
+        }
+        const std::int64_t least = slowest();
+        if (least != last_min) {
+          last_min = least;
+          last_advance = now;
+        } else if (now - last_advance > options_.timeouts.stall) {
+          return {wire::kStopFailure, "no robot advanced beyond step " + std::to_string(least) +
+                                          " for " + seconds_text(options_.timeouts.stall)};
+        }
+        grant(std::min(least + window_, K));
+        if (!options_.quiet && now - last_print_ > 1s) print_progress(false);
       }
-      if (all_done) {
-        std::ostringstream text;
-        text << "horizon t = " << scenario_.horizon() << " s reached by all " << robots_.size()
-             << " robots";
-        return {wire::kStopHorizon, text.str()};
-      }
-      if (slowest != last_min) {
-        last_min = slowest;
-        last_advance = now;
-      } else if (now - last_advance > options_.timeouts.stall) {
-        return {wire::kStopFailure, "no robot advanced beyond step " + std::to_string(slowest) +
-                                        " for " + seconds_text(options_.timeouts.stall)};
-      }
-      grant(std::min(slowest + window_, K));
-      if (!options_.quiet && now - last_print_ > 1s) print_progress(false);
       waitset_.wait(20ms, triggered);
+      wake_.take();
     }
   }
 
   void print_progress(bool final) {
     last_print_ = Clock::now();
-    std::int64_t slowest = scenario_.steps;
-    for (const auto& [id, state] : robots_) slowest = std::min(slowest, state.completed);
-    const double sim = double(slowest) * scenario_.step;
+    const double sim = double(slowest()) * scenario_.step;
     const double wall = std::chrono::duration<double>(last_print_ - started_).count();
     // Spread of the latest reports (robots report at slightly different steps).
     double spread = 0.0;
@@ -255,12 +297,17 @@ class ClockMaster {
   dds::Writer<wire::Stop> stop_writer_;
   dds::Reader<wire::Hello> hello_reader_;
   dds::Reader<wire::Progress> progress_reader_;
-  dds::ReadCondition hello_ready_, progress_ready_;
+  dds::ReadCondition hello_ready_;
+  dds::GuardCondition wake_;  ///< set by the progress listener: all done, or a failure
   dds::WaitSet waitset_;
   std::string hash_;
   std::map<int, RobotState> robots_;
   std::int64_t granted_ = 0;
   Clock::time_point created_ = Clock::now(), started_, last_print_;
+
+  std::mutex mutex_;  ///< guards robots_ and the grant, shared with the progress listener
+  std::optional<RunEnd> listener_end_;  ///< a failure seen by the listener
+  std::unique_ptr<dds::DataAvailableListener> progress_listener_;
 };
 
 }  // namespace

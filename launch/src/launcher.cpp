@@ -166,8 +166,6 @@ int run_launch(const LaunchOptions& options) {
 
   dds::NetworkConfig network;
   network.tag = run_tag(run_id);
-  network.writer_history_watermark =
-      writer_history_watermark(scenario, resolve_window(scenario, options.window));
   if (multi_host) {
     network.network_interface = host->address;
     network.peers.clear();

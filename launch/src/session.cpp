@@ -61,8 +61,6 @@ std::string connection_xml(const Connection& connection, std::uint64_t run_id) {
     dds::NetworkConfig config;  // loopback only, multicast off
     config.tag = run_tag(run_id);
     config.max_participant_index = dds::participant_index_for(32);
-    if (connection.writer_history_watermark != 0)
-      config.writer_history_watermark = connection.writer_history_watermark;
     return dds::cyclone_xml(config);
   }
   std::ifstream in(connection.dds_config_file);

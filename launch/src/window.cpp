@@ -36,20 +36,6 @@ std::int32_t sample_batch(const Scenario& scenario, int id) {
   return std::int32_t(std::max<std::int64_t>(batch, 1));
 }
 
-std::uint32_t writer_history_watermark(const Scenario& scenario, std::int64_t window) {
-  // CDR size of one AgentSample: ~52 bytes of fixed fields, 24 per joint and step (q, vhat,
-  // qdot_r); rounded up.
-  constexpr std::int64_t kMessageBytes = 64, kBytesPerJointStep = 24;
-  std::int64_t most = 0;
-  for (const RobotSpec& robot : scenario.robots) {
-    const std::int64_t batch = sample_batch(scenario, robot.id);
-    const std::int64_t messages = (window + batch - 1) / batch + 1;
-    most = std::max(most, window * kBytesPerJointStep * robot.dof() + messages * kMessageBytes);
-  }
-  const std::int64_t watermark = 2 * most + (64 << 10);
-  return std::uint32_t(std::clamp<std::int64_t>(watermark, 128 << 10, std::int64_t(1) << 30));
-}
-
 std::uint64_t resolve_run_id(const Connection& connection, const Scenario& scenario) {
   if (connection.run_id != 0) return connection.run_id;
   const std::uint64_t hash = std::stoull(scenario_hash(scenario), nullptr, 16);

@@ -43,7 +43,7 @@ void require_positive(std::int64_t value, const char* what) {
 //   endpoints of a topic must use the same value (offered <= requested).
 Qos base(Duration liveliness_lease, Duration max_blocking) {
   require_positive(liveliness_lease.count(), "liveliness lease");
-  require_positive(max_blocking.count(), "max blocking time");
+  if (max_blocking.count() < 0) throw std::invalid_argument("qos: max blocking time must be >= 0");
   Qos q;
   dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, detail::to_duration(max_blocking));
   dds_qset_liveliness(q.get(), DDS_LIVELINESS_AUTOMATIC, detail::to_duration(liveliness_lease));
@@ -85,8 +85,10 @@ Qos sample_stream_lossless(std::int32_t max_samples_per_instance, Duration livel
   return q;
 }
 
-Qos sample_stream_lossless_writer(Duration liveliness_lease, Duration max_blocking) {
-  Qos q = base(liveliness_lease, max_blocking);
+Qos sample_stream_lossless_writer(Duration liveliness_lease) {
+  // Max blocking time 0: with unacknowledged data above the watermark, dds_write fails at once
+  // with kTimeout (nothing is sent) instead of waiting for acks.
+  Qos q = base(liveliness_lease, Duration::zero());
   dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
   dds_qset_resource_limits(q.get(), DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED,
                            DDS_LENGTH_UNLIMITED);

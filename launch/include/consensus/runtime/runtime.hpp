@@ -42,21 +42,11 @@ inline constexpr std::int32_t kMaxSampleBatch = 256;
 /// flow (a zero-delay edge inside a cycle costs one message per step).
 std::int32_t sample_batch(const Scenario& scenario, int id);
 
-/// Cyclone's writer-history watermark for a run (NetworkConfig::writer_history_watermark).
-/// Agents write samples from the receive thread, where a write must never wait for acks, so
-/// the watermark exceeds twice what a robot can write within one grant window (the unacked
-/// data when acks are requested, at half the watermark, plus one callback's output) plus
-/// slack. Kept that tight on purpose: a larger writer history costs more than it saves (the
-/// reference run took 1.6x as long with 4 MB as with 256 kB).
-std::uint32_t writer_history_watermark(const Scenario& scenario, std::int64_t window);
-
 /// How a process reaches the others of its run.
 struct Connection {
   std::string dds_config_file;  ///< Cyclone XML written by the launcher; "" = loopback default
   std::uint32_t domain_id = 0;
   std::uint64_t run_id = 0;  ///< 0 = derived from the scenario hash
-  /// For the loopback default config (the launcher's file has its own); 0 = NetworkConfig's.
-  std::uint32_t writer_history_watermark = 0;
 };
 /// The run id a Connection resolves to for `scenario`.
 std::uint64_t resolve_run_id(const Connection& connection, const Scenario& scenario);

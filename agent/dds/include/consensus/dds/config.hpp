@@ -32,11 +32,11 @@ struct NetworkConfig {
   std::optional<int> max_message_size;
   std::optional<int> fragment_size;
   /// Internal/Watermarks/WhcHigh and WhcHighInit [bytes] (a writer starts at the initial value),
-  /// with the adaptive watermark off: a reliable writer
-  /// holding more unacknowledged data than this blocks in dds_write until acks arrive. Writers
-  /// used from a receive thread must never block there (the acks would wait behind them): size
-  /// it from what such a writer can hold unacknowledged. Acks are requested at half of it, and
-  /// a larger history costs time, so do not make it larger than needed.
+  /// with the adaptive watermark off. A reliable writer holding more unacknowledged data waits
+  /// for acks in dds_write (or, with max blocking 0, fails at once), and acks are requested at
+  /// half of it. Larger is slower: the writer history itself costs time (case 1: 1.0 s at
+  /// 64 kB, 1.3 s at 1 MB, 2.0 s at 64 MB); Cyclone's adaptive default starts at 30 kB, which
+  /// batches of 256 samples overrun.
   std::uint32_t writer_history_watermark = 256u << 10;
 };
 

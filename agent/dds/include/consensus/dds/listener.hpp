@@ -17,9 +17,9 @@ namespace consensus::dds {
 /// Rules for `on_data`: it must not throw (an escaping exception terminates the process; it
 /// cannot cross the C library), must not delete DDS entities, and should not block: every
 /// other packet of this participant waits for it. In particular a write from it must never
-/// wait for acknowledgements (the receive thread that would process them is busy here), so
-/// writers used there need a writer-history watermark their unacknowledged data never reaches
-/// (NetworkConfig::whc_high).
+/// wait for acknowledgements (the receive thread that would process them is busy here): use
+/// KEEP_LAST writers, or the KEEP_ALL profile qos::sample_stream_lossless_writer, whose writes
+/// fail at once instead of waiting.
 class DataAvailableListener {
  public:
   DataAvailableListener(const detail::ReaderBase& reader, std::function<void()> on_data);

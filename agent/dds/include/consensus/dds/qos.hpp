@@ -56,13 +56,14 @@ Qos sample_stream_lossless(std::int32_t max_samples_per_instance,
 
 /// The writer side of sample_stream_lossless for writers used from a receive thread (see
 /// DataAvailableListener): the same reliability, liveliness and durability (so it matches those
-/// readers), but no per-instance limit, so a write never waits for acknowledgements the busy
-/// receive thread would have to process. The readers' bound still applies (a full reader
-/// refuses samples and the writer retransmits them); what the writer holds unacknowledged must
-/// be bounded by the application (the agents' grant window) and stay below the config's
-/// writer-history watermark (NetworkConfig::writer_history_watermark).
-Qos sample_stream_lossless_writer(Duration liveliness_lease = kDefaultLivelinessLease,
-                                  Duration max_blocking = kDefaultMaxBlocking);
+/// readers), but a write never waits. Cyclone makes a reliable writer wait for acks once its
+/// unacknowledged data exceed the config's watermark (NetworkConfig::writer_history_watermark),
+/// and in a receive thread those acks could only be processed after the wait: here such a
+/// write fails at once with Error kTimeout and sends nothing, so the caller can keep the sample,
+/// wait for acks elsewhere (wait_for_acks) and write it again. No per-instance limit either, so
+/// the watermark is the only bound; the readers keep theirs (a full reader refuses samples and
+/// the writer retransmits them).
+Qos sample_stream_lossless_writer(Duration liveliness_lease = kDefaultLivelinessLease);
 
 /// Clock protocol (Hello, Grant, Progress, Stop): reliable, transient-local, KEEP_LAST(1) per
 /// instance, so a late reader still gets the latest message of each robot (or the latest
