@@ -48,8 +48,13 @@ done
 short="$work/case1-short.yaml"
 sed -e 's/^  horizon: .*/  horizon: 2.0/' -e 's/^  checkpoints: .*/  checkpoints: [1, 2]/' \
   "$root/launch/scenarios/paper-case1.yaml" >"$short"
-w1=$(wall "$launch" "$short" --out "$work/w1" --overwrite --window 1)
-wa=$(wall "$launch" "$short" --out "$work/wa" --overwrite)
+w1=1000000 wa=1000000
+for repeat in 1 2 3; do  # best of three, as above
+  s=$(wall "$launch" "$short" --out "$work/w1" --overwrite --window 1)
+  a=$(wall "$launch" "$short" --out "$work/wa" --overwrite)
+  w1=$(calc "($s < $w1) ? $s : $w1")
+  wa=$(calc "($a < $wa) ? $a : $wa")
+done
 echo
 echo "case 1, 2000 steps: window 1 $(fmt "$w1") s, automatic window $(fmt "$wa") s"
 echo "lockstep cost per step (window 1 minus automatic): $(fmt "$(calc "($w1 - $wa) / 2000 * 1000000")") us"

@@ -83,8 +83,12 @@ class AgentProcess {
       announce(true);
       trace("ready");
       compute();
-      trace(("computed (writer history full " + std::to_string(publish_blocked_count_) + " times)")
-                .c_str());
+      std::int64_t full = 0;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        full = publish_blocked_count_;
+      }
+      trace(("computed (writer history full " + std::to_string(full) + " times)").c_str());
     } catch (const Stopped& stopped) {
       failure = stopped.reason;
       code = stopped.exit_code;
