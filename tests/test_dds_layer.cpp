@@ -47,12 +47,14 @@ std::string unique_tag() {
 // processes (ctest -j) and other users of the machine rarely share ports.
 std::uint32_t external_domain_id() { return 20 + static_cast<std::uint32_t>(::getpid()) % 200; }
 
-std::string loopback_xml(const std::string& tag) {
+std::string loopback_xml(const std::string& tag,
+                         std::uint32_t watermark = cdds::NetworkConfig{}.writer_history_watermark) {
   cdds::NetworkConfig c;  // lo, peer 127.0.0.1
   c.tag = tag;
   // Room for a distributed run of another test that lands in the same domain.
   c.max_participant_index = 48;
   c.external_domain_id = external_domain_id();
+  c.writer_history_watermark = watermark;
   return cdds::cyclone_xml(c);
 }
 
@@ -358,12 +360,7 @@ TEST(DdsLayer, DeepKeepLastDelivers1000InOrder) {
 // after the listener is gone no call happens.
 TEST(DdsLayer, ListenerTakesAndWritesInTheReceiveThread) {
   constexpr int kCount = 1000;
-  cdds::NetworkConfig c;
-  c.tag = unique_tag();
-  c.max_participant_index = 48;
-  c.external_domain_id = external_domain_id();
-  c.writer_history_watermark = 128u << 10;
-  const std::string xml = cdds::cyclone_xml(c);
+  const std::string xml = loopback_xml(unique_tag(), 128u << 10);
   const cdds::Qos reader_qos = cdds::qos::sample_stream_lossless(16);
   const cdds::Qos writer_qos = cdds::qos::sample_stream_lossless_writer();
   Node a(1, xml), b(2, xml);
@@ -427,12 +424,7 @@ TEST(DdsLayer, ListenerTakesAndWritesInTheReceiveThread) {
 // kTimeout and sends nothing; after the reader drains and acknowledges, writing goes on, and the
 // reader sees every sample that was written, in order.
 TEST(DdsLayer, ListenerWriterProfileFailsAtOnceInsteadOfBlocking) {
-  cdds::NetworkConfig c;
-  c.tag = unique_tag();
-  c.max_participant_index = 48;
-  c.external_domain_id = external_domain_id();
-  c.writer_history_watermark = 64u << 10;
-  const std::string xml = cdds::cyclone_xml(c);
+  const std::string xml = loopback_xml(unique_tag(), 64u << 10);
   Node a(1, xml), b(2, xml);
   cdds::Topic<wire::AgentSample> ta(a.participant, "no_wait"), tb(b.participant, "no_wait");
   cdds::Writer<wire::AgentSample> w(a.participant, ta, cdds::qos::sample_stream_lossless_writer());
