@@ -19,8 +19,8 @@
 #include "consensus/dds/config.hpp"
 #include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
+#include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
-#include "consensus/runtime/session.hpp"
 
 namespace fs = std::filesystem;
 

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "consensus/dds/dds.hpp"
+#include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
 
 namespace consensus::runtime {
@@ -30,24 +31,6 @@ struct Session {
 
 /// The XML of `connection`: the launcher's file, or a loopback-only config tagged by run id.
 std::string connection_xml(const Connection& connection, std::uint64_t run_id);
-/// Discovery tag of a run: "consensus-<run id in hex>".
-std::string run_tag(std::uint64_t run_id);
-
-/// "1.5 s": a duration for messages.
-std::string seconds_text(std::chrono::milliseconds duration);
-
-/// Writes `line` and a newline to stderr in one write(2), so that the lines of processes
-/// sharing the launcher's terminal never interleave mid-line.
-void log_line(const std::string& line);
-
-/// Loads a scenario for `program` ("consensus-agent", ...); on error logs
-/// "program: file:line:column: field: problem" and returns nothing.
-std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program);
-
-/// SIGINT/SIGTERM set this flag (installed by install_stop_signals); loops poll it.
-extern std::atomic<bool> stop_requested;
-void install_stop_signals();
-
 /// Progress sample borrowing `message` and `q`.
 dds::wire::Progress make_progress(std::uint64_t run_id, int robot, std::int64_t step,
                                   std::int32_t status, const std::string& message,

@@ -1,0 +1,33 @@
+#pragma once
+// What every process of a distributed run shares that needs no DDS: messages, stop signals,
+// scenario loading, the run's discovery tag. The launcher uses only this (and the config
+// generator), so it does not load the DDS library at all.
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "consensus/scenario.hpp"
+
+namespace consensus::runtime {
+
+/// Discovery tag of a run: "consensus-<run id in hex>".
+std::string run_tag(std::uint64_t run_id);
+
+/// "1.5 s": a duration for messages.
+std::string seconds_text(std::chrono::milliseconds duration);
+
+/// Writes `line` and a newline to stderr in one write(2), so that the lines of processes
+/// sharing the launcher's terminal never interleave mid-line.
+void log_line(const std::string& line);
+
+/// Loads a scenario for `program` ("consensus-agent", ...); on error logs
+/// "program: file:line:column: field: problem" and returns nothing.
+std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program);
+
+/// SIGINT/SIGTERM set this flag (installed by install_stop_signals); loops poll it.
+extern std::atomic<bool> stop_requested;
+void install_stop_signals();
+
+}  // namespace consensus::runtime

@@ -1,0 +1,56 @@
+#include "consensus/runtime/process.hpp"
+
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdio>
+
+namespace consensus::runtime {
+
+std::atomic<bool> stop_requested{false};
+
+namespace {
+extern "C" void on_stop_signal(int) { stop_requested.store(true); }
+}  // namespace
+
+void install_stop_signals() {
+  struct sigaction action {};
+  action.sa_handler = on_stop_signal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+}
+
+std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program) {
+  try {
+    return load_scenario_file(file);
+  } catch (const std::exception& e) {
+    log_line(program + ": " + e.what());
+    return std::nullopt;
+  }
+}
+
+std::string seconds_text(std::chrono::milliseconds duration) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%g s", double(duration.count()) / 1000.0);
+  return buffer;
+}
+
+void log_line(const std::string& line) {
+  const std::string text = line + "\n";
+  std::size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(STDERR_FILENO, text.data() + done, text.size() - done);
+    if (n <= 0) return;
+    done += std::size_t(n);
+  }
+}
+
+std::string run_tag(std::uint64_t run_id) {
+  char buffer[40];
+  std::snprintf(buffer, sizeof buffer, "consensus-%016llx",
+                static_cast<unsigned long long>(run_id));
+  return buffer;
+}
+
+}  // namespace consensus::runtime
