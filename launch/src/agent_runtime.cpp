@@ -76,10 +76,10 @@ class AgentProcess {
       announce(false);
       discover();
       for (auto& in : inbound_)
-        in->listener =
-            std::make_unique<dds::DataAvailableListener>(in->reader, [this] { on_input(); });
-      grant_listener_ =
-          std::make_unique<dds::DataAvailableListener>(grant_reader_, [this] { on_input(); });
+        in->listener = std::make_unique<dds::DataAvailableListener>(
+            in->reader, [this, from = in.get()] { on_input(from); });
+      grant_listener_ = std::make_unique<dds::DataAvailableListener>(grant_reader_,
+                                                                     [this] { on_input(nullptr); });
       announce(true);
       trace("ready");
       compute();
@@ -103,6 +103,7 @@ class AgentProcess {
   }
 
  private:
+  struct Inbound;  // one in-neighbour's sample stream, defined below
   int id() const { return options_.robot; }
   void trace(const char* what) const {
     if (std::getenv("CONSENSUS_TRACE"))
@@ -216,28 +217,30 @@ class AgentProcess {
 
   // Moves everything that arrived into the agent's delay queues. Callers hold mutex_.
   void take_samples() {
-    for (auto& in : inbound_)
-      in->reader.take([&](const wire::AgentSample& m) {
-        if (m.run_id != session_.run_id || m.robot != in->sender) return;
-        if (m.protocol_version != wire::kProtocolVersion)
-          throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) +
-                                      " speaks protocol " + std::to_string(m.protocol_version) +
-                                      ", this agent " + std::to_string(wire::kProtocolVersion)};
-        const std::uint32_t dof = std::uint32_t(agent_.dof());
-        if (m.count < 1 || m.q._length != std::uint32_t(m.count) * dof ||
-            m.vhat._length != std::uint32_t(m.count) * dof)
-          throw Stopped{kFailure, who() + ": malformed sample message from robot " +
-                                      std::to_string(m.robot) + " at step " +
-                                      std::to_string(m.step)};
-        for (std::int32_t i = 0; i < m.count; ++i) {
-          incoming_.robot = m.robot;
-          incoming_.step = m.step + i;
-          incoming_.t = double(incoming_.step) * scenario_.step;
-          incoming_.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer + i * dof, dof);
-          incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer + i * dof, dof);
-          agent_.receive(incoming_);
-        }
-      });
+    for (auto& in : inbound_) take_samples(*in);
+  }
+
+  void take_samples(Inbound& in) {
+    in.reader.take([&](const wire::AgentSample& m) {
+      if (m.run_id != session_.run_id || m.robot != in.sender) return;
+      if (m.protocol_version != wire::kProtocolVersion)
+        throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) + " speaks protocol " +
+                                    std::to_string(m.protocol_version) + ", this agent " +
+                                    std::to_string(wire::kProtocolVersion)};
+      const std::uint32_t dof = std::uint32_t(agent_.dof());
+      if (m.count < 1 || m.q._length != std::uint32_t(m.count) * dof ||
+          m.vhat._length != std::uint32_t(m.count) * dof)
+        throw Stopped{kFailure, who() + ": malformed sample message from robot " +
+                                    std::to_string(m.robot) + " at step " + std::to_string(m.step)};
+      for (std::int32_t i = 0; i < m.count; ++i) {
+        incoming_.robot = m.robot;
+        incoming_.step = m.step + i;
+        incoming_.t = double(incoming_.step) * scenario_.step;
+        incoming_.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer + i * dof, dof);
+        incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer + i * dof, dof);
+        agent_.receive(incoming_);
+      }
+    });
   }
 
   void take_grants() {
@@ -246,18 +249,21 @@ class AgentProcess {
     });
   }
 
-  // The listener of the grants and of every sample stream, in Cyclone's receive thread. Nothing
-  // may escape into the C library: a failure is handed to the main thread, which ends the run.
-  void on_input() noexcept {
+  // The listeners of the grants (from == nullptr) and of each sample stream, in Cyclone's
+  // receive thread; each takes only from its own reader. Nothing may escape into the C
+  // library: a failure is handed to the main thread, which ends the run.
+  void on_input(Inbound* from) noexcept {
     std::lock_guard<std::mutex> lock(mutex_);
     try {
       if (finishing_ || failure_) {
         // Keep draining: a neighbour still finishing must never block on this robot's history.
-        for (auto& in : inbound_) in->reader.take([](const wire::AgentSample&) {});
+        if (from) from->reader.take([](const wire::AgentSample&) {});
         return;
       }
-      take_grants();
-      take_samples();
+      if (from)
+        take_samples(*from);
+      else
+        take_grants();
       advance();
     } catch (const Stopped& stopped) {
       fail(stopped);
