@@ -75,6 +75,11 @@ struct SampleLink {
         tb(b.participant, wire::kAgentSampleTopic),
         w(a.participant, ta, qos),
         r(b.participant, tb, qos) {}
+  /// Both ends have discovered each other (within kMatchTimeout).
+  bool matched() {
+    return cdds::wait_for_publication_matched(w, 1, kMatchTimeout) &&
+           cdds::wait_for_subscription_matched(r, 1, kMatchTimeout);
+  }
   Node a, b;
   cdds::Topic<wire::AgentSample> ta, tb;
   cdds::Writer<wire::AgentSample> w;
@@ -278,8 +283,7 @@ TEST(DdsLayer, TwoParticipantsExchangeSequencesIntact) {
   Node& b = link.b;
   auto& w = link.w;
   auto& r = link.r;
-  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
-  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+  ASSERT_TRUE(link.matched());
   EXPECT_EQ(cdds::publication_matched(w).current_count, 1u);
 
   const std::vector<double> q2{0.9, -0.5}, v2{1e-300, -0.0}, r2{10.2, -7.8};
@@ -310,8 +314,7 @@ void expect_stream_lossless_in_order(const cdds::Qos& qos, bool concurrent) {
   Node& b = link.b;
   auto& w = link.w;
   auto& r = link.r;
-  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
-  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+  ASSERT_TRUE(link.matched());
 
   std::exception_ptr writer_error;
   auto write_all = [&] {
@@ -473,8 +476,7 @@ TEST(DdsLayer, KeySeparatesRobots) {
   Node& b = link.b;
   auto& w = link.w;
   auto& r = link.r;
-  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
-  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
+  ASSERT_TRUE(link.matched());
 
   const std::vector<double> z{0.0, 0.0};
   for (int k = 0; k < 5; ++k) {
@@ -577,7 +579,7 @@ TEST(DdsLayer, ExceptionInTakeCallbackPropagates) {
   Node& b = link.b;
   auto& w = link.w;
   auto& r = link.r;
-  ASSERT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  ASSERT_TRUE(link.matched());
   const std::vector<double> z{0.0, 0.0};
   for (int k = 0; k < 4; ++k) write_sample(w, 1, k, z, z, z);
   ASSERT_TRUE(cdds::wait_for_acks(w, kMatchTimeout));
