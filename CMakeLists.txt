@@ -23,13 +23,23 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
-add_subdirectory(plant)
-add_subdirectory(agent)
+# Every program (and test) lands in build/bin, as under an install prefix: the launcher finds
+# its siblings next to itself in both.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+# Layers, bottom up (docs/architecture.md draws them).
+add_subdirectory(plant)            # robot models and plant backends
+add_subdirectory(agent/method)     # the method core, transport-free
+add_subdirectory(launch/scenario)  # scenario files, per-robot setup, pre-flight, run folders
+add_subdirectory(launch/sim)       # consensus-sim, the in-process reference
 if(CONSENSUS_WITH_DDS)
   find_package(CycloneDDS REQUIRED)
-  add_subdirectory(idl)
-  add_subdirectory(agent/dds)
-  add_subdirectory(launch)
+  add_subdirectory(idl)              # wire types
+  add_subdirectory(idl/dds)          # the one layer over Cyclone DDS's C API
+  add_subdirectory(launch/run)       # what the processes of a distributed run share
+  add_subdirectory(agent/process)    # consensus-agent
+  add_subdirectory(launch/clock)     # consensus-clock
+  add_subdirectory(launch/launcher)  # consensus-launch
 endif()
 add_subdirectory(tools)
 

@@ -9,8 +9,8 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${1:-$root/build}"
-sim="$build/agent/consensus-sim"
-launch="$build/launch/consensus-launch"
+sim="$build/bin/consensus-sim"
+launch="$build/bin/consensus-launch"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 

@@ -1,6 +1,6 @@
 // Real-time factor of the reference simulator (sim-seconds per wall-second, one core) on the
 // paper's 6-robot scenarios, including CSV output. Target (issue "Method core"): >= 100x.
-//   ./build/bench/bench_simulator
+//   ./build/bin/bench_simulator
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
@@ -39,7 +39,7 @@ void BM_AgentStep(benchmark::State& state) {
   const consensus::Scenario scenario = consensus::load_scenario_file(
       std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml");
   std::vector<consensus::Agent> agents;
-  for (const auto& robot : scenario.robots) agents.emplace_back(scenario, robot.id);
+  for (const auto& robot : consensus::resolve_robots(scenario)) agents.emplace_back(robot);
   consensus::Agent& agent = agents[0];
   auto feed = [&] {
     for (int sender : agent.in_neighbours()) {

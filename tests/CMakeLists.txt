@@ -5,7 +5,7 @@ find_package(mujoco REQUIRED)
 # does not hide the others.
 function(consensus_test name)
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE consensus_core GTest::gtest_main ${ARGN})
+  target_link_libraries(${name} PRIVATE consensus_sim GTest::gtest_main ${ARGN})
   target_compile_definitions(${name} PRIVATE
     CONSENSUS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     CONSENSUS_BINARY_DIR="${PROJECT_BINARY_DIR}")
@@ -26,7 +26,7 @@ add_test(NAME scenario_schema_doc
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_schema_doc.sh $<TARGET_FILE:consensus-sim>
           ${PROJECT_SOURCE_DIR}/docs/scenario.md)
 
-# DDS layer (agent/dds): loopback-only domains generated per test, every wait bounded.
+# DDS layer (idl/dds): loopback-only domains generated per test, every wait bounded.
 if(CONSENSUS_WITH_DDS)
   find_package(Threads REQUIRED)
   add_executable(test_dds_layer test_dds_layer.cpp)
@@ -66,7 +66,7 @@ if(CONSENSUS_WITH_DDS)
   add_test(NAME distributed_concurrent_same_domain
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
             same-domain)
-  consensus_test(test_runtime consensus_runtime)
+  consensus_test(test_runtime consensus_session)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
   set_tests_properties(distributed_interrupt PROPERTIES TIMEOUT 120

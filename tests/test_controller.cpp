@@ -384,7 +384,7 @@ graph: {edges: []}
 )";
   const consensus::Scenario scenario = consensus::load_scenario_string(yaml);
   ASSERT_EQ(scenario.steps, 1000);
-  consensus::Agent agent(scenario, 5);
+  consensus::Agent agent(consensus::resolve_robot(scenario, 5));
   EXPECT_TRUE(agent.in_neighbours().empty());
   const Vector2d q0(0.5, 0.8);
   for (std::int64_t k = 0; k < scenario.steps; ++k) {
@@ -406,7 +406,7 @@ graph: {edges: []}
   // Control: the same robot with v(0) != 0 does move and does apply torque.
   consensus::Scenario moving = scenario;
   moving.robots[0].v0 = Vector2d(0.1, 0.0);
-  consensus::Agent mover(moving, 5);
+  consensus::Agent mover(consensus::resolve_robot(moving, 5));
   double peak = 0.0;
   for (int k = 0; k < 100; ++k) peak = std::max(peak, mover.step().tau.norm());
   EXPECT_GT(peak, 0.1);

@@ -1,4 +1,4 @@
-// Tests of the DDS layer (agent/dds). Every domain is created from a generated loopback config
+// Tests of the DDS layer (idl/dds). Every domain is created from a generated loopback config
 // with a Tag unique to the test, never from CYCLONEDDS_URI; ExternalDomainId lets several
 // domains of this one process talk over loopback UDP as separate processes would. Every wait
 // is bounded (a few seconds at most), so no test can hang.
@@ -695,12 +695,12 @@ TEST(DdsLayer, MoveTransfersOwnership) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Project rule: only agent/dds/src includes dds.h.
+// Project rule: only idl/dds/src includes dds.h.
 
 TEST(DdsLayer, OnlyTheDdsLayerIncludesDdsH) {
   namespace fs = std::filesystem;
   const fs::path root = CONSENSUS_SOURCE_DIR;
-  const fs::path allowed = root / "agent" / "dds" / "src";
+  const fs::path allowed = root / "idl" / "dds" / "src";
   const std::regex include_dds(R"(^\s*#\s*include\s*[<"]dds/dds\.h[>"])");
   std::vector<std::string> offenders;
   for (const char* top : {"agent", "plant", "tools", "launch", "tests", "bench", "idl"}) {
@@ -711,7 +711,7 @@ TEST(DdsLayer, OnlyTheDdsLayerIncludesDdsH) {
       const std::string ext = entry.path().extension().string();
       if (ext != ".hpp" && ext != ".cpp" && ext != ".h" && ext != ".c" && ext != ".cc") continue;
       const auto rel = entry.path().lexically_relative(allowed);
-      if (!rel.empty() && rel.native().rfind("..", 0) != 0) continue;  // inside agent/dds/src
+      if (!rel.empty() && rel.native().rfind("..", 0) != 0) continue;  // inside idl/dds/src
       std::ifstream in(entry.path());
       for (std::string line; std::getline(in, line);) {
         if (std::regex_search(line, include_dds)) offenders.push_back(entry.path().string());
@@ -720,7 +720,7 @@ TEST(DdsLayer, OnlyTheDdsLayerIncludesDdsH) {
   }
   std::string list;
   for (const auto& f : offenders) list += "\n  " + f;
-  EXPECT_TRUE(offenders.empty()) << "dds.h included outside agent/dds/src:" << list;
+  EXPECT_TRUE(offenders.empty()) << "dds.h included outside idl/dds/src:" << list;
 }
 
 }  // namespace

@@ -101,7 +101,7 @@ void expect_paper_robots_and_numerics(const Scenario& s, double alpha, double K)
       EXPECT_DOUBLE_EQ(link.com, link.length / 2);
       EXPECT_DOUBLE_EQ(link.inertia, link.mass * link.length * link.length / 12);
     }
-    const Eigen::VectorXd a = plant::physical_parameters(s.model_of(robot), robot.links);
+    const Eigen::VectorXd a = resolve_robot(s, robot.id).true_parameters;
     ASSERT_EQ(a.size(), 3);
     EXPECT_NEAR(a[0], row.a1, 5e-5);
     EXPECT_NEAR(a[1], row.a2, 5e-5);
@@ -145,6 +145,32 @@ TEST(ShippedScenario, Case1) {
   ASSERT_EQ(into3.size(), 2u);
   EXPECT_EQ(into3[0].from, 2);
   EXPECT_EQ(into3[1].from, 4);
+}
+
+// A robot resolved once carries its in-edges (ascending sender, weight, delay in steps), its
+// model, true parameters and initial state, exactly as the scenario gives them.
+TEST(ResolveRobot, CarriesWhatTheRobotRunsWith) {
+  const Scenario s = load_scenario_file(shipped("paper-case2-T0.02"));
+  const RobotSetup r1 = resolve_robot(s, 1);
+  EXPECT_EQ(r1.id, 1);
+  EXPECT_EQ(r1.dof(), 2);
+  EXPECT_EQ(r1.num_parameters(), 3);
+  EXPECT_EQ(r1.step, s.step);
+  ASSERT_EQ(r1.in_edges.size(), 2u);
+  EXPECT_EQ(r1.in_edges[0].from, 3);
+  EXPECT_EQ(r1.in_edges[1].from, 6);
+  for (const InEdge& e : r1.in_edges) {
+    EXPECT_EQ(e.delay_steps, 20);
+    EXPECT_EQ(e.weight, 1.0);
+  }
+  const RobotSpec& spec = s.robots[std::size_t(s.robot_index(1))];
+  EXPECT_EQ(r1.q0, spec.q0);
+  EXPECT_EQ(r1.ahat0, spec.ahat0);
+  EXPECT_EQ(r1.gains.K, spec.gains.K);
+  EXPECT_EQ(r1.true_parameters, plant::physical_parameters(r1.model, spec.links));
+  EXPECT_EQ(r1.retraction.center, s.retraction.center);
+  EXPECT_THROW(resolve_robot(s, 7), std::out_of_range);
+  EXPECT_EQ(resolve_robots(s).size(), s.robots.size());
 }
 
 TEST(ShippedScenario, Case2Delay002) {

@@ -382,7 +382,7 @@ struct Process {
 
 /// Runs consensus-sim with `args` inside `dir`, capturing stdout and stderr.
 Process consensus_sim(const fs::path& dir, const std::string& args) {
-  const std::string binary = std::string(CONSENSUS_BINARY_DIR) + "/agent/consensus-sim";
+  const std::string binary = std::string(CONSENSUS_BINARY_DIR) + "/bin/consensus-sim";
   EXPECT_TRUE(fs::exists(binary)) << "build the consensus-sim target first: " << binary;
   const fs::path out = dir / ".." / (dir.filename().string() + ".stdout");
   const fs::path err = dir / ".." / (dir.filename().string() + ".stderr");

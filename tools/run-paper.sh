@@ -13,9 +13,9 @@ scenarios=(paper-case1 paper-case2-T0.02 paper-case2-T1)
 for scenario in "${scenarios[@]}"; do
   file="$root/launch/scenarios/$scenario.yaml"
   echo "== $scenario"
-  timeout 600 "$build/launch/consensus-launch" "$file" --out "$results/$scenario" --overwrite
+  timeout 600 "$build/bin/consensus-launch" "$file" --out "$results/$scenario" --overwrite
   reference="$results/.reference/$scenario"
-  "$build/agent/consensus-sim" "$file" --out "$reference" --overwrite --quiet >/dev/null
+  "$build/bin/consensus-sim" "$file" --out "$reference" --overwrite --quiet >/dev/null
   for csv in "$reference"/robot_*.csv; do
     cmp -s "$csv" "$results/$scenario/$(basename "$csv")" ||
       { echo "MISMATCH: $scenario $(basename "$csv") differs from the reference simulator"; exit 1; }

@@ -1,0 +1,15 @@
+# The method core (consensus::core): graph, delay queues, observer + adaptive controller,
+# safeguards and the Agent (one robot's transport-free step). It knows nothing of scenario
+# files, transport or processes; the in-process simulator and the DDS agent process both drive
+# it through the same calls.
+add_library(consensus_core
+  src/graph.cpp
+  src/controller.cpp
+  src/safeguards.cpp
+  src/delay_queue.cpp
+  src/agent.cpp
+)
+add_library(consensus::core ALIAS consensus_core)
+target_include_directories(consensus_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(consensus_core PUBLIC consensus_plant Eigen3::Eigen)

@@ -1,0 +1,106 @@
+#pragma once
+// One robot of the network, transport-free: its plant, observer and adaptive controller, its
+// in-neighbours' delay queues, and the fixed-step RK4 of SPEC 7.1 over its own states
+// [q, v, xhat, vhat, ahat]. The in-process simulator and the DDS agent process make exactly the
+// same calls on it (receive, ready, step, sample), which is why they produce the same bits.
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <vector>
+
+#include "consensus/controller.hpp"
+#include "consensus/delay_queue.hpp"
+#include "consensus/plant/plant.hpp"
+#include "consensus/robot_setup.hpp"
+#include "consensus/safeguards.hpp"
+
+namespace consensus {
+
+/// The state of one robot became non-finite: the run cannot go on.
+class NumericalFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// One CSV row: the state at t_k and the torque the controller applied at t_k.
+struct AgentRecord {
+  std::int64_t step = 0;
+  double t = 0.0;
+  Eigen::VectorXd q, qdot, vhat, tau, ahat;
+};
+
+/// Running per-robot figures, updated at every grid time t_k that is recorded or stepped.
+struct AgentMetrics {
+  double peak_torque = 0.0;  ///< max_t max_k |tau_k(t)| (SPEC 8 norms are max over joints)
+  double peak_torque_after_settle = 0.0;  ///< the same over t >= 0.5 s (SPEC 8 reports both)
+  double patch_ratio = 0.0;               ///< max_t,k |vhat_k - v_k| / lambda1 (< 1: in the patch)
+  double max_velocity_error_after_1s = 0.0;  ///< max_t>=1s max_k |vhat_k - v_k|
+  std::int64_t retractions = 0;              ///< steps after which the estimate was retracted
+  std::int64_t floor_activations = 0;        ///< RK4 stages that used the eigenvalue floor
+  double final_velocity = 0.0;               ///< max_k |v_k(t_K)| (set by the last record)
+  double final_velocity_error = 0.0;         ///< max_k |vhat_k(t_K) - v_k(t_K)|
+};
+
+class Agent {
+ public:
+  /// The robot of `setup`, simulated by the analytic plant built from its links.
+  explicit Agent(const RobotSetup& setup);
+  /// The same robot driven through another continuous plant backend.
+  Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant);
+
+  int id() const { return id_; }
+  int dof() const { return dof_; }
+  std::int64_t step_index() const { return k_; }
+  double time() const { return double(k_) * h_; }
+  /// Sender ids of the in-neighbours, ascending.
+  const std::vector<int>& in_neighbours() const { return senders_; }
+  /// Queue of one in-neighbour (for diagnostics: which sample is missing).
+  const DelayQueue& queue(int sender) const;
+
+  /// The sample this agent transmits for its current time t_k (SPEC 3.3).
+  Sample sample() const;
+  /// The same into an existing sample, without allocating once its vectors have the size.
+  void sample_into(Sample& sample) const;
+  /// Feeds an in-neighbour's sample into its delay queue. Throws std::runtime_error for a
+  /// sender that is not an in-neighbour, or a sample out of order.
+  void receive(const Sample& sample);
+  /// Whether every in-neighbour sample that step k reads has arrived.
+  bool ready() const;
+  /// Advances t_k -> t_{k+1}; returns the record of t_k (valid until the next call).
+  /// Requires ready().
+  const AgentRecord& step();
+  /// The record of the current time without stepping (the last CSV row). Requires ready().
+  const AgentRecord& record();
+
+  const AgentMetrics& metrics() const { return metrics_; }
+  const ObserverController& controller() const { return controller_; }
+
+ private:
+  void fill_inputs(Stage stage, NeighbourInputs& inputs) const;
+  void derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs, Eigen::VectorXd& dx);
+  void make_record(const ControllerOutput& at_tk);
+  void require_ready(const char* what) const;
+
+  int id_;
+  int dof_;
+  int num_parameters_;
+  double h_;
+  std::int64_t k_ = 0;
+  std::vector<int> senders_;
+  std::vector<DelayQueue> queues_;
+  std::unique_ptr<plant::ContinuousPlant> plant_;
+  ObserverController controller_;
+  Property1Set feasible_set_;
+  RetractionSettings retraction_;
+
+  Eigen::VectorXd x_;  ///< [q, v, xhat, vhat, ahat]
+  Eigen::VectorXd k1_, k2_, k3_, k4_, stage_x_, qdd_;
+  NeighbourInputs in_start_, in_middle_, in_end_;
+  ControllerOutput out_, out_start_;
+  AgentMetrics metrics_;
+  AgentRecord record_;
+  Eigen::VectorXd velocity_error_;
+};
+
+}  // namespace consensus

@@ -1,0 +1,42 @@
+#pragma once
+// Everything one robot needs to run, resolved once from a scenario (launch/scenario's
+// resolve_robot): its arm model, true links, gains, initial state, the edges it receives on
+// with their weights and delays in steps, the step and the retraction. The Agent, the CSV and
+// metrics writers and the agent process take this, never the whole scenario (Pinocchio's
+// pattern: parse once into a model, pass the model around).
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "consensus/controller.hpp"
+#include "consensus/plant/planar_arm.hpp"
+#include "consensus/safeguards.hpp"
+
+namespace consensus {
+
+/// An edge j -> i as robot i sees it.
+struct InEdge {
+  int from = 0;                  ///< sender id j
+  double weight = 1.0;           ///< w_ij
+  std::int64_t delay_steps = 0;  ///< T_ij / h
+};
+
+struct RobotSetup {
+  RobotSetup(int robot_id, plant::PlanarArmModel arm_model)
+      : id(robot_id), model(std::move(arm_model)) {}
+
+  int id;
+  plant::PlanarArmModel model;
+  std::vector<plant::LinkParameters> links;  ///< the true arm (the simulated plant's physics)
+  Eigen::VectorXd true_parameters;           ///< a of `links` (for the plant, metrics, plots)
+  ControllerGains gains;
+  Eigen::VectorXd q0, v0, xhat0, vhat0, ahat0;
+  std::vector<InEdge> in_edges;  ///< ascending sender id: fixes the order of every sum
+  double step = 0.0;             ///< h [s]
+  RetractionSettings retraction;
+
+  int dof() const { return model.dof(); }
+  int num_parameters() const { return model.num_parameters(); }
+};
+
+}  // namespace consensus

@@ -1,0 +1,172 @@
+#include "consensus/agent.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "consensus/plant/analytic_plant.hpp"
+
+namespace consensus {
+
+Agent::Agent(const RobotSetup& setup)
+    : Agent(setup, std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters)) {}
+
+Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant)
+    : id_(setup.id),
+      dof_(setup.dof()),
+      num_parameters_(setup.num_parameters()),
+      h_(setup.step),
+      plant_(std::move(plant)),
+      controller_(setup.model, setup.gains),
+      feasible_set_(setup.model, setup.retraction.lambda_lo, setup.retraction.lambda_hi),
+      retraction_(setup.retraction),
+      out_(setup.model),
+      out_start_(setup.model) {
+  if (!plant_ || plant_->dof() != dof_)
+    throw std::invalid_argument("Agent " + std::to_string(id_) +
+                                ": plant does not match the robot");
+  for (const InEdge& edge : setup.in_edges) {
+    senders_.push_back(edge.from);
+    queues_.emplace_back(edge.from, dof_, edge.delay_steps);
+  }
+  const int m = int(senders_.size());
+  in_start_ = in_middle_ = in_end_ = NeighbourInputs(dof_, m);
+  for (int j = 0; j < m; ++j)
+    in_start_.weights[j] = in_middle_.weights[j] = in_end_.weights[j] = setup.in_edges[j].weight;
+
+  const int n = dof_;
+  x_.resize(4 * n + num_parameters_);
+  x_ << setup.q0, setup.v0, setup.xhat0, setup.vhat0, setup.ahat0;
+  if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
+    ++metrics_.retractions;  // SPEC 6.2: an initial estimate outside P is moved in at t = 0
+  k1_ = k2_ = k3_ = k4_ = stage_x_ = Eigen::VectorXd::Zero(x_.size());
+  qdd_ = Eigen::VectorXd::Zero(n);
+}
+
+const DelayQueue& Agent::queue(int sender) const {
+  for (std::size_t j = 0; j < senders_.size(); ++j)
+    if (senders_[j] == sender) return queues_[j];
+  throw std::out_of_range("robot " + std::to_string(id_) + " does not receive from robot " +
+                          std::to_string(sender));
+}
+
+Sample Agent::sample() const {
+  Sample s;
+  sample_into(s);
+  return s;
+}
+
+void Agent::sample_into(Sample& s) const {
+  s.robot = id_;
+  s.step = k_;
+  s.t = double(k_) * h_;
+  s.q = x_.segment(0, dof_);  // reuses s's storage when the size already matches
+  s.vhat = x_.segment(3 * dof_, dof_);
+  // Monitoring value: the reference velocity at t_k with the neighbour data of the last RK4
+  // stage of the step that led here (for zero-delay edges the zero-order-held sample k-1), so
+  // it never depends on when neighbours' samples happen to arrive. Zero for k = 0.
+  s.qdot_r.setZero(dof_);
+  if (k_ > 0) reference_velocity(controller_.gains().alpha, s.q, in_end_, s.qdot_r);
+}
+
+void Agent::receive(const Sample& sample) {
+  for (std::size_t j = 0; j < senders_.size(); ++j)
+    if (senders_[j] == sample.robot) return queues_[j].push(sample);
+  throw std::runtime_error("robot " + std::to_string(id_) + " got a sample from robot " +
+                           std::to_string(sample.robot) + ", which is not an in-neighbour");
+}
+
+bool Agent::ready() const {
+  for (const DelayQueue& queue : queues_)
+    if (!queue.ready_for(k_)) return false;
+  return true;
+}
+
+void Agent::require_ready(const char* what) const {
+  for (const DelayQueue& queue : queues_)
+    if (!queue.ready_for(k_))
+      throw std::logic_error("robot " + std::to_string(id_) + " cannot " + what + " step " +
+                             std::to_string(k_) + ": sample " +
+                             std::to_string(queue.newest_needed(k_)) + " of robot " +
+                             std::to_string(queue.sender()) + " has not arrived");
+}
+
+void Agent::fill_inputs(Stage stage, NeighbourInputs& inputs) const {
+  for (std::size_t j = 0; j < queues_.size(); ++j)
+    queues_[j].lookup(k_, stage, inputs.q.col(j), inputs.vhat.col(j));
+}
+
+void Agent::derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
+                       Eigen::VectorXd& dx) {
+  const int n = dof_;
+  controller_.evaluate(x.segment(0, n), x.segment(2 * n, n), x.segment(3 * n, n),
+                       x.tail(num_parameters_), inputs, out_);
+  if (out_.floor_active) ++metrics_.floor_activations;
+  plant_->acceleration(x.segment(0, n), x.segment(n, n), out_.tau, qdd_);
+  dx.segment(0, n) = x.segment(n, n);
+  dx.segment(n, n) = qdd_;
+  dx.segment(2 * n, n) = out_.dxhat;
+  dx.segment(3 * n, n) = out_.dvhat;
+  dx.tail(num_parameters_) = out_.dahat;
+}
+
+void Agent::make_record(const ControllerOutput& at_tk) {
+  const int n = dof_;
+  AgentRecord& r = record_;
+  r.step = k_;
+  r.t = double(k_) * h_;
+  r.q = x_.segment(0, n);
+  r.qdot = x_.segment(n, n);
+  r.vhat = x_.segment(3 * n, n);
+  r.tau = at_tk.tau;
+  r.ahat = x_.tail(num_parameters_);
+
+  const double torque = r.tau.lpNorm<Eigen::Infinity>();
+  metrics_.peak_torque = std::max(metrics_.peak_torque, torque);
+  if (r.t >= 0.5)
+    metrics_.peak_torque_after_settle = std::max(metrics_.peak_torque_after_settle, torque);
+  velocity_error_ = r.vhat - r.qdot;
+  const double error = velocity_error_.lpNorm<Eigen::Infinity>();
+  metrics_.patch_ratio = std::max(metrics_.patch_ratio, error / controller_.gains().lambda1);
+  if (r.t >= 1.0)
+    metrics_.max_velocity_error_after_1s = std::max(metrics_.max_velocity_error_after_1s, error);
+  metrics_.final_velocity = r.qdot.lpNorm<Eigen::Infinity>();
+  metrics_.final_velocity_error = error;
+}
+
+const AgentRecord& Agent::record() {
+  require_ready("record");
+  fill_inputs(Stage::Start, in_start_);
+  derivative(x_, in_start_, k1_);
+  make_record(out_);
+  return record_;
+}
+
+const AgentRecord& Agent::step() {
+  require_ready("compute");
+  fill_inputs(Stage::Start, in_start_);
+  fill_inputs(Stage::Middle, in_middle_);
+  fill_inputs(Stage::End, in_end_);
+
+  // Classic RK4 over this agent's own states; tau is re-evaluated at every stage (SPEC 7.1).
+  derivative(x_, in_start_, k1_);
+  make_record(out_);
+  stage_x_ = x_ + (0.5 * h_) * k1_;
+  derivative(stage_x_, in_middle_, k2_);
+  stage_x_ = x_ + (0.5 * h_) * k2_;
+  derivative(stage_x_, in_middle_, k3_);
+  stage_x_ = x_ + h_ * k3_;
+  derivative(stage_x_, in_end_, k4_);
+  x_ += (h_ / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
+
+  if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
+    ++metrics_.retractions;
+  ++k_;
+  if (!x_.allFinite())
+    throw NumericalFailure("robot " + std::to_string(id_) + ": state became non-finite at t = " +
+                           std::to_string(time()) + " s (step " + std::to_string(k_) + ")");
+  // Samples that no later step can read are released, keeping memory bounded.
+  for (DelayQueue& queue : queues_) queue.release_before_step(k_);
+  return record_;
+}
+
+}  // namespace consensus

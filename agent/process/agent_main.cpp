@@ -1,0 +1,18 @@
+// consensus-agent SCENARIO --id I: one robot of a distributed run (normally started by
+// consensus-launch).
+#include <CLI/CLI.hpp>
+
+#include "agent_process.hpp"
+#include "consensus/runtime/options.hpp"
+
+int main(int argc, char** argv) {
+  consensus::runtime::AgentOptions options;
+  CLI::App app{"One robot as its own process: plant, observer and controller over DDS."};
+  app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
+  app.add_option("--id", options.robot, "Robot id")->required();
+  app.add_option("--out", options.out_dir, "Run folder to write robot_<id>.csv into")->required();
+  consensus::runtime::add_connection_options(app, options.connection, options.window,
+                                             options.timeouts);
+  CLI11_PARSE(app, argc, argv);
+  return consensus::runtime::run_agent(options);
+}

@@ -1,0 +1,488 @@
+// consensus-agent: one robot as its own process. The method is the core's Agent, unchanged;
+// this file only moves its samples over DDS and obeys the clock's grants.
+//
+// Threads: inputs are processed where they arrive. Listeners on the grants and on each
+// in-neighbour's stream run in Cyclone's receive thread, move the samples into the delay queues
+// and step the agent as far as its inputs and the grant allow, publishing as it goes. The main
+// thread handles the stop, heartbeats and timeouts (and catches up on anything left over).
+// One mutex guards the agent and everything it writes. Waking a thread blocked in a waitset for
+// every sample cost more than the step itself on a busy 2-core host.
+#include "agent_process.hpp"
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include "consensus/agent.hpp"
+#include "consensus/run_output.hpp"
+#include "consensus/runtime/runtime.hpp"
+#include "consensus/runtime/session.hpp"
+
+namespace consensus::runtime {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+namespace wire = dds::wire;
+
+/// Why the loop ended early.
+struct Stopped {
+  int exit_code;
+  std::string reason;
+};
+
+class AgentProcess {
+ public:
+  AgentProcess(const AgentOptions& options, const Scenario& scenario)
+      : options_(options),
+        scenario_(scenario),
+        robot_(resolve_robot(scenario, options.robot)),
+        agent_(robot_),
+        window_(resolve_window(scenario, options.window)),
+        session_(options.connection, resolve_run_id(options.connection, scenario)),
+        sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),
+        sample_writer_qos_(dds::qos::sample_stream_lossless_writer()),
+        control_qos_(dds::qos::control()),
+        own_topic_(session_.participant, Session::sample_topic_name(options.robot)),
+        sample_writer_(session_.participant, own_topic_, sample_writer_qos_),
+        hello_writer_(session_.participant, session_.hello, control_qos_),
+        progress_writer_(session_.participant, session_.progress, control_qos_),
+        grant_reader_(session_.participant, session_.grant, control_qos_),
+        stop_reader_(session_.participant, session_.stop, control_qos_),
+        stop_ready_(stop_reader_),
+        wake_(session_.participant),
+        waitset_(session_.participant),
+        csv_((std::filesystem::path(options.out_dir) / robot_csv_name(options.robot)).string(),
+             robot_) {
+    waitset_.attach(stop_ready_, 2);
+    waitset_.attach(wake_, 3);
+    for (int sender : agent_.in_neighbours())
+      inbound_.push_back(std::make_unique<Inbound>(session_, sender, sample_qos_));
+    for (const EdgeSpec& edge : scenario.edges) out_degree_ += edge.from == options.robot;
+    batch_ = sample_batch(scenario, options.robot);
+    report_every_ = std::max<std::int64_t>(1, window_ / 4);
+  }
+
+  int run() {
+    trace("constructed");
+    std::string failure;
+    int code = kSuccess;
+    try {
+      announce(false);
+      discover();
+      for (auto& in : inbound_)
+        in->listener = std::make_unique<dds::DataAvailableListener>(
+            in->reader, [this, from = in.get()] { on_input(from); });
+      grant_listener_ = std::make_unique<dds::DataAvailableListener>(grant_reader_,
+                                                                     [this] { on_input(nullptr); });
+      announce(true);
+      trace("ready");
+      compute();
+      std::int64_t full = 0;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        full = publish_blocked_count_;
+      }
+      trace(("computed (writer history full " + std::to_string(full) + " times)").c_str());
+    } catch (const Stopped& stopped) {
+      failure = stopped.reason;
+      code = stopped.exit_code;
+    } catch (const std::exception& e) {
+      failure = e.what();
+      code = kFailure;
+    }
+    finish(failure, code);
+    grant_listener_.reset();  // each waits for a call in progress
+    for (auto& in : inbound_) in->listener.reset();
+    return code;
+  }
+
+ private:
+  struct Inbound;  // one in-neighbour's sample stream, defined below
+  int id() const { return options_.robot; }
+  void trace(const char* what) const {
+    if (std::getenv("CONSENSUS_TRACE"))
+      log_line(
+          "trace: robot " + std::to_string(id()) + " " + what + " at " +
+          std::to_string(std::chrono::duration<double>(Clock::now().time_since_epoch()).count()));
+  }
+  std::string who() const { return "robot " + std::to_string(id()); }
+
+  void announce(bool ready) {
+    const std::string hash = scenario_hash(scenario_);
+    wire::Hello hello{};
+    hello.robot = id();
+    hello.protocol_version = wire::kProtocolVersion;
+    hello.run_id = session_.run_id;
+    hello.dof = agent_.dof();
+    hello.scenario_hash = wire::borrow(hash);
+    hello.ready = ready;
+    hello_writer_.write(hello);
+  }
+
+  // Volatile sample streams reach only matched readers, and a reader accepts data only from
+  // writers it has discovered itself. So each agent waits until its writer has matched every
+  // other robot's reader and its reader every other robot's writer, then says it is ready; the
+  // clock's first grant (all robots ready) is what allows sample 0 to be written.
+  void discover() {
+    const auto deadline = Clock::now() + options_.timeouts.discovery;
+    auto missing = [&] {
+      std::string text;
+      const auto readers = dds::publication_matched(sample_writer_).current_count;
+      if (readers < out_degree_)
+        text = std::to_string(readers) + " of " + std::to_string(out_degree_) +
+               " out-neighbours subscribed";
+      for (const auto& in : inbound_)
+        if (dds::subscription_matched(in->reader).current_count < 1)
+          text += std::string(text.empty() ? "" : "; ") + "no sample writer of robot " +
+                  std::to_string(in->sender);
+      return text;
+    };
+    for (std::string gap = missing(); !gap.empty(); gap = missing()) {
+      check_stop();
+      if (Clock::now() > deadline)
+        throw Stopped{kFailure, who() + ": discovery timed out after " +
+                                    seconds_text(options_.timeouts.discovery) + ": " + gap};
+      std::this_thread::sleep_for(2ms);
+    }
+  }
+
+  // Samples are sent in batches of batch_ steps (see sample_batch); everything pending is
+  // flushed before this agent waits for anything, so no neighbour waits on it forever.
+  void publish_sample() {
+    agent_.sample_into(outgoing_);
+    const Sample& s = outgoing_;
+    if (pending_count_ == 0) pending_first_ = s.step;
+    pending_q_.insert(pending_q_.end(), s.q.data(), s.q.data() + s.q.size());
+    pending_vhat_.insert(pending_vhat_.end(), s.vhat.data(), s.vhat.data() + s.vhat.size());
+    pending_qdot_r_.insert(pending_qdot_r_.end(), s.qdot_r.data(),
+                           s.qdot_r.data() + s.qdot_r.size());
+    ++pending_count_;
+    last_q_.assign(s.q.data(), s.q.data() + s.q.size());
+    if (pending_count_ >= batch_) try_flush();
+  }
+
+  // Sends the pending batch; false if the writer's history is full of unacknowledged samples.
+  // The write then fails at once (the writer profile never blocks: in the receive thread, a
+  // wait for acks could never end, that thread processes them), the batch stays pending,
+  // publish_blocked_ stops the stepping, and the main thread waits for the acks without the
+  // lock before the next attempt.
+  bool try_flush() {
+    if (pending_count_ == 0) return true;
+    const wire::AgentSample message = wire::make_agent_sample(
+        session_.run_id, id(), pending_first_, double(pending_first_) * scenario_.step,
+        pending_q_.data(), pending_vhat_.data(), pending_qdot_r_.data(), std::size_t(agent_.dof()),
+        pending_count_);
+    try {
+      sample_writer_.write(message);
+    } catch (const dds::Error& e) {
+      if (e.code() != dds::retcode::kTimeout) throw;
+      if (!publish_blocked_) {
+        wake_.set();
+        ++publish_blocked_count_;
+      }
+      publish_blocked_ = true;
+      return false;
+    }
+    publish_blocked_ = false;
+    pending_count_ = 0;
+    pending_q_.clear();
+    pending_vhat_.clear();
+    pending_qdot_r_.clear();
+    return true;
+  }
+
+  // Main thread, when only it uses the writer (finishing): sends what is pending, waiting for
+  // acks as long as the history is full.
+  void flush_waiting(std::chrono::milliseconds limit) {
+    const auto deadline = Clock::now() + limit;
+    while (!try_flush()) {
+      if (Clock::now() > deadline)
+        throw std::runtime_error("out-neighbours acknowledged no samples for " +
+                                 seconds_text(limit));
+      dds::wait_for_acks(sample_writer_, 20ms);
+    }
+  }
+
+  void report(std::int32_t status, const std::string& message = {}) {
+    progress_writer_.write(
+        make_progress(session_.run_id, id(), agent_.step_index(), status, message, last_q_));
+    last_report_ = Clock::now();
+  }
+
+  // Moves everything that arrived into the agent's delay queues. Callers hold mutex_.
+  void take_samples() {
+    for (auto& in : inbound_) take_samples(*in);
+  }
+
+  void take_samples(Inbound& in) {
+    in.reader.take([&](const wire::AgentSample& m) {
+      if (m.run_id != session_.run_id || m.robot != in.sender) return;
+      if (m.protocol_version != wire::kProtocolVersion)
+        throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) + " speaks protocol " +
+                                    std::to_string(m.protocol_version) + ", this agent " +
+                                    std::to_string(wire::kProtocolVersion)};
+      const std::uint32_t dof = std::uint32_t(agent_.dof());
+      if (m.count < 1 || m.q._length != std::uint32_t(m.count) * dof ||
+          m.vhat._length != std::uint32_t(m.count) * dof)
+        throw Stopped{kFailure, who() + ": malformed sample message from robot " +
+                                    std::to_string(m.robot) + " at step " + std::to_string(m.step)};
+      for (std::int32_t i = 0; i < m.count; ++i) {
+        incoming_.robot = m.robot;
+        incoming_.step = m.step + i;
+        incoming_.t = double(incoming_.step) * scenario_.step;
+        incoming_.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer + i * dof, dof);
+        incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer + i * dof, dof);
+        agent_.receive(incoming_);
+      }
+    });
+  }
+
+  void take_grants() {
+    grant_reader_.take([&](const wire::Grant& g) {
+      if (g.run_id == session_.run_id) granted_ = std::max<std::int64_t>(granted_, g.until_step);
+    });
+  }
+
+  // The listeners of the grants (from == nullptr) and of each sample stream, in Cyclone's
+  // receive thread; each takes only from its own reader. Nothing may escape into the C
+  // library: a failure is handed to the main thread, which ends the run.
+  void on_input(Inbound* from) noexcept {
+    std::lock_guard<std::mutex> lock(mutex_);
+    try {
+      if (finishing_ || failure_) {
+        // Keep draining: a neighbour still finishing must never block on this robot's history.
+        if (from) from->reader.take([](const wire::AgentSample&) {});
+        return;
+      }
+      if (from)
+        take_samples(*from);
+      else
+        take_grants();
+      advance();
+    } catch (const Stopped& stopped) {
+      fail(stopped);
+    } catch (const std::exception& e) {
+      fail(Stopped{kFailure, e.what()});
+    }
+  }
+
+  void fail(Stopped stopped) noexcept {
+    failure_ = std::move(stopped);
+    try {
+      wake_.set();
+    } catch (...) {  // the main thread still sees failure_ within one wait
+    }
+  }
+
+  void check_stop() {
+    if (stop_requested.load()) throw Stopped{kInterrupted, who() + ": interrupted"};
+    stop_reader_.take([&](const wire::Stop& stop) {
+      if (stop.run_id != session_.run_id) return;
+      const std::string text = stop.reason_text ? stop.reason_text : "";
+      if (stop.reason == wire::kStopHorizon && agent_.step_index() >= scenario_.steps) return;
+      throw Stopped{kStoppedByClock, who() + ": stopped by the clock: " + text};
+    });
+  }
+
+  // Steps while inputs and grant allow, then flushes: neighbours must hold everything computed
+  // before this robot waits. Callers hold mutex_.
+  void advance() {
+    if (publish_blocked_ && !try_flush()) return;
+    if (!initial_sent_) {
+      if (granted_ == 0) return;
+      publish_sample();  // sample 0: every robot of the run has matched every other
+      initial_sent_ = true;
+      last_step_ = Clock::now();
+      if (!try_flush()) return;
+    }
+    const std::int64_t K = scenario_.steps;
+    while (!publish_blocked_ && !final_recorded_ && agent_.ready() &&
+           (agent_.step_index() == K || agent_.step_index() < granted_)) {
+      if (agent_.step_index() == K) {
+        csv_.write(agent_.record());
+        final_recorded_ = true;
+        wake_.set();  // the main thread finishes the run
+      } else {
+        const AgentRecord& record = agent_.step();
+        if (is_output_step(scenario_, record.step)) csv_.write(record);
+        publish_sample();
+        const std::int64_t done = agent_.step_index();
+        if (done % report_every_ == 0 || done == granted_ || done == K)
+          report(wire::kProgressRunning);
+      }
+      last_step_ = Clock::now();
+      if (last_step_ - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
+    }
+    try_flush();
+  }
+
+  void compute() {
+    std::vector<std::intptr_t> triggered;
+    last_step_ = Clock::now();
+    while (true) {
+      bool blocked = false;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (failure_) throw *failure_;
+        check_stop();
+        take_grants();  // normally the listeners' job; this keeps a missed call harmless
+        take_samples();
+        advance();
+        if (final_recorded_) return;
+        const auto now = Clock::now();
+        if (now - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
+        if (now - last_step_ > options_.timeouts.stall) throw Stopped{kFailure, stall_reason()};
+        blocked = publish_blocked_;
+      }
+      if (blocked)  // the receive thread, free of the lock, processes the acks meanwhile
+        dds::wait_for_acks(sample_writer_, 20ms);
+      else
+        waitset_.wait(20ms, triggered);
+      wake_.take();
+    }
+  }
+
+  std::string stall_reason() const {
+    const std::int64_t k = agent_.step_index();
+    std::string reason = who() + ": no progress for " + seconds_text(options_.timeouts.stall) +
+                         " at step " + std::to_string(k) + ": ";
+    if (publish_blocked_)
+      return reason + "out-neighbours acknowledge no samples (the writer's history is full)";
+    if (k < scenario_.steps && k >= granted_)
+      return reason + "waiting for a grant beyond step " + std::to_string(granted_);
+    for (int sender : agent_.in_neighbours()) {
+      const DelayQueue& queue = agent_.queue(sender);
+      if (!queue.ready_for(k))
+        return reason + "waiting for sample " + std::to_string(queue.newest_needed(k)) +
+               " of robot " + std::to_string(sender) + " (newest " +
+               std::to_string(queue.newest()) + ")";
+    }
+    return reason + "waiting";
+  }
+
+  void finish(const std::string& failure, int code) {
+    {
+      // From here on the listener only drains, and this thread alone uses agent and writers.
+      std::lock_guard<std::mutex> lock(mutex_);
+      finishing_ = true;
+    }
+    try {
+      csv_.close();
+      write_robot_metrics(options_.out_dir, robot_, agent_.metrics(), agent_.step_index(), failure);
+    } catch (const std::exception& e) {
+      log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
+    }
+    if (!failure.empty()) log_line(std::string("consensus-agent: ") + failure);
+    try {
+      flush_waiting(code == kSuccess ? options_.timeouts.stall : std::chrono::milliseconds(2000));
+      report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
+      // Leave only when nobody can still need this robot's samples: after a success, that is
+      // when the clock says every robot reached the horizon; after a failure, once the clock
+      // has the report.
+      trace("reported");
+      if (code == kSuccess) {
+        await_horizon_stop();
+        trace("stop received");
+      } else
+        dds::wait_for_acks(progress_writer_, 2s);
+    } catch (const std::exception& e) {
+      log_line(std::string("consensus-agent: ") + who() + ": while finishing: " + e.what());
+    }
+  }
+
+  void await_horizon_stop() {
+    const auto deadline = Clock::now() + options_.timeouts.stall;
+    bool stopped = false;
+    while (!stopped) {
+      if (Clock::now() > deadline) {
+        log_line("consensus-agent: " + who() + ": no stop from the clock within " +
+                 seconds_text(options_.timeouts.stall) + " after the horizon");
+        return;
+      }
+      // Keep draining: a neighbour still finishing must never block on this robot's history.
+      for (auto& in : inbound_) in->reader.take([](const wire::AgentSample&) {});
+      stop_reader_.take([&](const wire::Stop& stop) { stopped |= stop.run_id == session_.run_id; });
+      if (!stopped) waitset_.wait(20ms);
+    }
+  }
+
+  /// The sample stream of one in-neighbour.
+  struct Inbound {
+    Inbound(Session& session, int from, const dds::Qos& qos)
+        : sender(from),
+          topic(session.participant, Session::sample_topic_name(from)),
+          reader(session.participant, topic, qos) {}
+    int sender;
+    dds::Topic<wire::AgentSample> topic;
+    dds::Reader<wire::AgentSample> reader;
+    std::unique_ptr<dds::DataAvailableListener> listener;  ///< set once discovery is done
+  };
+
+  const AgentOptions& options_;
+  const Scenario& scenario_;
+  const RobotSetup robot_;
+  Agent agent_;
+  std::int64_t window_;
+  Session session_;
+  dds::Qos sample_qos_, sample_writer_qos_, control_qos_;
+  dds::Topic<wire::AgentSample> own_topic_;
+  dds::Writer<wire::AgentSample> sample_writer_;
+  dds::Writer<wire::Hello> hello_writer_;
+  dds::Writer<wire::Progress> progress_writer_;
+  std::vector<std::unique_ptr<Inbound>> inbound_;
+  std::uint32_t out_degree_ = 0;
+  dds::Reader<wire::Grant> grant_reader_;
+  dds::Reader<wire::Stop> stop_reader_;
+  dds::ReadCondition stop_ready_;
+  dds::GuardCondition wake_;  ///< set by the listener: finished or failed
+  std::unique_ptr<dds::DataAvailableListener> grant_listener_;
+  dds::WaitSet waitset_;
+  RobotCsvWriter csv_;
+  std::int64_t granted_ = 0;
+  std::int64_t report_every_ = 1;
+  std::vector<double> last_q_;
+  std::int32_t batch_ = 1;
+  std::int32_t pending_count_ = 0;
+  std::int64_t pending_first_ = 0;
+  std::vector<double> pending_q_, pending_vhat_, pending_qdot_r_;
+  Sample incoming_, outgoing_;
+  Clock::time_point last_report_ = Clock::now(), last_step_ = Clock::now();
+
+  std::mutex mutex_;  ///< guards the agent, its CSV and writers, and the flags below
+  bool initial_sent_ = false, final_recorded_ = false, finishing_ = false;
+  bool publish_blocked_ = false;            ///< the last write found the writer's history full
+  std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
+  std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
+};
+
+}  // namespace
+
+int run_agent(const AgentOptions& options) {
+  install_stop_signals();
+  const std::optional<Scenario> scenario =
+      load_scenario_or_log(options.scenario_file, "consensus-agent");
+  if (!scenario) return kBadInput;
+  try {
+    scenario->robot_index(options.robot);
+  } catch (const std::exception& e) {
+    log_line(std::string("consensus-agent: ") + e.what());
+    return kBadInput;
+  }
+  try {
+    AgentProcess process(options, *scenario);
+    return process.run();
+  } catch (const std::exception& e) {
+    log_line(std::string("consensus-agent: robot ") + std::to_string(options.robot) + ": " +
+             e.what());
+    return kFailure;
+  }
+}
+
+}  // namespace consensus::runtime

@@ -1,0 +1,21 @@
+#pragma once
+// consensus-agent: one robot of a distributed run; returns the process exit code (ExitCode).
+#include <chrono>
+#include <cstdint>
+#include <string>
+
+#include "consensus/runtime/runtime.hpp"
+
+namespace consensus::runtime {
+
+struct AgentOptions {
+  std::string scenario_file;
+  int robot = 0;
+  std::string out_dir;
+  Connection connection;
+  std::int64_t window = 0;
+  Timeouts timeouts;
+};
+int run_agent(const AgentOptions& options);
+
+}  // namespace consensus::runtime

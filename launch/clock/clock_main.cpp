@@ -1,0 +1,16 @@
+// consensus-clock SCENARIO: the lockstep clock master of a distributed run.
+#include <CLI/CLI.hpp>
+
+#include "clock_master.hpp"
+#include "consensus/runtime/options.hpp"
+
+int main(int argc, char** argv) {
+  consensus::runtime::ClockOptions options;
+  CLI::App app{"Clock master: admits the robots, grants simulated time, stops the run."};
+  app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
+  app.add_flag("--quiet,-q", options.quiet, "No progress lines");
+  consensus::runtime::add_connection_options(app, options.connection, options.window,
+                                             options.timeouts);
+  CLI11_PARSE(app, argc, argv);
+  return consensus::runtime::run_clock(options);
+}

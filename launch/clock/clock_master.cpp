@@ -1,0 +1,331 @@
+// consensus-clock: the lockstep clock master. It admits the robots of the run, grants simulated
+// time in windows, watches every robot's progress and heartbeat, and stops the run at the
+// horizon or at the first failure.
+#include "clock_master.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <sstream>
+
+#include "consensus/run_output.hpp"
+#include "consensus/runtime/runtime.hpp"
+#include "consensus/runtime/session.hpp"
+
+namespace consensus::runtime {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+namespace wire = dds::wire;
+
+struct RobotState {
+  bool joined = false;  ///< any Hello seen
+  bool ready = false;   ///< Hello(ready): its sample streams are matched
+  std::int32_t status = wire::kProgressRunning;
+  std::int64_t completed = 0;
+  Clock::time_point last_heard;
+  std::vector<double> q;
+};
+
+struct RunEnd {
+  std::int32_t reason;
+  std::string text;
+};
+
+class ClockMaster {
+ public:
+  ClockMaster(const ClockOptions& options, const Scenario& scenario)
+      : options_(options),
+        scenario_(scenario),
+        window_(resolve_window(scenario, options.window)),
+        session_(options.connection, resolve_run_id(options.connection, scenario)),
+        control_qos_(dds::qos::control()),
+        grant_writer_(session_.participant, session_.grant, control_qos_),
+        stop_writer_(session_.participant, session_.stop, control_qos_),
+        hello_reader_(session_.participant, session_.hello, control_qos_),
+        progress_reader_(session_.participant, session_.progress, control_qos_),
+        hello_ready_(hello_reader_),
+        wake_(session_.participant),
+        waitset_(session_.participant),
+        hash_(scenario_hash(scenario)) {
+    waitset_.attach(hello_ready_, 1);
+    waitset_.attach(wake_, 2);
+    for (const RobotSpec& robot : scenario.robots) robots_[robot.id] = RobotState{};
+  }
+
+  int run() {
+    RunEnd end{wire::kStopFailure, ""};
+    try {
+      admit();
+      end = supervise();
+    } catch (const RunEnd& e) {
+      end = e;
+    } catch (const std::exception& e) {
+      end = {wire::kStopFailure, std::string("clock: ") + e.what()};
+    }
+    progress_listener_.reset();  // waits for a call in progress
+    stop(end);
+    if (end.reason == wire::kStopHorizon) {
+      if (!options_.quiet) print_progress(true);
+      std::cout << "clock: run complete: " << end.text << std::endl;
+      return kSuccess;
+    }
+    log_line(std::string("consensus-clock: run stopped: ") + end.text);
+    return end.reason == wire::kStopInterrupted ? kInterrupted : kFailure;
+  }
+
+ private:
+  void stop(const RunEnd& end) {
+    try {
+      wire::Stop message{};
+      message.run_id = session_.run_id;
+      message.reason = end.reason;
+      message.reason_text = wire::borrow(end.text);
+      stop_writer_.write(message);
+      dds::wait_for_acks(stop_writer_, 2s);
+    } catch (const std::exception& e) {
+      log_line(std::string("consensus-clock: could not send stop: ") + e.what());
+    }
+  }
+
+  std::string missing_ready() const {
+    std::string ids;
+    for (const auto& [id, state] : robots_)
+      if (!state.ready) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
+    return ids;
+  }
+
+  /// Who never appeared, and who appeared but still waits for its neighbours' streams.
+  std::string admission_gap() const {
+    std::string absent, waiting;
+    for (const auto& [id, state] : robots_) {
+      if (!state.joined)
+        absent += (absent.empty() ? "" : ", ") + std::to_string(id);
+      else if (!state.ready)
+        waiting += (waiting.empty() ? "" : ", ") + std::to_string(id);
+    }
+    std::string text;
+    if (!absent.empty()) text = "robot(s) " + absent + " never joined";
+    if (!waiting.empty())
+      text += (text.empty() ? "" : "; ") + std::string("robot(s) ") + waiting +
+              " joined but still wait for their neighbours' sample streams";
+    return text;
+  }
+
+  void take_hellos() {
+    hello_reader_.take([&](const wire::Hello& h) {
+      if (h.run_id != session_.run_id) return;  // a stray process of another run
+      const auto it = robots_.find(h.robot);
+      if (it == robots_.end())
+        throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) +
+                                             " joined but is not in scenario '" + scenario_.name +
+                                             "'"};
+      if (h.protocol_version != wire::kProtocolVersion)
+        throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) + " speaks protocol " +
+                                             std::to_string(h.protocol_version) + ", the clock " +
+                                             std::to_string(wire::kProtocolVersion) + ": refused"};
+      const std::string hash = h.scenario_hash ? h.scenario_hash : "";
+      if (hash != hash_)
+        throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) +
+                                             " runs another scenario (hash " + hash +
+                                             ", the clock has " + hash_ + "): refused"};
+      it->second.joined = true;
+      if (h.ready) {
+        it->second.ready = true;
+        it->second.last_heard = Clock::now();
+      }
+    });
+  }
+
+  void admit() {
+    const auto deadline = Clock::now() + options_.timeouts.discovery;
+    while (!missing_ready().empty()) {
+      if (stop_requested.load()) throw RunEnd{wire::kStopInterrupted, "interrupted"};
+      if (Clock::now() > deadline)
+        throw RunEnd{wire::kStopFailure, "not all robots ready after " +
+                                             seconds_text(options_.timeouts.discovery) + ": " +
+                                             admission_gap()};
+      take_hellos();
+      waitset_.wait(5ms);
+    }
+    started_ = Clock::now();
+    last_print_ = started_;
+    if (!options_.quiet)
+      std::cout
+          << "clock: " << robots_.size() << " robots ready after "
+          << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
+          << " ms; window " << window_ << " steps" << std::endl;
+    // From here on progress reports are handled where they arrive (Cyclone's receive thread):
+    // each one may extend the grant at once, without waking this thread.
+    progress_listener_ =
+        std::make_unique<dds::DataAvailableListener>(progress_reader_, [this] { on_progress(); });
+    std::lock_guard<std::mutex> lock(mutex_);
+    grant(std::min(window_, scenario_.steps));
+  }
+
+  std::int64_t slowest() const {
+    std::int64_t slowest = scenario_.steps;
+    for (const auto& [id, state] : robots_) slowest = std::min(slowest, state.completed);
+    return slowest;
+  }
+
+  // Callers hold mutex_. Throws RunEnd when a robot reports a failure.
+  void take_progress() {
+    progress_reader_.take([&](const wire::Progress& p) {
+      if (p.run_id != session_.run_id) return;
+      const auto it = robots_.find(p.robot);
+      if (it == robots_.end()) return;
+      RobotState& state = it->second;
+      state.completed = std::max(state.completed, std::int64_t(p.completed_step));
+      state.status = p.status;
+      state.last_heard = Clock::now();
+      state.q.assign(p.q._buffer, p.q._buffer + p.q._length);
+      if (p.status == wire::kProgressFailed || p.status == wire::kProgressRefused)
+        throw RunEnd{wire::kStopFailure, "robot " + std::to_string(p.robot) +
+                                             " failed: " + (p.message ? p.message : "")};
+    });
+  }
+
+  // The progress listener, in Cyclone's receive thread: nothing may escape into the C library.
+  void on_progress() noexcept {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (listener_end_) return;
+    try {
+      take_progress();
+      grant(std::min(slowest() + window_, scenario_.steps));
+      if (std::all_of(robots_.begin(), robots_.end(),
+                      [](const auto& robot) { return robot.second.status == wire::kProgressDone; }))
+        wake_.set();
+    } catch (const RunEnd& e) {
+      listener_end_ = e;
+    } catch (const std::exception& e) {
+      listener_end_ = RunEnd{wire::kStopFailure, std::string("clock: ") + e.what()};
+    }
+    if (listener_end_) try {
+        wake_.set();
+      } catch (...) {  // the main thread still sees it within one wait
+      }
+  }
+
+  void grant(std::int64_t until) {
+    if (until <= granted_) return;
+    granted_ = until;
+    wire::Grant message{};
+    message.run_id = session_.run_id;
+    message.until_step = until;
+    grant_writer_.write(message);
+  }
+
+  RunEnd supervise() {
+    const std::int64_t K = scenario_.steps;
+    std::vector<std::intptr_t> triggered;
+    auto last_advance = Clock::now();
+    std::int64_t last_min = -1;
+    while (true) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (listener_end_) return *listener_end_;
+        if (stop_requested.load()) return {wire::kStopInterrupted, "interrupted"};
+        take_hellos();
+        take_progress();  // normally the listener's job; this keeps a missed call harmless
+        bool all_done = true;
+        const auto now = Clock::now();
+        for (const auto& [id, state] : robots_) {
+          if (state.status != wire::kProgressDone) {
+            all_done = false;
+            if (now - state.last_heard > options_.timeouts.silence)
+              return {wire::kStopFailure, "robot " + std::to_string(id) + " went silent at step " +
+                                              std::to_string(state.completed) + " (no report for " +
+                                              seconds_text(options_.timeouts.silence) +
+                                              ": crashed or hung)"};
+          }
+        }
+        if (all_done) {
+          std::ostringstream text;
+          text << "horizon t = " << scenario_.horizon() << " s reached by all " << robots_.size()
+               << " robots";
+          return {wire::kStopHorizon, text.str()};
+        }
+        const std::int64_t least = slowest();
+        if (least != last_min) {
+          last_min = least;
+          last_advance = now;
+        } else if (now - last_advance > options_.timeouts.stall) {
+          return {wire::kStopFailure, "no robot advanced beyond step " + std::to_string(least) +
+                                          " for " + seconds_text(options_.timeouts.stall)};
+        }
+        grant(std::min(least + window_, K));
+        if (!options_.quiet && now - last_print_ > 1s) print_progress(false);
+      }
+      waitset_.wait(20ms, triggered);
+      wake_.take();
+    }
+  }
+
+  void print_progress(bool final) {
+    last_print_ = Clock::now();
+    const double sim = double(slowest()) * scenario_.step;
+    const double wall = std::chrono::duration<double>(last_print_ - started_).count();
+    // Spread of the latest reports (robots report at slightly different steps).
+    double spread = 0.0;
+    const std::size_t dof = robots_.begin()->second.q.size();
+    for (std::size_t k = 0; k < dof; ++k) {
+      double lo = INFINITY, hi = -INFINITY;
+      for (const auto& [id, state] : robots_)
+        if (state.q.size() == dof) lo = std::min(lo, state.q[k]), hi = std::max(hi, state.q[k]);
+      spread = std::max(spread, hi - lo);
+    }
+    char line[160];
+    std::snprintf(line, sizeof line, "clock: t = %7.2f / %.2f s  %6.1fx real time  spread %.3e%s",
+                  sim, scenario_.horizon(), wall > 0 ? sim / wall : 0.0, spread,
+                  final ? "  (final)" : "");
+    std::cout << line << std::endl;
+  }
+
+  const ClockOptions& options_;
+  const Scenario& scenario_;
+  std::int64_t window_;
+  Session session_;
+  dds::Qos control_qos_;
+  dds::Writer<wire::Grant> grant_writer_;
+  dds::Writer<wire::Stop> stop_writer_;
+  dds::Reader<wire::Hello> hello_reader_;
+  dds::Reader<wire::Progress> progress_reader_;
+  dds::ReadCondition hello_ready_;
+  dds::GuardCondition wake_;  ///< set by the progress listener: all done, or a failure
+  dds::WaitSet waitset_;
+  std::string hash_;
+  std::map<int, RobotState> robots_;
+  std::int64_t granted_ = 0;
+  Clock::time_point created_ = Clock::now(), started_, last_print_;
+
+  std::mutex mutex_;  ///< guards robots_ and the grant, shared with the progress listener
+  std::optional<RunEnd> listener_end_;  ///< a failure seen by the listener
+  std::unique_ptr<dds::DataAvailableListener> progress_listener_;
+};
+
+}  // namespace
+
+int run_clock(const ClockOptions& options) {
+  install_stop_signals();
+  const std::optional<Scenario> scenario =
+      load_scenario_or_log(options.scenario_file, "consensus-clock");
+  if (!scenario) return kBadInput;
+  try {
+    ClockMaster clock(options, *scenario);
+    return clock.run();
+  } catch (const std::exception& e) {
+    log_line(std::string("consensus-clock: ") + e.what());
+    return kFailure;
+  }
+}
+
+}  // namespace consensus::runtime

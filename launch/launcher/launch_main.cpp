@@ -1,0 +1,29 @@
+// consensus-launch SCENARIO [--out DIR] [--host NAME]: a distributed run, one process per robot.
+#include <CLI/CLI.hpp>
+
+#include "consensus/runtime/options.hpp"
+#include "launcher.hpp"
+
+int main(int argc, char** argv) {
+  consensus::runtime::LaunchOptions options;
+  CLI::App app{"Starts the clock and one process per robot, supervises them, writes the run."};
+  app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
+  app.add_option("--out,-o", options.out_dir, "Run folder (default: runs/<scenario name>)");
+  app.add_option("--host", options.host,
+                 "Run only the robots (and the clock) that the scenario assigns to this host");
+  app.add_flag("--overwrite", options.overwrite, "Replace an existing run folder");
+  app.add_option("--window", options.window, "Grant window in steps (0: automatic)");
+  app.add_option("--run-id", options.run_id,
+                 "Run id (default: random locally, from the scenario with --host)");
+  app.add_flag("--ignore-check", options.ignore_check, "Run even if consensus-check finds errors");
+  long long timeout = 0;
+  app.add_option("--timeout", timeout, "Wall-time limit of the whole run [s] (0: automatic)");
+  consensus::runtime::add_seconds_option(app, "--discovery-timeout", options.timeouts.discovery,
+                                         "Longest wait for the processes to find each other");
+  consensus::runtime::add_seconds_option(app, "--stall-timeout", options.timeouts.stall,
+                                         "Longest time without progress before giving up");
+  CLI11_PARSE(app, argc, argv);
+  options.timeout = std::chrono::seconds(timeout);
+  for (int i = 0; i < argc; ++i) options.command_line += (i ? " " : "") + std::string(argv[i]);
+  return consensus::runtime::run_launch(options);
+}

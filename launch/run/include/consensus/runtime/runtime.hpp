@@ -1,0 +1,62 @@
+#pragma once
+// What the processes of a distributed run agree on without DDS: exit codes, how a process
+// reaches the others, timeouts, grant windows and sample batches. Each process declares its own
+// entry point (agent_process.hpp, clock_master.hpp, launcher.hpp).
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "consensus/scenario.hpp"
+
+namespace consensus::runtime {
+
+enum ExitCode : int {
+  kSuccess = 0,
+  kFailure = 1,         ///< this process failed (numerics, DDS, timeout, refused peer, ...)
+  kBadInput = 2,        ///< bad command line or scenario
+  kStoppedByClock = 3,  ///< another process failed and the clock stopped the run
+  kInterrupted = 130,   ///< SIGINT / SIGTERM
+};
+
+/// Steps the clock lets agents run ahead: max(smallest edge delay in steps, kFlowControlFloor).
+/// Any window gives the same results (agents wait for the samples they need, SPEC 7.1); the
+/// delays are lookahead inside which no agent waits, and the floor keeps a master round trip
+/// off the per-step path of zero-delay graphs.
+inline constexpr std::int64_t kFlowControlFloor = 1000;
+std::int64_t automatic_window(const Scenario& scenario);
+/// `requested` > 0 is used as is; 0 means automatic.
+std::int64_t resolve_window(const Scenario& scenario, std::int64_t requested);
+/// Per-robot bound of the DDS sample histories: window, largest delay and slack.
+std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window);
+
+/// Most steps one sample message carries: 256 steps of a 2-joint arm are 12 kB, inside one
+/// 16 kB loopback fragment.
+inline constexpr std::int32_t kMaxSampleBatch = 256;
+/// Steps robot `id` collects into one sample message. A robot on a directed cycle holds back at
+/// most the smallest delay of its out-edges into its own strong component (at least 1): its
+/// neighbours there need those samples before they can send what it needs itself, and with
+/// such batches no robot waits for a sample still held by a sender. Out-edges leaving the
+/// component lead to robots that can never hold this one up, so they do not limit the batch;
+/// a robot on no cycle sends kMaxSampleBatch steps per message. Everything held is flushed
+/// before the robot waits, so no batch size can deadlock; it only decides how many messages
+/// flow (a zero-delay edge inside a cycle costs one message per step).
+std::int32_t sample_batch(const Scenario& scenario, int id);
+
+/// How a process reaches the others of its run.
+struct Connection {
+  std::string dds_config_file;  ///< Cyclone XML written by the launcher; "" = loopback default
+  std::uint32_t domain_id = 0;
+  std::uint64_t run_id = 0;  ///< 0 = derived from the scenario hash
+};
+/// The run id a Connection resolves to for `scenario`.
+std::uint64_t resolve_run_id(const Connection& connection, const Scenario& scenario);
+
+struct Timeouts {
+  std::chrono::milliseconds discovery{30000};  ///< peers to match / robots to become ready
+  std::chrono::milliseconds stall{30000};      ///< no step possible for this long -> fail
+  std::chrono::milliseconds silence{1500};     ///< clock: a robot silent this long has died
+  std::chrono::milliseconds heartbeat{200};    ///< agents report at least this often
+};
+
+}  // namespace consensus::runtime

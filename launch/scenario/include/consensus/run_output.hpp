@@ -1,0 +1,111 @@
+#pragma once
+// The run folder: one CSV per robot, one metrics file per robot, the scenario as run, run
+// metadata and a machine-readable summary. Written the same way by consensus-sim and by each
+// consensus-agent process, so a distributed run can be compared byte for byte.
+#include <cstdint>
+#include <fstream>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "consensus/agent.hpp"
+#include "consensus/scenario.hpp"
+
+namespace consensus {
+
+/// "robot_<id>.csv" and "robot_<id>.json".
+std::string robot_csv_name(int robot_id);
+std::string robot_metrics_name(int robot_id);
+
+/// Header of a robot CSV: t, q1..qn, qdot1..qdotn, vhat1..vhatn, tau1..taun, ahat1..ahatp.
+std::string robot_csv_header(int dof, int num_parameters);
+
+/// Shortest decimal text that reads back to exactly the same double.
+std::string format_double(double value);
+
+/// Writes one robot's CSV: the header, then one row per record. Rows are written in full
+/// lines so a reader never sees half a row, and flushed so a killed run keeps what it reached.
+class RobotCsvWriter {
+ public:
+  /// Creates `path` with the header of `robot`'s columns.
+  RobotCsvWriter(const std::string& path, const RobotSetup& robot);
+  void write(const AgentRecord& record);
+  /// Flushes and checks that everything reached the file; throws std::runtime_error otherwise.
+  void close();
+  std::int64_t rows() const { return rows_; }
+
+ private:
+  std::string path_;
+  std::ofstream out_;
+  std::string line_;
+  std::int64_t rows_ = 0;
+};
+
+/// Whether the record at step k is written: every output.every steps, and the last step.
+bool is_output_step(const Scenario& scenario, std::int64_t k);
+
+/// One robot's metrics (and its true parameters, for plots) as robot_<id>.json.
+void write_robot_metrics(const std::string& dir, const RobotSetup& robot,
+                         const AgentMetrics& metrics, std::int64_t steps_done,
+                         const std::string& failure);
+
+/// Where a distributed run met: recorded in run.json as "dds": {"tag", "domain"}.
+struct TransportInfo {
+  std::string tag;           ///< Cyclone discovery tag
+  std::uint32_t domain = 0;  ///< DDS domain id
+};
+
+/// scenario.yaml (the text as run) and run.json (name, hash, version, command line, and the
+/// DDS tag and domain of a distributed run).
+void write_run_metadata(const std::string& dir, const Scenario& scenario,
+                        const std::string& command_line,
+                        const std::optional<TransportInfo>& transport = std::nullopt);
+
+struct RunSummary {
+  std::string status;  ///< "completed" or "failed"
+  std::string failure;
+  double final_time = 0.0;
+  double final_spread = 0.0;
+  std::vector<std::pair<double, double>> checkpoint_spread;  ///< (t, spread)
+  std::optional<double> convergence_time;  ///< first t after which spread <= tolerance
+  std::vector<double> consensus_point;     ///< mean final position of all robots
+  double peak_torque = 0.0;
+  double peak_torque_after_settle = 0.0;
+  double patch_ratio = 0.0;
+  bool patch_held = false;
+  std::int64_t retractions = 0;
+  bool finite = true;
+  /// One line for a terminal.
+  std::string one_line(const Scenario& scenario) const;
+};
+
+/// Reads every robot CSV and metrics file in `dir`, computes the network figures (spread,
+/// convergence, consensus point) and writes summary.json. `failure` is "" for a full run.
+RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
+                         const std::string& failure);
+
+/// summary.json of a run that did not finish: status "failed", the reason, and per robot what
+/// its own files say (steps done, status), also when some robot left nothing readable.
+void write_failed_run_summary(const std::string& dir, const Scenario& scenario,
+                              const std::string& failure);
+
+/// A run folder that appears complete or not at all: files go into a staging folder next to
+/// the target, which is renamed into place by commit().
+class RunFolder {
+ public:
+  /// Throws std::runtime_error if `target` exists and !overwrite.
+  RunFolder(std::string target, bool overwrite);
+  ~RunFolder();  ///< removes the staging folder if commit() was not reached
+  RunFolder(const RunFolder&) = delete;
+  RunFolder& operator=(const RunFolder&) = delete;
+  const std::string& staging() const { return staging_; }
+  const std::string& target() const { return target_; }
+  void commit();
+
+ private:
+  std::string target_, staging_;
+  bool overwrite_;
+  bool committed_ = false;
+};
+
+}  // namespace consensus

@@ -1,0 +1,98 @@
+#pragma once
+// A scenario: robots, communication graph with delays, gains, numerics and output options.
+// Loaded from YAML with validation that names file, line and field (docs/scenario.md).
+#include <Eigen/Core>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "consensus/controller.hpp"
+#include "consensus/graph.hpp"
+#include "consensus/plant/planar_arm.hpp"
+#include "consensus/robot_setup.hpp"
+#include "consensus/safeguards.hpp"
+
+namespace consensus {
+
+/// A scenario file that cannot be used. what() is "file:line:column: field: problem".
+class ScenarioError : public std::runtime_error {
+ public:
+  ScenarioError(std::string file, int line, int column, std::string field, std::string problem);
+  const std::string& file() const { return file_; }
+  int line() const { return line_; }
+  const std::string& field() const { return field_; }
+  const std::string& problem() const { return problem_; }
+
+ private:
+  std::string file_, field_, problem_;
+  int line_;
+};
+
+struct RobotSpec {
+  int id = 0;
+  std::string host;  ///< machine that runs this robot in a multi-host run ("" = any)
+  std::vector<plant::LinkParameters> links;
+  Eigen::VectorXd q0, v0, xhat0, vhat0, ahat0;
+  ControllerGains gains;
+  int dof() const { return int(links.size()); }
+};
+
+struct EdgeSpec {
+  int from = 0, to = 0;  ///< robot ids: `to` receives from `from`
+  double weight = 1.0;
+  double delay = 0.0;            ///< T_ij [s]
+  std::int64_t delay_steps = 0;  ///< T_ij / h, exact
+};
+
+struct OutputSpec {
+  std::int64_t every = 1;               ///< write one CSV row every this many steps (and the last)
+  std::vector<double> checkpoints;      ///< times at which the summary reports the spread
+  double convergence_tolerance = 1e-6;  ///< spread below which the run counts as converged
+};
+
+struct HostSpec {
+  std::string name;
+  std::string address;  ///< unicast address of that machine for DDS discovery
+};
+
+struct Scenario {
+  std::string name;
+  std::string description;
+  std::string source_file;  ///< path it was loaded from ("<string>" otherwise)
+  std::string source_text;  ///< the YAML exactly as loaded (recorded with every run)
+
+  double step = 1e-3;      ///< h [s]
+  std::int64_t steps = 0;  ///< number of steps K; horizon = K h
+  double horizon() const { return double(steps) * step; }
+  double gravity = 0.0;  ///< [m/s^2] along -y; 0 = planar arms in a horizontal plane
+  RetractionSettings retraction;
+  std::vector<RobotSpec> robots;  ///< in file order
+  std::vector<EdgeSpec> edges;    ///< sorted by (to, from)
+  OutputSpec output;
+  std::vector<HostSpec> hosts;  ///< optional, for multi-host runs
+  std::string clock_host;       ///< host that runs the clock
+
+  /// Index into robots of robot `id`; throws std::out_of_range.
+  int robot_index(int id) const;
+  /// Edges into robot `id`, ascending sender id.
+  std::vector<EdgeSpec> in_edges(int id) const;
+  /// The communication graph over robot indices (node i = robots[i]).
+  Digraph graph() const;
+};
+
+/// Robot `id` resolved once into what it runs with (model, true parameters, gains, initial
+/// state, in-edges, step, retraction). Throws std::out_of_range for an id not in the scenario.
+RobotSetup resolve_robot(const Scenario& scenario, int id);
+/// Every robot of the scenario, in file order.
+std::vector<RobotSetup> resolve_robots(const Scenario& scenario);
+
+/// Loads and validates a scenario. Throws ScenarioError.
+Scenario load_scenario_file(const std::string& path);
+Scenario load_scenario_string(const std::string& yaml, const std::string& name = "<string>");
+
+/// FNV-1a 64-bit hash of the scenario text, as 16 hex digits (recorded with every run and used
+/// by distributed peers to refuse a different scenario).
+std::string scenario_hash(const Scenario& scenario);
+
+}  // namespace consensus

@@ -1,0 +1,270 @@
+#include "consensus/preflight.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+
+#include "consensus/graph.hpp"
+#include "consensus/plant/planar_arm.hpp"
+#include "consensus/safeguards.hpp"
+
+namespace consensus {
+
+namespace {
+
+std::string num(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.4g", value);
+  return buffer;
+}
+
+std::string ms(double seconds) { return num(seconds * 1e3) + " ms"; }
+
+std::string id_list(const std::vector<int>& ids) {
+  std::string text;
+  for (int id : ids) text += (text.empty() ? "" : ", ") + std::to_string(id);
+  return text.empty() ? "none" : text;
+}
+
+std::string vector_text(const Eigen::VectorXd& v) {
+  std::string text = "[";
+  for (Eigen::Index i = 0; i < v.size(); ++i) text += (i ? ", " : "") + num(v[i]);
+  return text + "]";
+}
+
+// Round-off of the eigen solver (-1e-17, 1e-16 i) would otherwise show up as noise.
+std::string complex_text(std::complex<double> z) {
+  const double re = std::abs(z.real()) < 1e-12 ? 0.0 : z.real();
+  const double im = std::abs(z.imag()) < 1e-12 ? 0.0 : z.imag();
+  if (im == 0.0) return num(re);
+  return num(re) + (im > 0 ? "+" : "-") + num(std::abs(im)) + "i";
+}
+
+GraphProperties graph_properties(const Scenario& s) {
+  const Digraph graph = s.graph();
+  GraphProperties g;
+  for (const EdgeSpec& e : s.edges) g.max_delay = std::max(g.max_delay, e.delay);
+  for (int index : graph.roots()) g.roots.push_back(s.robots[std::size_t(index)].id);
+  g.spanning_tree = graph.has_spanning_tree();
+  g.strongly_connected = graph.strongly_connected();
+  g.laplacian_eigenvalues = graph.laplacian_eigenvalues();
+  if (g.spanning_tree) g.gamma = graph.left_null_vector();
+  g.max_degree = graph.max_degree();
+  return g;
+}
+
+StepEstimate step_estimate(const Scenario& s) {
+  StepEstimate e;
+  e.step = s.step;
+  for (const RobotSpec& robot : s.robots) {
+    const ControllerGains& g = robot.gains;
+    // The retraction keeps lambda_min(H_hat) >= lambda_lo; without it only the floor does.
+    const double bound = s.retraction.enabled ? s.retraction.lambda_lo : g.eigen_floor;
+    const double controller = g.K.maxCoeff() / bound;
+    const double observer = g.sign == SignFunction::Smooth ? g.sign_slope * g.lambda1 / 2 : 0.0;
+    e.exact_sign = e.exact_sign || g.sign == SignFunction::Exact;
+    if (controller > e.controller_mode) {
+      e.controller_mode = controller;
+      e.inertia_bound = bound;
+    }
+    e.observer_mode = std::max(e.observer_mode, observer);
+  }
+  e.fastest_mode = std::max(e.observer_mode, e.controller_mode);
+  e.h_max = kRk4RealAxisLimit / e.fastest_mode;
+  return e;
+}
+
+}  // namespace
+
+const char* severity_name(Severity severity) {
+  switch (severity) {
+    case Severity::Info:
+      return "info";
+    case Severity::Warning:
+      return "warning";
+    case Severity::Error:
+      return "error";
+  }
+  return "?";
+}
+
+int PreflightReport::count(Severity severity) const {
+  return int(std::count_if(findings.begin(), findings.end(),
+                           [&](const Finding& f) { return f.severity == severity; }));
+}
+
+const Finding* PreflightReport::find(const std::string& code) const {
+  for (const Finding& f : findings)
+    if (f.code == code) return &f;
+  return nullptr;
+}
+
+PreflightReport preflight(const Scenario& s) {
+  PreflightReport r;
+  r.scenario = s.name;
+  r.source_file = s.source_file;
+  r.robots = int(s.robots.size());
+  r.edges = int(s.edges.size());
+  auto add = [&](Severity severity, const char* code, std::string message, int robot = 0) {
+    r.findings.push_back({severity, code, std::move(message), robot});
+  };
+
+  // Graph and theorems.
+  r.graph = graph_properties(s);
+  const GraphProperties& g = r.graph;
+  r.theorem1 = g.spanning_tree && !g.has_delays();
+  r.theorem2 = g.strongly_connected;
+  if (r.theorem1)
+    add(Severity::Info, check_code::kTheorem1,
+        "Theorem 1 applies: the graph has a spanning tree (root " + id_list(g.roots) +
+            ") and no delays");
+  if (r.theorem2)
+    add(Severity::Info, check_code::kTheorem2,
+        "Theorem 2 applies: the graph is strongly connected" +
+            (g.has_delays() ? " (delays up to " + num(g.max_delay) + " s)" : std::string()));
+  if (!g.spanning_tree)
+    add(Severity::Error, check_code::kNoSpanningTree,
+        "the graph has no spanning tree (no robot reaches all others): neither theorem applies "
+        "and the robots cannot all agree");
+  if (g.has_delays() && !g.strongly_connected)
+    add(Severity::Error, check_code::kDelaysNotStronglyConnected,
+        "delays up to " + num(g.max_delay) +
+            " s on a graph that is not strongly connected: Theorem 2 needs strong connectivity "
+            "and Theorem 1 allows no delays");
+
+  // Initial conditions: (C1), and the patch condition (C2)/(C3) of SPEC 3.2.
+  r.max_c2_ratio = 0.0;
+  for (const RobotSpec& robot : s.robots) {
+    const std::string who = "robot " + std::to_string(robot.id) + ": ";
+    const double c1 = (robot.xhat0 - robot.q0).cwiseAbs().maxCoeff();
+    r.max_c1_deviation = std::max(r.max_c1_deviation, c1);
+    if (c1 != 0.0)
+      add(Severity::Warning, check_code::kC1,
+          who + "(C1) violated: xhat0 != q0 (max |xhat0 - q0| = " + num(c1) +
+              " rad); the sign term saturates until |xhat - q| reaches the boundary layer",
+          robot.id);
+    const double c2 = (robot.vhat0 - robot.v0).cwiseAbs().maxCoeff();
+    const double ratio = c2 / robot.gains.lambda1;
+    r.max_c2_ratio = std::max(r.max_c2_ratio, ratio);
+    if (!(ratio < 1.0))
+      add(Severity::Warning, check_code::kC2,
+          who + "(C2)/(C3) violated: max |vhat0 - v0| = " + num(c2) +
+              " rad/s is not below lambda1 = " + num(robot.gains.lambda1) +
+              " (the observer starts outside the sliding patch)",
+          robot.id);
+  }
+
+  // Step against the stiffness estimate (SPEC 7) and the exact sign (SPEC 8.3).
+  r.step = step_estimate(s);
+  const StepEstimate& e = r.step;
+  const std::string limit = "RK4 limit h_max = 2.785/|lambda| = " + ms(e.h_max) +
+                            " for the fastest mode |lambda| ~ " + num(e.fastest_mode) + " 1/s";
+  if (s.step > e.h_max && s.retraction.enabled)
+    add(Severity::Error, check_code::kStepUnstable,
+        "step h = " + ms(s.step) + " is above the " + limit + "; reduce h");
+  else if (s.step > e.h_max)
+    // Without the retraction only the eigenvalue floor bounds lambda_min(H_hat): a worst case
+    // that nominal runs never reach (SPEC 8.3: case 2 without safeguard converges at 1 ms).
+    add(Severity::Warning, check_code::kStepUnstable,
+        "step h = " + ms(s.step) + " is above the worst-case " + limit +
+            " (the retraction is off, so only the eigenvalue floor bounds the estimated "
+            "inertia); watch the transient");
+  else if (s.step > e.h_max / 2)
+    add(Severity::Warning, check_code::kStepMargin,
+        "step h = " + ms(s.step) + " is above h_max/2 = " + ms(e.h_max / 2) + " (" + limit +
+            "): little margin in the transient");
+  if (e.exact_sign && s.step > kExactSignMaxStep)
+    add(Severity::Warning, check_code::kExactSignStep,
+        "the exact sign needs h <= " + ms(kExactSignMaxStep) + " (SPEC 8.3), h = " + ms(s.step) +
+            ": expect chattering torques");
+
+  // Property 1: the theorems assume the true inertia inside the bounds the retraction enforces.
+  r.min_parameter_margin = std::numeric_limits<double>::infinity();
+  for (const RobotSetup& robot : resolve_robots(s)) {
+    const Property1Set set(robot.model, s.retraction.lambda_lo, s.retraction.lambda_hi);
+    const Eigen::VectorXd& a = robot.true_parameters;
+    const double margin = set.margin(a);
+    r.min_parameter_margin = std::min(r.min_parameter_margin, margin);
+    if (!set.contains(a))
+      add(Severity::Warning, check_code::kParameters,
+          "robot " + std::to_string(robot.id) + ": true parameters " + vector_text(a) +
+              " are outside the Property-1 set P (lambda_lo = " + num(s.retraction.lambda_lo) +
+              ", lambda_hi = " + num(s.retraction.lambda_hi) + ", margin " + num(margin) +
+              "): the retraction keeps ahat away from them",
+          robot.id);
+  }
+  return r;
+}
+
+std::string format_report(const PreflightReport& r) {
+  std::ostringstream out;
+  const GraphProperties& g = r.graph;
+  const StepEstimate& e = r.step;
+  auto row = [&](const std::string& key, const std::string& value) {
+    char buffer[48];
+    std::snprintf(buffer, sizeof buffer, "  %-36s ", key.c_str());
+    out << buffer << value << "\n";
+  };
+  auto yes = [](bool b) { return std::string(b ? "yes" : "no"); };
+  auto robots_failing = [&](const char* code) {
+    std::vector<int> ids;
+    for (const Finding& f : r.findings)
+      if (f.code == code) ids.push_back(f.robot);
+    return ids;
+  };
+
+  out << "Pre-flight check: " << r.scenario << " (" << r.source_file << "), " << r.robots
+      << " robots, " << r.edges << " edges\n";
+  out << "Graph\n";
+  row("roots", id_list(g.roots));
+  row("spanning tree", yes(g.spanning_tree));
+  row("strongly connected", yes(g.strongly_connected));
+  std::string eig;
+  for (const auto& z : g.laplacian_eigenvalues) eig += (eig.empty() ? "" : ", ") + complex_text(z);
+  row("Laplacian eigenvalues", eig);
+  row("gamma (gamma' L = 0, sum 1)", g.gamma ? vector_text(*g.gamma) : "none (no spanning tree)");
+  row("D (max degree)", num(g.max_degree));
+  row("max delay", g.has_delays() ? num(g.max_delay) + " s" : "none");
+  out << "Theorems\n";
+  row("Theorem 1 (spanning tree, no delays)",
+      r.theorem1 ? "applies"
+                 : std::string("does not apply: ") +
+                       (g.spanning_tree ? "there are delays" : "no spanning tree"));
+  row("Theorem 2 (strongly connected)",
+      r.theorem2 ? "applies" : "does not apply: not strongly connected");
+  out << "Initial conditions\n";
+  const auto c1 = robots_failing(check_code::kC1), c2 = robots_failing(check_code::kC2);
+  row("(C1) xhat0 = q0", c1.empty() ? "holds" : "violated by robot " + id_list(c1));
+  row("(C2)/(C3) |vhat0 - v0| < lambda1",
+      (c2.empty() ? "holds" : "violated by robot " + id_list(c2)) + " (worst ratio " +
+          num(r.max_c2_ratio) + ")");
+  out << "Step (SPEC 7 stiffness estimate)\n";
+  row("observer mode a lambda1/2",
+      e.observer_mode > 0 ? num(e.observer_mode) + " 1/s" : "none (exact sign)");
+  row("controller mode max K/lambda_min",
+      num(e.controller_mode) + " 1/s (lambda_min >= " + num(e.inertia_bound) + ")");
+  row("RK4 h_max = 2.785/|lambda|", ms(e.h_max) + " (|lambda| = " + num(e.fastest_mode) + " 1/s)");
+  row("step h", ms(e.step) + " (h_max/h = " + num(e.h_max / e.step) + ")");
+  out << "Property 1\n";
+  const auto p = robots_failing(check_code::kParameters);
+  row("true parameters inside P", (p.empty() ? "yes" : "no, robot " + id_list(p)) +
+                                      " (worst margin " + num(r.min_parameter_margin) + ")");
+  out << "Findings\n";
+  for (const Finding& f : r.findings) {
+    char buffer[64];
+    std::snprintf(buffer, sizeof buffer, "  %-8s %-30s ", severity_name(f.severity),
+                  f.code.c_str());
+    out << buffer << f.message << "\n";
+  }
+  const int errors = r.count(Severity::Error), warnings = r.count(Severity::Warning);
+  out << "Verdict: "
+      << (errors     ? "ERRORS (a theorem's assumptions are broken)"
+          : warnings ? "OK with warnings"
+                     : "OK")
+      << ", " << errors << " error(s), " << warnings << " warning(s)\n";
+  return out.str();
+}
+
+}  // namespace consensus

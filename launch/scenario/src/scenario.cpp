@@ -1,0 +1,677 @@
+#include "consensus/scenario.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "consensus/graph.hpp"
+#include "consensus/scenario_schema.hpp"
+
+namespace consensus {
+
+ScenarioError::ScenarioError(std::string file, int line, int column, std::string field,
+                             std::string problem)
+    : std::runtime_error(
+          file + (line > 0 ? ":" + std::to_string(line) + ":" + std::to_string(column) : "") +
+          ": " + (field.empty() ? std::string() : field + ": ") + problem),
+      file_(std::move(file)),
+      field_(std::move(field)),
+      problem_(std::move(problem)),
+      line_(line) {}
+
+const std::vector<SchemaField>& scenario_schema() {
+  static const std::vector<SchemaField> table = {
+      {"(top level)", "name", "string", "required", "Short name of the scenario; used in reports."},
+      {"(top level)", "description", "string", "\"\"", "Free text."},
+      {"(top level)", "time", "mapping", "required", "Step and horizon, see `time`."},
+      {"(top level)", "gravity", "number >= 0", "0",
+       "Gravity [m/s^2] along -y of every base frame; 0 for arms in a horizontal plane (the "
+       "paper). Non-zero adds n gravity parameters to a."},
+      {"(top level)", "controller", "mapping", "required",
+       "Gains shared by all robots, see `controller`."},
+      {"(top level)", "retraction", "mapping", "enabled",
+       "Parameter retraction of SPEC 6.2, see `retraction`."},
+      {"(top level)", "robots", "list of mappings", "required", "The robots, see `robots[]`."},
+      {"(top level)", "graph", "mapping", "required", "Communication graph, see `graph`."},
+      {"(top level)", "output", "mapping", "see `output`", "What a run writes."},
+      {"(top level)", "hosts", "list of mappings", "none",
+       "Machines of a multi-host run, see `hosts[]`."},
+      {"(top level)", "clock_host", "string", "first host", "Host that runs the clock master."},
+      {"time", "step", "number > 0", "required",
+       "Fixed RK4 step h [s]. SPEC 7: 1 ms; keep h below the stiffness limit (`consensus-check`)."},
+      {"time", "horizon", "number > 0", "required",
+       "Simulated duration [s]; a whole number of steps."},
+      {"controller", "alpha", "number > 0", "required",
+       "Consensus gain of the reference velocity (31)."},
+      {"controller", "K", "number or list > 0", "required",
+       "Diagonal of K_i (one value for all joints, or one per joint)."},
+      {"controller", "Gamma", "number or list >= 0", "required",
+       "Diagonal of the update gain Gamma_di (one value, or one per parameter)."},
+      {"controller", "lambda1", "number > 0", "required", "Observer gain Lambda1 = lambda1 I."},
+      {"controller", "lambda2", "number > 0", "required", "Observer gain Lambda2 = lambda2 I."},
+      {"controller", "sign", "smooth | exact", "smooth",
+       "Sign function of the sliding observer: tanh(a y/2) or the discontinuous sign."},
+      {"controller", "sign_slope", "number > 0", "200", "Slope a of the smooth sign."},
+      {"controller", "update_law", "s_bar | s_hat", "s_bar",
+       "Sliding variable in the update law (15)."},
+      {"controller", "eigen_floor", "number > 0", "0.005",
+       "Eigenvalue floor epsilon_H on the estimated inertia (SPEC 6.1)."},
+      {"retraction", "enabled", "bool", "true",
+       "Retract the estimate onto the Property-1 set after every step."},
+      {"retraction", "center", "list", "required if enabled",
+       "Fixed interior point a_c of the feasible set (length = number of parameters)."},
+      {"retraction", "lambda_lo", "number > 0", "0.015",
+       "Lower eigenvalue bound of the feasible set."},
+      {"retraction", "lambda_hi", "number > lambda_lo", "6.0",
+       "Upper eigenvalue bound of the feasible set."},
+      {"retraction", "bisection_iterations", "integer >= 1", "30",
+       "Bisection iterations for the retraction factor."},
+      {"robots[]", "id", "integer >= 1", "required",
+       "Robot id, unique; names the CSV file robot_<id>.csv."},
+      {"robots[]", "host", "string", "\"\"",
+       "Host (from `hosts`) that runs this robot in a multi-host run."},
+      {"robots[]", "links", "list of mappings", "required",
+       "Links from base to tip, see `links[]`; their count is the number of joints n."},
+      {"robots[]", "q0", "list (n)", "required", "Initial joint positions [rad]."},
+      {"robots[]", "v0", "list (n)", "zeros",
+       "Initial joint velocities [rad/s] (not measured by the agent)."},
+      {"robots[]", "xhat0", "list (n)", "q0", "Initial observer position; (C1) asks for q0."},
+      {"robots[]", "vhat0", "list (n)", "zeros", "Initial observed velocity."},
+      {"robots[]", "ahat0", "list", "required",
+       "Initial parameter estimate (n(n+1)/2 values, + n with gravity)."},
+      {"robots[]", "controller", "mapping", "none",
+       "Per-robot overrides of `controller` keys (not alpha)."},
+      {"links[]", "mass", "number > 0", "required", "Link mass [kg]."},
+      {"links[]", "length", "number > 0", "required", "Joint-to-joint length [m]."},
+      {"links[]", "com", "number >= 0", "length/2",
+       "Distance from the joint to the centre of mass [m]."},
+      {"links[]", "inertia", "number >= 0", "mass length^2/12",
+       "Inertia about the centre of mass [kg m^2]."},
+      {"graph", "weight", "number > 0", "1", "Default weight w_ij of an edge."},
+      {"graph", "delay", "number >= 0", "0",
+       "Default delay T_ij [s] of an edge; a whole number of steps."},
+      {"graph", "edges", "list", "required",
+       "Edges, each `\"j -> i\"` (i receives from j) or a mapping, see `edges[]`."},
+      {"edges[]", "from", "robot id", "required", "Sender j."},
+      {"edges[]", "to", "robot id", "required", "Receiver i."},
+      {"edges[]", "weight", "number > 0", "graph.weight", "w_ij."},
+      {"edges[]", "delay", "number >= 0", "graph.delay", "T_ij [s], a whole number of steps."},
+      {"output", "every", "integer >= 1", "1",
+       "Write a CSV row every this many steps (the last step is always written)."},
+      {"output", "checkpoints", "list", "[]",
+       "Times [s] at which the summary reports the spread; each on a written row."},
+      {"output", "convergence_tolerance", "number > 0", "1e-6",
+       "Spread [rad] below which the run counts as converged."},
+      {"hosts[]", "name", "string", "required", "Host name, used by robots[].host and --host."},
+      {"hosts[]", "address", "IPv4 address", "required",
+       "Unicast address of that host for DDS discovery."},
+  };
+  return table;
+}
+
+std::string scenario_schema_markdown() {
+  std::ostringstream md;
+  std::string section;
+  for (const SchemaField& f : scenario_schema()) {
+    if (section != f.section) {
+      section = f.section;
+      md << "\n### `" << section << "`\n\n| key | type | default | meaning |\n|---|---|---|---|\n";
+    }
+    md << "| `" << f.key << "` | " << f.type << " | " << f.default_value << " | " << f.description
+       << " |\n";
+  }
+  return md.str();
+}
+
+namespace {
+
+struct Context {
+  std::string file;
+};
+
+[[noreturn]] void fail(const Context& ctx, const YAML::Node& node, const std::string& field,
+                       const std::string& problem) {
+  const YAML::Mark mark = node.IsDefined() ? node.Mark() : YAML::Mark::null_mark();
+  const int line = mark.line >= 0 ? mark.line + 1 : 0;
+  const int column = mark.column >= 0 ? mark.column + 1 : 0;
+  throw ScenarioError(ctx.file, line, column, field, problem);
+}
+
+std::string join(const std::string& path, const std::string& key) {
+  return path.empty() ? key : path + "." + key;
+}
+
+std::string format_number(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.10g", value);
+  return buffer;
+}
+
+/// A YAML mapping read against one section of the schema table.
+class Fields {
+ public:
+  Fields(const Context& ctx, const YAML::Node& node, std::string path, const char* section)
+      : ctx_(ctx), node_(node), path_(std::move(path)) {
+    if (!node.IsMap()) fail(ctx, node, path_, "expected a mapping");
+    std::set<std::string> known;
+    for (const SchemaField& f : scenario_schema())
+      if (std::string(f.section) == section) known.insert(f.key);
+    for (const auto& entry : node) {
+      const std::string key = entry.first.as<std::string>();
+      if (!known.count(key)) {
+        std::string allowed;
+        for (const auto& k : known) allowed += (allowed.empty() ? "" : ", ") + k;
+        fail(ctx, entry.first, join(path_, key), "unknown key (allowed: " + allowed + ")");
+      }
+    }
+  }
+
+  const Context& ctx() const { return ctx_; }
+  const std::string& path() const { return path_; }
+  const YAML::Node& node() const { return node_; }
+  bool has(const char* key) const { return bool(node_[key]); }
+  YAML::Node operator[](const char* key) const { return node_[key]; }
+  std::string field(const char* key) const { return join(path_, key); }
+
+  YAML::Node required(const char* key) const {
+    YAML::Node value = node_[key];
+    if (!value) fail(ctx_, node_, field(key), "missing (required)");
+    return value;
+  }
+
+  double number(const char* key) const { return to_number(required(key), field(key)); }
+  double number(const char* key, double fallback) const {
+    return has(key) ? to_number(node_[key], field(key)) : fallback;
+  }
+  std::int64_t integer(const char* key, std::int64_t fallback) const {
+    if (!has(key)) return fallback;
+    return to_integer(node_[key], field(key));
+  }
+  std::string text(const char* key, const std::string& fallback) const {
+    if (!has(key)) return fallback;
+    return to_text(node_[key], field(key));
+  }
+  bool flag(const char* key, bool fallback) const {
+    if (!has(key)) return fallback;
+    const YAML::Node value = node_[key];
+    bool result = false;
+    if (!value.IsScalar() || !YAML::convert<bool>::decode(value, result))
+      fail(ctx_, value, field(key), "expected true or false");
+    return result;
+  }
+
+  double to_number(const YAML::Node& value, const std::string& name) const {
+    if (!value.IsScalar()) fail(ctx_, value, name, "expected a number");
+    double result = 0.0;
+    if (!YAML::convert<double>::decode(value, result))
+      fail(ctx_, value, name, "expected a number, got '" + value.Scalar() + "'");
+    if (!std::isfinite(result)) fail(ctx_, value, name, "must be finite, got " + value.Scalar());
+    return result;
+  }
+  std::int64_t to_integer(const YAML::Node& value, const std::string& name) const {
+    long long result = 0;
+    if (!value.IsScalar() || !YAML::convert<long long>::decode(value, result))
+      fail(ctx_, value, name, "expected an integer");
+    return result;
+  }
+  std::string to_text(const YAML::Node& value, const std::string& name) const {
+    if (!value.IsScalar()) fail(ctx_, value, name, "expected a string");
+    return value.Scalar();
+  }
+  Eigen::VectorXd vector(const YAML::Node& value, const std::string& name) const {
+    if (!value.IsSequence()) fail(ctx_, value, name, "expected a list of numbers");
+    Eigen::VectorXd result(value.size());
+    for (std::size_t i = 0; i < value.size(); ++i)
+      result[Eigen::Index(i)] = to_number(value[i], name + "[" + std::to_string(i) + "]");
+    return result;
+  }
+  /// A list of exactly `size` numbers, or a scalar broadcast to that size.
+  Eigen::VectorXd diagonal(const YAML::Node& value, const std::string& name, int size,
+                           const char* what) const {
+    if (value.IsScalar()) return Eigen::VectorXd::Constant(size, to_number(value, name));
+    Eigen::VectorXd result = vector(value, name);
+    if (result.size() != size)
+      fail(ctx_, value, name,
+           "has " + std::to_string(result.size()) + " values, expected " + std::to_string(size) +
+               " (" + what + ") or a single number");
+    return result;
+  }
+
+  void positive(const char* key, double value) const {
+    if (!(value > 0.0))
+      fail(ctx_, node_[key], field(key), "must be positive, got " + format_number(value));
+  }
+  void non_negative(const char* key, double value) const {
+    if (value < 0.0)
+      fail(ctx_, node_[key], field(key), "must not be negative, got " + format_number(value));
+  }
+
+ private:
+  const Context& ctx_;
+  YAML::Node node_;
+  std::string path_;
+};
+
+SignFunction parse_sign(const Fields& f, SignFunction fallback) {
+  if (!f.has("sign")) return fallback;
+  const std::string text = f.text("sign", "");
+  if (text == "smooth") return SignFunction::Smooth;
+  if (text == "exact") return SignFunction::Exact;
+  fail(f.ctx(), f["sign"], f.field("sign"), "must be 'smooth' or 'exact', got '" + text + "'");
+}
+
+UpdateLaw parse_update_law(const Fields& f, UpdateLaw fallback) {
+  if (!f.has("update_law")) return fallback;
+  const std::string text = f.text("update_law", "");
+  if (text == "s_bar") return UpdateLaw::SlidingCorrected;
+  if (text == "s_hat") return UpdateLaw::ObservedSliding;
+  fail(f.ctx(), f["update_law"], f.field("update_law"),
+       "must be 's_bar' or 's_hat', got '" + text + "'");
+}
+
+/// Shared controller settings; K and Gamma stay as YAML until each robot's size is known.
+struct ControllerDefaults {
+  ControllerGains gains;
+  YAML::Node K, Gamma;
+  std::string K_field, Gamma_field;
+};
+
+void parse_scalar_gains(const Fields& f, ControllerGains& g, bool top_level) {
+  if (top_level) {
+    g.alpha = f.number("alpha");
+    f.positive("alpha", g.alpha);
+    g.lambda1 = f.number("lambda1");
+    g.lambda2 = f.number("lambda2");
+  } else {
+    g.lambda1 = f.number("lambda1", g.lambda1);
+    g.lambda2 = f.number("lambda2", g.lambda2);
+  }
+  if (f.has("lambda1") || top_level) f.positive("lambda1", g.lambda1);
+  if (f.has("lambda2") || top_level) f.positive("lambda2", g.lambda2);
+  g.sign = parse_sign(f, g.sign);
+  g.sign_slope = f.number("sign_slope", g.sign_slope);
+  if (f.has("sign_slope")) f.positive("sign_slope", g.sign_slope);
+  g.update_law = parse_update_law(f, g.update_law);
+  g.eigen_floor = f.number("eigen_floor", g.eigen_floor);
+  if (f.has("eigen_floor")) f.positive("eigen_floor", g.eigen_floor);
+}
+
+std::int64_t whole_steps(const Fields& f, const char* key, double seconds, double step,
+                         const YAML::Node& where, const std::string& field) {
+  const double ratio = seconds / step;
+  const double rounded = std::round(ratio);
+  if (std::abs(ratio - rounded) > 1e-9 * std::max(1.0, ratio))
+    fail(f.ctx(), where, field,
+         "must be a whole number of steps: " + format_number(seconds) + " s is " +
+             format_number(ratio) + " steps of " + format_number(step) + " s");
+  (void)key;
+  return std::int64_t(rounded);
+}
+
+EdgeSpec parse_edge(const Context& ctx, const YAML::Node& node, const std::string& name,
+                    double default_weight, double default_delay) {
+  EdgeSpec edge;
+  edge.weight = default_weight;
+  edge.delay = default_delay;
+  if (node.IsScalar()) {
+    // Compact form "j -> i": robot i receives from robot j.
+    const std::string text = node.Scalar();
+    const auto arrow = text.find("->");
+    int from = 0, to = 0;
+    char extra = 0;
+    if (arrow == std::string::npos ||
+        std::sscanf(text.substr(0, arrow).c_str(), "%d %c", &from, &extra) != 1 ||
+        std::sscanf(text.substr(arrow + 2).c_str(), "%d %c", &to, &extra) != 1)
+      fail(ctx, node, name, "expected \"j -> i\" (robot ids) or a mapping, got '" + text + "'");
+    edge.from = from;
+    edge.to = to;
+    return edge;
+  }
+  Fields f(ctx, node, name, "edges[]");
+  edge.from = int(f.to_integer(f.required("from"), f.field("from")));
+  edge.to = int(f.to_integer(f.required("to"), f.field("to")));
+  edge.weight = f.number("weight", default_weight);
+  f.positive("weight", edge.weight);
+  edge.delay = f.number("delay", default_delay);
+  f.non_negative("delay", edge.delay);
+  return edge;
+}
+
+Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& text) {
+  if (!root || root.IsNull()) throw ScenarioError(ctx.file, 1, 1, "", "the file is empty");
+  Fields top(ctx, root, "", "(top level)");
+  Scenario s;
+  s.source_file = ctx.file;
+  s.source_text = text;
+  s.name = top.to_text(top.required("name"), "name");
+  if (s.name.empty()) fail(ctx, top["name"], "name", "must not be empty");
+  s.description = top.text("description", "");
+
+  Fields time(ctx, top.required("time"), "time", "time");
+  s.step = time.number("step");
+  time.positive("step", s.step);
+  const double horizon = time.number("horizon");
+  time.positive("horizon", horizon);
+  s.steps = whole_steps(time, "horizon", horizon, s.step, time["horizon"], "time.horizon");
+
+  s.gravity = top.number("gravity", 0.0);
+  top.non_negative("gravity", s.gravity);
+
+  ControllerDefaults defaults;
+  {
+    Fields c(ctx, top.required("controller"), "controller", "controller");
+    parse_scalar_gains(c, defaults.gains, true);
+    defaults.K = c.required("K");
+    defaults.Gamma = c.required("Gamma");
+    defaults.K_field = "controller.K";
+    defaults.Gamma_field = "controller.Gamma";
+  }
+
+  // Robots.
+  const YAML::Node robots = top.required("robots");
+  if (!robots.IsSequence() || robots.size() == 0)
+    fail(ctx, robots, "robots", "expected a non-empty list of robots");
+  std::map<int, std::string> seen_ids;
+  std::vector<Fields> robot_fields;
+  for (std::size_t r = 0; r < robots.size(); ++r) {
+    const std::string name = "robots[" + std::to_string(r) + "]";
+    Fields f(ctx, robots[r], name, "robots[]");
+    RobotSpec robot;
+    robot.id = int(f.to_integer(f.required("id"), f.field("id")));
+    if (robot.id < 1) fail(ctx, f["id"], f.field("id"), "must be >= 1");
+    if (seen_ids.count(robot.id))
+      fail(ctx, f["id"], f.field("id"),
+           "duplicate robot id " + std::to_string(robot.id) + " (also " + seen_ids[robot.id] + ")");
+    seen_ids[robot.id] = name;
+    robot.host = f.text("host", "");
+
+    const YAML::Node links = f.required("links");
+    if (!links.IsSequence() || links.size() == 0)
+      fail(ctx, links, f.field("links"), "expected a non-empty list of links");
+    for (std::size_t l = 0; l < links.size(); ++l) {
+      Fields lf(ctx, links[l], f.field("links") + "[" + std::to_string(l) + "]", "links[]");
+      const double mass = lf.number("mass");
+      lf.positive("mass", mass);
+      const double length = lf.number("length");
+      lf.positive("length", length);
+      plant::LinkParameters link = plant::LinkParameters::uniform_rod(mass, length);
+      link.com = lf.number("com", link.com);
+      lf.non_negative("com", link.com);
+      link.inertia = lf.number("inertia", link.inertia);
+      lf.non_negative("inertia", link.inertia);
+      robot.links.push_back(link);
+    }
+    const int n = robot.dof();
+    const int p = plant::PlanarArmModel(n, s.gravity).num_parameters();
+    auto sized = [&](const char* key, int size, const char* what) {
+      Eigen::VectorXd v = f.vector(f.required(key), f.field(key));
+      if (v.size() != size)
+        fail(ctx, f[key], f.field(key),
+             "has " + std::to_string(v.size()) + " values, expected " + std::to_string(size) +
+                 " (" + what + ")");
+      return v;
+    };
+    robot.q0 = sized("q0", n, "one per joint");
+    robot.v0 = f.has("v0") ? sized("v0", n, "one per joint") : Eigen::VectorXd::Zero(n);
+    robot.xhat0 = f.has("xhat0") ? sized("xhat0", n, "one per joint") : robot.q0;
+    robot.vhat0 = f.has("vhat0") ? sized("vhat0", n, "one per joint") : Eigen::VectorXd::Zero(n);
+    robot.ahat0 =
+        sized("ahat0", p,
+              s.gravity != 0.0 ? "n(n+1)/2 + n parameters with gravity" : "n(n+1)/2 parameters");
+
+    robot.gains = defaults.gains;
+    YAML::Node K = defaults.K, Gamma = defaults.Gamma;
+    std::string K_field = defaults.K_field, Gamma_field = defaults.Gamma_field;
+    if (f.has("controller")) {
+      Fields c(ctx, f["controller"], f.field("controller"), "controller");
+      if (c.has("alpha"))
+        fail(ctx, c["alpha"], c.field("alpha"),
+             "alpha is common to all robots; set it in the top-level controller");
+      parse_scalar_gains(c, robot.gains, false);
+      if (c.has("K")) K = c["K"], K_field = c.field("K");
+      if (c.has("Gamma")) Gamma = c["Gamma"], Gamma_field = c.field("Gamma");
+    }
+    robot.gains.K = f.diagonal(K, K_field, n, "one per joint");
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!(robot.gains.K[i] > 0.0))
+        fail(ctx, K, K_field, "must be positive, got " + format_number(robot.gains.K[i]));
+    robot.gains.Gamma = f.diagonal(Gamma, Gamma_field, p, "one per parameter");
+    for (Eigen::Index i = 0; i < p; ++i)
+      if (robot.gains.Gamma[i] < 0.0)
+        fail(ctx, Gamma, Gamma_field,
+             "must not be negative, got " + format_number(robot.gains.Gamma[i]));
+    s.robots.push_back(std::move(robot));
+    robot_fields.push_back(f);
+  }
+
+  // Retraction.
+  s.retraction.enabled = true;
+  {
+    YAML::Node node = top["retraction"];
+    const int p0 = plant::PlanarArmModel(s.robots[0].dof(), s.gravity).num_parameters();
+    if (!node) {
+      // No center given: the common initial estimate is used when all robots share one.
+      s.retraction.center = s.robots[0].ahat0;
+    } else {
+      Fields r(ctx, node, "retraction", "retraction");
+      s.retraction.enabled = r.flag("enabled", true);
+      s.retraction.lambda_lo = r.number("lambda_lo", s.retraction.lambda_lo);
+      r.positive("lambda_lo", s.retraction.lambda_lo);
+      s.retraction.lambda_hi = r.number("lambda_hi", s.retraction.lambda_hi);
+      if (!(s.retraction.lambda_hi > s.retraction.lambda_lo))
+        fail(ctx, r["lambda_hi"], r.field("lambda_hi"),
+             "must be above lambda_lo (" + format_number(s.retraction.lambda_lo) + ")");
+      s.retraction.bisection_iterations = int(r.integer("bisection_iterations", 30));
+      if (s.retraction.bisection_iterations < 1)
+        fail(ctx, r["bisection_iterations"], r.field("bisection_iterations"), "must be >= 1");
+      if (s.retraction.enabled) {
+        s.retraction.center = r.vector(r.required("center"), r.field("center"));
+      } else {
+        s.retraction.center =
+            r.has("center") ? r.vector(r["center"], r.field("center")) : s.robots[0].ahat0;
+      }
+      if (s.retraction.center.size() != p0)
+        fail(ctx, r.has("center") ? r["center"] : node, r.field("center"),
+             "has " + std::to_string(s.retraction.center.size()) + " values, expected " +
+                 std::to_string(p0) + " (one per parameter)");
+    }
+    if (s.retraction.enabled) {
+      for (std::size_t r = 0; r < s.robots.size(); ++r) {
+        const plant::PlanarArmModel model(s.robots[r].dof(), s.gravity);
+        if (model.num_parameters() != p0)
+          fail(ctx, robot_fields[r]["links"], robot_fields[r].field("links"),
+               "with the retraction enabled all robots need the same number of joints (the "
+               "retraction center has " +
+                   std::to_string(p0) + " parameters)");
+        const Property1Set set(model, s.retraction.lambda_lo, s.retraction.lambda_hi);
+        if (!set.contains(s.retraction.center)) {
+          const YAML::Node where = node && node["center"] ? node["center"] : root;
+          fail(ctx, where, "retraction.center",
+               "is not inside the Property-1 set of robot " + std::to_string(s.robots[r].id) +
+                   " (eigenvalue margin " + format_number(set.margin(s.retraction.center)) + ")");
+        }
+      }
+    }
+  }
+
+  // Graph.
+  {
+    Fields g(ctx, top.required("graph"), "graph", "graph");
+    const double weight = g.number("weight", 1.0);
+    g.positive("weight", weight);
+    const double delay = g.number("delay", 0.0);
+    g.non_negative("delay", delay);
+    const YAML::Node edges = g.required("edges");
+    if (!edges.IsSequence()) fail(ctx, edges, "graph.edges", "expected a list of edges");
+    std::set<std::pair<int, int>> seen;
+    for (std::size_t e = 0; e < edges.size(); ++e) {
+      const std::string name = "graph.edges[" + std::to_string(e) + "]";
+      EdgeSpec edge = parse_edge(ctx, edges[e], name, weight, delay);
+      for (int id : {edge.from, edge.to})
+        if (!seen_ids.count(id))
+          fail(ctx, edges[e], name, "robot " + std::to_string(id) + " is not in robots");
+      if (edge.from == edge.to)
+        fail(ctx, edges[e], name, "self loop on robot " + std::to_string(edge.from));
+      if (!seen.insert({edge.from, edge.to}).second)
+        fail(ctx, edges[e], name,
+             "duplicate edge " + std::to_string(edge.from) + " -> " + std::to_string(edge.to));
+      edge.delay_steps = whole_steps(g, "delay", edge.delay, s.step, edges[e], name + ".delay");
+      const RobotSpec& a = s.robots[s.robot_index(edge.from)];
+      const RobotSpec& b = s.robots[s.robot_index(edge.to)];
+      if (a.dof() != b.dof())
+        fail(ctx, edges[e], name,
+             "robots " + std::to_string(edge.from) + " (" + std::to_string(a.dof()) +
+                 " joints) and " + std::to_string(edge.to) + " (" + std::to_string(b.dof()) +
+                 " joints) cannot agree on a joint position");
+      s.edges.push_back(edge);
+    }
+    std::sort(s.edges.begin(), s.edges.end(), [](const EdgeSpec& x, const EdgeSpec& y) {
+      return std::make_pair(x.to, x.from) < std::make_pair(y.to, y.from);
+    });
+  }
+
+  // Output.
+  if (top.has("output")) {
+    Fields o(ctx, top["output"], "output", "output");
+    s.output.every = o.integer("every", 1);
+    if (s.output.every < 1) fail(ctx, o["every"], "output.every", "must be >= 1");
+    s.output.convergence_tolerance = o.number("convergence_tolerance", 1e-6);
+    o.positive("convergence_tolerance", s.output.convergence_tolerance);
+    if (o.has("checkpoints")) {
+      const YAML::Node list = o["checkpoints"];
+      Eigen::VectorXd times = o.vector(list, "output.checkpoints");
+      for (Eigen::Index i = 0; i < times.size(); ++i) {
+        const std::string name = "output.checkpoints[" + std::to_string(i) + "]";
+        const double t = times[i];
+        if (t < 0.0 || t > s.horizon() * (1 + 1e-12))
+          fail(ctx, list[std::size_t(i)], name,
+               format_number(t) + " s is outside [0, horizon = " + format_number(s.horizon()) +
+                   " s]");
+        const std::int64_t k = whole_steps(o, "checkpoints", t, s.step, list[std::size_t(i)], name);
+        if (k % s.output.every != 0 && k != s.steps)
+          fail(ctx, list[std::size_t(i)], name,
+               "is not on a written row (output.every = " + std::to_string(s.output.every) +
+                   " steps)");
+        s.output.checkpoints.push_back(t);
+      }
+    }
+  }
+
+  // Hosts.
+  if (top.has("hosts")) {
+    const YAML::Node hosts = top["hosts"];
+    if (!hosts.IsSequence()) fail(ctx, hosts, "hosts", "expected a list of hosts");
+    std::set<std::string> names;
+    for (std::size_t i = 0; i < hosts.size(); ++i) {
+      Fields h(ctx, hosts[i], "hosts[" + std::to_string(i) + "]", "hosts[]");
+      HostSpec host{h.to_text(h.required("name"), h.field("name")),
+                    h.to_text(h.required("address"), h.field("address"))};
+      unsigned a, b, c, d;
+      char extra;
+      if (std::sscanf(host.address.c_str(), "%u.%u.%u.%u%c", &a, &b, &c, &d, &extra) != 4 ||
+          a > 255 || b > 255 || c > 255 || d > 255)
+        fail(ctx, h["address"], h.field("address"), "expected an IPv4 address");
+      if (a >= 224 && a <= 239)
+        fail(ctx, h["address"], h.field("address"), "multicast addresses are not allowed");
+      if (!names.insert(host.name).second)
+        fail(ctx, h["name"], h.field("name"), "duplicate host '" + host.name + "'");
+      s.hosts.push_back(host);
+    }
+  }
+  s.clock_host = top.text("clock_host", s.hosts.empty() ? "" : s.hosts[0].name);
+  auto host_known = [&](const std::string& name) {
+    return std::any_of(s.hosts.begin(), s.hosts.end(),
+                       [&](const HostSpec& h) { return h.name == name; });
+  };
+  if (!s.clock_host.empty() && !host_known(s.clock_host))
+    fail(ctx, top["clock_host"], "clock_host", "host '" + s.clock_host + "' is not in hosts");
+  for (std::size_t r = 0; r < s.robots.size(); ++r)
+    if (!s.robots[r].host.empty() && !host_known(s.robots[r].host))
+      fail(ctx, robot_fields[r]["host"], robot_fields[r].field("host"),
+           "host '" + s.robots[r].host + "' is not in hosts");
+  return s;
+}
+
+}  // namespace
+
+int Scenario::robot_index(int id) const {
+  for (std::size_t i = 0; i < robots.size(); ++i)
+    if (robots[i].id == id) return int(i);
+  throw std::out_of_range("scenario '" + name + "' has no robot " + std::to_string(id));
+}
+
+std::vector<EdgeSpec> Scenario::in_edges(int id) const {
+  std::vector<EdgeSpec> result;
+  for (const EdgeSpec& e : edges)
+    if (e.to == id) result.push_back(e);
+  return result;  // edges are sorted by (to, from): ascending sender
+}
+
+RobotSetup resolve_robot(const Scenario& scenario, int id) {
+  const RobotSpec& robot = scenario.robots.at(std::size_t(scenario.robot_index(id)));
+  RobotSetup setup(id, plant::PlanarArmModel(robot.dof(), scenario.gravity));
+  setup.links = robot.links;
+  setup.true_parameters = plant::physical_parameters(setup.model, robot.links);
+  setup.gains = robot.gains;
+  setup.q0 = robot.q0;
+  setup.v0 = robot.v0;
+  setup.xhat0 = robot.xhat0;
+  setup.vhat0 = robot.vhat0;
+  setup.ahat0 = robot.ahat0;
+  for (const EdgeSpec& edge : scenario.in_edges(id))
+    setup.in_edges.push_back(InEdge{edge.from, edge.weight, edge.delay_steps});
+  setup.step = scenario.step;
+  setup.retraction = scenario.retraction;
+  return setup;
+}
+
+std::vector<RobotSetup> resolve_robots(const Scenario& scenario) {
+  std::vector<RobotSetup> setups;
+  for (const RobotSpec& robot : scenario.robots)
+    setups.push_back(resolve_robot(scenario, robot.id));
+  return setups;
+}
+
+Digraph Scenario::graph() const {
+  Digraph g(int(robots.size()));
+  for (const EdgeSpec& e : edges) g.add_edge(robot_index(e.from), robot_index(e.to), e.weight);
+  return g;
+}
+
+Scenario load_scenario_string(const std::string& yaml, const std::string& name) {
+  Context ctx{name};
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml);
+  } catch (const YAML::Exception& e) {
+    throw ScenarioError(name, e.mark.line + 1, e.mark.column + 1, "", "YAML syntax: " + e.msg);
+  }
+  return parse(ctx, root, yaml);
+}
+
+Scenario load_scenario_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ScenarioError(path, 0, 0, "", "cannot open the file");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return load_scenario_string(text.str(), path);
+}
+
+std::string scenario_hash(const Scenario& scenario) {
+  std::uint64_t hash = 14695981039346656037ull;
+  for (unsigned char c : scenario.source_text) {
+    hash ^= c;
+    hash *= 1099511628211ull;
+  }
+  char buffer[17];
+  std::snprintf(buffer, sizeof buffer, "%016llx", static_cast<unsigned long long>(hash));
+  return buffer;
+}
+
+}  // namespace consensus

@@ -1,0 +1,7 @@
+# consensus-sim: every robot's Agent in one process, the reference distributed runs must equal.
+add_library(consensus_sim src/simulator.cpp)
+target_include_directories(consensus_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(consensus_sim PUBLIC consensus_scenario)
+
+add_executable(consensus-sim sim_main.cpp)
+target_link_libraries(consensus-sim PRIVATE consensus_sim CLI11::CLI11)

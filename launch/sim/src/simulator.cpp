@@ -1,0 +1,61 @@
+#include "consensus/simulator.hpp"
+
+#include <filesystem>
+#include <memory>
+#include <vector>
+
+#include "consensus/agent.hpp"
+#include "consensus/run_output.hpp"
+
+namespace consensus {
+
+SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
+                           const std::function<void(std::int64_t)>& progress,
+                           std::int64_t progress_every) {
+  const std::size_t count = scenario.robots.size();
+  std::vector<std::unique_ptr<Agent>> agents;
+  std::vector<std::unique_ptr<RobotCsvWriter>> writers;
+  std::vector<std::vector<std::size_t>> receivers(count);  // out-neighbours of each robot
+  const std::vector<RobotSetup> setups = resolve_robots(scenario);
+  for (const RobotSetup& robot : setups) {
+    agents.push_back(std::make_unique<Agent>(robot));
+    writers.push_back(std::make_unique<RobotCsvWriter>(
+        (std::filesystem::path(dir) / robot_csv_name(robot.id)).string(), robot));
+  }
+  for (const EdgeSpec& edge : scenario.edges)
+    receivers[std::size_t(scenario.robot_index(edge.from))].push_back(
+        std::size_t(scenario.robot_index(edge.to)));
+
+  Sample sample;
+  auto publish_all = [&] {
+    for (std::size_t i = 0; i < count; ++i) {
+      agents[i]->sample_into(sample);
+      for (std::size_t r : receivers[i]) agents[r]->receive(sample);
+    }
+  };
+
+  SimulationOutcome outcome;
+  publish_all();  // sample 0
+  try {
+    for (std::int64_t k = 0; k < scenario.steps; ++k) {
+      for (std::size_t i = 0; i < count; ++i) {
+        const AgentRecord& record = agents[i]->step();
+        if (is_output_step(scenario, record.step)) writers[i]->write(record);
+      }
+      publish_all();
+      outcome.steps_done = k + 1;
+      if (progress && outcome.steps_done % progress_every == 0) progress(outcome.steps_done);
+    }
+    for (std::size_t i = 0; i < count; ++i) writers[i]->write(agents[i]->record());
+  } catch (const NumericalFailure& failure) {
+    outcome.failure = failure.what();
+  }
+  for (std::size_t i = 0; i < count; ++i) {
+    writers[i]->close();
+    write_robot_metrics(dir, setups[i], agents[i]->metrics(), agents[i]->step_index(),
+                        outcome.failure);
+  }
+  return outcome;
+}
+
+}  // namespace consensus
