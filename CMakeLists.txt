@@ -22,6 +22,8 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+# The MuJoCo plant backend (Debian's libmujoco-dev, 2.2.x).
+find_package(mujoco REQUIRED)
 
 add_subdirectory(plant)
 add_subdirectory(agent)

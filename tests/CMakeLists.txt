@@ -1,5 +1,4 @@
 include(GoogleTest)
-find_package(mujoco REQUIRED)
 
 # One test file per algorithm (Pinocchio style); each is its own executable so a crash in one
 # does not hide the others.

@@ -10,10 +10,10 @@
 #include <fstream>
 #include <memory>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
+#include "consensus/plant/mjcf.hpp"
 #include "consensus/plant/planar_arm.hpp"
 
 namespace consensus::plant {
@@ -23,35 +23,7 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 constexpr double kG = 9.81;
-
-// Two hinges about z, the arm in the x-y plane with q = 0 along +x, gravity along -y: the
-// conventions of planar_arm.hpp. Damping, armature, stiffness and friction loss are written
-// out as 0 so no MuJoCo default can add a term; no geoms, so no contacts either.
-std::string ArmXml(const std::vector<LinkParameters>& links, double g0) {
-  std::ostringstream xml;
-  xml.precision(17);  // round-trip every double exactly
-  xml << "<mujoco model=\"planar_arm\">\n"
-      << "  <compiler angle=\"radian\" inertiafromgeom=\"false\" balanceinertia=\"false\"/>\n"
-      << "  <option gravity=\"0 " << -g0 << " 0\">\n"
-      << "    <flag contact=\"disable\"/>\n"
-      << "  </option>\n"
-      << "  <worldbody>\n";
-  double x = 0.0;  // each body's origin sits at the previous link's tip
-  for (std::size_t k = 0; k < links.size(); ++k) {
-    const LinkParameters& L = links[k];
-    xml << "    <body name=\"link" << k + 1 << "\" pos=\"" << x << " 0 0\">\n"
-        << "      <joint name=\"q" << k + 1
-        << "\" type=\"hinge\" axis=\"0 0 1\" pos=\"0 0 0\" damping=\"0\" armature=\"0\""
-        << " stiffness=\"0\" frictionloss=\"0\" limited=\"false\"/>\n"
-        // Off-plane entries only have to be positive (and satisfy the triangle inequality).
-        << "      <inertial pos=\"" << L.com << " 0 0\" mass=\"" << L.mass << "\" diaginertia=\""
-        << L.inertia << " " << L.inertia << " " << L.inertia << "\"/>\n";
-    x = L.length;
-  }
-  for (std::size_t k = 0; k < links.size(); ++k) xml << "    </body>\n";
-  xml << "  </worldbody>\n</mujoco>\n";
-  return xml.str();
-}
+constexpr double kTimestep = 0.002;  // MuJoCo's default; H and the bias do not depend on it
 
 struct ModelDeleter {
   void operator()(mjModel* m) const { mj_deleteModel(m); }
@@ -111,7 +83,7 @@ TEST_P(MujocoCrosscheck, InertiaAndBiasForce) {
   std::uniform_real_distribution<double> angle(-M_PI, M_PI), rate(-3.0, 3.0);
   for (const Robot& robot : Robots()) {
     SCOPED_TRACE(robot.name);
-    auto m = LoadXml(ArmXml(robot.links, g0), std::string("arm_") + robot.name);
+    auto m = LoadXml(planar_arm_mjcf(robot.links, g0, kTimestep), std::string("arm_") + robot.name);
     ASSERT_NE(m, nullptr);
     ASSERT_EQ(m->nq, 2);
     ASSERT_EQ(m->nv, 2);
