@@ -13,6 +13,7 @@ endfunction()
 
 consensus_test(test_planar_arm)
 consensus_test(test_mujoco_crosscheck mujoco::mujoco)
+consensus_test(test_sampled_arm mujoco::mujoco)
 consensus_test(test_graph)
 consensus_test(test_delay_queue)
 consensus_test(test_controller)
