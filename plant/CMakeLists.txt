@@ -1,8 +1,10 @@
-# Robot models and plant backends. Transport-free; no DDS here.
+# Robot models and plant backends. No DDS here; the link backend's protocol is transport-free
+# (link_protocol) and its transport a plain loopback UDP socket (udp_link).
 add_library(consensus_plant
   src/planar_arm.cpp
   src/analytic_plant.cpp
   src/spd_solve.cpp
+  src/link_protocol.cpp
 )
 target_include_directories(consensus_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen)
