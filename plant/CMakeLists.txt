@@ -5,6 +5,7 @@ add_library(consensus_plant
   src/analytic_plant.cpp
   src/spd_solve.cpp
   src/link_protocol.cpp
+  src/udp_link.cpp
 )
 target_include_directories(consensus_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen)
