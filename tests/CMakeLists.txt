@@ -20,6 +20,8 @@ consensus_test(test_controller)
 consensus_test(test_observer)
 consensus_test(test_scenario)
 consensus_test(test_simulator)
+# The link backend's packets, sequence counters and loopback UDP endpoint (127.0.0.1 only).
+consensus_test(test_link_protocol)
 
 # docs/scenario.md is generated from the loader's schema table; fail when it drifts.
 add_test(NAME scenario_schema_doc
