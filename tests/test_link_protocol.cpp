@@ -95,14 +95,14 @@ void put_u16_at(std::vector<std::uint8_t>& bytes, std::size_t offset, std::uint1
 LinkDecodeResult decode_state_copy(const std::vector<std::uint8_t>& bytes,
                                    const LinkExpectation& expect, LinkStatePacket& out) {
   std::unique_ptr<std::uint8_t[]> copy(new std::uint8_t[bytes.size()]);
-  std::memcpy(copy.get(), bytes.data(), bytes.size());
+  if (!bytes.empty()) std::memcpy(copy.get(), bytes.data(), bytes.size());
   return decode_state(bytes.empty() ? nullptr : copy.get(), bytes.size(), expect, out);
 }
 
 LinkDecodeResult decode_command_copy(const std::vector<std::uint8_t>& bytes,
                                      const LinkExpectation& expect, LinkCommandPacket& out) {
   std::unique_ptr<std::uint8_t[]> copy(new std::uint8_t[bytes.size()]);
-  std::memcpy(copy.get(), bytes.data(), bytes.size());
+  if (!bytes.empty()) std::memcpy(copy.get(), bytes.data(), bytes.size());
   return decode_command(bytes.empty() ? nullptr : copy.get(), bytes.size(), expect, out);
 }
 
