@@ -23,9 +23,9 @@
 //       32     8  stamp (f64) [s], the robot's clock at the measurement
 //       40    8n  q[0..n) (f64) [rad], measured joint positions
 //   40+8n     8n  v[0..n) (f64) [rad/s], measured joint velocities (for logging only)
-//  40+16n     2  fault code (u16, FaultCode): the first fault since activation, 0 if none
-//  42+16n     2  reserved (u16), sent as 0, ignored
-//  44+16n     4  CRC32 of bytes [0, 44+16n)
+//  40+16n      2  fault code (u16, LinkFaultCode): the first fault since activation, 0 if none
+//  42+16n      2  reserved (u16), sent as 0, ignored
+//  44+16n      4  CRC32 of bytes [0, 44+16n)
 //
 // Command payload (agent -> robot), size 36 + 8 n:
 //       32    8n  tau[0..n) (f64) [N m], the torque to hold until the next command
