@@ -1,4 +1,5 @@
-# Robot models and plant backends. Transport-free; no DDS here.
+# Robot models and plant backends. No DDS here; the link backend's protocol is transport-free
+# (link_protocol) and its transport a plain loopback UDP socket (udp_link).
 add_library(consensus_plant
   src/planar_arm.cpp
   src/analytic_plant.cpp
@@ -6,6 +7,8 @@ add_library(consensus_plant
   src/mjcf.cpp
   src/sampled_arm.cpp
   src/mujoco_arm.cpp
+  src/link_protocol.cpp
+  src/udp_link.cpp
 )
 target_include_directories(consensus_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen PRIVATE mujoco::mujoco)
