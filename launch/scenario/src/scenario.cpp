@@ -25,12 +25,56 @@ ScenarioError::ScenarioError(std::string file, int line, int column, std::string
       problem_(std::move(problem)),
       line_(line) {}
 
+namespace {
+
+std::string format_number(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.10g", value);
+  return buffer;
+}
+
+/// The words of an option in the file, and the value each stands for.
+template <class E>
+struct Choice {
+  const char* name;
+  E value;
+};
+constexpr Choice<SignFunction> kSignChoices[] = {{"smooth", SignFunction::Smooth},
+                                                 {"exact", SignFunction::Exact}};
+constexpr Choice<UpdateLaw> kUpdateLawChoices[] = {{"s_bar", UpdateLaw::SlidingCorrected},
+                                                   {"s_hat", UpdateLaw::ObservedSliding}};
+
+template <class E, std::size_t N>
+std::string choice_name(const Choice<E> (&choices)[N], E value) {
+  for (const Choice<E>& c : choices)
+    if (c.value == value) return c.name;
+  return "?";
+}
+
+/// "a | b" for the schema table, or "'a' or 'b'" for an error message.
+template <class E, std::size_t N>
+std::string choice_list(const Choice<E> (&choices)[N], bool quoted) {
+  std::string text;
+  for (std::size_t i = 0; i < N; ++i) {
+    if (i) text += quoted ? (i + 1 == N ? " or " : ", ") : " | ";
+    text += quoted ? "'" + std::string(choices[i].name) + "'" : std::string(choices[i].name);
+  }
+  return text;
+}
+
+}  // namespace
+
 const std::vector<SchemaField>& scenario_schema() {
+  const Scenario scenario;
+  const ControllerGains gains;
+  const RetractionSettings retraction;
+  const EdgeSpec edge;
+  const OutputSpec output;
   static const std::vector<SchemaField> table = {
       {"(top level)", "name", "string", "required", "Short name of the scenario; used in reports."},
       {"(top level)", "description", "string", "\"\"", "Free text."},
       {"(top level)", "time", "mapping", "required", "Step and horizon, see `time`."},
-      {"(top level)", "gravity", "number >= 0", "0",
+      {"(top level)", "gravity", "number >= 0", format_number(scenario.gravity),
        "Gravity [m/s^2] along -y of every base frame; 0 for arms in a horizontal plane (the "
        "paper). Non-zero adds n gravity parameters to a."},
       {"(top level)", "controller", "mapping", "required",
@@ -55,22 +99,26 @@ const std::vector<SchemaField>& scenario_schema() {
        "Diagonal of the update gain Gamma_di (one value, or one per parameter)."},
       {"controller", "lambda1", "number > 0", "required", "Observer gain Lambda1 = lambda1 I."},
       {"controller", "lambda2", "number > 0", "required", "Observer gain Lambda2 = lambda2 I."},
-      {"controller", "sign", "smooth | exact", "smooth",
+      {"controller", "sign", choice_list(kSignChoices, false),
+       choice_name(kSignChoices, gains.sign),
        "Sign function of the sliding observer: tanh(a y/2) or the discontinuous sign."},
-      {"controller", "sign_slope", "number > 0", "200", "Slope a of the smooth sign."},
-      {"controller", "update_law", "s_bar | s_hat", "s_bar",
+      {"controller", "sign_slope", "number > 0", format_number(gains.sign_slope),
+       "Slope a of the smooth sign."},
+      {"controller", "update_law", choice_list(kUpdateLawChoices, false),
+       choice_name(kUpdateLawChoices, gains.update_law),
        "Sliding variable in the update law (15)."},
-      {"controller", "eigen_floor", "number > 0", "0.005",
+      {"controller", "eigen_floor", "number > 0", format_number(gains.eigen_floor),
        "Eigenvalue floor epsilon_H on the estimated inertia (SPEC 6.1)."},
-      {"retraction", "enabled", "bool", "true",
+      {"retraction", "enabled", "bool", retraction.enabled ? "true" : "false",
        "Retract the estimate onto the Property-1 set after every step."},
       {"retraction", "center", "list", "required if enabled",
        "Fixed interior point a_c of the feasible set (length = number of parameters)."},
-      {"retraction", "lambda_lo", "number > 0", "0.015",
+      {"retraction", "lambda_lo", "number > 0", format_number(retraction.lambda_lo),
        "Lower eigenvalue bound of the feasible set."},
-      {"retraction", "lambda_hi", "number > lambda_lo", "6.0",
+      {"retraction", "lambda_hi", "number > lambda_lo", format_number(retraction.lambda_hi),
        "Upper eigenvalue bound of the feasible set."},
-      {"retraction", "bisection_iterations", "integer >= 1", "30",
+      {"retraction", "bisection_iterations", "integer >= 1",
+       std::to_string(retraction.bisection_iterations),
        "Bisection iterations for the retraction factor."},
       {"robots[]", "id", "integer >= 1", "required",
        "Robot id, unique; names the CSV file robot_<id>.csv."},
@@ -93,8 +141,9 @@ const std::vector<SchemaField>& scenario_schema() {
        "Distance from the joint to the centre of mass [m]."},
       {"links[]", "inertia", "number >= 0", "mass length^2/12",
        "Inertia about the centre of mass [kg m^2]."},
-      {"graph", "weight", "number > 0", "1", "Default weight w_ij of an edge."},
-      {"graph", "delay", "number >= 0", "0",
+      {"graph", "weight", "number > 0", format_number(edge.weight),
+       "Default weight w_ij of an edge."},
+      {"graph", "delay", "number >= 0", format_number(edge.delay),
        "Default delay T_ij [s] of an edge; a whole number of steps."},
       {"graph", "edges", "list", "required",
        "Edges, each `\"j -> i\"` (i receives from j) or a mapping, see `edges[]`."},
@@ -102,11 +151,11 @@ const std::vector<SchemaField>& scenario_schema() {
       {"edges[]", "to", "robot id", "required", "Receiver i."},
       {"edges[]", "weight", "number > 0", "graph.weight", "w_ij."},
       {"edges[]", "delay", "number >= 0", "graph.delay", "T_ij [s], a whole number of steps."},
-      {"output", "every", "integer >= 1", "1",
+      {"output", "every", "integer >= 1", std::to_string(output.every),
        "Write a CSV row every this many steps (the last step is always written)."},
       {"output", "checkpoints", "list", "[]",
        "Times [s] at which the summary reports the spread; each on a written row."},
-      {"output", "convergence_tolerance", "number > 0", "1e-6",
+      {"output", "convergence_tolerance", "number > 0", format_number(output.convergence_tolerance),
        "Spread [rad] below which the run counts as converged."},
       {"hosts[]", "name", "string", "required", "Host name, used by robots[].host and --host."},
       {"hosts[]", "address", "IPv4 address", "required",
@@ -145,12 +194,6 @@ struct Context {
 
 std::string join(const std::string& path, const std::string& key) {
   return path.empty() ? key : path + "." + key;
-}
-
-std::string format_number(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.10g", value);
-  return buffer;
 }
 
 /// A YAML mapping read against one section of the schema table.
@@ -258,21 +301,14 @@ class Fields {
   std::string path_;
 };
 
-SignFunction parse_sign(const Fields& f, SignFunction fallback) {
-  if (!f.has("sign")) return fallback;
-  const std::string text = f.text("sign", "");
-  if (text == "smooth") return SignFunction::Smooth;
-  if (text == "exact") return SignFunction::Exact;
-  fail(f.ctx(), f["sign"], f.field("sign"), "must be 'smooth' or 'exact', got '" + text + "'");
-}
-
-UpdateLaw parse_update_law(const Fields& f, UpdateLaw fallback) {
-  if (!f.has("update_law")) return fallback;
-  const std::string text = f.text("update_law", "");
-  if (text == "s_bar") return UpdateLaw::SlidingCorrected;
-  if (text == "s_hat") return UpdateLaw::ObservedSliding;
-  fail(f.ctx(), f["update_law"], f.field("update_law"),
-       "must be 's_bar' or 's_hat', got '" + text + "'");
+template <class E, std::size_t N>
+E parse_choice(const Fields& f, const char* key, const Choice<E> (&choices)[N], E fallback) {
+  if (!f.has(key)) return fallback;
+  const std::string text = f.text(key, "");
+  for (const Choice<E>& c : choices)
+    if (text == c.name) return c.value;
+  fail(f.ctx(), f[key], f.field(key),
+       "must be " + choice_list(choices, true) + ", got '" + text + "'");
 }
 
 /// Shared controller settings; K and Gamma stay as YAML until each robot's size is known.
@@ -294,10 +330,10 @@ void parse_scalar_gains(const Fields& f, ControllerGains& g, bool top_level) {
   }
   if (f.has("lambda1") || top_level) f.positive("lambda1", g.lambda1);
   if (f.has("lambda2") || top_level) f.positive("lambda2", g.lambda2);
-  g.sign = parse_sign(f, g.sign);
+  g.sign = parse_choice(f, "sign", kSignChoices, g.sign);
   g.sign_slope = f.number("sign_slope", g.sign_slope);
   if (f.has("sign_slope")) f.positive("sign_slope", g.sign_slope);
-  g.update_law = parse_update_law(f, g.update_law);
+  g.update_law = parse_choice(f, "update_law", kUpdateLawChoices, g.update_law);
   g.eigen_floor = f.number("eigen_floor", g.eigen_floor);
   if (f.has("eigen_floor")) f.positive("eigen_floor", g.eigen_floor);
 }
@@ -343,37 +379,79 @@ EdgeSpec parse_edge(const Context& ctx, const YAML::Node& node, const std::strin
   return edge;
 }
 
-Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& text) {
-  if (!root || root.IsNull()) throw ScenarioError(ctx.file, 1, 1, "", "the file is empty");
-  Fields top(ctx, root, "", "(top level)");
-  Scenario s;
-  s.source_file = ctx.file;
-  s.source_text = text;
-  s.name = top.to_text(top.required("name"), "name");
-  if (s.name.empty()) fail(ctx, top["name"], "name", "must not be empty");
-  s.description = top.text("description", "");
-
-  Fields time(ctx, top.required("time"), "time", "time");
+void parse_time(const Fields& top, Scenario& s) {
+  Fields time(top.ctx(), top.required("time"), "time", "time");
   s.step = time.number("step");
   time.positive("step", s.step);
   const double horizon = time.number("horizon");
   time.positive("horizon", horizon);
   s.steps = whole_steps(time, "horizon", horizon, s.step, time["horizon"], "time.horizon");
+}
 
-  s.gravity = top.number("gravity", 0.0);
-  top.non_negative("gravity", s.gravity);
-
+ControllerDefaults parse_controller(const Fields& top) {
   ControllerDefaults defaults;
-  {
-    Fields c(ctx, top.required("controller"), "controller", "controller");
-    parse_scalar_gains(c, defaults.gains, true);
-    defaults.K = c.required("K");
-    defaults.Gamma = c.required("Gamma");
-    defaults.K_field = "controller.K";
-    defaults.Gamma_field = "controller.Gamma";
-  }
+  Fields c(top.ctx(), top.required("controller"), "controller", "controller");
+  parse_scalar_gains(c, defaults.gains, true);
+  defaults.K = c.required("K");
+  defaults.Gamma = c.required("Gamma");
+  defaults.K_field = "controller.K";
+  defaults.Gamma_field = "controller.Gamma";
+  return defaults;
+}
 
-  // Robots.
+std::vector<plant::LinkParameters> parse_links(const Fields& f) {
+  const Context& ctx = f.ctx();
+  const YAML::Node links = f.required("links");
+  if (!links.IsSequence() || links.size() == 0)
+    fail(ctx, links, f.field("links"), "expected a non-empty list of links");
+  std::vector<plant::LinkParameters> result;
+  for (std::size_t l = 0; l < links.size(); ++l) {
+    Fields lf(ctx, links[l], f.field("links") + "[" + std::to_string(l) + "]", "links[]");
+    const double mass = lf.number("mass");
+    lf.positive("mass", mass);
+    const double length = lf.number("length");
+    lf.positive("length", length);
+    plant::LinkParameters link = plant::LinkParameters::uniform_rod(mass, length);
+    link.com = lf.number("com", link.com);
+    lf.non_negative("com", link.com);
+    link.inertia = lf.number("inertia", link.inertia);
+    lf.non_negative("inertia", link.inertia);
+    result.push_back(link);
+  }
+  return result;
+}
+
+/// One robot's gains: the shared controller with this robot's overrides; K and Gamma sized now.
+ControllerGains parse_robot_gains(const Fields& f, const ControllerDefaults& defaults, int n,
+                                  int p) {
+  const Context& ctx = f.ctx();
+  ControllerGains gains = defaults.gains;
+  YAML::Node K = defaults.K, Gamma = defaults.Gamma;
+  std::string K_field = defaults.K_field, Gamma_field = defaults.Gamma_field;
+  if (f.has("controller")) {
+    Fields c(ctx, f["controller"], f.field("controller"), "controller");
+    if (c.has("alpha"))
+      fail(ctx, c["alpha"], c.field("alpha"),
+           "alpha is common to all robots; set it in the top-level controller");
+    parse_scalar_gains(c, gains, false);
+    if (c.has("K")) K = c["K"], K_field = c.field("K");
+    if (c.has("Gamma")) Gamma = c["Gamma"], Gamma_field = c.field("Gamma");
+  }
+  gains.K = f.diagonal(K, K_field, n, "one per joint");
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (!(gains.K[i] > 0.0))
+      fail(ctx, K, K_field, "must be positive, got " + format_number(gains.K[i]));
+  gains.Gamma = f.diagonal(Gamma, Gamma_field, p, "one per parameter");
+  for (Eigen::Index i = 0; i < p; ++i)
+    if (gains.Gamma[i] < 0.0)
+      fail(ctx, Gamma, Gamma_field, "must not be negative, got " + format_number(gains.Gamma[i]));
+  return gains;
+}
+
+/// The robots, in file order; returns each robot's fields for later cross-checks.
+std::vector<Fields> parse_robots(const Fields& top, const ControllerDefaults& defaults,
+                                 Scenario& s) {
+  const Context& ctx = top.ctx();
   const YAML::Node robots = top.required("robots");
   if (!robots.IsSequence() || robots.size() == 0)
     fail(ctx, robots, "robots", "expected a non-empty list of robots");
@@ -389,24 +467,9 @@ Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& te
       fail(ctx, f["id"], f.field("id"),
            "duplicate robot id " + std::to_string(robot.id) + " (also " + seen_ids[robot.id] + ")");
     seen_ids[robot.id] = name;
-    robot.host = f.text("host", "");
+    robot.host = f.text("host", robot.host);
+    robot.links = parse_links(f);
 
-    const YAML::Node links = f.required("links");
-    if (!links.IsSequence() || links.size() == 0)
-      fail(ctx, links, f.field("links"), "expected a non-empty list of links");
-    for (std::size_t l = 0; l < links.size(); ++l) {
-      Fields lf(ctx, links[l], f.field("links") + "[" + std::to_string(l) + "]", "links[]");
-      const double mass = lf.number("mass");
-      lf.positive("mass", mass);
-      const double length = lf.number("length");
-      lf.positive("length", length);
-      plant::LinkParameters link = plant::LinkParameters::uniform_rod(mass, length);
-      link.com = lf.number("com", link.com);
-      lf.non_negative("com", link.com);
-      link.inertia = lf.number("inertia", link.inertia);
-      lf.non_negative("inertia", link.inertia);
-      robot.links.push_back(link);
-    }
     const int n = robot.dof();
     const int p = plant::PlanarArmModel(n, s.gravity).num_parameters();
     auto sized = [&](const char* key, int size, const char* what) {
@@ -424,146 +487,130 @@ Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& te
     robot.ahat0 =
         sized("ahat0", p,
               s.gravity != 0.0 ? "n(n+1)/2 + n parameters with gravity" : "n(n+1)/2 parameters");
-
-    robot.gains = defaults.gains;
-    YAML::Node K = defaults.K, Gamma = defaults.Gamma;
-    std::string K_field = defaults.K_field, Gamma_field = defaults.Gamma_field;
-    if (f.has("controller")) {
-      Fields c(ctx, f["controller"], f.field("controller"), "controller");
-      if (c.has("alpha"))
-        fail(ctx, c["alpha"], c.field("alpha"),
-             "alpha is common to all robots; set it in the top-level controller");
-      parse_scalar_gains(c, robot.gains, false);
-      if (c.has("K")) K = c["K"], K_field = c.field("K");
-      if (c.has("Gamma")) Gamma = c["Gamma"], Gamma_field = c.field("Gamma");
-    }
-    robot.gains.K = f.diagonal(K, K_field, n, "one per joint");
-    for (Eigen::Index i = 0; i < n; ++i)
-      if (!(robot.gains.K[i] > 0.0))
-        fail(ctx, K, K_field, "must be positive, got " + format_number(robot.gains.K[i]));
-    robot.gains.Gamma = f.diagonal(Gamma, Gamma_field, p, "one per parameter");
-    for (Eigen::Index i = 0; i < p; ++i)
-      if (robot.gains.Gamma[i] < 0.0)
-        fail(ctx, Gamma, Gamma_field,
-             "must not be negative, got " + format_number(robot.gains.Gamma[i]));
+    robot.gains = parse_robot_gains(f, defaults, n, p);
     s.robots.push_back(std::move(robot));
     robot_fields.push_back(f);
   }
+  return robot_fields;
+}
 
-  // Retraction.
-  s.retraction.enabled = true;
-  {
-    YAML::Node node = top["retraction"];
-    const int p0 = plant::PlanarArmModel(s.robots[0].dof(), s.gravity).num_parameters();
-    if (!node) {
-      // No center given: the common initial estimate is used when all robots share one.
-      s.retraction.center = s.robots[0].ahat0;
-    } else {
-      Fields r(ctx, node, "retraction", "retraction");
-      s.retraction.enabled = r.flag("enabled", true);
-      s.retraction.lambda_lo = r.number("lambda_lo", s.retraction.lambda_lo);
-      r.positive("lambda_lo", s.retraction.lambda_lo);
-      s.retraction.lambda_hi = r.number("lambda_hi", s.retraction.lambda_hi);
-      if (!(s.retraction.lambda_hi > s.retraction.lambda_lo))
-        fail(ctx, r["lambda_hi"], r.field("lambda_hi"),
-             "must be above lambda_lo (" + format_number(s.retraction.lambda_lo) + ")");
-      s.retraction.bisection_iterations = int(r.integer("bisection_iterations", 30));
-      if (s.retraction.bisection_iterations < 1)
-        fail(ctx, r["bisection_iterations"], r.field("bisection_iterations"), "must be >= 1");
-      if (s.retraction.enabled) {
-        s.retraction.center = r.vector(r.required("center"), r.field("center"));
-      } else {
-        s.retraction.center =
-            r.has("center") ? r.vector(r["center"], r.field("center")) : s.robots[0].ahat0;
-      }
-      if (s.retraction.center.size() != p0)
-        fail(ctx, r.has("center") ? r["center"] : node, r.field("center"),
-             "has " + std::to_string(s.retraction.center.size()) + " values, expected " +
-                 std::to_string(p0) + " (one per parameter)");
-    }
+void parse_retraction(const Fields& top, const YAML::Node& root,
+                      const std::vector<Fields>& robot_fields, Scenario& s) {
+  const Context& ctx = top.ctx();
+  YAML::Node node = top["retraction"];
+  const int p0 = plant::PlanarArmModel(s.robots[0].dof(), s.gravity).num_parameters();
+  if (!node) {
+    // No center given: the common initial estimate is used when all robots share one.
+    s.retraction.center = s.robots[0].ahat0;
+  } else {
+    Fields r(ctx, node, "retraction", "retraction");
+    s.retraction.enabled = r.flag("enabled", s.retraction.enabled);
+    s.retraction.lambda_lo = r.number("lambda_lo", s.retraction.lambda_lo);
+    r.positive("lambda_lo", s.retraction.lambda_lo);
+    s.retraction.lambda_hi = r.number("lambda_hi", s.retraction.lambda_hi);
+    if (!(s.retraction.lambda_hi > s.retraction.lambda_lo))
+      fail(ctx, r["lambda_hi"], r.field("lambda_hi"),
+           "must be above lambda_lo (" + format_number(s.retraction.lambda_lo) + ")");
+    s.retraction.bisection_iterations =
+        int(r.integer("bisection_iterations", s.retraction.bisection_iterations));
+    if (s.retraction.bisection_iterations < 1)
+      fail(ctx, r["bisection_iterations"], r.field("bisection_iterations"), "must be >= 1");
     if (s.retraction.enabled) {
-      for (std::size_t r = 0; r < s.robots.size(); ++r) {
-        const plant::PlanarArmModel model(s.robots[r].dof(), s.gravity);
-        if (model.num_parameters() != p0)
-          fail(ctx, robot_fields[r]["links"], robot_fields[r].field("links"),
-               "with the retraction enabled all robots need the same number of joints (the "
-               "retraction center has " +
-                   std::to_string(p0) + " parameters)");
-        const Property1Set set(model, s.retraction.lambda_lo, s.retraction.lambda_hi);
-        if (!set.contains(s.retraction.center)) {
-          const YAML::Node where = node && node["center"] ? node["center"] : root;
-          fail(ctx, where, "retraction.center",
-               "is not inside the Property-1 set of robot " + std::to_string(s.robots[r].id) +
-                   " (eigenvalue margin " + format_number(set.margin(s.retraction.center)) + ")");
-        }
-      }
+      s.retraction.center = r.vector(r.required("center"), r.field("center"));
+    } else {
+      s.retraction.center =
+          r.has("center") ? r.vector(r["center"], r.field("center")) : s.robots[0].ahat0;
+    }
+    if (s.retraction.center.size() != p0)
+      fail(ctx, r.has("center") ? r["center"] : node, r.field("center"),
+           "has " + std::to_string(s.retraction.center.size()) + " values, expected " +
+               std::to_string(p0) + " (one per parameter)");
+  }
+  if (!s.retraction.enabled) return;
+  for (std::size_t r = 0; r < s.robots.size(); ++r) {
+    const plant::PlanarArmModel model(s.robots[r].dof(), s.gravity);
+    if (model.num_parameters() != p0)
+      fail(ctx, robot_fields[r]["links"], robot_fields[r].field("links"),
+           "with the retraction enabled all robots need the same number of joints (the "
+           "retraction center has " +
+               std::to_string(p0) + " parameters)");
+    const Property1Set set(model, s.retraction.lambda_lo, s.retraction.lambda_hi);
+    if (!set.contains(s.retraction.center)) {
+      const YAML::Node where = node && node["center"] ? node["center"] : root;
+      fail(ctx, where, "retraction.center",
+           "is not inside the Property-1 set of robot " + std::to_string(s.robots[r].id) +
+               " (eigenvalue margin " + format_number(set.margin(s.retraction.center)) + ")");
     }
   }
+}
 
-  // Graph.
-  {
-    Fields g(ctx, top.required("graph"), "graph", "graph");
-    const double weight = g.number("weight", 1.0);
-    g.positive("weight", weight);
-    const double delay = g.number("delay", 0.0);
-    g.non_negative("delay", delay);
-    const YAML::Node edges = g.required("edges");
-    if (!edges.IsSequence()) fail(ctx, edges, "graph.edges", "expected a list of edges");
-    std::set<std::pair<int, int>> seen;
-    for (std::size_t e = 0; e < edges.size(); ++e) {
-      const std::string name = "graph.edges[" + std::to_string(e) + "]";
-      EdgeSpec edge = parse_edge(ctx, edges[e], name, weight, delay);
-      for (int id : {edge.from, edge.to})
-        if (!seen_ids.count(id))
-          fail(ctx, edges[e], name, "robot " + std::to_string(id) + " is not in robots");
-      if (edge.from == edge.to)
-        fail(ctx, edges[e], name, "self loop on robot " + std::to_string(edge.from));
-      if (!seen.insert({edge.from, edge.to}).second)
-        fail(ctx, edges[e], name,
-             "duplicate edge " + std::to_string(edge.from) + " -> " + std::to_string(edge.to));
-      edge.delay_steps = whole_steps(g, "delay", edge.delay, s.step, edges[e], name + ".delay");
-      const RobotSpec& a = s.robots[s.robot_index(edge.from)];
-      const RobotSpec& b = s.robots[s.robot_index(edge.to)];
-      if (a.dof() != b.dof())
-        fail(ctx, edges[e], name,
-             "robots " + std::to_string(edge.from) + " (" + std::to_string(a.dof()) +
-                 " joints) and " + std::to_string(edge.to) + " (" + std::to_string(b.dof()) +
-                 " joints) cannot agree on a joint position");
-      s.edges.push_back(edge);
-    }
-    std::sort(s.edges.begin(), s.edges.end(), [](const EdgeSpec& x, const EdgeSpec& y) {
-      return std::make_pair(x.to, x.from) < std::make_pair(y.to, y.from);
-    });
+void parse_graph(const Fields& top, Scenario& s) {
+  const Context& ctx = top.ctx();
+  Fields g(ctx, top.required("graph"), "graph", "graph");
+  const EdgeSpec defaults;
+  const double weight = g.number("weight", defaults.weight);
+  g.positive("weight", weight);
+  const double delay = g.number("delay", defaults.delay);
+  g.non_negative("delay", delay);
+  const YAML::Node edges = g.required("edges");
+  if (!edges.IsSequence()) fail(ctx, edges, "graph.edges", "expected a list of edges");
+  std::set<int> ids;
+  for (const RobotSpec& robot : s.robots) ids.insert(robot.id);
+  std::set<std::pair<int, int>> seen;
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    const std::string name = "graph.edges[" + std::to_string(e) + "]";
+    EdgeSpec edge = parse_edge(ctx, edges[e], name, weight, delay);
+    for (int id : {edge.from, edge.to})
+      if (!ids.count(id))
+        fail(ctx, edges[e], name, "robot " + std::to_string(id) + " is not in robots");
+    if (edge.from == edge.to)
+      fail(ctx, edges[e], name, "self loop on robot " + std::to_string(edge.from));
+    if (!seen.insert({edge.from, edge.to}).second)
+      fail(ctx, edges[e], name,
+           "duplicate edge " + std::to_string(edge.from) + " -> " + std::to_string(edge.to));
+    edge.delay_steps = whole_steps(g, "delay", edge.delay, s.step, edges[e], name + ".delay");
+    const RobotSpec& a = s.robots[std::size_t(s.robot_index(edge.from))];
+    const RobotSpec& b = s.robots[std::size_t(s.robot_index(edge.to))];
+    if (a.dof() != b.dof())
+      fail(ctx, edges[e], name,
+           "robots " + std::to_string(edge.from) + " (" + std::to_string(a.dof()) +
+               " joints) and " + std::to_string(edge.to) + " (" + std::to_string(b.dof()) +
+               " joints) cannot agree on a joint position");
+    s.edges.push_back(edge);
   }
+  std::sort(s.edges.begin(), s.edges.end(), [](const EdgeSpec& x, const EdgeSpec& y) {
+    return std::make_pair(x.to, x.from) < std::make_pair(y.to, y.from);
+  });
+}
 
-  // Output.
-  if (top.has("output")) {
-    Fields o(ctx, top["output"], "output", "output");
-    s.output.every = o.integer("every", 1);
-    if (s.output.every < 1) fail(ctx, o["every"], "output.every", "must be >= 1");
-    s.output.convergence_tolerance = o.number("convergence_tolerance", 1e-6);
-    o.positive("convergence_tolerance", s.output.convergence_tolerance);
-    if (o.has("checkpoints")) {
-      const YAML::Node list = o["checkpoints"];
-      Eigen::VectorXd times = o.vector(list, "output.checkpoints");
-      for (Eigen::Index i = 0; i < times.size(); ++i) {
-        const std::string name = "output.checkpoints[" + std::to_string(i) + "]";
-        const double t = times[i];
-        if (t < 0.0 || t > s.horizon() * (1 + 1e-12))
-          fail(ctx, list[std::size_t(i)], name,
-               format_number(t) + " s is outside [0, horizon = " + format_number(s.horizon()) +
-                   " s]");
-        const std::int64_t k = whole_steps(o, "checkpoints", t, s.step, list[std::size_t(i)], name);
-        if (k % s.output.every != 0 && k != s.steps)
-          fail(ctx, list[std::size_t(i)], name,
-               "is not on a written row (output.every = " + std::to_string(s.output.every) +
-                   " steps)");
-        s.output.checkpoints.push_back(t);
-      }
-    }
+void parse_output(const Fields& top, Scenario& s) {
+  if (!top.has("output")) return;
+  const Context& ctx = top.ctx();
+  Fields o(ctx, top["output"], "output", "output");
+  s.output.every = o.integer("every", s.output.every);
+  if (s.output.every < 1) fail(ctx, o["every"], "output.every", "must be >= 1");
+  s.output.convergence_tolerance =
+      o.number("convergence_tolerance", s.output.convergence_tolerance);
+  o.positive("convergence_tolerance", s.output.convergence_tolerance);
+  if (!o.has("checkpoints")) return;
+  const YAML::Node list = o["checkpoints"];
+  Eigen::VectorXd times = o.vector(list, "output.checkpoints");
+  for (Eigen::Index i = 0; i < times.size(); ++i) {
+    const std::string name = "output.checkpoints[" + std::to_string(i) + "]";
+    const double t = times[i];
+    if (t < 0.0 || t > s.horizon() * (1 + 1e-12))
+      fail(ctx, list[std::size_t(i)], name,
+           format_number(t) + " s is outside [0, horizon = " + format_number(s.horizon()) + " s]");
+    const std::int64_t k = whole_steps(o, "checkpoints", t, s.step, list[std::size_t(i)], name);
+    if (k % s.output.every != 0 && k != s.steps)
+      fail(ctx, list[std::size_t(i)], name,
+           "is not on a written row (output.every = " + std::to_string(s.output.every) + " steps)");
+    s.output.checkpoints.push_back(t);
   }
+}
 
-  // Hosts.
+void parse_hosts(const Fields& top, const std::vector<Fields>& robot_fields, Scenario& s) {
+  const Context& ctx = top.ctx();
   if (top.has("hosts")) {
     const YAML::Node hosts = top["hosts"];
     if (!hosts.IsSequence()) fail(ctx, hosts, "hosts", "expected a list of hosts");
@@ -595,9 +642,29 @@ Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& te
     if (!s.robots[r].host.empty() && !host_known(s.robots[r].host))
       fail(ctx, robot_fields[r]["host"], robot_fields[r].field("host"),
            "host '" + s.robots[r].host + "' is not in hosts");
-  return s;
 }
 
+/// The whole file, section by section; every default comes from the structs' initialisers.
+Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& text) {
+  if (!root || root.IsNull()) throw ScenarioError(ctx.file, 1, 1, "", "the file is empty");
+  Fields top(ctx, root, "", "(top level)");
+  Scenario s;
+  s.source_file = ctx.file;
+  s.source_text = text;
+  s.name = top.to_text(top.required("name"), "name");
+  if (s.name.empty()) fail(ctx, top["name"], "name", "must not be empty");
+  s.description = top.text("description", s.description);
+  parse_time(top, s);
+  s.gravity = top.number("gravity", s.gravity);
+  top.non_negative("gravity", s.gravity);
+  const ControllerDefaults defaults = parse_controller(top);
+  const std::vector<Fields> robot_fields = parse_robots(top, defaults, s);
+  parse_retraction(top, root, robot_fields, s);
+  parse_graph(top, s);
+  parse_output(top, s);
+  parse_hosts(top, robot_fields, s);
+  return s;
+}
 }  // namespace
 
 int Scenario::robot_index(int id) const {

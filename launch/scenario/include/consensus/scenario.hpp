@@ -62,7 +62,7 @@ struct Scenario {
   std::string source_file;  ///< path it was loaded from ("<string>" otherwise)
   std::string source_text;  ///< the YAML exactly as loaded (recorded with every run)
 
-  double step = 1e-3;      ///< h [s]
+  double step = 0.0;       ///< h [s] (required)
   std::int64_t steps = 0;  ///< number of steps K; horizon = K h
   double horizon() const { return double(steps) * step; }
   double gravity = 0.0;  ///< [m/s^2] along -y; 0 = planar arms in a horizontal plane

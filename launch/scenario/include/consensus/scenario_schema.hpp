@@ -1,17 +1,20 @@
 #pragma once
 // The scenario schema as one table: the loader accepts exactly these keys (anything else is an
 // "unknown key" error) and docs/scenario.md is generated from it (`consensus-sim --schema`).
+// Defaults have one home, the initialisers of the structs the loader fills (ControllerGains,
+// RetractionSettings, EdgeSpec, OutputSpec, Scenario): the table prints them from
+// default-constructed structs, and the loader falls back to the same members.
 #include <string>
 #include <vector>
 
 namespace consensus {
 
 struct SchemaField {
-  const char* section;  ///< YAML path of the mapping that holds the key
-  const char* key;
-  const char* type;
-  const char* default_value;  ///< "required" when it must be given
-  const char* description;
+  std::string section;  ///< YAML path of the mapping that holds the key
+  std::string key;
+  std::string type;
+  std::string default_value;  ///< "required" when it must be given; else read off the structs
+  std::string description;
 };
 
 const std::vector<SchemaField>& scenario_schema();
