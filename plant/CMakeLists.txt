@@ -4,6 +4,7 @@ add_library(consensus_plant
   src/planar_arm.cpp
   src/analytic_plant.cpp
   src/spd_solve.cpp
+  src/hardware_settings.cpp
   src/mjcf.cpp
   src/sampled_arm.cpp
   src/mujoco_arm.cpp

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "consensus/controller.hpp"
+#include "consensus/plant/hardware_settings.hpp"
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/safeguards.hpp"
 
@@ -19,6 +20,16 @@ struct InEdge {
   int from = 0;                  ///< sender id j
   double weight = 1.0;           ///< w_ij
   std::int64_t delay_steps = 0;  ///< T_ij / h
+};
+
+enum class ControlMode {
+  Continuous,  ///< plant and controller integrated together in one RK4 step (SPEC 7.1)
+  Sampled,     ///< read q_k, write tau_k held over the period, integrate the controller's states
+};
+
+struct ControlSettings {
+  ControlMode mode = ControlMode::Continuous;
+  int observer_substeps = 1;  ///< sampled: RK4 steps of observer and estimates per period
 };
 
 struct RobotSetup {
@@ -34,6 +45,8 @@ struct RobotSetup {
   std::vector<InEdge> in_edges;  ///< ascending sender id: fixes the order of every sum
   double step = 0.0;             ///< h [s]
   RetractionSettings retraction;
+  ControlSettings control;
+  plant::HardwareSettings hardware;  ///< sampled mode: the backend and the robot side
 
   int dof() const { return model.dof(); }
   int num_parameters() const { return model.num_parameters(); }
