@@ -8,6 +8,7 @@ add_library(consensus_core
   src/safeguards.cpp
   src/delay_queue.cpp
   src/agent.cpp
+  src/robot_backends.cpp
 )
 add_library(consensus::core ALIAS consensus_core)
 target_include_directories(consensus_core PUBLIC

@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "consensus/agent.hpp"
+#include "consensus/robot_backends.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/runtime.hpp"
 #include "consensus/runtime/session.hpp"
@@ -30,6 +31,12 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 namespace wire = dds::wire;
+
+/// The robot's Agent: continuous, or sampled-data through its backend.
+Agent make_agent(const RobotSetup& robot) {
+  if (robot.control.mode == ControlMode::Continuous) return Agent(robot);
+  return Agent(robot, make_simulated_robot(robot));
+}
 
 /// Why the loop ended early.
 struct Stopped {
@@ -43,7 +50,7 @@ class AgentProcess {
       : options_(options),
         scenario_(scenario),
         robot_(resolve_robot(scenario, options.robot)),
-        agent_(robot_),
+        agent_(make_agent(robot_)),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
         sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),

@@ -60,6 +60,19 @@ UdpAddress UdpAddress::parse(const std::string& ip, std::uint16_t port) {
   return UdpAddress{ntohl(addr.s_addr), port};
 }
 
+std::optional<UdpAddress> UdpAddress::parse_endpoint(const std::string& text) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon + 1 >= text.size()) return std::nullopt;
+  const std::string port_text = text.substr(colon + 1);
+  if (port_text.find_first_not_of("0123456789") != std::string::npos || port_text.size() > 5)
+    return std::nullopt;
+  const unsigned long port = std::stoul(port_text);
+  if (port < 1 || port > 65535) return std::nullopt;
+  in_addr addr{};
+  if (::inet_pton(AF_INET, text.substr(0, colon).c_str(), &addr) != 1) return std::nullopt;
+  return UdpAddress{ntohl(addr.s_addr), std::uint16_t(port)};
+}
+
 std::string UdpAddress::to_string() const {
   return std::to_string((ip >> 24) & 0xFF) + "." + std::to_string((ip >> 16) & 0xFF) + "." +
          std::to_string((ip >> 8) & 0xFF) + "." + std::to_string(ip & 0xFF) + ":" +

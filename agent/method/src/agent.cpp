@@ -1,5 +1,6 @@
 #include "consensus/agent.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -40,6 +41,40 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
     ++metrics_.retractions;  // SPEC 6.2: an initial estimate outside P is moved in at t = 0
   k1_ = k2_ = k3_ = k4_ = stage_x_ = Eigen::VectorXd::Zero(x_.size());
   qdd_ = Eigen::VectorXd::Zero(n);
+}
+
+Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> robot)
+    : Agent(setup, std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters)) {
+  plant_.reset();  // the arm is behind the robot interface now
+  robot_ = std::move(robot);
+  observer_substeps_ = std::max(1, setup.control.observer_substeps);
+  const std::string who =
+      "robot " + std::to_string(id_) + " (" + (robot_ ? robot_->backend() : "no backend") + "): ";
+  if (!robot_ || robot_->dof() != dof_)
+    throw std::invalid_argument(who + "the robot interface does not match the robot");
+  plant::RobotStatus status = robot_->configure(h_);
+  if (status.ok()) status = robot_->activate();
+  if (!status.ok()) throw RobotFailure(who + status.message);
+  measure();
+}
+
+Agent::~Agent() {
+  if (robot_) robot_->deactivate();  // a real arm must not keep the last torque
+}
+
+void Agent::measure() {
+  const plant::RobotStatus status = robot_->read(measurement_);
+  if (!status.ok())
+    throw RobotFailure("robot " + std::to_string(id_) + " (" + robot_->backend() +
+                       "): " + status.message);
+  if (measurement_.sequence != k_)
+    throw RobotFailure("robot " + std::to_string(id_) + " (" + robot_->backend() +
+                       "): measured step " + std::to_string(measurement_.sequence) +
+                       " where the controller is at step " + std::to_string(k_));
+  x_.segment(0, dof_) = measurement_.q;
+  // The robot's own velocity, for the CSV and metrics only: the controller never reads it.
+  x_.segment(dof_, dof_) =
+      measurement_.v.size() == dof_ ? measurement_.v : Eigen::VectorXd::Zero(dof_);
 }
 
 const DelayQueue& Agent::queue(int sender) const {
@@ -133,15 +168,65 @@ void Agent::make_record(const ControllerOutput& at_tk) {
   metrics_.final_velocity_error = error;
 }
 
+void Agent::controller_derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
+                                  Eigen::VectorXd& dx) {
+  const int n = dof_;
+  controller_.evaluate(x.segment(0, n), x.segment(2 * n, n), x.segment(3 * n, n),
+                       x.tail(num_parameters_), inputs, out_);
+  if (out_.floor_active) ++metrics_.floor_activations;
+  dx.segment(0, 2 * n).setZero();  // q is held at the measurement, v is the robot's business
+  dx.segment(2 * n, n) = out_.dxhat;
+  dx.segment(3 * n, n) = out_.dvhat;
+  dx.tail(num_parameters_) = out_.dahat;
+}
+
+const AgentRecord& Agent::sampled_step() {
+  require_ready("compute");
+  fill_inputs(Stage::Start, in_start_);
+  controller_derivative(x_, in_start_, k1_);
+  make_record(out_);
+  const plant::RobotStatus status = robot_->write(out_.tau);  // tau_k, held over the period
+  if (!status.ok())
+    throw RobotFailure("robot " + std::to_string(id_) + " (" + robot_->backend() +
+                       "): " + status.message);
+
+  // The controller's own states over [t_k, t_k+1): classic RK4 in substeps, its inputs held.
+  const double dt = h_ / double(observer_substeps_);
+  for (int s = 0; s < observer_substeps_; ++s) {
+    if (s > 0) controller_derivative(x_, in_start_, k1_);
+    stage_x_ = x_ + (0.5 * dt) * k1_;
+    controller_derivative(stage_x_, in_start_, k2_);
+    stage_x_ = x_ + (0.5 * dt) * k2_;
+    controller_derivative(stage_x_, in_start_, k3_);
+    stage_x_ = x_ + dt * k3_;
+    controller_derivative(stage_x_, in_start_, k4_);
+    x_ += (dt / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
+  }
+  in_end_ = in_start_;  // what the transmitted qdot_r of t_k+1 is computed with
+  if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
+    ++metrics_.retractions;
+  ++k_;
+  measure();  // q_k+1: in lockstep the robot reached it with the write above
+  if (!x_.allFinite())
+    throw NumericalFailure("robot " + std::to_string(id_) + ": state became non-finite at t = " +
+                           std::to_string(time()) + " s (step " + std::to_string(k_) + ")");
+  for (DelayQueue& queue : queues_) queue.release_before_step(k_);
+  return record_;
+}
+
 const AgentRecord& Agent::record() {
   require_ready("record");
   fill_inputs(Stage::Start, in_start_);
-  derivative(x_, in_start_, k1_);
+  if (robot_)
+    controller_derivative(x_, in_start_, k1_);
+  else
+    derivative(x_, in_start_, k1_);
   make_record(out_);
   return record_;
 }
 
 const AgentRecord& Agent::step() {
+  if (robot_) return sampled_step();
   require_ready("compute");
   fill_inputs(Stage::Start, in_start_);
   fill_inputs(Stage::Middle, in_middle_);

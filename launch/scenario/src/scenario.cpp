@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "consensus/graph.hpp"
+#include "consensus/plant/udp_link.hpp"
 #include "consensus/scenario_schema.hpp"
 
 namespace consensus {
@@ -43,6 +44,12 @@ constexpr Choice<SignFunction> kSignChoices[] = {{"smooth", SignFunction::Smooth
                                                  {"exact", SignFunction::Exact}};
 constexpr Choice<UpdateLaw> kUpdateLawChoices[] = {{"s_bar", UpdateLaw::SlidingCorrected},
                                                    {"s_hat", UpdateLaw::ObservedSliding}};
+constexpr Choice<ControlMode> kModeChoices[] = {{"continuous", ControlMode::Continuous},
+                                                {"sampled", ControlMode::Sampled}};
+constexpr Choice<plant::PlantBackend> kBackendChoices[] = {
+    {"analytic", plant::PlantBackend::Analytic},
+    {"mujoco", plant::PlantBackend::Mujoco},
+    {"link", plant::PlantBackend::Link}};
 
 template <class E, std::size_t N>
 std::string choice_name(const Choice<E> (&choices)[N], E value) {
@@ -70,6 +77,8 @@ const std::vector<SchemaField>& scenario_schema() {
   const RetractionSettings retraction;
   const EdgeSpec edge;
   const OutputSpec output;
+  const ControlSettings control;
+  const plant::HardwareSettings hardware;
   static const std::vector<SchemaField> table = {
       {"(top level)", "name", "string", "required", "Short name of the scenario; used in reports."},
       {"(top level)", "description", "string", "\"\"", "Free text."},
@@ -87,6 +96,39 @@ const std::vector<SchemaField>& scenario_schema() {
       {"(top level)", "hosts", "list of mappings", "none",
        "Machines of a multi-host run, see `hosts[]`."},
       {"(top level)", "clock_host", "string", "first host", "Host that runs the clock master."},
+      {"(top level)", "control", "mapping", "continuous",
+       "Continuous reference or sampled-data control, see `control`."},
+      {"(top level)", "hardware", "mapping", "see `hardware`",
+       "How every robot is driven in sampled mode; robots[].hardware overrides it."},
+      {"control", "mode", choice_list(kModeChoices, false), choice_name(kModeChoices, control.mode),
+       "continuous: plant and controller in one RK4 step (the reference); sampled: the agent "
+       "reads q_k every `time.step`, writes tau_k held over the period, and integrates its "
+       "observer and estimates from what it measured."},
+      {"control", "observer_substeps", "integer >= 1", std::to_string(control.observer_substeps),
+       "Sampled: RK4 steps of observer and estimates per control period."},
+      {"hardware", "backend", choice_list(kBackendChoices, false),
+       choice_name(kBackendChoices, hardware.backend),
+       "Sampled: analytic model or MuJoCo in the agent process, or a link to another process "
+       "that owns the arm (docs/hardware.md)."},
+      {"hardware", "address", "IPv4:port", "\"\"",
+       "Link: a running driver's address; empty = consensus-launch starts consensus-robot."},
+      {"hardware", "physics", "analytic | mujoco", choice_name(kBackendChoices, hardware.physics),
+       "Link: the physics consensus-robot runs."},
+      {"hardware", "physics_step", "number > 0", format_number(hardware.physics_step),
+       "Largest physics step [s]; each control period is split into whole steps."},
+      {"hardware", "torque_limit", "number or list > 0", "none",
+       "Link: consensus-robot clamps |tau_k| per joint to this."},
+      {"hardware", "encoder_resolution", "number >= 0", format_number(hardware.encoder_resolution),
+       "Link: quantisation step [rad] of the measured positions; 0 = none."},
+      {"hardware", "encoder_noise", "number >= 0", format_number(hardware.encoder_noise),
+       "Link: standard deviation [rad] of Gaussian noise on measured positions; 0 = none."},
+      {"hardware", "noise_seed", "integer >= 0", std::to_string(hardware.noise_seed),
+       "Link: seed of the encoder noise (same seed, same noise)."},
+      {"hardware", "watchdog_periods", "integer >= 1", std::to_string(hardware.watchdog_periods),
+       "Link: consensus-robot stops the arm (zero torque, fault) after this many periods "
+       "without a command when it runs on its own clock."},
+      {"hardware", "link_timeout", "number > 0", format_number(hardware.link_timeout),
+       "Link: wall time [s] after which the agent takes a silent robot for dead."},
       {"time", "step", "number > 0", "required",
        "Fixed RK4 step h [s]. SPEC 7: 1 ms; keep h below the stiffness limit (`consensus-check`)."},
       {"time", "horizon", "number > 0", "required",
@@ -133,6 +175,8 @@ const std::vector<SchemaField>& scenario_schema() {
       {"robots[]", "vhat0", "list (n)", "zeros", "Initial observed velocity."},
       {"robots[]", "ahat0", "list", "required",
        "Initial parameter estimate (n(n+1)/2 values, + n with gravity)."},
+      {"robots[]", "hardware", "mapping", "none",
+       "Per-robot overrides of `hardware` keys (`address` only here)."},
       {"robots[]", "controller", "mapping", "none",
        "Per-robot overrides of `controller` keys (not alpha)."},
       {"links[]", "mass", "number > 0", "required", "Link mass [kg]."},
@@ -448,9 +492,73 @@ ControllerGains parse_robot_gains(const Fields& f, const ControllerDefaults& def
   return gains;
 }
 
+void parse_control(const Fields& top, Scenario& s) {
+  if (!top.has("control")) return;
+  Fields c(top.ctx(), top["control"], "control", "control");
+  s.control.mode = parse_choice(c, "mode", kModeChoices, s.control.mode);
+  s.control.observer_substeps = int(c.integer("observer_substeps", s.control.observer_substeps));
+  if (s.control.observer_substeps < 1)
+    fail(c.ctx(), c["observer_substeps"], c.field("observer_substeps"), "must be >= 1");
+}
+
+/// `hardware` keys of one mapping over `hw` (the top-level defaults or a robot's overrides).
+void parse_hardware(const Fields& f, plant::HardwareSettings& hw, int dof, bool robot_level) {
+  const Context& ctx = f.ctx();
+  hw.backend = parse_choice(f, "backend", kBackendChoices, hw.backend);
+  if (f.has("address")) {
+    if (!robot_level)
+      fail(ctx, f["address"], f.field("address"), "an address belongs to one robot's hardware");
+    hw.address = f.text("address", "");
+    if (!plant::UdpAddress::parse_endpoint(hw.address))
+      fail(ctx, f["address"], f.field("address"),
+           "expected IPv4:port (for example 127.0.0.1:7001), got '" + hw.address + "'");
+  }
+  hw.physics = parse_choice(f, "physics", kBackendChoices, hw.physics);
+  if (hw.physics == plant::PlantBackend::Link)
+    fail(ctx, f["physics"], f.field("physics"), "must be 'analytic' or 'mujoco'");
+  hw.physics_step = f.number("physics_step", hw.physics_step);
+  f.positive("physics_step", hw.physics_step);
+  if (f.has("torque_limit") && dof > 0) {
+    hw.torque_limit = f.diagonal(f["torque_limit"], f.field("torque_limit"), dof, "one per joint");
+    for (Eigen::Index i = 0; i < dof; ++i)
+      if (!(hw.torque_limit[i] > 0.0))
+        fail(ctx, f["torque_limit"], f.field("torque_limit"),
+             "must be positive, got " + format_number(hw.torque_limit[i]));
+  }
+  hw.encoder_resolution = f.number("encoder_resolution", hw.encoder_resolution);
+  f.non_negative("encoder_resolution", hw.encoder_resolution);
+  hw.encoder_noise = f.number("encoder_noise", hw.encoder_noise);
+  f.non_negative("encoder_noise", hw.encoder_noise);
+  const std::int64_t seed = f.integer("noise_seed", std::int64_t(hw.noise_seed));
+  if (seed < 0) fail(ctx, f["noise_seed"], f.field("noise_seed"), "must be >= 0");
+  hw.noise_seed = std::uint64_t(seed);
+  hw.watchdog_periods = int(f.integer("watchdog_periods", hw.watchdog_periods));
+  if (hw.watchdog_periods < 1)
+    fail(ctx, f["watchdog_periods"], f.field("watchdog_periods"), "must be >= 1");
+  hw.link_timeout = f.number("link_timeout", hw.link_timeout);
+  f.positive("link_timeout", hw.link_timeout);
+}
+
+/// Cross-checks of one robot's effective hardware against the control mode.
+void check_hardware(const Fields& f, const RobotSpec& robot, const Scenario& s) {
+  const plant::HardwareSettings& hw = robot.hardware;
+  const YAML::Node where = f.has("hardware") ? f["hardware"] : f.node();
+  const std::string field = f.field("hardware");
+  if (s.control.mode == ControlMode::Continuous && hw.backend != plant::PlantBackend::Analytic)
+    fail(f.ctx(), where, field + ".backend",
+         std::string("backend '") + plant::backend_name(hw.backend) +
+             "' drives a robot by samples: it needs control.mode: sampled");
+  if (hw.backend != plant::PlantBackend::Link &&
+      (hw.torque_limit.size() > 0 || hw.encoder_resolution > 0.0 || hw.encoder_noise > 0.0 ||
+       !hw.address.empty()))
+    fail(f.ctx(), where, field,
+         "torque_limit, encoder_*, and address are the robot side's (consensus-robot): they "
+         "need backend: link");
+}
+
 /// The robots, in file order; returns each robot's fields for later cross-checks.
 std::vector<Fields> parse_robots(const Fields& top, const ControllerDefaults& defaults,
-                                 Scenario& s) {
+                                 const YAML::Node& hardware_defaults, Scenario& s) {
   const Context& ctx = top.ctx();
   const YAML::Node robots = top.required("robots");
   if (!robots.IsSequence() || robots.size() == 0)
@@ -488,6 +596,13 @@ std::vector<Fields> parse_robots(const Fields& top, const ControllerDefaults& de
         sized("ahat0", p,
               s.gravity != 0.0 ? "n(n+1)/2 + n parameters with gravity" : "n(n+1)/2 parameters");
     robot.gains = parse_robot_gains(f, defaults, n, p);
+    if (hardware_defaults)
+      parse_hardware(Fields(ctx, hardware_defaults, "hardware", "hardware"), robot.hardware, n,
+                     false);
+    if (f.has("hardware"))
+      parse_hardware(Fields(ctx, f["hardware"], f.field("hardware"), "hardware"), robot.hardware, n,
+                     true);
+    check_hardware(f, robot, s);
     s.robots.push_back(std::move(robot));
     robot_fields.push_back(f);
   }
@@ -657,8 +772,9 @@ Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& te
   parse_time(top, s);
   s.gravity = top.number("gravity", s.gravity);
   top.non_negative("gravity", s.gravity);
+  parse_control(top, s);
   const ControllerDefaults defaults = parse_controller(top);
-  const std::vector<Fields> robot_fields = parse_robots(top, defaults, s);
+  const std::vector<Fields> robot_fields = parse_robots(top, defaults, top["hardware"], s);
   parse_retraction(top, root, robot_fields, s);
   parse_graph(top, s);
   parse_output(top, s);
@@ -695,6 +811,8 @@ RobotSetup resolve_robot(const Scenario& scenario, int id) {
     setup.in_edges.push_back(InEdge{edge.from, edge.weight, edge.delay_steps});
   setup.step = scenario.step;
   setup.retraction = scenario.retraction;
+  setup.control = scenario.control;
+  setup.hardware = robot.hardware;
   return setup;
 }
 

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "consensus/agent.hpp"
+#include "consensus/robot_backends.hpp"
 #include "consensus/run_output.hpp"
 
 namespace consensus {
@@ -18,7 +19,10 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
   std::vector<std::vector<std::size_t>> receivers(count);  // out-neighbours of each robot
   const std::vector<RobotSetup> setups = resolve_robots(scenario);
   for (const RobotSetup& robot : setups) {
-    agents.push_back(std::make_unique<Agent>(robot));
+    if (robot.control.mode == ControlMode::Sampled)
+      agents.push_back(std::make_unique<Agent>(robot, make_simulated_robot(robot)));
+    else
+      agents.push_back(std::make_unique<Agent>(robot));
     writers.push_back(std::make_unique<RobotCsvWriter>(
         (std::filesystem::path(dir) / robot_csv_name(robot.id)).string(), robot));
   }
@@ -48,6 +52,8 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
     }
     for (std::size_t i = 0; i < count; ++i) writers[i]->write(agents[i]->record());
   } catch (const NumericalFailure& failure) {
+    outcome.failure = failure.what();
+  } catch (const RobotFailure& failure) {
     outcome.failure = failure.what();
   }
   for (std::size_t i = 0; i < count; ++i) {

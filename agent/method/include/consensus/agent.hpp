@@ -12,6 +12,7 @@
 #include "consensus/controller.hpp"
 #include "consensus/delay_queue.hpp"
 #include "consensus/plant/plant.hpp"
+#include "consensus/plant/robot_interface.hpp"
 #include "consensus/robot_setup.hpp"
 #include "consensus/safeguards.hpp"
 
@@ -19,6 +20,12 @@ namespace consensus {
 
 /// The state of one robot became non-finite: the run cannot go on.
 class NumericalFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// The robot behind a sampled-data agent failed a read or a write (silent, faulted, rejected).
+class RobotFailure : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
@@ -48,6 +55,17 @@ class Agent {
   explicit Agent(const RobotSetup& setup);
   /// The same robot driven through another continuous plant backend.
   Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant);
+  /// Sampled-data control of a robot behind the read/write cycle (docs/method.md, sampled
+  /// data): at t_k the measured q_k and the neighbour samples of SPEC 7.1's start stage give
+  /// tau_k, written once and held; observer and estimates are integrated over the period with
+  /// q_k, tau_k's inputs and the neighbour samples held. Configures and activates `robot` with
+  /// the period setup.step; throws RobotFailure if it refuses.
+  Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> robot);
+  ~Agent();
+  Agent(Agent&&) = default;
+  Agent& operator=(Agent&&) = default;
+
+  bool sampled() const { return robot_ != nullptr; }
 
   int id() const { return id_; }
   int dof() const { return dof_; }
@@ -77,6 +95,10 @@ class Agent {
   const ObserverController& controller() const { return controller_; }
 
  private:
+  const AgentRecord& sampled_step();
+  void controller_derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
+                             Eigen::VectorXd& dx);
+  void measure();
   void fill_inputs(Stage stage, NeighbourInputs& inputs) const;
   void derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs, Eigen::VectorXd& dx);
   void make_record(const ControllerOutput& at_tk);
@@ -89,7 +111,10 @@ class Agent {
   std::int64_t k_ = 0;
   std::vector<int> senders_;
   std::vector<DelayQueue> queues_;
-  std::unique_ptr<plant::ContinuousPlant> plant_;
+  std::unique_ptr<plant::ContinuousPlant> plant_;  ///< continuous mode
+  std::unique_ptr<plant::RobotInterface> robot_;   ///< sampled mode
+  int observer_substeps_ = 1;
+  plant::JointMeasurement measurement_;
   ObserverController controller_;
   Property1Set feasible_set_;
   RetractionSettings retraction_;

@@ -35,6 +35,7 @@ struct RobotSpec {
   std::vector<plant::LinkParameters> links;
   Eigen::VectorXd q0, v0, xhat0, vhat0, ahat0;
   ControllerGains gains;
+  plant::HardwareSettings hardware;  ///< the top-level `hardware` with this robot's overrides
   int dof() const { return int(links.size()); }
 };
 
@@ -67,6 +68,7 @@ struct Scenario {
   double horizon() const { return double(steps) * step; }
   double gravity = 0.0;  ///< [m/s^2] along -y; 0 = planar arms in a horizontal plane
   RetractionSettings retraction;
+  ControlSettings control;
   std::vector<RobotSpec> robots;  ///< in file order
   std::vector<EdgeSpec> edges;    ///< sorted by (to, from)
   OutputSpec output;

@@ -21,8 +21,8 @@ struct HardwareSettings {
   std::string address;
   /// Physics the robot side runs for a link robot: Analytic or Mujoco.
   PlantBackend physics = PlantBackend::Analytic;
-  double physics_step = 1e-3;  ///< largest physics step [s]; a period is split into whole steps
-  Eigen::VectorXd torque_limit;    ///< robot side clamps |tau_k| to this; empty = no limit
+  double physics_step = 1e-3;    ///< largest physics step [s]; a period is split into whole steps
+  Eigen::VectorXd torque_limit;  ///< robot side clamps |tau_k| to this; empty = no limit
   double encoder_resolution = 0.0;  ///< [rad] quantisation of measured positions; 0 = none
   double encoder_noise = 0.0;       ///< [rad] standard deviation of Gaussian noise; 0 = none
   std::uint64_t noise_seed = 1;     ///< seeds the noise (the same seed gives the same noise)

@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 
 namespace consensus::plant {
@@ -24,6 +25,8 @@ struct UdpAddress {
   /// Parses a dotted quad ("127.0.0.1"); throws std::invalid_argument otherwise.
   static UdpAddress parse(const std::string& ip, std::uint16_t port);
   static UdpAddress loopback(std::uint16_t port) { return {0x7F000001u, port}; }
+  /// Parses "a.b.c.d:port" with a port in 1..65535; nothing for anything else.
+  static std::optional<UdpAddress> parse_endpoint(const std::string& text);
   bool is_loopback() const { return (ip >> 24) == 127; }
   /// "a.b.c.d:port".
   std::string to_string() const;
