@@ -59,6 +59,8 @@ if(CONSENSUS_WITH_DDS)
     $<TARGET_FILE:consensus-clock> $<TARGET_FILE:consensus-agent> ${PROJECT_SOURCE_DIR})
   add_test(NAME distributed_paper
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_paper.sh ${consensus_distributed_args})
+  add_test(NAME distributed_sampled
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_sampled.sh ${consensus_distributed_args})
   add_test(NAME distributed_twelve
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_twelve.sh ${consensus_distributed_args})
   add_test(NAME distributed_kill
@@ -80,13 +82,14 @@ if(CONSENSUS_WITH_DDS)
   add_test(NAME distributed_multihost
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_multihost.sh ${consensus_distributed_args})
   set_tests_properties(distributed_paper PROPERTIES TIMEOUT 300)
+  set_tests_properties(distributed_sampled PROPERTIES TIMEOUT 300)
   set_tests_properties(distributed_twelve PROPERTIES TIMEOUT 200)
   set_tests_properties(distributed_kill PROPERTIES TIMEOUT 200)
   set_tests_properties(distributed_concurrent distributed_concurrent_same_domain
     PROPERTIES TIMEOUT 300)
   set_tests_properties(distributed_missing PROPERTIES TIMEOUT 120)
   set_tests_properties(distributed_multihost PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
-  set_tests_properties(distributed_paper distributed_twelve distributed_kill
+  set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
     distributed_multihost PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
 endif()
