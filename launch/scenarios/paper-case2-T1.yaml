@@ -1,5 +1,5 @@
 # Wang & Meng 2015, simulation case 2: strongly connected graph, delays T = 1 s
-# Numbers from ../shared/method/SPEC.md (sections 1, 2, 4, 5, 6): [P] from the paper, [C] chosen
+# Numbers from the method reconstruction, SPEC sections 1, 2, 4, 5, 6 (docs/method.md): [P] from the paper, [C] chosen
 # there where the paper's text is silent. Robots are uniform rods (lc = l/2, I = m l^2/12).
 name: paper-case2-T1
 description: "Wang & Meng 2015, simulation case 2: strongly connected graph, delays T = 1 s"

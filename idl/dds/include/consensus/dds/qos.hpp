@@ -49,7 +49,7 @@ Qos sample_stream(std::int32_t depth, Duration liveliness_lease = kDefaultLiveli
 /// Never loses a sample: a full reader history makes the writer block (up to `max_blocking`,
 /// then write throws Error kTimeout), which is the back pressure the agents need. Size the
 /// bound from the grant window plus the largest delay (in steps). Do not write from a listener
-/// callback with this profile (the notes record a deadlock): use the writer profile below.
+/// callback with this profile (the writer blocks on acks that the same receive thread must process: a deadlock): use the writer profile below.
 Qos sample_stream_lossless(std::int32_t max_samples_per_instance,
                            Duration liveliness_lease = kDefaultLivelinessLease,
                            Duration max_blocking = kDefaultMaxBlocking);
