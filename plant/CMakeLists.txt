@@ -10,6 +10,7 @@ add_library(consensus_plant
   src/mujoco_arm.cpp
   src/link_protocol.cpp
   src/udp_link.cpp
+  src/link_robot.cpp
 )
 target_include_directories(consensus_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen PRIVATE mujoco::mujoco)

@@ -88,6 +88,9 @@ inline constexpr std::uint16_t kActive = 1u << 8;
 namespace command_flags {
 /// Deactivate: the robot ignores tau and holds zero torque (a real arm engages its brakes).
 inline constexpr std::uint16_t kStop = 1u << 0;
+/// Query: report the current state, apply nothing (tau is ignored, the robot does not advance).
+/// The agent's activate() sends one with sequence 0 to learn the state of step 0.
+inline constexpr std::uint16_t kQuery = 1u << 1;
 }  // namespace command_flags
 
 /// The fault code of a State packet: the first fault since activation (latched), 0 if none.

@@ -1,0 +1,89 @@
+#pragma once
+// The agent's side of the "link" backend: a RobotInterface whose arm lives in another process
+// (consensus-robot, or a controller box behind a bridge), reached over loopback UDP with the
+// link protocol's lockstep cycle (docs/hardware-protocol-draft.md, "Cycle"):
+//
+//   activate():  Command seq 0 + kQuery  ->  State seq 0        (retransmitted every 100 ms)
+//   write(tau):  Command seq k (tau)     ->  State seq k + 1    (retransmitted every 100 ms)
+//   deactivate(): Command + kStop        (no answer awaited)
+//
+// The robot answers a duplicate of its last applied command by re-sending its last state
+// without advancing, so a retransmission is idempotent and the link is deterministic. A State
+// carrying a fault flag ends the cycle with Fault; no State within link_timeout wall seconds
+// gives Timeout naming the robot and its address. Rejected datagrams are counted and ignored.
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "consensus/plant/link_protocol.hpp"
+#include "consensus/plant/robot_interface.hpp"
+#include "consensus/plant/udp_link.hpp"
+
+namespace consensus::plant {
+
+class LinkRobot final : public RobotInterface {
+ public:
+  /// `robot_address` is the robot's 127.0.0.1:PORT; `link_timeout` [s] the wall time after
+  /// which a silent robot is taken for dead. Throws std::invalid_argument for dof outside
+  /// 1..kLinkMaxDof or a link_timeout that is not finite and positive. No socket yet.
+  LinkRobot(int robot_id, int dof, UdpAddress robot_address, double link_timeout);
+
+  int dof() const override { return dof_; }
+  const char* backend() const override { return "link"; }
+
+  /// Binds the agent's socket (127.0.0.1, an ephemeral port); Failed when binding fails,
+  /// Rejected for a bad period or while active.
+  RobotStatus configure(double period) override;
+  /// Queries the robot for its state of step 0 (Timeout when it does not answer).
+  RobotStatus activate() override;
+  /// Sends the stop command (zero torque; consensus-robot exits).
+  RobotStatus deactivate() override;
+
+  /// The newest accepted State; the latched Fault/Timeout once the cycle failed.
+  RobotStatus read(JointMeasurement& measurement) noexcept override;
+  /// Sends Command k with tau and waits for State k + 1.
+  RobotStatus write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexcept override;
+
+  /// The states this side received (rejections by reason, duplicates, ...).
+  const LinkCounters& counters() const { return tracker_.counters(); }
+  /// This run's session id (random, nonzero), carried by every command.
+  std::uint64_t session_id() const { return session_id_; }
+  const UdpAddress& robot_address() const { return robot_; }
+  /// The agent's bound address (valid after configure()).
+  UdpAddress local_address() const;
+  /// Commands sent, retransmissions included.
+  std::uint64_t commands_sent() const { return commands_sent_; }
+  std::uint64_t retransmissions() const { return retransmissions_; }
+
+ private:
+  enum class State { Unconfigured, Inactive, Active, Failed };
+
+  /// Sends command_[0, command_size_) and waits for a State with sequence >= min_sequence,
+  /// retransmitting every kRetransmit, up to link_timeout.
+  RobotStatus exchange(std::uint64_t min_sequence) noexcept;
+  RobotStatus fail(RobotStatusCode code, std::string message) noexcept;
+  std::string who() const;
+
+  int robot_id_;
+  int dof_;
+  UdpAddress robot_;
+  double link_timeout_;
+  std::uint64_t session_id_;
+  double period_ = 0.0;
+  State state_ = State::Unconfigured;
+  RobotStatus failure_;
+  std::unique_ptr<UdpEndpoint> endpoint_;
+  SequenceTracker tracker_{0};
+  LinkStatePacket latest_;     ///< newest accepted state
+  LinkStatePacket incoming_;   ///< decode target
+  LinkCommandPacket command_;  ///< encode source
+  std::array<std::uint8_t, kLinkMaxPacketSize> command_buffer_{};
+  std::size_t command_size_ = 0;
+  std::array<std::uint8_t, kLinkMaxPacketSize> receive_buffer_{};
+  std::uint64_t commands_sent_ = 0;
+  std::uint64_t retransmissions_ = 0;
+};
+
+}  // namespace consensus::plant

@@ -1,0 +1,202 @@
+#include "consensus/plant/link_robot.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <stdexcept>
+
+namespace consensus::plant {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+/// A lost command or state is retransmitted after this long (the robot's answer to a duplicate
+/// is idempotent).
+constexpr std::chrono::milliseconds kRetransmit{100};
+
+std::uint64_t random_session_id() {
+  std::random_device device;
+  std::uint64_t id = (std::uint64_t(device()) << 32) ^ std::uint64_t(device()) ^
+                     std::uint64_t(Clock::now().time_since_epoch().count());
+  return id == 0 ? 1 : id;
+}
+
+std::string seconds_text(double s) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", s);
+  return text;
+}
+
+}  // namespace
+
+LinkRobot::LinkRobot(int robot_id, int dof, UdpAddress robot_address, double link_timeout)
+    : robot_id_(robot_id),
+      dof_(dof),
+      robot_(robot_address),
+      link_timeout_(link_timeout),
+      session_id_(random_session_id()) {
+  if (dof < 1 || dof > kLinkMaxDof)
+    throw std::invalid_argument("LinkRobot: dof must be in 1.." + std::to_string(kLinkMaxDof) +
+                                ", got " + std::to_string(dof));
+  if (!(std::isfinite(link_timeout) && link_timeout > 0.0))
+    throw std::invalid_argument("LinkRobot: link_timeout must be finite and > 0, got " +
+                                std::to_string(link_timeout));
+  if (robot_id < 0) throw std::invalid_argument("LinkRobot: negative robot id");
+  latest_.q.setZero(dof);
+  latest_.v.setZero(dof);
+  incoming_.q.setZero(dof);
+  incoming_.v.setZero(dof);
+  command_.robot_id = std::uint32_t(robot_id);
+  command_.session_id = session_id_;
+  command_.tau.setZero(dof);
+}
+
+std::string LinkRobot::who() const {
+  return "robot " + std::to_string(robot_id_) + " (" + robot_.to_string() + ")";
+}
+
+UdpAddress LinkRobot::local_address() const {
+  return endpoint_ ? endpoint_->local() : UdpAddress{};
+}
+
+RobotStatus LinkRobot::fail(RobotStatusCode code, std::string message) noexcept {
+  failure_ = RobotStatus::failure(code, std::move(message));
+  state_ = State::Failed;
+  return failure_;
+}
+
+RobotStatus LinkRobot::configure(double period) {
+  if (state_ == State::Active)
+    return RobotStatus::failure(RobotStatusCode::Rejected,
+                                "link robot: configure() while active; deactivate() first");
+  if (!(std::isfinite(period) && period > 0.0))
+    return RobotStatus::failure(
+        RobotStatusCode::Rejected,
+        "link robot: the control period must be finite and > 0, got " + std::to_string(period));
+  try {
+    endpoint_ = std::make_unique<UdpEndpoint>(UdpAddress::loopback(0));
+  } catch (const std::exception& e) {
+    return RobotStatus::failure(
+        RobotStatusCode::Failed,
+        "link robot: cannot bind the agent's socket for " + who() + ": " + e.what());
+  }
+  period_ = period;
+  failure_ = RobotStatus::success();
+  state_ = State::Inactive;
+  return RobotStatus::success();
+}
+
+RobotStatus LinkRobot::activate() {
+  if (state_ == State::Unconfigured)
+    return RobotStatus::failure(RobotStatusCode::NotConfigured,
+                                "link robot: activate() before configure()");
+  if (state_ == State::Active) return RobotStatus::success();
+  tracker_.reset(0);
+  latest_.sequence = 0;
+  command_.sequence = 0;
+  command_.flags = command_flags::kQuery;
+  command_.tau.setZero();
+  command_size_ = encode_command(command_, command_buffer_.data(), command_buffer_.size());
+  state_ = State::Active;
+  return exchange(0);
+}
+
+RobotStatus LinkRobot::deactivate() {
+  if (state_ == State::Unconfigured || !endpoint_) return RobotStatus::success();
+  command_.sequence = latest_.sequence;
+  command_.flags = command_flags::kStop;
+  command_.tau.setZero();
+  command_size_ = encode_command(command_, command_buffer_.data(), command_buffer_.size());
+  const UdpResult sent = endpoint_->send_to(robot_, command_buffer_.data(), command_size_);
+  ++commands_sent_;
+  state_ = State::Inactive;
+  if (!sent.ok())
+    return RobotStatus::failure(
+        RobotStatusCode::Failed,
+        "link robot: cannot send the stop command to " + who() + ": " + sent.message());
+  return RobotStatus::success();
+}
+
+RobotStatus LinkRobot::read(JointMeasurement& measurement) noexcept {
+  if (state_ == State::Failed) return failure_;
+  if (state_ != State::Active)
+    return RobotStatus::failure(RobotStatusCode::NotConfigured,
+                                "link robot: read() while not active");
+  measurement.sequence = std::int64_t(latest_.sequence);
+  measurement.stamp = latest_.stamp;
+  measurement.q = latest_.q;
+  measurement.v = latest_.v;
+  return RobotStatus::success();
+}
+
+RobotStatus LinkRobot::write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexcept {
+  if (state_ == State::Failed) return failure_;
+  if (state_ != State::Active)
+    return RobotStatus::failure(RobotStatusCode::NotConfigured,
+                                "link robot: write() while not active");
+  if (tau.size() != dof_)
+    return RobotStatus::failure(RobotStatusCode::Rejected,
+                                "link robot: tau of size " + std::to_string(tau.size()) +
+                                    " for a " + std::to_string(dof_) + "-joint arm");
+  if (!tau.allFinite())
+    return RobotStatus::failure(RobotStatusCode::Rejected, "link robot: non-finite tau");
+  command_.sequence = latest_.sequence;
+  command_.flags = 0;
+  command_.tau = tau;
+  command_size_ = encode_command(command_, command_buffer_.data(), command_buffer_.size());
+  return exchange(latest_.sequence + 1);
+}
+
+RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
+  if (command_size_ == 0)
+    return fail(RobotStatusCode::Failed, "link robot: cannot encode the command for " + who());
+  const LinkExpectation expect{std::uint32_t(robot_id_), session_id_, dof_};
+  const auto start = Clock::now();
+  const auto deadline = start + std::chrono::duration_cast<Clock::duration>(
+                                    std::chrono::duration<double>(link_timeout_));
+  auto next_send = start;
+  bool first = true;
+  for (;;) {
+    auto now = Clock::now();
+    if (now >= next_send) {
+      const UdpResult sent = endpoint_->send_to(robot_, command_buffer_.data(), command_size_);
+      if (sent.status == UdpStatus::Error)
+        return fail(RobotStatusCode::Failed,
+                    "link robot: cannot send to " + who() + ": " + sent.message());
+      ++commands_sent_;
+      if (!first) ++retransmissions_;
+      first = false;
+      next_send = now + kRetransmit;
+    }
+    if (now >= deadline)
+      return fail(RobotStatusCode::Timeout,
+                  who() + " sent no state for " + seconds_text(link_timeout_) + " s");
+    const auto wait = std::min(next_send, deadline) - now;
+    const UdpResult got = endpoint_->receive(receive_buffer_.data(), receive_buffer_.size(), wait);
+    if (got.status == UdpStatus::Timeout) continue;
+    if (got.status == UdpStatus::Truncated) {
+      tracker_.reject(LinkDecodeResult::TooLong);
+      continue;
+    }
+    if (got.status == UdpStatus::Error)
+      return fail(RobotStatusCode::Failed,
+                  "link robot: receiving from " + who() + ": " + got.message());
+    const LinkDecodeResult decoded =
+        decode_state(receive_buffer_.data(), got.size, expect, incoming_);
+    if (decoded != LinkDecodeResult::Ok) {
+      tracker_.reject(decoded);
+      continue;
+    }
+    if (incoming_.sequence < min_sequence) {
+      tracker_.arrive(incoming_.sequence);  // an answer to a retransmission: duplicate or late
+      continue;
+    }
+    tracker_.arrive(incoming_.sequence);
+    std::swap(latest_, incoming_);
+    if (latest_.flags & state_flags::kAnyFault)
+      return fail(RobotStatusCode::Fault, who() + " stopped the arm: " + to_string(latest_.fault));
+    return RobotStatus::success();
+  }
+}
+
+}  // namespace consensus::plant
