@@ -1,0 +1,101 @@
+// consensus-robot SCENARIO --id I [--port P] [--port-file FILE] [--counters FILE] [--free-run]
+//
+// Stands in for one robot's controller box: owns the simulated arm of robot I (analytic or
+// MuJoCo physics per the scenario's hardware.physics) and serves it over the link protocol on
+// 127.0.0.1:P (docs/hardware-protocol-draft.md, "Cycle"). P = 0 binds an ephemeral port; the
+// bound port goes to --port-file (written to FILE.tmp, then renamed: a reader never sees half a
+// number). On exit the counters go to --counters as JSON.
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include "consensus/plant/hardware_settings.hpp"
+#include "consensus/plant/mujoco_arm.hpp"
+#include "consensus/plant/sampled_arm.hpp"
+#include "consensus/scenario.hpp"
+#include "robot_server.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+extern "C" void on_signal(int) { g_stop = 1; }
+
+/// Writes `text` to path.tmp and renames it to path. False on any failure.
+bool write_atomically(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    if (!out) return false;
+    out << text;
+    out.flush();
+    if (!out) return false;
+  }
+  return std::rename(tmp.c_str(), path.c_str()) == 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace consensus;
+  CLI::App app{
+      "consensus-robot: one simulated robot arm behind the link protocol (UDP, 127.0.0.1)"};
+  std::string scenario_path, port_file, counters_file;
+  int id = 0;
+  int port = 0;
+  bool free_run = false;
+  app.add_option("scenario", scenario_path, "scenario file (YAML)")->required();
+  app.add_option("--id", id, "the robot's id in the scenario")->required();
+  app.add_option("--port", port, "UDP port on 127.0.0.1 (0: an ephemeral one)")
+      ->check(CLI::Range(0, 65535));
+  app.add_option("--port-file", port_file, "write the bound port here (atomically)");
+  app.add_option("--counters", counters_file, "write the link counters here as JSON on exit");
+  app.add_flag("--free-run", free_run,
+               "advance every period on the robot's own clock instead of in lockstep");
+  CLI11_PARSE(app, argc, argv);
+
+  const std::string me = "robot " + std::to_string(id);
+  std::unique_ptr<plant::RobotServer> server;
+  try {
+    const Scenario scenario = load_scenario_file(scenario_path);
+    const RobotSetup setup = resolve_robot(scenario, id);
+    const plant::HardwareSettings& hw = setup.hardware;
+    const int substeps = plant::physics_substeps(setup.step, hw.physics_step);
+    std::unique_ptr<plant::RobotInterface> arm;
+    if (hw.physics == plant::PlantBackend::Mujoco)
+      arm = std::make_unique<plant::MujocoArm>(setup.links, setup.model.gravity(), setup.q0,
+                                               setup.v0, substeps);
+    else
+      arm = std::make_unique<plant::AnalyticSampledArm>(setup.model, setup.true_parameters,
+                                                        setup.q0, setup.v0, substeps);
+    plant::UdpEndpoint endpoint(plant::UdpAddress::loopback(std::uint16_t(port)));
+    server = std::make_unique<plant::RobotServer>(std::move(arm), id, setup.step, hw,
+                                                  std::move(endpoint));
+    std::fprintf(stderr, "%s: %s physics, %d substeps of %g s, listening on %s%s\n", me.c_str(),
+                 plant::backend_name(hw.physics), substeps, setup.step / substeps,
+                 server->local().to_string().c_str(), free_run ? " (free run)" : " (lockstep)");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: %s\n", me.c_str(), e.what());
+    return plant::kRobotExitFailed;
+  }
+  if (!port_file.empty() &&
+      !write_atomically(port_file, std::to_string(server->local().port) + "\n")) {
+    std::fprintf(stderr, "%s: cannot write the port file %s\n", me.c_str(), port_file.c_str());
+    return plant::kRobotExitFailed;
+  }
+
+  struct sigaction action {};
+  action.sa_handler = on_signal;
+  sigemptyset(&action.sa_mask);
+  action.sa_flags = 0;  // no SA_RESTART: a signal cuts a wait short
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+
+  const int code = server->run(free_run, &g_stop);
+  if (!counters_file.empty() && !write_atomically(counters_file, server->counters_json() + "\n"))
+    std::fprintf(stderr, "%s: cannot write the counters to %s\n", me.c_str(),
+                 counters_file.c_str());
+  return code;
+}

@@ -1,0 +1,104 @@
+#pragma once
+// consensus-robot's serving loop: one simulated arm behind the link protocol, standing in for a
+// robot's controller box (docs/hardware-protocol-draft.md, "Cycle").
+//
+// Lockstep (default): the arm advances only when Command seq k == its current step k arrives;
+// it answers State seq k + 1. A duplicate of the last applied command re-sends the last state
+// (idempotent retransmission); a query (kQuery) re-sends the current state; anything else is
+// counted and dropped. With no valid command for 2 * link_timeout wall seconds the robot stops
+// the arm and exits with a fault.
+//
+// Free run (--free-run): once the first valid command arrived, the arm advances every period
+// on the robot's own steady clock, applying the newest command's torque and sending a State
+// every period. After watchdog_periods periods without a new command it holds zero torque,
+// flags kFaultWatchdog in every following State and exits non-zero a few periods later.
+//
+// A Command with kStop: zero torque, exit 0.
+#include <array>
+#include <csignal>
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <string>
+
+#include "consensus/plant/hardware_settings.hpp"
+#include "consensus/plant/link_protocol.hpp"
+#include "consensus/plant/robot_interface.hpp"
+#include "consensus/plant/udp_link.hpp"
+
+namespace consensus::plant {
+
+/// Exit codes of RobotServer::run (and of consensus-robot).
+inline constexpr int kRobotExitStopped = 0;   ///< a stop command, or SIGINT/SIGTERM
+inline constexpr int kRobotExitFailed = 1;    ///< setup or a socket error
+inline constexpr int kRobotExitWatchdog = 3;  ///< the agent went silent: arm stopped
+
+class RobotServer {
+ public:
+  /// `arm` is not yet configured; `period` [s] the control period; `endpoint` the bound
+  /// socket. Throws std::invalid_argument for a null arm or bad period.
+  RobotServer(std::unique_ptr<RobotInterface> arm, int robot_id, double period,
+              HardwareSettings hardware, UdpEndpoint endpoint);
+
+  /// Serves until a stop command, the watchdog, an error, or *stop becoming nonzero (a signal
+  /// handler's flag; polled at least every 100 ms). Returns an exit code (kRobotExit*).
+  int run(bool free_run, const volatile std::sig_atomic_t* stop);
+
+  /// The counters as a JSON object text (received, accepted, rejected by reason, lost, late,
+  /// duplicated, clamps, ...).
+  std::string counters_json() const;
+  /// Why run() returned, in words.
+  const std::string& exit_message() const { return exit_message_; }
+  const UdpAddress& local() const { return endpoint_.local(); }
+
+ private:
+  enum class Incoming { Nothing, Step, Duplicate, Query, Stop };
+
+  /// Decodes one datagram and classifies it (counting every rejection).
+  Incoming classify(std::size_t size, const UdpAddress& from, bool free_run);
+  /// Clamps, applies the command's torque (or held_tau_) and advances one period.
+  void advance(const Eigen::VectorXd& tau);
+  /// Measures the arm (quantisation, noise) and encodes the State of the current step.
+  void encode_current_state();
+  void send_state();
+  void set_fault(std::uint16_t flag, LinkFaultCode code);
+  double gaussian();
+  void log(const std::string& text) const;
+
+  int run_lockstep(const volatile std::sig_atomic_t* stop);
+  int run_free(const volatile std::sig_atomic_t* stop);
+
+  std::unique_ptr<RobotInterface> arm_;
+  int robot_id_;
+  int dof_;
+  double period_;
+  HardwareSettings hardware_;
+  UdpEndpoint endpoint_;
+
+  bool has_session_ = false;
+  std::uint64_t session_id_ = 0;
+  UdpAddress peer_;
+  std::int64_t step_ = 0;
+  SequenceTracker tracker_{0};
+  std::uint16_t fault_flags_ = 0;
+  LinkFaultCode fault_ = LinkFaultCode::None;
+
+  Eigen::VectorXd held_tau_, clamped_;
+  JointMeasurement measurement_;
+  LinkCommandPacket command_;
+  LinkStatePacket state_;
+  std::array<std::uint8_t, kLinkMaxPacketSize> state_buffer_{};
+  std::size_t state_size_ = 0;
+  std::array<std::uint8_t, kLinkMaxPacketSize> receive_buffer_{};
+  std::mt19937_64 rng_;
+
+  std::uint64_t datagrams_ = 0;  ///< every datagram received
+  std::uint64_t queries_ = 0;    ///< valid kQuery commands (not sequenced)
+  std::uint64_t ahead_ = 0;      ///< lockstep: valid commands for a step not reached yet
+  std::uint64_t clamps_ = 0;     ///< joint torques clamped to torque_limit
+  std::uint64_t resent_ = 0;     ///< states re-sent for duplicates and queries
+  std::uint64_t states_sent_ = 0;
+  std::string exit_message_;
+};
+
+}  // namespace consensus::plant
