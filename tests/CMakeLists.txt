@@ -22,6 +22,9 @@ consensus_test(test_scenario)
 consensus_test(test_simulator)
 # The link backend's packets, sequence counters and loopback UDP endpoint (127.0.0.1 only).
 consensus_test(test_link_protocol)
+# LinkRobot against a spawned consensus-robot (lockstep bit-exactness, garbage, watchdog, timeouts).
+consensus_test(test_link_robot nlohmann_json::nlohmann_json)
+add_dependencies(test_link_robot consensus-robot)
 
 # docs/scenario.md is generated from the loader's schema table; fail when it drifts.
 add_test(NAME scenario_schema_doc
