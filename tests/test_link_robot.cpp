@@ -216,6 +216,8 @@ TEST(LinkRobot, LockstepMatchesTheInProcessArmBitForBitDespiteGarbage) {
   EXPECT_GE(c["duplicated"].get<int>(), 20);
   EXPECT_GE(c["ahead"].get<int>(), 10);
   EXPECT_EQ(c["clamps"].get<int>(), 0);
+  EXPECT_EQ(c["received"].get<int>(), c["accepted"].get<int>() + c["rejected"].get<int>() +
+                                          c["queries"].get<int>() + 1);  // + the stop command
   // The agent's side: nothing garbled reached it; duplicates of states may (answers to the
   // intruder's duplicates), but every cycle was accepted.
   EXPECT_EQ(link.counters().accepted, 1001u);
