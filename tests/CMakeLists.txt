@@ -64,6 +64,9 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_paper.sh ${consensus_distributed_args})
   add_test(NAME distributed_sampled
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_sampled.sh ${consensus_distributed_args})
+  add_test(NAME distributed_link
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_link.sh ${consensus_distributed_args})
+  set_tests_properties(distributed_link PROPERTIES TIMEOUT 300 RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_twelve
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_twelve.sh ${consensus_distributed_args})
   add_test(NAME distributed_kill

@@ -11,6 +11,8 @@ int main(int argc, char** argv) {
   app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
   app.add_option("--id", options.robot, "Robot id")->required();
   app.add_option("--out", options.out_dir, "Run folder to write robot_<id>.csv into")->required();
+  app.add_option("--robot-address", options.robot_address,
+                 "Link robots: IP:PORT of the robot side (default: the scenario's address)");
   consensus::runtime::add_connection_options(app, options.connection, options.window,
                                              options.timeouts);
   CLI11_PARSE(app, argc, argv);

@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "consensus/agent.hpp"
+#include "consensus/plant/link_robot.hpp"
 #include "consensus/robot_backends.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/runtime.hpp"
@@ -32,10 +33,20 @@ using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 namespace wire = dds::wire;
 
-/// The robot's Agent: continuous, or sampled-data through its backend.
-Agent make_agent(const RobotSetup& robot) {
+/// The robot's Agent: continuous, or sampled-data through its backend (a link robot is the
+/// robot side at `address`, or at the scenario's hardware.address).
+Agent make_agent(const RobotSetup& robot, const std::string& address) {
   if (robot.control.mode == ControlMode::Continuous) return Agent(robot);
-  return Agent(robot, make_simulated_robot(robot));
+  if (robot.hardware.backend != plant::PlantBackend::Link)
+    return Agent(robot, make_simulated_robot(robot));
+  const std::string where = address.empty() ? robot.hardware.address : address;
+  const std::optional<plant::UdpAddress> peer = plant::UdpAddress::parse_endpoint(where);
+  if (!peer)
+    throw std::invalid_argument("robot " + std::to_string(robot.id) +
+                                " has backend link but no robot address (IP:PORT), got '" + where +
+                                "'");
+  return Agent(robot, std::make_unique<plant::LinkRobot>(robot.id, robot.dof(), *peer,
+                                                         robot.hardware.link_timeout));
 }
 
 /// Why the loop ended early.
@@ -50,7 +61,7 @@ class AgentProcess {
       : options_(options),
         scenario_(scenario),
         robot_(resolve_robot(scenario, options.robot)),
-        agent_(make_agent(robot_)),
+        agent_(make_agent(robot_, options.robot_address)),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
         sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),

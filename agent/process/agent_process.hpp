@@ -15,6 +15,9 @@ struct AgentOptions {
   Connection connection;
   std::int64_t window = 0;
   Timeouts timeouts;
+  /// Link robots: "IP:PORT" of the robot side (the launcher's consensus-robot); "" = the
+  /// scenario's hardware.address.
+  std::string robot_address;
 };
 int run_agent(const AgentOptions& options);
 

@@ -15,10 +15,13 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <random>
+#include <thread>
 
 #include "consensus/dds/config.hpp"
+#include "consensus/plant/hardware_settings.hpp"
 #include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/process.hpp"
@@ -101,6 +104,33 @@ std::string describe_exit(const Child& child) {
            std::to_string(WTERMSIG(child.status));
   return child.name + " (pid " + std::to_string(child.pid) + ") exited with status " +
          std::to_string(WEXITSTATUS(child.status));
+}
+
+/// Longest wait for a consensus-robot to report its port.
+constexpr auto kRobotBoxStartTimeout = 10s;
+
+/// The port a consensus-robot wrote (atomically, by rename) into `file`. Throws if the robot
+/// exits first or does not report within `timeout`.
+std::string await_port_file(const fs::path& file, Child& robot, std::chrono::milliseconds timeout) {
+  const auto deadline = Clock::now() + timeout;
+  while (Clock::now() < deadline) {
+    std::ifstream in(file);
+    std::string port;
+    if (in >> port) {
+      fs::remove(file);
+      return port;
+    }
+    int status = 0;
+    if (waitpid(robot.pid, &status, WNOHANG) == robot.pid) {
+      robot.running = false;
+      robot.status = status;
+      throw std::runtime_error(describe_exit(robot) + " before it reported its port");
+    }
+    std::this_thread::sleep_for(5ms);
+  }
+  throw std::runtime_error(
+      robot.name + " reported no port within " +
+      seconds_text(std::chrono::duration_cast<std::chrono::milliseconds>(timeout)));
 }
 
 bool failed(const Child& child) {
@@ -234,9 +264,44 @@ int run_launch(const LaunchOptions& options) {
       children.push_back(Child{name, spawn(argv), true, 0});
     };
     if (runs_clock) launch("clock", {find_program("consensus-clock"), options.scenario_file});
-    for (int id : robots)
-      launch("robot " + std::to_string(id), {find_program("consensus-agent"), options.scenario_file,
-                                             "--id", std::to_string(id), "--out", dir});
+    // Link robots without an address get a consensus-robot each, started first: its port is
+    // what the agent needs.
+    std::map<int, std::string> robot_address;
+    for (int id : robots) {
+      const RobotSpec& robot = scenario.robots[std::size_t(scenario.robot_index(id))];
+      if (scenario.control.mode != ControlMode::Sampled ||
+          robot.hardware.backend != plant::PlantBackend::Link || !robot.hardware.address.empty())
+        continue;
+      const fs::path port_file = fs::path(dir) / ("robot_" + std::to_string(id) + ".port");
+      const std::string name = "consensus-robot " + std::to_string(id);
+      children.push_back(
+          Child{name,
+                spawn({find_program("consensus-robot"), options.scenario_file, "--id",
+                       std::to_string(id), "--port-file", port_file.string(), "--counters",
+                       (fs::path(dir) / robot_link_name(id)).string()}),
+                true, 0});
+      try {
+        robot_address[id] =
+            "127.0.0.1:" + await_port_file(port_file, children.back(), kRobotBoxStartTimeout);
+      } catch (...) {
+        for (const Child& child : children)
+          if (child.running) kill(child.pid, SIGTERM);  // nothing may outlive a failed start
+        throw;
+      }
+    }
+    for (int id : robots) {
+      std::vector<std::string> argv = {find_program("consensus-agent"),
+                                       options.scenario_file,
+                                       "--id",
+                                       std::to_string(id),
+                                       "--out",
+                                       dir};
+      if (robot_address.count(id)) {
+        argv.push_back("--robot-address");
+        argv.push_back(robot_address[id]);
+      }
+      launch("robot " + std::to_string(id), argv);
+    }
     std::cout << "launch: run " << run_tag(run_id) << ": " << (runs_clock ? "clock + " : "")
               << robots.size() << " robot process(es)" << (multi_host ? " on " + options.host : "")
               << ", window " << window << " steps, run folder " << out << std::endl;

@@ -22,6 +22,10 @@ namespace fs = std::filesystem;
 namespace consensus {
 
 std::string robot_csv_name(int robot_id) { return "robot_" + std::to_string(robot_id) + ".csv"; }
+std::string robot_link_name(int robot_id) {
+  return "robot_" + std::to_string(robot_id) + "_link.json";
+}
+
 std::string robot_metrics_name(int robot_id) {
   return "robot_" + std::to_string(robot_id) + ".json";
 }

@@ -16,6 +16,8 @@ namespace consensus {
 /// "robot_<id>.csv" and "robot_<id>.json".
 std::string robot_csv_name(int robot_id);
 std::string robot_metrics_name(int robot_id);
+/// "robot_<id>_link.json": a link robot's packet counters, written by its consensus-robot.
+std::string robot_link_name(int robot_id);
 
 /// Header of a robot CSV: t, q1..qn, qdot1..qdotn, vhat1..vhatn, tau1..taun, ahat1..ahatp.
 std::string robot_csv_header(int dof, int num_parameters);

@@ -1,0 +1,52 @@
+#!/bin/bash
+# Link robots: 1 clock + 6 agents + 6 consensus-robot processes (the stand-ins for the arms'
+# controller boxes, on 127.0.0.1) reproduce the in-process sampled analytic run byte for byte,
+# because lockstep makes the link deterministic; and a consensus-robot killed mid-run stops the
+# run with its name.
+# Usage: test_distributed_link.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
+source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
+
+started=$(now_ms)
+sampled() {  # sampled SOURCE DEST BACKEND
+  sed -e "s/^gravity: \([0-9.]*\).*/gravity: \1\ncontrol: {mode: sampled}\nhardware: {backend: $3}/" \
+    "$1" >"$2"
+  grep -q "backend: $3" "$2" || fail "could not make $2 sampled"
+}
+
+shorten "$scenarios/paper-case2-T0.02.yaml" "$work/short.yaml" 2.0 "[1, 2]"
+sampled "$work/short.yaml" "$work/analytic.yaml" analytic
+sampled "$work/short.yaml" "$work/link.yaml" link
+reference "$work/analytic.yaml" "$work/analytic.ref"
+t0=$(now_ms)
+distributed "$work/link.yaml" "$work/link"
+grep -q "clock + 6 robot process(es)" "$work/link.log" || fail "not 1 clock + 6 agents: $(head -n 3 "$work/link.log")"
+same_csvs "$work/analytic.ref" "$work/link" "link robots, analytic physics, no noise ($(elapsed "$t0") s)"
+for id in 1 2 3 4 5 6; do
+  counters=$work/link/robot_${id}_link.json
+  [[ -s $counters ]] || fail "consensus-robot $id wrote no counters"
+  grep -q '"accepted": *2000' "$counters" || fail "robot $id: not 2000 commands accepted: $(cat "$counters")"
+done
+echo "  every consensus-robot accepted 2000 commands and wrote its counters"
+
+# Kill one robot side mid-run: the launcher names it, the run fails, nothing is left running.
+sampled "$scenarios/paper-case2-T0.02.yaml" "$work/long.yaml" link
+status=0
+timeout --kill-after=5 120 "$launch" "$work/long.yaml" --out "$work/killed" >"$work/killed.log" 2>&1 &
+launcher=$!
+victim=""
+for _ in $(seq 1 400); do
+  victim=$(pgrep -f -- "consensus-robot $work/long.yaml --id 3 " || true)
+  [[ -n $victim ]] && grep -q "launch: run" "$work/killed.log" && break
+  sleep 0.025
+done
+[[ -n $victim ]] || fail "consensus-robot 3 never started: $(tail -n 5 "$work/killed.log")"
+sleep 0.2
+kill -9 "$victim"
+wait "$launcher" || status=$?
+((status != 0)) || fail "the run succeeded although consensus-robot 3 was killed"
+grep -q "run failed: consensus-robot 3 (pid $victim) was killed by signal 9" "$work/killed.log" ||
+  fail "the launcher did not name the killed robot: $(tail -n 8 "$work/killed.log")"
+echo "  killed consensus-robot 3: $(grep 'run failed' "$work/killed.log")"
+left=$(pgrep -af -- "$work/long.yaml" || true)
+[[ -z $left ]] || fail "processes left running: $left"
+echo "PASS: test_distributed_link ($(elapsed "$started") s)"
