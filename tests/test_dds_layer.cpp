@@ -16,6 +16,7 @@
 #include <mutex>
 #include <optional>
 #include <regex>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -697,11 +698,11 @@ TEST(DdsLayer, MoveTransfersOwnership) {
 // ---------------------------------------------------------------------------------------------
 // Project rule: only idl/dds/src includes dds.h.
 
-TEST(DdsLayer, OnlyTheDdsLayerIncludesDdsH) {
+// Source files of the project outside `allowed` with a line matching `pattern`.
+std::vector<std::string> sources_matching(const std::regex& pattern,
+                                          const std::filesystem::path& allowed) {
   namespace fs = std::filesystem;
   const fs::path root = CONSENSUS_SOURCE_DIR;
-  const fs::path allowed = root / "idl" / "dds" / "src";
-  const std::regex include_dds(R"(^\s*#\s*include\s*[<"]dds/dds\.h[>"])");
   std::vector<std::string> offenders;
   for (const char* top : {"agent", "plant", "tools", "launch", "tests", "bench", "idl"}) {
     const fs::path dir = root / top;
@@ -710,17 +711,106 @@ TEST(DdsLayer, OnlyTheDdsLayerIncludesDdsH) {
       if (!entry.is_regular_file()) continue;
       const std::string ext = entry.path().extension().string();
       if (ext != ".hpp" && ext != ".cpp" && ext != ".h" && ext != ".c" && ext != ".cc") continue;
-      const auto rel = entry.path().lexically_relative(allowed);
-      if (!rel.empty() && rel.native().rfind("..", 0) != 0) continue;  // inside idl/dds/src
+      const auto rel = entry.path().lexically_relative(root / allowed);
+      if (!rel.empty() && rel.native().rfind("..", 0) != 0) continue;  // inside `allowed`
       std::ifstream in(entry.path());
       for (std::string line; std::getline(in, line);) {
-        if (std::regex_search(line, include_dds)) offenders.push_back(entry.path().string());
+        if (std::regex_search(line, pattern)) {
+          offenders.push_back(entry.path().string());
+          break;
+        }
       }
     }
   }
+  return offenders;
+}
+
+std::string listed(const std::vector<std::string>& files) {
   std::string list;
-  for (const auto& f : offenders) list += "\n  " + f;
-  EXPECT_TRUE(offenders.empty()) << "dds.h included outside idl/dds/src:" << list;
+  for (const auto& f : files) list += "\n  " + f;
+  return list;
+}
+
+TEST(DdsLayer, OnlyTheDdsLayerIncludesDdsH) {
+  const std::regex include_dds(R"(^\s*#\s*include\s*[<"]dds/dds\.h[>"])");
+  const auto offenders =
+      sources_matching(include_dds, std::filesystem::path("idl") / "dds" / "src");
+  EXPECT_TRUE(offenders.empty()) << "dds.h included outside idl/dds/src:" << listed(offenders);
+}
+
+// The generated C structs' sequences are read and written only by the layer (wire.hpp): the
+// rest of the project decodes through wire::for_each_sample and wire::progress_q.
+TEST(DdsLayer, OnlyTheDdsLayerTouchesSequenceFields) {
+  const std::regex c_sequence(R"([.]_(buffer|length)\b)");
+  const auto offenders = sources_matching(c_sequence, std::filesystem::path("idl") / "dds");
+  EXPECT_TRUE(offenders.empty()) << "C sequence fields used outside idl/dds:" << listed(offenders);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Decoding a sample message
+
+TEST(Wire, ForEachSampleYieldsEverySampleInOrder) {
+  const std::vector<double> q{1, 2, 3, 4, 5, 6}, vhat{-1, -2, -3, -4, -5, -6},
+      qdot_r{10, 20, 30, 40, 50, 60};
+  const wire::AgentSample m =
+      wire::make_agent_sample(42, 7, 100, 0.1, q.data(), vhat.data(), qdot_r.data(), 2, 3);
+  std::vector<std::int64_t> steps;
+  std::vector<double> seen_q, seen_vhat, seen_qdot_r;
+  wire::for_each_sample(m, 2, [&](const wire::SampleView& s) {
+    steps.push_back(s.step);
+    seen_q.insert(seen_q.end(), s.q, s.q + 2);
+    seen_vhat.insert(seen_vhat.end(), s.vhat, s.vhat + 2);
+    seen_qdot_r.insert(seen_qdot_r.end(), s.qdot_r, s.qdot_r + 2);
+  });
+  EXPECT_EQ(steps, (std::vector<std::int64_t>{100, 101, 102}));
+  EXPECT_EQ(seen_q, q);
+  EXPECT_EQ(seen_vhat, vhat);
+  EXPECT_EQ(seen_qdot_r, qdot_r);
+}
+
+TEST(Wire, ForEachSampleRejectsWrongLengthsByName) {
+  const std::vector<double> six(6, 1.0), five(5, 1.0);
+  auto expect_rejected = [](const wire::AgentSample& m, std::size_t dof, const std::string& what) {
+    int calls = 0;
+    try {
+      wire::for_each_sample(m, dof, [&](const wire::SampleView&) { ++calls; });
+      ADD_FAILURE() << "accepted a message that should name " << what;
+    } catch (const std::invalid_argument& e) {
+      const std::string message = e.what();
+      EXPECT_NE(message.find("malformed sample message from robot 7 at step 100"),
+                std::string::npos)
+          << message;
+      EXPECT_NE(message.find(what), std::string::npos) << message;
+    }
+    EXPECT_EQ(calls, 0) << "no sample of a malformed message may be delivered";
+  };
+  auto message = [&](const std::vector<double>& q, const std::vector<double>& vhat,
+                     const std::vector<double>& qdot_r, std::int32_t count) {
+    wire::AgentSample m =
+        wire::make_agent_sample(42, 7, 100, 0.1, q.data(), vhat.data(), qdot_r.data(), 2, count);
+    m.q = wire::borrow(q);
+    m.vhat = wire::borrow(vhat);
+    m.qdot_r = wire::borrow(qdot_r);
+    return m;
+  };
+  expect_rejected(message(five, six, six, 3), 2, "q holds 5 values, not count 3 x dof 2 = 6");
+  expect_rejected(message(six, five, six, 3), 2, "vhat holds 5 values");
+  expect_rejected(message(six, six, five, 3), 2, "qdot_r holds 5 values");
+  expect_rejected(message(six, six, six, 2), 2, "q holds 6 values, not count 2 x dof 2 = 4");
+  expect_rejected(message(six, six, six, 3), 3, "dof 3 = 9");
+  expect_rejected(message(six, six, six, 0), 2, "count 0");
+  expect_rejected(message(six, six, six, -1), 2, "count -1");
+  EXPECT_NO_THROW(wire::check_agent_sample(message(six, six, six, 3), 2));
+  EXPECT_NO_THROW(wire::check_agent_sample(message(six, six, six, 1), 6));
+}
+
+TEST(Wire, ProgressQCopiesThePositions) {
+  const std::vector<double> q{0.5, -0.25};
+  wire::Progress p{};
+  p.q = wire::borrow(q);
+  EXPECT_EQ(wire::progress_q(p), q);
+  p.q = wire::borrow(nullptr, 0);
+  EXPECT_TRUE(wire::progress_q(p).empty());
 }
 
 }  // namespace

@@ -228,19 +228,20 @@ class AgentProcess {
         throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) + " speaks protocol " +
                                     std::to_string(m.protocol_version) + ", this agent " +
                                     std::to_string(wire::kProtocolVersion)};
-      const std::uint32_t dof = std::uint32_t(agent_.dof());
-      if (m.count < 1 || m.q._length != std::uint32_t(m.count) * dof ||
-          m.vhat._length != std::uint32_t(m.count) * dof)
-        throw Stopped{kFailure, who() + ": malformed sample message from robot " +
-                                    std::to_string(m.robot) + " at step " + std::to_string(m.step)};
-      for (std::int32_t i = 0; i < m.count; ++i) {
-        incoming_.robot = m.robot;
-        incoming_.step = m.step + i;
-        incoming_.t = double(incoming_.step) * scenario_.step;
-        incoming_.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer + i * dof, dof);
-        incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer + i * dof, dof);
-        agent_.receive(incoming_);
+      const std::size_t dof = std::size_t(agent_.dof());
+      try {
+        wire::check_agent_sample(m, dof);
+      } catch (const std::invalid_argument& e) {
+        throw Stopped{kFailure, who() + ": " + e.what()};
       }
+      wire::for_each_sample(m, dof, [&](const wire::SampleView& sample) {
+        incoming_.robot = m.robot;
+        incoming_.step = sample.step;
+        incoming_.t = double(incoming_.step) * scenario_.step;
+        incoming_.q = Eigen::Map<const Eigen::VectorXd>(sample.q, Eigen::Index(dof));
+        incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(sample.vhat, Eigen::Index(dof));
+        agent_.receive(incoming_);
+      });
     });
   }
 

@@ -187,7 +187,7 @@ class ClockMaster {
       state.completed = std::max(state.completed, std::int64_t(p.completed_step));
       state.status = p.status;
       state.last_heard = Clock::now();
-      state.q.assign(p.q._buffer, p.q._buffer + p.q._length);
+      state.q = wire::progress_q(p);
       if (p.status == wire::kProgressFailed || p.status == wire::kProgressRefused)
         throw RunEnd{wire::kStopFailure, "robot " + std::to_string(p.robot) +
                                              " failed: " + (p.message ? p.message : "")};

@@ -57,6 +57,9 @@ inline std::vector<double> to_vector(const dds_sequence_double& s) {
   return std::vector<double>(s._buffer, s._buffer + s._length);
 }
 
+/// The joint positions a Progress report carries (for the clock's spread monitor).
+inline std::vector<double> progress_q(const Progress& p) { return to_vector(p.q); }
+
 /// An AgentSample of protocol kProtocolVersion holding `count` consecutive samples from `step`
 /// on; its three sequences borrow `count * dof` doubles each.
 inline AgentSample make_agent_sample(std::uint64_t run_id, std::int32_t robot, std::int64_t step,
@@ -74,6 +77,30 @@ inline AgentSample make_agent_sample(std::uint64_t run_id, std::int32_t robot, s
   s.vhat = borrow(vhat, dof * std::size_t(count));
   s.qdot_r = borrow(qdot_r, dof * std::size_t(count));
   return s;
+}
+
+/// One sample of a decoded AgentSample: `dof` values each, borrowed from the message (valid
+/// as long as it is, i.e. inside the reader's take callback).
+struct SampleView {
+  std::int64_t step;
+  const double* q;
+  const double* vhat;
+  const double* qdot_r;
+};
+
+/// Throws std::invalid_argument, naming the sender, step and field, unless `m` carries
+/// count >= 1 samples with `dof` values each in q, vhat and qdot_r.
+void check_agent_sample(const AgentSample& m, std::size_t dof);
+
+/// Checks `m` (check_agent_sample), then calls each(SampleView) for its samples in step order.
+/// Code outside this layer decodes samples only through this, never from the C sequences.
+template <class Each>
+void for_each_sample(const AgentSample& m, std::size_t dof, Each&& each) {
+  check_agent_sample(m, dof);
+  for (std::int32_t i = 0; i < m.count; ++i) {
+    const std::size_t at = std::size_t(i) * dof;
+    each(SampleView{m.step + i, m.q._buffer + at, m.vhat._buffer + at, m.qdot_r._buffer + at});
+  }
 }
 
 }  // namespace wire
