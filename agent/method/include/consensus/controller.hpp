@@ -46,7 +46,6 @@ struct NeighbourInputs {
   int count() const { return int(weights.size()); }
 };
 
-/// The controller's own continuous state: observer (xhat, vhat) and parameter estimate ahat.
 /// Everything the controller returns for one evaluation.
 struct ControllerOutput {
   explicit ControllerOutput(const plant::PlanarArmModel& model);
