@@ -353,11 +353,6 @@ TEST(DdsLayer, KeepAllWithBackPressureDelivers1000InOrder) {
   expect_stream_lossless_in_order(cdds::qos::sample_stream_lossless(16), true);
 }
 
-TEST(DdsLayer, DeepKeepLastDelivers1000InOrder) {
-  // Everything is written before the reader takes anything: the history must hold it all.
-  expect_stream_lossless_in_order(cdds::qos::sample_stream(1000), false);
-}
-
 // What the agents do: a listener on b takes each sample in Cyclone's receive thread and relays
 // it at once on a writer of the listener profile, from inside the callback, back to a. 1000
 // such relays (each waiting for the previous one) must neither lose nor block anything, and
@@ -472,7 +467,7 @@ TEST(DdsLayer, ListenerWriterProfileFailsAtOnceInsteadOfBlocking) {
 
 TEST(DdsLayer, KeySeparatesRobots) {
   const std::string xml = loopback_xml(unique_tag());
-  const cdds::Qos qos = cdds::qos::sample_stream(1);  // depth 1 *per robot*
+  const cdds::Qos qos = cdds::qos::control();  // KEEP_LAST(1) *per robot*
   SampleLink link(xml, qos);
   Node& b = link.b;
   auto& w = link.w;
@@ -688,7 +683,7 @@ TEST(DdsLayer, MoveTransfersOwnership) {
   s.reason = wire::kStopHorizon;
   s.reason_text = wire::borrow(text);
   EXPECT_NO_THROW(w2.write(s));
-  cdds::Qos q1 = cdds::qos::sample_stream(4);
+  cdds::Qos q1 = cdds::qos::sample_stream_lossless(4);
   cdds::Qos q2 = q1;  // deep copy
   cdds::Qos q3 = std::move(q1);
   EXPECT_NE(q2.get(), q3.get());

@@ -188,7 +188,7 @@ class ClockMaster {
       state.status = p.status;
       state.last_heard = Clock::now();
       state.q = wire::progress_q(p);
-      if (p.status == wire::kProgressFailed || p.status == wire::kProgressRefused)
+      if (p.status == wire::kProgressFailed)
         throw RunEnd{wire::kStopFailure, "robot " + std::to_string(p.robot) +
                                              " failed: " + (p.message ? p.message : "")};
     });

@@ -55,19 +55,6 @@ Qos base(Duration liveliness_lease, Duration max_blocking) {
 
 }  // namespace
 
-Qos sample_stream(std::int32_t depth, Duration liveliness_lease) {
-  require_positive(depth, "depth");
-  Qos q = base(liveliness_lease, kDefaultMaxBlocking);
-  // KEEP_LAST(depth) per robot on both sides: bounded memory, writes never block, but a
-  // reader that falls more than `depth` samples behind loses the oldest ones.
-  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, depth);
-  // VOLATILE: old grid samples are worthless to a late joiner, and transient-local would
-  // make the writer retain history for it. Consequence: a writer must have matched its
-  // readers before the first write (the Hello/Ready handshake ensures it).
-  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
-  return q;
-}
-
 Qos sample_stream_lossless(std::int32_t max_samples_per_instance, Duration liveliness_lease,
                            Duration max_blocking) {
   require_positive(max_samples_per_instance, "max samples per instance");
@@ -79,8 +66,10 @@ Qos sample_stream_lossless(std::int32_t max_samples_per_instance, Duration livel
   dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
   dds_qset_resource_limits(q.get(), DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED,
                            max_samples_per_instance);
-  // VOLATILE for the same reason as sample_stream; with KEEP_ALL, transient-local would in
-  // addition keep every sample ever written for late joiners (unbounded, or blocking).
+  // VOLATILE: old grid samples are worthless to a late joiner. Consequence: a writer must have
+  // matched its readers before the first write (the Hello/Ready handshake ensures it). With
+  // KEEP_ALL, transient-local would also keep every sample ever written for late joiners
+  // (unbounded, or blocking).
   dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
   return q;
 }

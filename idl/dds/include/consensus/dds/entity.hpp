@@ -12,24 +12,6 @@ namespace consensus::dds {
 /// A Cyclone entity handle (dds_entity_t). Valid handles are > 0.
 using Handle = std::int32_t;
 
-/// Status bits (DDS_*_STATUS) for Entity::set_status_mask, i.e. which status changes make an
-/// entity trigger the waitsets it is attached to.
-namespace status {
-inline constexpr std::uint32_t kInconsistentTopic = 1u << 0;
-inline constexpr std::uint32_t kOfferedDeadlineMissed = 1u << 1;
-inline constexpr std::uint32_t kRequestedDeadlineMissed = 1u << 2;
-inline constexpr std::uint32_t kOfferedIncompatibleQos = 1u << 3;
-inline constexpr std::uint32_t kRequestedIncompatibleQos = 1u << 4;
-inline constexpr std::uint32_t kSampleLost = 1u << 5;
-inline constexpr std::uint32_t kSampleRejected = 1u << 6;
-inline constexpr std::uint32_t kDataOnReaders = 1u << 7;
-inline constexpr std::uint32_t kDataAvailable = 1u << 8;
-inline constexpr std::uint32_t kLivelinessLost = 1u << 9;
-inline constexpr std::uint32_t kLivelinessChanged = 1u << 10;
-inline constexpr std::uint32_t kPublicationMatched = 1u << 11;
-inline constexpr std::uint32_t kSubscriptionMatched = 1u << 12;
-}  // namespace status
-
 /// Owns one Cyclone entity and deletes it (with all its children) on destruction. Move-only.
 /// Deleting a parent (domain, participant, reader) also deletes its children in Cyclone; the
 /// child's later dds_delete then fails harmlessly, so any destruction order is safe.
@@ -47,8 +29,6 @@ class Entity {
   explicit operator bool() const noexcept { return handle_ > 0; }
   /// Deletes the entity now (errors ignored, as in the destructor).
   void reset() noexcept;
-  /// Sets which status changes (status::k*) trigger waitsets this entity is attached to.
-  void set_status_mask(std::uint32_t mask);
 
  private:
   Handle handle_ = 0;

@@ -37,13 +37,8 @@ inline constexpr Duration kDefaultLivelinessLease = std::chrono::milliseconds(50
 /// How long a reliable write may block on a full history before it fails with kTimeout.
 inline constexpr Duration kDefaultMaxBlocking = std::chrono::seconds(1);
 
-// Both sample profiles are VOLATILE: a sample reaches only readers its writer has already
+// The sample profiles are VOLATILE: a sample reaches only readers its writer has already
 // matched, so check wait_for_publication_matched (the Ready handshake) before the first write.
-
-/// Grid samples, reliable KEEP_LAST(depth) per robot, volatile. Only the last `depth` samples
-/// per robot are guaranteed (older unread ones are overwritten): use it where losing old
-/// samples is acceptable (monitors), not for agents that need every step.
-Qos sample_stream(std::int32_t depth, Duration liveliness_lease = kDefaultLivelinessLease);
 
 /// Grid samples, reliable KEEP_ALL, bounded to `max_samples_per_instance` per robot, volatile.
 /// Never loses a sample: a full reader history makes the writer block (up to `max_blocking`,

@@ -19,12 +19,10 @@ using Progress = consensus_wire_Progress;
 using Stop = consensus_wire_Stop;
 
 inline constexpr std::uint32_t kProtocolVersion = consensus_wire_PROTOCOL_VERSION;
-inline constexpr std::int32_t kClockRobotId = (consensus_wire_CLOCK_ROBOT_ID);
 
 inline constexpr std::int32_t kProgressRunning = consensus_wire_PROGRESS_RUNNING;
 inline constexpr std::int32_t kProgressDone = consensus_wire_PROGRESS_DONE;
 inline constexpr std::int32_t kProgressFailed = consensus_wire_PROGRESS_FAILED;
-inline constexpr std::int32_t kProgressRefused = consensus_wire_PROGRESS_REFUSED;
 
 inline constexpr std::int32_t kStopHorizon = consensus_wire_STOP_HORIZON;
 inline constexpr std::int32_t kStopFailure = consensus_wire_STOP_FAILURE;
