@@ -8,5 +8,5 @@ add_library(consensus_scenario
 )
 target_include_directories(consensus_scenario PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_scenario PUBLIC consensus_core
-  PRIVATE yaml-cpp nlohmann_json::nlohmann_json)
+  PRIVATE consensus_dds_config yaml-cpp nlohmann_json::nlohmann_json)
 target_compile_definitions(consensus_scenario PRIVATE CONSENSUS_VERSION="${PROJECT_VERSION}")

@@ -17,26 +17,6 @@ constexpr std::size_t kMaxTagLength = 64;
   throw std::invalid_argument("consensus::dds::NetworkConfig: " + what);
 }
 
-// Strict dotted quad: four decimal octets 0..255, no leading '+', no spaces, no port.
-bool parse_ipv4(const std::string& s, std::array<int, 4>& octets) {
-  std::size_t pos = 0;
-  for (int k = 0; k < 4; ++k) {
-    if (k > 0) {
-      if (pos >= s.size() || s[pos] != '.') return false;
-      ++pos;
-    }
-    const std::size_t start = pos;
-    int value = 0;
-    while (pos < s.size() && std::isdigit(static_cast<unsigned char>(s[pos])) && pos - start < 3) {
-      value = value * 10 + (s[pos] - '0');
-      ++pos;
-    }
-    if (pos == start || value > 255) return false;
-    octets[k] = value;
-  }
-  return pos == s.size();
-}
-
 bool is_multicast(const std::array<int, 4>& o) { return o[0] >= 224 && o[0] <= 239; }
 
 bool valid_interface_name(const std::string& s) {
@@ -53,9 +33,30 @@ bool valid_interface_name(const std::string& s) {
 
 }  // namespace
 
+std::optional<std::array<int, 4>> parse_ipv4(const std::string& s) {
+  std::array<int, 4> octets{};
+  std::size_t pos = 0;
+  for (int k = 0; k < 4; ++k) {
+    if (k > 0) {
+      if (pos >= s.size() || s[pos] != '.') return std::nullopt;
+      ++pos;
+    }
+    const std::size_t start = pos;
+    int value = 0;
+    while (pos < s.size() && std::isdigit(static_cast<unsigned char>(s[pos])) && pos - start < 3) {
+      value = value * 10 + (s[pos] - '0');
+      ++pos;
+    }
+    if (pos == start || value > 255) return std::nullopt;
+    octets[k] = value;
+  }
+  if (pos != s.size()) return std::nullopt;
+  return octets;
+}
+
 bool is_ipv4_multicast(const std::string& address) {
-  std::array<int, 4> o{};
-  return parse_ipv4(address, o) && is_multicast(o);
+  const auto o = parse_ipv4(address);
+  return o && is_multicast(*o);
 }
 
 int participant_index_for(int processes, int headroom) {
@@ -68,17 +69,18 @@ int participant_index_for(int processes, int headroom) {
 
 void validate(const NetworkConfig& c) {
   if (c.network_interface.empty()) reject("network_interface is empty");
-  std::array<int, 4> o{};
-  if (parse_ipv4(c.network_interface, o)) {
-    if (is_multicast(o)) reject("network_interface " + c.network_interface + " is multicast");
-    if (o == std::array<int, 4>{0, 0, 0, 0}) reject("network_interface 0.0.0.0");
+  if (const auto o = parse_ipv4(c.network_interface)) {
+    if (is_multicast(*o)) reject("network_interface " + c.network_interface + " is multicast");
+    if (*o == std::array<int, 4>{0, 0, 0, 0}) reject("network_interface 0.0.0.0");
   } else if (!valid_interface_name(c.network_interface)) {
     reject("network_interface '" + c.network_interface + "' is neither a name nor an IPv4 address");
   }
 
   if (c.peers.empty()) reject("no peers: without multicast, discovery needs unicast peers");
   for (const std::string& p : c.peers) {
-    if (!parse_ipv4(p, o)) reject("peer '" + p + "' is not an IPv4 dotted quad");
+    const auto peer = parse_ipv4(p);
+    if (!peer) reject("peer '" + p + "' is not an IPv4 dotted quad");
+    const std::array<int, 4>& o = *peer;
     if (is_multicast(o)) reject("peer " + p + " is multicast (224.0.0.0/4)");
     if (o == std::array<int, 4>{0, 0, 0, 0} || o == std::array<int, 4>{255, 255, 255, 255}) {
       reject("peer " + p + " is not a unicast address");
@@ -115,8 +117,7 @@ void validate(const NetworkConfig& c) {
 
 std::string cyclone_xml(const NetworkConfig& c) {
   validate(c);
-  std::array<int, 4> o{};
-  const char* attribute = parse_ipv4(c.network_interface, o) ? "address" : "name";
+  const char* attribute = parse_ipv4(c.network_interface) ? "address" : "name";
   std::ostringstream x;
   x << "<CycloneDDS xmlns=\"https://cdds.io/config\">\n"
     << "  <Domain id=\"any\">\n"

@@ -10,6 +10,7 @@
 #include <set>
 #include <sstream>
 
+#include "consensus/dds/config.hpp"
 #include "consensus/graph.hpp"
 #include "consensus/scenario_schema.hpp"
 
@@ -572,12 +573,9 @@ Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& te
       Fields h(ctx, hosts[i], "hosts[" + std::to_string(i) + "]", "hosts[]");
       HostSpec host{h.to_text(h.required("name"), h.field("name")),
                     h.to_text(h.required("address"), h.field("address"))};
-      unsigned a, b, c, d;
-      char extra;
-      if (std::sscanf(host.address.c_str(), "%u.%u.%u.%u%c", &a, &b, &c, &d, &extra) != 4 ||
-          a > 255 || b > 255 || c > 255 || d > 255)
+      if (!dds::parse_ipv4(host.address))
         fail(ctx, h["address"], h.field("address"), "expected an IPv4 address");
-      if (a >= 224 && a <= 239)
+      if (dds::is_ipv4_multicast(host.address))
         fail(ctx, h["address"], h.field("address"), "multicast addresses are not allowed");
       if (!names.insert(host.name).second)
         fail(ctx, h["name"], h.field("name"), "duplicate host '" + host.name + "'");

@@ -2,6 +2,7 @@
 // Generation of the Cyclone XML configuration. The generated config always disables multicast,
 // sets ParticipantIndex auto (unicast discovery is impossible without it) and lists explicit
 // unicast peers; by default everything stays on the loopback interface.
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <optional>
@@ -48,6 +49,10 @@ void validate(const NetworkConfig& config);
 
 /// The CycloneDDS XML for dds_create_domain (Domain id="any"). Validates first.
 std::string cyclone_xml(const NetworkConfig& config);
+
+/// Strict IPv4 dotted quad: four decimal octets 0..255 (at most three digits each), nothing
+/// else (no sign, spaces or port). Used for the config and for the scenario's host addresses.
+std::optional<std::array<int, 4>> parse_ipv4(const std::string& address);
 
 /// True for a syntactically valid IPv4 dotted quad in 224.0.0.0/4.
 bool is_ipv4_multicast(const std::string& address);
