@@ -47,8 +47,8 @@ grep -q "warning *c1-observer-position" "$work/out" || fail "C1: finding not pri
 run 2 "$work/out" "$work/err" "$check" "$work/bad.yaml"
 grep -q "bad.yaml:" "$work/err" || fail "bad scenario: no ScenarioError: $(cat "$work/err")"
 
-# consensus-sim refuses errors and writes nothing.
-run 1 "$work/out" "$work/err" "$sim" "$work/delays.yaml" --out "$work/runs/delays"
+# consensus-sim refuses errors (exit status 2, bad input, as consensus-launch) and writes nothing.
+run 2 "$work/out" "$work/err" "$sim" "$work/delays.yaml" --out "$work/runs/delays"
 grep -q "refusing to run" "$work/err" || fail "sim: no refusal message"
 grep -q "Theorem 2 needs strong connectivity" "$work/err" || fail "sim: error message not printed"
 [[ ! -e $work/runs ]] || fail "sim wrote something for a refused scenario: $(ls -R "$work/runs")"

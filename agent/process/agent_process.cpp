@@ -89,7 +89,7 @@ class AgentProcess {
         std::lock_guard<std::mutex> lock(mutex_);
         full = publish_blocked_count_;
       }
-      trace(("computed (writer history full " + std::to_string(full) + " times)").c_str());
+      trace("computed (writer history full " + std::to_string(full) + " times)");
     } catch (const Stopped& stopped) {
       failure = stopped.reason;
       code = stopped.exit_code;
@@ -106,12 +106,7 @@ class AgentProcess {
  private:
   struct Inbound;  // one in-neighbour's sample stream, defined below
   int id() const { return options_.robot; }
-  void trace(const char* what) const {
-    if (std::getenv("CONSENSUS_TRACE"))
-      log_line(
-          "trace: robot " + std::to_string(id()) + " " + what + " at " +
-          std::to_string(std::chrono::duration<double>(Clock::now().time_since_epoch()).count()));
-  }
+  void trace(const std::string& what) const { runtime::trace(who() + " " + what); }
   std::string who() const { return "robot " + std::to_string(id()); }
 
   void announce(bool ready) {

@@ -275,14 +275,12 @@ class ClockMaster {
     const double sim = double(slowest()) * scenario_.step;
     const double wall = std::chrono::duration<double>(last_print_ - started_).count();
     // Spread of the latest reports (robots report at slightly different steps).
-    double spread = 0.0;
     const std::size_t dof = robots_.begin()->second.q.size();
-    for (std::size_t k = 0; k < dof; ++k) {
-      double lo = INFINITY, hi = -INFINITY;
-      for (const auto& [id, state] : robots_)
-        if (state.q.size() == dof) lo = std::min(lo, state.q[k]), hi = std::max(hi, state.q[k]);
-      spread = std::max(spread, hi - lo);
-    }
+    std::vector<const std::vector<double>*> reported;
+    for (const auto& [id, state] : robots_)
+      if (state.q.size() == dof) reported.push_back(&state.q);
+    const double spread = consensus::spread(
+        reported.size(), dof, [&](std::size_t i, std::size_t k) { return (*reported[i])[k]; });
     char line[160];
     std::snprintf(line, sizeof line, "clock: t = %7.2f / %.2f s  %6.1fx real time  spread %.3e%s",
                   sim, scenario_.horizon(), wall > 0 ? sim / wall : 0.0, spread,

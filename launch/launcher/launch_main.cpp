@@ -1,6 +1,7 @@
 // consensus-launch SCENARIO [--out DIR] [--host NAME]: a distributed run, one process per robot.
 #include <CLI/CLI.hpp>
 
+#include "consensus/run_output.hpp"
 #include "consensus/runtime/options.hpp"
 #include "launcher.hpp"
 
@@ -24,6 +25,6 @@ int main(int argc, char** argv) {
                                          "Longest time without progress before giving up");
   CLI11_PARSE(app, argc, argv);
   options.timeout = std::chrono::seconds(timeout);
-  for (int i = 0; i < argc; ++i) options.command_line += (i ? " " : "") + std::string(argv[i]);
+  options.command_line = consensus::join_command_line(argc, argv);
   return consensus::runtime::run_launch(options);
 }

@@ -121,17 +121,7 @@ int run_launch(const LaunchOptions& options) {
       load_scenario_or_log(options.scenario_file, "consensus-launch");
   if (!loaded) return kBadInput;
   const Scenario& scenario = *loaded;
-  const PreflightReport report = preflight(scenario);
-  for (const Finding& finding : report.findings)
-    if (finding.severity != Severity::Info)
-      log_line(std::string("consensus-launch: ") + severity_name(finding.severity) + ": " +
-               finding.message);
-  if (!report.ok() && !options.ignore_check) {
-    log_line(
-        "consensus-launch: the scenario breaks the method's assumptions (see consensus-check); "
-        "--ignore-check runs it anyway");
-    return kBadInput;
-  }
+  if (!preflight_gate(scenario, options.ignore_check, "consensus-launch")) return kPreflightRefused;
 
   // Which processes run here.
   const bool multi_host = !options.host.empty();
@@ -184,8 +174,8 @@ int run_launch(const LaunchOptions& options) {
       std::min(119, std::max(dds::participant_index_for(processes), 3 * processes + 8));
 
   try {
-    std::string out = options.out_dir.empty() ? "runs/" + scenario.name : options.out_dir;
-    while (out.size() > 1 && out.back() == '/') out.pop_back();
+    const std::string out =
+        strip_trailing_slashes(options.out_dir.empty() ? "runs/" + scenario.name : options.out_dir);
     std::optional<RunFolder> folder;
     std::string dir;
     if (multi_host) {
@@ -247,9 +237,7 @@ int run_launch(const LaunchOptions& options) {
                            : std::chrono::duration_cast<Clock::duration>(
                                  std::chrono::duration<double>(120.0 + 10.0 * scenario.horizon()));
     const auto started = Clock::now();
-    if (std::getenv("CONSENSUS_TRACE"))
-      log_line("trace: spawned at " +
-               std::to_string(std::chrono::duration<double>(started.time_since_epoch()).count()));
+    trace("spawned", started);
     std::string failure;
     std::optional<Clock::time_point> terminate_at, kill_at;
     auto running = [&] {
@@ -264,10 +252,7 @@ int run_launch(const LaunchOptions& options) {
           if (child.pid == pid) {
             child.running = false;
             child.status = status;
-            if (std::getenv("CONSENSUS_TRACE"))
-              log_line("trace: " + child.name + " exited at " +
-                       std::to_string(
-                           std::chrono::duration<double>(Clock::now().time_since_epoch()).count()));
+            trace(child.name + " exited");
             if (failed(child) && failure.empty()) failure = describe_exit(child);
           }
         continue;

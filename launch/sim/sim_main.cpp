@@ -31,21 +31,12 @@ int main(int argc, char** argv) {
     std::cerr << "consensus-sim: a SCENARIO file is required (see --help)\n";
     return 2;
   }
-  std::string command_line;
-  for (int i = 0; i < argc; ++i) command_line += (i ? " " : "") + std::string(argv[i]);
+  const std::string command_line = consensus::join_command_line(argc, argv);
   try {
     const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path);
     // The pre-flight check of consensus-check; on errors nothing is written.
-    const consensus::PreflightReport check = consensus::preflight(scenario);
-    for (const consensus::Finding& f : check.findings)
-      if (f.severity != consensus::Severity::Info)
-        std::cerr << "consensus-sim: " << consensus::severity_name(f.severity) << ": " << f.message
-                  << " [" << f.code << "]\n";
-    if (!check.ok() && !ignore_check) {
-      std::cerr << "consensus-sim: refusing to run '" << scenario.name
-                << "' (see consensus-check; --ignore-check runs it anyway)\n";
-      return 1;
-    }
+    if (!consensus::preflight_gate(scenario, ignore_check, "consensus-sim"))
+      return consensus::kPreflightRefused;
     if (out.empty()) out = "runs/" + scenario.name;
     const auto parent = std::filesystem::path(out).parent_path();
     if (!parent.empty()) std::filesystem::create_directories(parent);

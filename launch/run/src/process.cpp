@@ -4,6 +4,7 @@
 
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 
 namespace consensus::runtime {
 
@@ -19,6 +20,12 @@ void install_stop_signals() {
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
+}
+
+void trace(const std::string& event, std::chrono::steady_clock::time_point at) {
+  if (std::getenv("CONSENSUS_TRACE"))
+    log_line("trace: " + event + " at " +
+             std::to_string(std::chrono::duration<double>(at.time_since_epoch()).count()));
 }
 
 std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program) {

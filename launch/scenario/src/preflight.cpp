@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iostream>
 #include <limits>
 #include <sstream>
 
@@ -265,6 +266,27 @@ std::string format_report(const PreflightReport& r) {
                      : "OK")
       << ", " << errors << " error(s), " << warnings << " warning(s)\n";
   return out.str();
+}
+
+namespace {
+// One write per line, so that lines of processes sharing a terminal never interleave.
+void print_line(const std::string& line) {
+  const std::string text = line + "\n";
+  std::cerr.write(text.data(), std::streamsize(text.size()));
+}
+}  // namespace
+
+bool preflight_gate(const Scenario& scenario, bool ignore_errors, const std::string& program) {
+  const PreflightReport report = preflight(scenario);
+  for (const Finding& finding : report.findings)
+    if (finding.severity != Severity::Info)
+      print_line(program + ": " + severity_name(finding.severity) + ": " + finding.message + " [" +
+                 finding.code + "]");
+  if (report.ok() || ignore_errors) return true;
+  print_line(program + ": refusing to run '" + scenario.name +
+             "': it breaks the method's assumptions (see consensus-check; --ignore-check runs it "
+             "anyway)");
+  return false;
 }
 
 }  // namespace consensus

@@ -21,6 +21,17 @@ namespace fs = std::filesystem;
 
 namespace consensus {
 
+std::string join_command_line(int argc, const char* const* argv) {
+  std::string line;
+  for (int i = 0; i < argc; ++i) line += (i ? " " : "") + std::string(argv[i]);
+  return line;
+}
+
+std::string strip_trailing_slashes(std::string path) {
+  while (path.size() > 1 && path.back() == '/') path.pop_back();
+  return path;
+}
+
 std::string robot_csv_name(int robot_id) { return "robot_" + std::to_string(robot_id) + ".csv"; }
 std::string robot_metrics_name(int robot_id) {
   return "robot_" + std::to_string(robot_id) + ".json";
@@ -194,16 +205,11 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
   const int dof = scenario.robots[0].dof();
   std::vector<double> spread(rows, 0.0);
   for (std::size_t r = 0; r < rows; ++r) {
-    for (int k = 0; k < dof; ++k) {
-      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-      for (const auto& trace : traces) {
-        const double q = trace.q[r][std::size_t(k)];
-        if (!std::isfinite(q)) s.finite = false;
-        lo = std::min(lo, q);
-        hi = std::max(hi, q);
-      }
-      spread[r] = std::max(spread[r], hi - lo);
-    }
+    spread[r] = consensus::spread(traces.size(), std::size_t(dof),
+                                  [&](std::size_t i, std::size_t k) { return traces[i].q[r][k]; });
+    for (const auto& trace : traces)
+      for (int k = 0; k < dof; ++k)
+        if (!std::isfinite(trace.q[r][std::size_t(k)])) s.finite = false;
   }
   const std::vector<double>& times = traces[0].t;
   s.final_time = times[rows - 1];
@@ -300,7 +306,7 @@ std::string RunSummary::one_line(const Scenario& scenario) const {
 
 RunFolder::RunFolder(std::string target, bool overwrite)
     : target_(std::move(target)), overwrite_(overwrite) {
-  while (!target_.empty() && target_.size() > 1 && target_.back() == '/') target_.pop_back();
+  target_ = strip_trailing_slashes(std::move(target_));
   if (fs::exists(target_) && !overwrite_)
     throw std::runtime_error("run folder " + target_ +
                              " already exists (use --overwrite to replace it)");

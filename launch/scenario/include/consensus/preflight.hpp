@@ -92,4 +92,14 @@ PreflightReport preflight(const Scenario& scenario);
 /// The report as readable text (several lines, ending with the verdict).
 std::string format_report(const PreflightReport& report);
 
+/// Exit status of a program that refuses a scenario failing the pre-flight check: bad input,
+/// like a scenario that does not load.
+inline constexpr int kPreflightRefused = 2;
+
+/// The gate of consensus-sim and consensus-launch: runs the pre-flight check, prints its
+/// warnings and errors to stderr as "program: severity: message [code]", and returns false
+/// (after saying so) if it found errors and `ignore_errors` is not set. Exit with
+/// kPreflightRefused then.
+bool preflight_gate(const Scenario& scenario, bool ignore_errors, const std::string& program);
+
 }  // namespace consensus

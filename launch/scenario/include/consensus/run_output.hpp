@@ -2,8 +2,11 @@
 // The run folder: one CSV per robot, one metrics file per robot, the scenario as run, run
 // metadata and a machine-readable summary. Written the same way by consensus-sim and by each
 // consensus-agent process, so a distributed run can be compared byte for byte.
+#include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <fstream>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -19,6 +22,29 @@ std::string robot_metrics_name(int robot_id);
 
 /// Header of a robot CSV: t, q1..qn, qdot1..qdotn, vhat1..vhatn, tau1..taun, ahat1..ahatp.
 std::string robot_csv_header(int dof, int num_parameters);
+
+/// argv joined by single spaces, as run.json records it.
+std::string join_command_line(int argc, const char* const* argv);
+
+/// `path` without trailing '/' (a lone "/" stays): "runs/x/" and "runs/x" name one folder.
+std::string strip_trailing_slashes(std::string path);
+
+/// Consensus spread: the largest, over the dof joints, of max - min of joint k over the
+/// `robots` robots, where q(i, k) is joint k of robot i. 0 without robots.
+template <class Position>
+double spread(std::size_t robots, std::size_t dof, Position q) {
+  double result = 0.0;
+  for (std::size_t k = 0; k < dof; ++k) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (std::size_t i = 0; i < robots; ++i) {
+      const double value = q(i, k);
+      lo = std::min(lo, value);
+      hi = std::max(hi, value);
+    }
+    result = std::max(result, hi - lo);
+  }
+  return result;
+}
 
 /// Shortest decimal text that reads back to exactly the same double.
 std::string format_double(double value);

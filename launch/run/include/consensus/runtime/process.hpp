@@ -22,6 +22,11 @@ std::string seconds_text(std::chrono::milliseconds duration);
 /// sharing the launcher's terminal never interleave mid-line.
 void log_line(const std::string& line);
 
+/// With CONSENSUS_TRACE set, logs "trace: <event> at <steady-clock seconds>" (`at`, default
+/// now): the processes of a run share the steady clock, so their lines order a run's events.
+void trace(const std::string& event,
+           std::chrono::steady_clock::time_point at = std::chrono::steady_clock::now());
+
 /// Loads a scenario for `program` ("consensus-agent", ...); on error logs
 /// "program: file:line:column: field: problem" and returns nothing.
 std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program);
