@@ -107,7 +107,7 @@ class AgentProcess {
         std::lock_guard<std::mutex> lock(mutex_);
         full = publish_blocked_count_;
       }
-      trace(("computed (writer history full " + std::to_string(full) + " times)").c_str());
+      trace("computed (writer history full " + std::to_string(full) + " times)");
     } catch (const Stopped& stopped) {
       failure = stopped.reason;
       code = stopped.exit_code;
@@ -124,12 +124,7 @@ class AgentProcess {
  private:
   struct Inbound;  // one in-neighbour's sample stream, defined below
   int id() const { return options_.robot; }
-  void trace(const char* what) const {
-    if (std::getenv("CONSENSUS_TRACE"))
-      log_line(
-          "trace: robot " + std::to_string(id()) + " " + what + " at " +
-          std::to_string(std::chrono::duration<double>(Clock::now().time_since_epoch()).count()));
-  }
+  void trace(const std::string& what) const { runtime::trace(who() + " " + what); }
   std::string who() const { return "robot " + std::to_string(id()); }
 
   void announce(bool ready) {
@@ -246,19 +241,20 @@ class AgentProcess {
         throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) + " speaks protocol " +
                                     std::to_string(m.protocol_version) + ", this agent " +
                                     std::to_string(wire::kProtocolVersion)};
-      const std::uint32_t dof = std::uint32_t(agent_.dof());
-      if (m.count < 1 || m.q._length != std::uint32_t(m.count) * dof ||
-          m.vhat._length != std::uint32_t(m.count) * dof)
-        throw Stopped{kFailure, who() + ": malformed sample message from robot " +
-                                    std::to_string(m.robot) + " at step " + std::to_string(m.step)};
-      for (std::int32_t i = 0; i < m.count; ++i) {
-        incoming_.robot = m.robot;
-        incoming_.step = m.step + i;
-        incoming_.t = double(incoming_.step) * scenario_.step;
-        incoming_.q = Eigen::Map<const Eigen::VectorXd>(m.q._buffer + i * dof, dof);
-        incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(m.vhat._buffer + i * dof, dof);
-        agent_.receive(incoming_);
+      const std::size_t dof = std::size_t(agent_.dof());
+      try {
+        wire::check_agent_sample(m, dof);
+      } catch (const std::invalid_argument& e) {
+        throw Stopped{kFailure, who() + ": " + e.what()};
       }
+      wire::for_each_sample(m, dof, [&](const wire::SampleView& sample) {
+        incoming_.robot = m.robot;
+        incoming_.step = sample.step;
+        incoming_.t = double(incoming_.step) * scenario_.step;
+        incoming_.q = Eigen::Map<const Eigen::VectorXd>(sample.q, Eigen::Index(dof));
+        incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(sample.vhat, Eigen::Index(dof));
+        agent_.receive(incoming_);
+      });
     });
   }
 
