@@ -329,7 +329,7 @@ const std::vector<std::string> kHosts = {"hosts:", "  - {name: lab1, address: 10
 std::vector<InvalidCase> invalid_cases() {
   return {
       {"UnknownTopLevelKey", [](Yaml& y) { y.insert_after("name: base", {"colour: red"}); },
-       "colour", "colour: red", "unknown key (allowed: clock_host, controller, description"},
+       "colour", "colour: red", "unknown key (allowed: clock_host, control, controller, description"},
       {"UnknownNestedKey", [](Yaml& y) { y.replace("step: 0.001", "  stepp: 0.001"); },
        "time.stepp", "stepp", "unknown key (allowed: horizon, step)"},
       {"UnknownLinkKey",
