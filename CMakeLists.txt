@@ -45,6 +45,9 @@ if(CONSENSUS_WITH_DDS)
 endif()
 add_subdirectory(tools)
 
+# Install (docs in README.md): programs, scenarios and the CMake package of the method core.
+include(cmake/install.cmake)
+
 if(CONSENSUS_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

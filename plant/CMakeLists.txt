@@ -11,5 +11,7 @@ add_library(consensus_plant
   src/link_protocol.cpp
   src/udp_link.cpp
 )
-target_include_directories(consensus_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+add_library(consensus::plant ALIAS consensus_plant)
+target_include_directories(consensus_plant PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen PRIVATE mujoco::mujoco)
