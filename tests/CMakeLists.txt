@@ -89,3 +89,9 @@ if(CONSENSUS_WITH_DDS)
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
     distributed_multihost PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
 endif()
+
+# Install into a temporary prefix, run the installed consensus-sim, build a find_package consumer
+# (tests/install_consumer) against it, and check the cpack -G DEB package.
+add_test(NAME install_package
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_install.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(install_package PROPERTIES TIMEOUT 300)
