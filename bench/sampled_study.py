@@ -86,15 +86,16 @@ def main():
         "`control: {mode: sampled}`, `hardware: {backend: ...}`, `time.step` = 1/rate, "
         "observer_substeps 1, physics_step 1 ms. Continuous = the shipped scenario (h = 1 ms). "
         "Spread = max over joints of (max - min over robots) of q [rad]; "
-        "|Δ consensus| = max-abs over joints of the consensus point minus the continuous one [rad]."
+        "max-abs Δ consensus = max-abs over joints of the consensus point minus the continuous one [rad]."
     )
     if "runs" in wall:
         lines.append("")
-        lines.append(f"Wall time of the {len(runs)} runs: {wall['runs']:.1f} s.")
+        lines.append(f"Wall time of the runs ({len(runs)} in this table and the extra ones below): "
+                     f"{wall['runs']:.1f} s; with this report: see wall_time.txt.")
     lines.append("")
     lines.append(
         "| scenario | backend | rate [Hz] | converged | spread 5 s | spread 10 s | spread 20 s "
-        "| final spread | t_conv [s] | peak torque [Nm] | |Δ consensus| [rad] |"
+        "| final spread | t_conv [s] | peak torque [Nm] | max-abs Δ consensus [rad] |"
     )
     lines.append("|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|")
     for name in SCENARIOS:
@@ -109,7 +110,7 @@ def main():
             final = fmt(r["final_spread"])
             if r["failed"] and r["final_time"] is not None:
                 final += f" (t = {r['final_time']:g} s)"
-            row += [final, fmt(r["convergence_time"], ".2f"), fmt(r["peak_torque"], ".1f")]
+            row += [final, fmt(r["convergence_time"], ".2f"), fmt(r["peak_torque"], ".1f" if (r["peak_torque"] or 0) < 1e4 else ".2e")]
             row += ["0 (ref)" if k[2] is None else fmt(r["distance"])]
             lines.append("| " + " | ".join(row) + " |")
 
@@ -151,7 +152,7 @@ def main():
 
     # Extra runs: 250 Hz with the observer integrated in 4 RK4 substeps (1 ms) per period.
     lines += ["", "### 250 Hz: observer_substeps 1 vs 4 (analytic)", ""]
-    lines.append("| scenario | substeps | status | final spread | t_conv [s] | |Δ consensus| [rad] |")
+    lines.append("| scenario | substeps | status | final spread | t_conv [s] | max-abs Δ consensus [rad] |")
     lines.append("|---|---:|---|---:|---:|---:|")
     for name in ["paper-case2-T0.02", "paper-case2-T1"]:
         for sub, r in [(1, runs[(name, "analytic", 250)]), (4, load(out / name / "analytic-250Hz-sub4"))]:
