@@ -33,6 +33,29 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 
+/// Run ids map onto DDS domains 1..kDomainSpread: inside Cyclone's 0..230 (dds::kMaxDomainId),
+/// clear of the default domain 0 that other DDS programs use.
+constexpr std::uint64_t kDomainSpread = 220;
+/// Automatic wall-time limit of a run: start-up and discovery, plus a generous rate for the
+/// simulated horizon (distributed runs take well under 1 s per simulated second).
+constexpr double kRunTimeoutBase = 120.0;          // [s]
+constexpr double kRunTimeoutPerSimulatedS = 10.0;  // [s per simulated s]
+/// After a failure the clock tells the survivors first (they then close their files), so
+/// SIGTERM waits this long; an interrupt is forwarded at once.
+constexpr auto kTerminateDelay = 3s;
+/// SIGKILL follows SIGTERM after this long: enough to write metrics and leave DDS cleanly.
+constexpr auto kKillDelay = 5s;
+/// How long the supervisor sleeps for a child's exit before it checks the clock again.
+constexpr auto kSupervisePoll = 10ms;
+
+/// MaxAutoParticipantIndex for `processes` processes of one run on one host. Indices are per
+/// domain and host, and runs whose random domain ids collide share the range: leave room for
+/// about three such runs (3 per process, 8 spare) besides tools such as ddsperf.
+int participant_index_limit(int processes) {
+  return std::min(dds::kMaxParticipantIndexLimit,
+                  std::max(dds::participant_index_for(processes), 3 * processes + 8));
+}
+
 struct Child {
   std::string name;  ///< "clock" or "robot 3"
   pid_t pid = -1;
@@ -113,142 +136,137 @@ const HostSpec* find_host(const Scenario& scenario, const std::string& name) {
   return nullptr;
 }
 
-}  // namespace
+/// One launch in its phases: plan (which processes, run identity, DDS config), spawn (run
+/// folder, config file, children), supervise (until every child exited; the first failure
+/// stops everything), finish (summary or partial folder, exit code).
+class Launch {
+ public:
+  Launch(const LaunchOptions& options, const Scenario& scenario)
+      : options_(options), scenario_(scenario), multi_host_(!options.host.empty()) {}
 
-int run_launch(const LaunchOptions& options) {
-  install_stop_signals();
-  const std::optional<Scenario> loaded =
-      load_scenario_or_log(options.scenario_file, "consensus-launch");
-  if (!loaded) return kBadInput;
-  const Scenario& scenario = *loaded;
-  if (!preflight_gate(scenario, options.ignore_check, "consensus-launch")) return kPreflightRefused;
-
-  // Which processes run here.
-  const bool multi_host = !options.host.empty();
-  const HostSpec* host = nullptr;
-  if (multi_host) {
-    host = find_host(scenario, options.host);
-    if (!host) {
-      log_line("consensus-launch: host '" + options.host + "' is not in the scenario's hosts");
+  /// Returns an exit code if the scenario has nothing to run here.
+  std::optional<int> plan() {
+    const HostSpec* host = nullptr;
+    if (multi_host_) {
+      host = find_host(scenario_, options_.host);
+      if (!host) {
+        log_line("consensus-launch: host '" + options_.host + "' is not in the scenario's hosts");
+        return kBadInput;
+      }
+    }
+    for (const RobotSpec& robot : scenario_.robots)
+      if (!multi_host_ || robot.host == options_.host) robots_.push_back(robot.id);
+    runs_clock_ = !multi_host_ || scenario_.clock_host == options_.host;
+    if (robots_.empty() && !runs_clock_) {
+      log_line("consensus-launch: nothing of scenario '" + scenario_.name + "' runs on host '" +
+               options_.host + "'");
       return kBadInput;
     }
-  }
-  std::vector<int> robots;
-  for (const RobotSpec& robot : scenario.robots)
-    if (!multi_host || robot.host == options.host) robots.push_back(robot.id);
-  const bool runs_clock = !multi_host || scenario.clock_host == options.host;
-  if (robots.empty() && !runs_clock) {
-    log_line("consensus-launch: nothing of scenario '" + scenario.name + "' runs on host '" +
-             options.host + "'");
-    return kBadInput;
-  }
 
-  // Run identity: random for a local run (concurrent runs never meet), shared by every host
-  // of a multi-host run (derived from the scenario unless given).
-  std::uint64_t run_id = options.run_id;
-  if (run_id == 0) {
-    if (multi_host) {
-      run_id = resolve_run_id(Connection{}, scenario);
-    } else {
-      std::random_device random;
-      run_id = (std::uint64_t(random()) << 32 | random()) | 1;
+    // Run identity: random for a local run (concurrent runs never meet), shared by every host
+    // of a multi-host run (derived from the scenario unless given).
+    run_id_ = options_.run_id;
+    if (run_id_ == 0) {
+      if (multi_host_) {
+        run_id_ = resolve_run_id(Connection{}, scenario_);
+      } else {
+        std::random_device random;
+        run_id_ = (std::uint64_t(random()) << 32 | random()) | 1;
+      }
     }
-  }
-  const std::uint32_t domain_id = std::uint32_t(1 + run_id % 220);  // Cyclone admits 0..232
+    domain_id_ = std::uint32_t(1 + run_id_ % kDomainSpread);
 
-  dds::NetworkConfig network;
-  network.tag = run_tag(run_id);
-  if (multi_host) {
-    network.network_interface = host->address;
-    network.peers.clear();
-    for (const HostSpec& h : scenario.hosts) network.peers.push_back(h.address);
-  }
-  if (!multi_host) {
-    network.max_message_size = 65000;  // loopback's MTU is 64 KiB: one datagram per batch
-    network.fragment_size = 16000;
-  }
-  // Participant indices are per domain and host. Runs whose random domain ids collide then
-  // share the range, so leave room for a few of them besides tools such as ddsperf.
-  const int processes = int(robots.size()) + 1;
-  network.max_participant_index =
-      std::min(119, std::max(dds::participant_index_for(processes), 3 * processes + 8));
-
-  try {
-    const std::string out =
-        strip_trailing_slashes(options.out_dir.empty() ? "runs/" + scenario.name : options.out_dir);
-    std::optional<RunFolder> folder;
-    std::string dir;
-    if (multi_host) {
-      // Hosts of one run share the folder name; each writes its own robots' files into it.
-      fs::create_directories(out);
-      for (int id : robots)
-        if (fs::exists(fs::path(out) / robot_csv_name(id)) && !options.overwrite)
-          throw std::runtime_error(out + " already holds " + robot_csv_name(id) +
-                                   " (use --overwrite to replace it)");
-      dir = out;
+    network_.tag = run_tag(run_id_);
+    if (multi_host_) {
+      network_.network_interface = host->address;
+      network_.peers.clear();
+      for (const HostSpec& h : scenario_.hosts) network_.peers.push_back(h.address);
     } else {
-      const auto parent = fs::path(out).parent_path();
+      network_.max_message_size = dds::kLoopbackMaxMessageSize;
+      network_.fragment_size = dds::kLoopbackFragmentSize;
+    }
+    network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
+    return std::nullopt;
+  }
+
+  void spawn() {
+    out_ = strip_trailing_slashes(options_.out_dir.empty() ? "runs/" + scenario_.name
+                                                           : options_.out_dir);
+    if (multi_host_) {
+      // Hosts of one run share the folder name; each writes its own robots' files into it.
+      fs::create_directories(out_);
+      for (int id : robots_)
+        if (fs::exists(fs::path(out_) / robot_csv_name(id)) && !options_.overwrite)
+          throw std::runtime_error(out_ + " already holds " + robot_csv_name(id) +
+                                   " (use --overwrite to replace it)");
+      dir_ = out_;
+    } else {
+      const auto parent = fs::path(out_).parent_path();
       if (!parent.empty()) fs::create_directories(parent);
-      folder.emplace(out, options.overwrite);
-      dir = folder->staging();
+      folder_.emplace(out_, options_.overwrite);
+      dir_ = folder_->staging();
     }
     const std::string config_file =
-        (fs::path(dir) / (multi_host ? "dds-" + options.host + ".xml" : "dds.xml")).string();
+        (fs::path(dir_) / (multi_host_ ? "dds-" + options_.host + ".xml" : "dds.xml")).string();
     {
       std::ofstream xml(config_file);
-      xml << dds::cyclone_xml(network);
+      xml << dds::cyclone_xml(network_);
       if (!xml) throw std::runtime_error("cannot write " + config_file);
     }
-    if (runs_clock)
-      write_run_metadata(dir, scenario, options.command_line,
-                         TransportInfo{network.tag, domain_id});
+    if (runs_clock_)
+      write_run_metadata(dir_, scenario_, options_.command_line,
+                         TransportInfo{network_.tag, domain_id_});
 
-    const std::string window = std::to_string(resolve_window(scenario, options.window));
+    const std::string window = std::to_string(resolve_window(scenario_, options_.window));
     const std::vector<std::string> common = {
         "--run-id",
-        std::to_string(run_id),
+        std::to_string(run_id_),
         "--domain",
-        std::to_string(domain_id),
+        std::to_string(domain_id_),
         "--dds-config",
         config_file,
         "--window",
         window,
         "--discovery-timeout",
-        std::to_string(options.timeouts.discovery.count() / 1000.0),
+        std::to_string(options_.timeouts.discovery.count() / 1000.0),
         "--stall-timeout",
-        std::to_string(options.timeouts.stall.count() / 1000.0)};
-    std::vector<Child> children;
+        std::to_string(options_.timeouts.stall.count() / 1000.0)};
     block_child_exit_signal();
     auto launch = [&](const std::string& name, std::vector<std::string> argv) {
       argv.insert(argv.end(), common.begin(), common.end());
-      children.push_back(Child{name, spawn(argv), true, 0});
+      children_.push_back(Child{name, runtime::spawn(argv), true, 0});
     };
-    if (runs_clock) launch("clock", {find_program("consensus-clock"), options.scenario_file});
-    for (int id : robots)
-      launch("robot " + std::to_string(id), {find_program("consensus-agent"), options.scenario_file,
-                                             "--id", std::to_string(id), "--out", dir});
-    std::cout << "launch: run " << run_tag(run_id) << ": " << (runs_clock ? "clock + " : "")
-              << robots.size() << " robot process(es)" << (multi_host ? " on " + options.host : "")
-              << ", window " << window << " steps, run folder " << out << std::endl;
+    if (runs_clock_) launch("clock", {find_program("consensus-clock"), options_.scenario_file});
+    for (int id : robots_)
+      launch("robot " + std::to_string(id),
+             {find_program("consensus-agent"), options_.scenario_file, "--id", std::to_string(id),
+              "--out", dir_});
+    std::cout << "launch: run " << run_tag(run_id_) << ": " << (runs_clock_ ? "clock + " : "")
+              << robots_.size() << " robot process(es)"
+              << (multi_host_ ? " on " + options_.host : "") << ", window " << window
+              << " steps, run folder " << out_ << std::endl;
+  }
 
-    // Supervise: the first failure stops everything.
-    const auto limit = options.timeout.count() > 0
-                           ? std::chrono::duration_cast<Clock::duration>(options.timeout)
-                           : std::chrono::duration_cast<Clock::duration>(
-                                 std::chrono::duration<double>(120.0 + 10.0 * scenario.horizon()));
+  /// Waits until every child exited; returns why the run failed ("" if it did not).
+  std::string supervise() {
+    const auto limit =
+        options_.timeout.count() > 0
+            ? std::chrono::duration_cast<Clock::duration>(options_.timeout)
+            : std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                  kRunTimeoutBase + kRunTimeoutPerSimulatedS * scenario_.horizon()));
     const auto started = Clock::now();
     trace("spawned", started);
     std::string failure;
     std::optional<Clock::time_point> terminate_at, kill_at;
     auto running = [&] {
-      return std::any_of(children.begin(), children.end(),
+      return std::any_of(children_.begin(), children_.end(),
                          [](const Child& c) { return c.running; });
     };
     while (running()) {
       int status = 0;
       const pid_t pid = waitpid(-1, &status, WNOHANG);
       if (pid > 0) {
-        for (Child& child : children)
+        for (Child& child : children_)
           if (child.pid == pid) {
             child.running = false;
             child.status = status;
@@ -263,46 +281,78 @@ int run_launch(const LaunchOptions& options) {
         failure = "the run exceeded its wall-time limit of " +
                   std::to_string(std::chrono::duration<double>(limit).count()) + " s";
       if (!failure.empty() && !terminate_at) {
-        // Let the clock tell the survivors first (they then close their files), then insist.
-        terminate_at = now + (failure == "interrupted" ? 0s : 3s);
-        kill_at = *terminate_at + 5s;
+        terminate_at = now + (failure == "interrupted" ? Clock::duration(0) : kTerminateDelay);
+        kill_at = *terminate_at + kKillDelay;
       }
       if (terminate_at && now >= *terminate_at) {
-        for (const Child& child : children)
+        for (const Child& child : children_)
           if (child.running) kill(child.pid, SIGTERM);
         terminate_at = Clock::time_point::max();
       }
       if (kill_at && now >= *kill_at)
-        for (const Child& child : children)
+        for (const Child& child : children_)
           if (child.running) kill(child.pid, SIGKILL);
-      wait_for_child_exit(10ms);
+      wait_for_child_exit(kSupervisePoll);
     }
+    return failure;
+  }
 
+  int finish(const std::string& failure) {
     if (!failure.empty()) {
       log_line(std::string("consensus-launch: run failed: ") + failure);
-      if (runs_clock) write_failed_run_summary(dir, scenario, failure);
-      if (folder) folder->commit();  // keep what the survivors wrote, for inspection
-      log_line(std::string("consensus-launch: partial run folder: ") + out);
+      if (runs_clock_) write_failed_run_summary(dir_, scenario_, failure);
+      if (folder_) folder_->commit();  // keep what the survivors wrote, for inspection
+      log_line(std::string("consensus-launch: partial run folder: ") + out_);
       return failure == "interrupted" ? kInterrupted : kFailure;
     }
-    if (runs_clock) {
+    if (runs_clock_) {
       bool all_here = true;
-      for (const RobotSpec& robot : scenario.robots)
-        all_here = all_here && fs::exists(fs::path(dir) / robot_metrics_name(robot.id));
+      for (const RobotSpec& robot : scenario_.robots)
+        all_here = all_here && fs::exists(fs::path(dir_) / robot_metrics_name(robot.id));
       if (all_here) {
-        const RunSummary summary = summarize_run(dir, scenario, "");
-        if (folder) folder->commit();
-        std::cout << summary.one_line(scenario) << "\n"
-                  << "run folder: " << out << "\n";
+        const RunSummary summary = summarize_run(dir_, scenario_, "");
+        if (folder_) folder_->commit();
+        std::cout << summary.one_line(scenario_) << "\n"
+                  << "run folder: " << out_ << "\n";
       } else {
-        if (folder) folder->commit();
-        std::cout << "launch: this host's part is done; the other hosts' files are not in " << out
+        if (folder_) folder_->commit();
+        std::cout << "launch: this host's part is done; the other hosts' files are not in " << out_
                   << ", so no summary was made here\n";
       }
     } else {
-      std::cout << "launch: robots " << robots.size() << " done on " << options.host << "\n";
+      std::cout << "launch: robots " << robots_.size() << " done on " << options_.host << "\n";
     }
     return kSuccess;
+  }
+
+ private:
+  const LaunchOptions& options_;
+  const Scenario& scenario_;
+  const bool multi_host_;
+  std::vector<int> robots_;
+  bool runs_clock_ = false;
+  std::uint64_t run_id_ = 0;
+  std::uint32_t domain_id_ = 0;
+  dds::NetworkConfig network_;
+  std::string out_;  ///< the run folder as named
+  std::string dir_;  ///< where the files go now: out_, or its staging folder
+  std::optional<RunFolder> folder_;
+  std::vector<Child> children_;
+};
+
+}  // namespace
+
+int run_launch(const LaunchOptions& options) {
+  install_stop_signals();
+  const std::optional<Scenario> loaded =
+      load_scenario_or_log(options.scenario_file, "consensus-launch");
+  if (!loaded) return kBadInput;
+  if (!preflight_gate(*loaded, options.ignore_check, "consensus-launch")) return kPreflightRefused;
+  Launch launch(options, *loaded);
+  if (const std::optional<int> refused = launch.plan()) return *refused;
+  try {
+    launch.spawn();
+    return launch.finish(launch.supervise());
   } catch (const std::exception& e) {
     log_line(std::string("consensus-launch: ") + e.what());
     return kFailure;

@@ -9,8 +9,7 @@ namespace consensus::dds {
 
 namespace {
 
-// Cyclone's unicast port mapping (7400 + 250 d + 11 + 2 i) leaves room for indices 0..119.
-constexpr int kMaxParticipantIndexLimit = 119;
+// Run tags ("consensus-" and 16 hex digits) need 27; the bound keeps the XML line short.
 constexpr std::size_t kMaxTagLength = 64;
 
 [[noreturn]] void reject(const std::string& what) {
@@ -104,14 +103,15 @@ void validate(const NetworkConfig& c) {
   }
   for (const auto& [value, name] : {std::pair{c.max_message_size, "max_message_size"},
                                     std::pair{c.fragment_size, "fragment_size"}})
-    if (value && (*value < 1024 || *value > 65000))
-      reject(std::string(name) + " must be in [1024, 65000] bytes");
+    if (value && (*value < kMinUdpPayload || *value > kMaxUdpPayload))
+      reject(std::string(name) + " must be in [" + std::to_string(kMinUdpPayload) + ", " +
+             std::to_string(kMaxUdpPayload) + "] bytes");
   if (c.max_message_size && c.fragment_size && *c.fragment_size > *c.max_message_size)
     reject("fragment_size must not exceed max_message_size");
   if (c.writer_history_watermark < (64u << 10) || c.writer_history_watermark > (1u << 30))
     reject("writer_history_watermark must be in [64 KiB, 1 GiB]");
-  if (c.external_domain_id && *c.external_domain_id > 230) {
-    reject("external_domain_id must be <= 230 (UDP port range)");
+  if (c.external_domain_id && *c.external_domain_id > kMaxDomainId) {
+    reject("external_domain_id must be <= " + std::to_string(kMaxDomainId) + " (UDP port range)");
   }
 }
 

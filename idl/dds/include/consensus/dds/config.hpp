@@ -11,6 +11,20 @@
 
 namespace consensus::dds {
 
+/// Largest MaxAutoParticipantIndex: Cyclone's unicast port mapping (7400 + 250 d + 11 + 2 i)
+/// leaves room for indices 0..119 before one domain's ports run into the next one's.
+inline constexpr int kMaxParticipantIndexLimit = 119;
+/// Largest domain id (and ExternalDomainId) whose port range (7400 + 250 d) still fits UDP.
+inline constexpr std::uint32_t kMaxDomainId = 230;
+/// Bounds of MaxMessageSize and FragmentSize [bytes]: Cyclone's own floor, and the largest
+/// payload that fits one UDP datagram (64 KiB) with its headers.
+inline constexpr int kMinUdpPayload = 1024;
+inline constexpr int kMaxUdpPayload = 65000;
+/// Loopback sizes [bytes]: loopback's MTU is 64 KiB, so a whole message goes out as one
+/// datagram, and 16 kB fragments hold a batch of kMaxSampleBatch samples of a 2-joint arm.
+inline constexpr int kLoopbackMaxMessageSize = kMaxUdpPayload;
+inline constexpr int kLoopbackFragmentSize = 16000;
+
 struct NetworkConfig {
   /// Interface name ("lo") or its IPv4 address. Only non-loopback for test namespaces.
   std::string network_interface = "lo";
