@@ -16,6 +16,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <stdexcept>
 #include <thread>
 
 #include "consensus/agent.hpp"
@@ -31,10 +32,10 @@ using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 namespace wire = dds::wire;
 
-/// Why the loop ended early.
-struct Stopped {
+/// Why the run ended early: what() is the reason, exit_code what the process returns.
+struct Stopped : std::runtime_error {
+  Stopped(int code, const std::string& reason) : std::runtime_error(reason), exit_code(code) {}
   int exit_code;
-  std::string reason;
 };
 
 class AgentProcess {
@@ -69,6 +70,9 @@ class AgentProcess {
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
   }
 
+  // Lifecycle: the constructor configures (entities, CSV); run() then discovers the
+  // neighbours, activates (listeners, ready), computes to the horizon, finishes (files, final
+  // report, the clock's stop) and deactivates (listeners gone).
   int run() {
     trace("constructed");
     std::string failure;
@@ -76,13 +80,7 @@ class AgentProcess {
     try {
       announce(false);
       discover();
-      for (auto& in : inbound_)
-        in->listener = std::make_unique<dds::DataAvailableListener>(
-            in->reader, [this, from = in.get()] { on_input(from); });
-      grant_listener_ = std::make_unique<dds::DataAvailableListener>(grant_reader_,
-                                                                     [this] { on_input(nullptr); });
-      announce(true);
-      trace("ready");
+      activate();
       compute();
       std::int64_t full = 0;
       {
@@ -91,15 +89,14 @@ class AgentProcess {
       }
       trace("computed (writer history full " + std::to_string(full) + " times)");
     } catch (const Stopped& stopped) {
-      failure = stopped.reason;
+      failure = stopped.what();
       code = stopped.exit_code;
     } catch (const std::exception& e) {
       failure = e.what();
       code = kFailure;
     }
     finish(failure, code);
-    grant_listener_.reset();  // each waits for a call in progress
-    for (auto& in : inbound_) in->listener.reset();
+    deactivate();
     return code;
   }
 
@@ -146,6 +143,22 @@ class AgentProcess {
                                     seconds_text(options_.timeouts.discovery) + ": " + gap};
       std::this_thread::sleep_for(2ms);
     }
+  }
+
+  // From here on inputs are processed where they arrive; then this robot says it is ready.
+  void activate() {
+    for (auto& in : inbound_)
+      in->listener = std::make_unique<dds::DataAvailableListener>(
+          in->reader, [this, from = in.get()] { on_input(from); });
+    grant_listener_ =
+        std::make_unique<dds::DataAvailableListener>(grant_reader_, [this] { on_input(nullptr); });
+    announce(true);
+    trace("ready");
+  }
+
+  void deactivate() {
+    grant_listener_.reset();  // each waits for a call in progress
+    for (auto& in : inbound_) in->listener.reset();
   }
 
   // Samples are sent in batches of batch_ steps (see sample_batch); everything pending is

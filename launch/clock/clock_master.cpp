@@ -13,6 +13,7 @@
 #include <mutex>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
 
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/runtime.hpp"
@@ -35,9 +36,11 @@ struct RobotState {
   std::vector<double> q;
 };
 
-struct RunEnd {
+/// How the run ends: a STOP_* reason and its text (what()).
+struct RunEnd : std::runtime_error {
+  RunEnd(std::int32_t stop_reason, const std::string& text)
+      : std::runtime_error(text), reason(stop_reason) {}
   std::int32_t reason;
-  std::string text;
 };
 
 class ClockMaster {
@@ -61,34 +64,43 @@ class ClockMaster {
     for (const RobotSpec& robot : scenario.robots) robots_[robot.id] = RobotState{};
   }
 
+  // Lifecycle: the constructor configures (entities); run() admits the robots, activates (the
+  // progress listener, the first grant), runs the supervision to the end of the run, and
+  // deactivates (listener gone, stop sent).
   int run() {
     RunEnd end{wire::kStopFailure, ""};
     try {
       admit();
+      activate();
       end = supervise();
     } catch (const RunEnd& e) {
       end = e;
     } catch (const std::exception& e) {
       end = {wire::kStopFailure, std::string("clock: ") + e.what()};
     }
-    progress_listener_.reset();  // waits for a call in progress
-    stop(end);
+    deactivate(end);
     if (end.reason == wire::kStopHorizon) {
       if (!options_.quiet) print_progress(true);
-      std::cout << "clock: run complete: " << end.text << std::endl;
+      std::cout << "clock: run complete: " << end.what() << std::endl;
       return kSuccess;
     }
-    log_line(std::string("consensus-clock: run stopped: ") + end.text);
+    log_line(std::string("consensus-clock: run stopped: ") + end.what());
     return end.reason == wire::kStopInterrupted ? kInterrupted : kFailure;
   }
 
  private:
+  void deactivate(const RunEnd& end) {
+    progress_listener_.reset();  // waits for a call in progress
+    stop(end);
+  }
+
   void stop(const RunEnd& end) {
     try {
+      const std::string text = end.what();
       wire::Stop message{};
       message.run_id = session_.run_id;
       message.reason = end.reason;
-      message.reason_text = wire::borrow(end.text);
+      message.reason_text = wire::borrow(text);
       stop_writer_.write(message);
       dds::wait_for_acks(stop_writer_, 2s);
     } catch (const std::exception& e) {
@@ -163,6 +175,9 @@ class ClockMaster {
           << "clock: " << robots_.size() << " robots ready after "
           << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
           << " ms; window " << window_ << " steps" << std::endl;
+  }
+
+  void activate() {
     // From here on progress reports are handled where they arrive (Cyclone's receive thread):
     // each one may extend the grant at once, without waking this thread.
     progress_listener_ =
