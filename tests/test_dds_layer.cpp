@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -215,6 +216,16 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   EXPECT_FALSE(cdds::is_ipv4_multicast("240.0.0.0"));
   EXPECT_THROW(cdds::participant_index_for(0), std::invalid_argument);
   EXPECT_EQ(cdds::participant_index_for(7), 11);
+}
+
+TEST(DdsConfig, ParseIpv4IsStrict) {
+  EXPECT_EQ(cdds::parse_ipv4("10.213.0.1"), (std::array<int, 4>{10, 213, 0, 1}));
+  EXPECT_EQ(cdds::parse_ipv4("255.255.255.255"), (std::array<int, 4>{255, 255, 255, 255}));
+  for (const char* bad : {"", "10.0.0", "10.0.0.1.2", "256.0.0.1", " 10.0.0.1", "10.0.0.1 ",
+                          "+10.0.0.1", "10.0.0.1:7400", "0010.0.0.1", "10..0.1", "lo"})
+    EXPECT_FALSE(cdds::parse_ipv4(bad)) << bad;
+  EXPECT_TRUE(cdds::is_ipv4_multicast("239.255.0.1"));
+  EXPECT_FALSE(cdds::is_ipv4_multicast("240.0.0.1"));
 }
 
 TEST(DdsConfig, LargeLoopbackFragmentsAreRenderedAndAccepted) {
