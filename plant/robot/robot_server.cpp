@@ -161,6 +161,13 @@ RobotServer::Incoming RobotServer::classify(std::size_t size, const UdpAddress& 
   return command_.sequence + 1 == step ? Incoming::Duplicate : Incoming::Nothing;
 }
 
+int RobotServer::stop_on_command(const std::string& me) {
+  held_tau_.setZero();
+  exit_message_ = me + ": stop command at step " + std::to_string(step_) + ": zero torque";
+  log(exit_message_);
+  return kRobotExitStopped;
+}
+
 int RobotServer::run(bool free_run, const volatile std::sig_atomic_t* stop) {
   RobotStatus status = arm_->configure(period_);
   if (status.ok()) status = arm_->activate();
@@ -221,10 +228,7 @@ int RobotServer::run_lockstep(const volatile std::sig_atomic_t* stop) {
         send_state();
         break;
       case Incoming::Stop:
-        held_tau_.setZero();
-        exit_message_ = me + ": stop command at step " + std::to_string(step_) + ": zero torque";
-        log(exit_message_);
-        return kRobotExitStopped;
+        return stop_on_command(me);
       case Incoming::Nothing:
         break;
     }
@@ -297,10 +301,7 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
           fresh = true;
           break;
         case Incoming::Stop:
-          held_tau_.setZero();
-          exit_message_ = me + ": stop command at step " + std::to_string(step_) + ": zero torque";
-          log(exit_message_);
-          return kRobotExitStopped;
+          return stop_on_command(me);
         case Incoming::Nothing:
           break;
       }

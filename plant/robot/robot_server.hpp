@@ -66,6 +66,8 @@ class RobotServer {
   void log(const std::string& text) const;
 
   int run_lockstep(const volatile std::sig_atomic_t* stop);
+  /// The agent's stop command: zero torque, say so, exit status 0.
+  int stop_on_command(const std::string& me);
   int run_free(const volatile std::sig_atomic_t* stop);
 
   std::unique_ptr<RobotInterface> arm_;
