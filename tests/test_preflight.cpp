@@ -165,6 +165,41 @@ TEST(Preflight, StepAboveHalfTheEstimateIsAWarning) {
   EXPECT_TRUE(contains(format_report(r), "Verdict: OK with warnings"));
 }
 
+/// A shipped scenario as a sampled-data controller at period `step`.
+std::string sampled(const std::string& name, const std::string& step,
+                    const std::string& control = "{mode: sampled}") {
+  std::string text = replace_once(scenario_text(name), "step: 0.001", "step: " + step);
+  return replace_once(text, "\ngravity: 0.0", "\ncontrol: " + control + "\ngravity: 0.0");
+}
+
+TEST(Preflight, SampledModeChecksTheHeldTorqueAgainstTheTrueArm) {
+  // Robot 4 of case 2 (the lightest arm): K / lambda_min(H) = 15 / 0.0228 = 658.6 1/s; held
+  // over 4 ms that is 2.63 (case 2 with T = 1 s diverges at 250 Hz), over 2 ms 1.32.
+  const PreflightReport at250 = check(sampled("paper-case2-T1", "0.004"));
+  expect_finding(at250, check_code::kHoldUnstable, Severity::Warning,
+                 "robot 4: the torque held over T = 4 ms meets its fastest mode "
+                 "K/lambda_min(H) = 658.6 1/s, product 2.634 >= 2");
+  const PreflightReport at500 = check(sampled("paper-case2-T1", "0.002"));
+  expect_finding(at500, check_code::kHoldMargin, Severity::Warning, "product 1.317 >= 1");
+  EXPECT_EQ(at500.find(check_code::kHoldUnstable), nullptr);
+  const PreflightReport at1k = check(sampled("paper-case2-T1", "0.001"));
+  EXPECT_EQ(at1k.find(check_code::kHoldMargin), nullptr);
+  EXPECT_EQ(at1k.find(check_code::kHoldUnstable), nullptr);
+  // The continuous reference has no hold.
+  EXPECT_EQ(check(scenario_text("paper-case2-T1")).find(check_code::kHoldMargin), nullptr);
+}
+
+TEST(Preflight, SampledModeIntegratesTheControllerInSubsteps) {
+  // 4 ms is above case 2's RK4 limit of 2.785 ms; 4 substeps of 1 ms are not.
+  expect_finding(check(sampled("paper-case2-T0.02", "0.004")), check_code::kStepUnstable,
+                 Severity::Error,
+                 "the controller's integration step (period / observer_substeps) 4 ms is above");
+  const PreflightReport substeps =
+      check(sampled("paper-case2-T0.02", "0.004", "{mode: sampled, observer_substeps: 4}"));
+  EXPECT_EQ(substeps.find(check_code::kStepUnstable), nullptr);
+  EXPECT_TRUE(substeps.ok());
+}
+
 TEST(Preflight, WithoutRetractionTheEigenFloorBoundsTheInertia) {
   // Only the floor epsilon_H = 0.005 bounds lambda_min(H_hat): 15/0.005 = 3000 1/s.
   const PreflightReport r = check(

@@ -19,5 +19,9 @@ int main(int argc, char** argv) {
   } catch (const consensus::ScenarioError& e) {
     std::cerr << "consensus-check: " << e.what() << "\n";
     return 2;
+  } catch (const std::exception& e) {  // a defect of the check itself: say so, never abort
+    std::cerr << "consensus-check: " << scenario_path << ": the check failed: " << e.what()
+              << "\n";
+    return 1;
   }
 }

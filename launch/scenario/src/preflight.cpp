@@ -74,6 +74,22 @@ StepEstimate step_estimate(const Scenario& s) {
   }
   e.fastest_mode = std::max(e.observer_mode, e.controller_mode);
   e.h_max = kRk4RealAxisLimit / e.fastest_mode;
+  if (s.control.mode == ControlMode::Sampled) {
+    e.sampled = true;
+    e.period = s.step;
+    e.step = s.step / double(s.control.observer_substeps);
+    for (const RobotSetup& robot : resolve_robots(s)) {
+      // lambda_min of the true H over the configurations that bound it (Property1Set's).
+      const Property1Set truth(robot.model, std::numeric_limits<double>::min(),
+                               std::numeric_limits<double>::max());
+      const double lambda_min = truth.margin(robot.true_parameters);
+      const double mode = robot.gains.K.maxCoeff() / lambda_min;
+      if (mode > e.hold_mode) {
+        e.hold_mode = mode;
+        e.hold_robot = robot.id;
+      }
+    }
+  }
   return e;
 }
 
@@ -162,20 +178,45 @@ PreflightReport preflight(const Scenario& s) {
   const StepEstimate& e = r.step;
   const std::string limit = "RK4 limit h_max = 2.785/|lambda| = " + ms(e.h_max) +
                             " for the fastest mode |lambda| ~ " + num(e.fastest_mode) + " 1/s";
-  if (s.step > e.h_max && s.retraction.enabled)
+  const std::string h_text =
+      e.sampled ? "the controller's integration step (period / observer_substeps) " + ms(e.step)
+                : "step h = " + ms(e.step);
+  if (e.step > e.h_max && s.retraction.enabled)
     add(Severity::Error, check_code::kStepUnstable,
-        "step h = " + ms(s.step) + " is above the " + limit + "; reduce h");
-  else if (s.step > e.h_max)
+        h_text + " is above the " + limit +
+            (e.sampled ? "; raise control.observer_substeps" : "; reduce h"));
+  else if (e.step > e.h_max)
     // Without the retraction only the eigenvalue floor bounds lambda_min(H_hat): a worst case
     // that nominal runs never reach (SPEC 8.3: case 2 without safeguard converges at 1 ms).
     add(Severity::Warning, check_code::kStepUnstable,
-        "step h = " + ms(s.step) + " is above the worst-case " + limit +
+        h_text + " is above the worst-case " + limit +
             " (the retraction is off, so only the eigenvalue floor bounds the estimated "
             "inertia); watch the transient");
-  else if (s.step > e.h_max / 2)
+  else if (e.step > e.h_max / 2)
     add(Severity::Warning, check_code::kStepMargin,
-        "step h = " + ms(s.step) + " is above h_max/2 = " + ms(e.h_max / 2) + " (" + limit +
+        h_text + " is above h_max/2 = " + ms(e.h_max / 2) + " (" + limit +
             "): little margin in the transient");
+  if (e.sampled) {
+    const double product = e.hold_mode * e.period;
+    const std::string hold = "robot " + std::to_string(e.hold_robot) +
+                             ": the torque held over T = " + ms(e.period) +
+                             " meets its fastest mode K/lambda_min(H) = " + num(e.hold_mode) +
+                             " 1/s, product " + num(product);
+    // A warning, not an error: the estimate is the linear first-order one (measured: case 2
+    // at 250 Hz, product 2.6, diverges with T = 1 s delays but converges with T = 0.02 s).
+    if (product >= 2.0)
+      add(Severity::Warning, check_code::kHoldUnstable,
+          hold +
+              " >= 2: the zero-order hold likely makes that mode unstable; raise the control "
+              "rate",
+          e.hold_robot);
+    else if (product >= 1.0)
+      add(Severity::Warning, check_code::kHoldMargin,
+          hold +
+              " >= 1: the held torque overshoots that mode every period; expect a slower, "
+              "rougher transient",
+          e.hold_robot);
+  }
   if (e.exact_sign && s.step > kExactSignMaxStep)
     add(Severity::Warning, check_code::kExactSignStep,
         "the exact sign needs h <= " + ms(kExactSignMaxStep) + " (SPEC 8.3), h = " + ms(s.step) +

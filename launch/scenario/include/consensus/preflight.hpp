@@ -25,6 +25,8 @@ inline constexpr const char* kNoSpanningTree = "no-spanning-tree";
 inline constexpr const char* kDelaysNotStronglyConnected = "delays-not-strongly-connected";
 inline constexpr const char* kStepUnstable = "step-unstable";     ///< h > h_max
 inline constexpr const char* kStepMargin = "step-margin";         ///< h > h_max / 2
+inline constexpr const char* kHoldUnstable = "hold-unstable";     ///< sampled: hold_mode T >= 2
+inline constexpr const char* kHoldMargin = "hold-margin";         ///< sampled: hold_mode T >= 1
 inline constexpr const char* kExactSignStep = "exact-sign-step";  ///< exact sign, h > 1e-4
 inline constexpr const char* kC1 = "c1-observer-position";        ///< xhat0 != q0
 inline constexpr const char* kC2 = "c2-velocity-error";           ///< |vhat0 - v0| >= lambda1
@@ -60,6 +62,13 @@ struct StepEstimate {
   double fastest_mode = 0.0;     ///< |lambda| [1/s]
   double h_max = 0.0;            ///< 2.785 / |lambda| [s]
   bool exact_sign = false;       ///< some robot uses the discontinuous sign
+  // Sampled-data control: `step` is then the controller's integration step (period /
+  // observer_substeps), and the torque held over a period T adds a discrete loop whose fastest
+  // mode K / lambda_min(H) of the true arm is stable only for that mode times T below 2.
+  bool sampled = false;
+  double period = 0.0;     ///< T [s] (sampled)
+  double hold_mode = 0.0;  ///< max over robots of K_max / lambda_min(H_true) [1/s] (sampled)
+  int hold_robot = 0;      ///< the robot of hold_mode
 };
 
 struct PreflightReport {
