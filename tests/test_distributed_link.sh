@@ -27,6 +27,14 @@ for id in 1 2 3 4 5 6; do
   grep -q '"accepted": *2000' "$counters" || fail "robot $id: not 2000 commands accepted: $(cat "$counters")"
 done
 echo "  every consensus-robot accepted 2000 commands and wrote its counters"
+for id in 1 2 3 4 5 6; do  # the agent's side: 2001 states (step 0 to 2000), none lost
+  python3 - "$work/link/robot_$id.json" <<'PY' || fail "robot $id: the agent's link counters are wrong"
+import json, sys
+link = json.load(open(sys.argv[1]))["link"]
+assert link["accepted"] == 2001 and link["lost"] == 0 and link["success_rate_last_100"] == 1.0, link
+PY
+done
+echo "  every agent accepted 2001 states, success rate over the last 100 cycles 1.0"
 
 # Kill one robot side mid-run: the launcher names it, the run fails, nothing is left running.
 sampled "$scenarios/paper-case2-T0.02.yaml" "$work/long.yaml" link

@@ -36,7 +36,7 @@ namespace wire = dds::wire;
 
 /// The robot's Agent: continuous, or sampled-data through its backend (a link robot is the
 /// robot side at `address`, or at the scenario's hardware.address).
-Agent make_agent(const RobotSetup& robot, const std::string& address) {
+Agent make_agent(const RobotSetup& robot, const std::string& address, plant::LinkRobot*& link) {
   if (robot.control.mode == ControlMode::Continuous) return Agent(robot);
   if (robot.hardware.backend != plant::PlantBackend::Link)
     return Agent(robot, make_simulated_robot(robot));
@@ -46,8 +46,10 @@ Agent make_agent(const RobotSetup& robot, const std::string& address) {
     throw std::invalid_argument("robot " + std::to_string(robot.id) +
                                 " has backend link but no robot address (IP:PORT), got '" + where +
                                 "'");
-  return Agent(robot, std::make_unique<plant::LinkRobot>(robot.id, robot.dof(), *peer,
-                                                         robot.hardware.link_timeout));
+  auto robot_side =
+      std::make_unique<plant::LinkRobot>(robot.id, robot.dof(), *peer, robot.hardware.link_timeout);
+  link = robot_side.get();  // the Agent owns it; the process reads its counters at the end
+  return Agent(robot, std::move(robot_side));
 }
 
 /// Why the run ended early: what() is the reason, exit_code what the process returns.
@@ -62,7 +64,7 @@ class AgentProcess {
       : options_(options),
         scenario_(scenario),
         robot_(resolve_robot(scenario, options.robot)),
-        agent_(make_agent(robot_, options.robot_address)),
+        agent_(make_agent(robot_, options.robot_address, link_)),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
         sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),
@@ -402,7 +404,12 @@ class AgentProcess {
     }
     try {
       csv_.close();
-      write_robot_metrics(options_.out_dir, robot_, agent_.metrics(), agent_.step_index(), failure);
+      std::optional<LinkReport> link;
+      if (link_)
+        link = LinkReport{link_->robot_address().to_string(), link_->counters(),
+                          link_->commands_sent(), link_->retransmissions()};
+      write_robot_metrics(options_.out_dir, robot_, agent_.metrics(), agent_.step_index(), failure,
+                          link ? &*link : nullptr);
     } catch (const std::exception& e) {
       log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
     }
@@ -455,6 +462,7 @@ class AgentProcess {
   const AgentOptions& options_;
   const Scenario& scenario_;
   const RobotSetup robot_;
+  plant::LinkRobot* link_ = nullptr;  ///< the link robot inside agent_, if any
   Agent agent_;
   std::int64_t window_;
   Session session_;

@@ -336,4 +336,15 @@ void SequenceTracker::reject(LinkDecodeResult reason) noexcept {
 
 void SequenceTracker::miss() noexcept { resolve(false); }
 
+std::vector<std::pair<std::string, std::uint64_t>> counter_fields(const LinkCounters& c) {
+  std::vector<std::pair<std::string, std::uint64_t>> fields = {
+      {"received", c.received}, {"accepted", c.accepted}, {"rejected", c.rejected},
+      {"lost", c.lost},         {"late", c.late},         {"duplicated", c.duplicated},
+      {"gaps", c.gaps}};
+  for (int r = 1; r < kLinkDecodeResultCount; ++r)
+    fields.emplace_back(std::string("rejected_") + to_string(LinkDecodeResult(r)),
+                        c.rejected_by_reason[std::size_t(r)]);
+  return fields;
+}
+
 }  // namespace consensus::plant

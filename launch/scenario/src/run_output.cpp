@@ -106,7 +106,8 @@ bool is_output_step(const Scenario& scenario, std::int64_t k) {
 }
 
 void write_robot_metrics(const std::string& dir, const RobotSetup& robot, const AgentMetrics& m,
-                         std::int64_t steps_done, const std::string& failure) {
+                         std::int64_t steps_done, const std::string& failure,
+                         const LinkReport* link) {
   nlohmann::json j;
   j["id"] = robot.id;
   j["dof"] = robot.dof();
@@ -123,6 +124,15 @@ void write_robot_metrics(const std::string& dir, const RobotSetup& robot, const 
   j["floor_activations"] = m.floor_activations;
   j["final_velocity"] = m.final_velocity;
   j["final_velocity_error"] = m.final_velocity_error;
+  if (link) {
+    nlohmann::json l;
+    l["address"] = link->address;
+    for (const auto& [name, value] : plant::counter_fields(link->counters)) l[name] = value;
+    l["success_rate_last_100"] = link->counters.success_rate;
+    l["commands_sent"] = link->commands_sent;
+    l["retransmissions"] = link->retransmissions;
+    j["link"] = l;
+  }
   write_json(fs::path(dir) / robot_metrics_name(robot.id), j);
 }
 

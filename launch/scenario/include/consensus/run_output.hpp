@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "consensus/agent.hpp"
+#include "consensus/plant/link_protocol.hpp"
 #include "consensus/scenario.hpp"
 
 namespace consensus {
@@ -73,9 +74,18 @@ class RobotCsvWriter {
 bool is_output_step(const Scenario& scenario, std::int64_t k);
 
 /// One robot's metrics (and its true parameters, for plots) as robot_<id>.json.
+/// The agent's side of a link robot: what it received from the robot side, and what it sent.
+struct LinkReport {
+  std::string address;  ///< the robot side, "IP:PORT"
+  plant::LinkCounters counters;
+  std::uint64_t commands_sent = 0;
+  std::uint64_t retransmissions = 0;
+};
+
+/// With `link`, the metrics also hold the agent's link counters under "link".
 void write_robot_metrics(const std::string& dir, const RobotSetup& robot,
                          const AgentMetrics& metrics, std::int64_t steps_done,
-                         const std::string& failure);
+                         const std::string& failure, const LinkReport* link = nullptr);
 
 /// Where a distributed run met: recorded in run.json as "dds": {"tag", "domain"}.
 struct TransportInfo {

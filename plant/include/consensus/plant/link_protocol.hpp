@@ -52,6 +52,9 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace consensus::plant {
 
@@ -215,6 +218,10 @@ struct LinkCounters {
   int window_cycles = 0;
 };
 inline constexpr int kLinkSuccessWindow = 100;
+
+/// The counters as (name, value) pairs, names as in the run's JSON files: received, accepted,
+/// rejected, lost, late, duplicated, gaps, then "rejected_<reason>" for every decode failure.
+std::vector<std::pair<std::string, std::uint64_t>> counter_fields(const LinkCounters& counters);
 
 /// How an accepted-by-decoding packet's sequence relates to the expected one.
 enum class LinkArrival : std::uint8_t {
