@@ -36,6 +36,34 @@ PY
 done
 echo "  every agent accepted 2001 states, success rate over the last 100 cycles 1.0"
 
+# MuJoCo physics behind the link equals the in-process MuJoCo sampled run.
+sampled "$work/short.yaml" "$work/mujoco.yaml" mujoco
+sed "s/backend: link/backend: link, physics: mujoco/" "$work/link.yaml" >"$work/link-mujoco.yaml"
+reference "$work/mujoco.yaml" "$work/mujoco.ref"
+distributed "$work/link-mujoco.yaml" "$work/link-mujoco"
+same_csvs "$work/mujoco.ref" "$work/link-mujoco" "link robots with MuJoCo physics"
+
+# Encoder quantisation and seeded noise: the same seed gives the same run, another seed another.
+for seed in 7 7b 8; do
+  sed "s/backend: link/backend: link, encoder_resolution: 1.0e-5, encoder_noise: 1.0e-4, noise_seed: ${seed%b}/" \
+    "$work/link.yaml" >"$work/noise-$seed.yaml"
+  distributed "$work/noise-$seed.yaml" "$work/noise-$seed"
+done
+same_csvs "$work/noise-7" "$work/noise-7b" "encoder noise, seed 7 twice"
+if cmp -s "$work/noise-7/robot_1.csv" "$work/noise-8/robot_1.csv"; then fail "seeds 7 and 8 gave the same noise"; fi
+if cmp -s "$work/noise-7/robot_1.csv" "$work/link/robot_1.csv"; then fail "the encoder noise changed nothing"; fi
+echo "  seed 8 differs from seed 7, and both from the noise-free run"
+
+# A torque limit below the transient's peak (117 N m): the robot side clamps and counts.
+sed "s/backend: link/backend: link, torque_limit: 20/" "$work/link.yaml" >"$work/limited.yaml"
+distributed "$work/limited.yaml" "$work/limited"
+python3 - "$work/limited" <<'PY' || fail "no robot side counted a clamp under a 20 N m limit"
+import json, sys
+clamps = [json.load(open(f"{sys.argv[1]}/robot_{i}_link.json"))["clamps"] for i in range(1, 7)]
+assert sum(clamps) > 0, clamps
+print("  torque limit 20 N m: clamps per robot", clamps)
+PY
+
 # Kill one robot side mid-run: the launcher names it, the run fails, nothing is left running.
 sampled "$scenarios/paper-case2-T0.02.yaml" "$work/long.yaml" link
 status=0
