@@ -64,6 +64,22 @@ assert sum(clamps) > 0, clamps
 print("  torque limit 20 N m: clamps per robot", clamps)
 PY
 
+# A driver address where nothing answers: the agent fails the run naming the robot and address.
+silent_port=$(python3 -c 'import socket; s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+python3 - "$work/link.yaml" "$work/silent.yaml" "$silent_port" <<'PY'
+import sys
+text = open(sys.argv[1]).read()
+marker = "  - id: 3\n    links: [{mass: 1.5, length: 1.1}, {mass: 0.9, length: 0.9}]\n    q0: [0.3, 1.4]\n    ahat0: [1.0, 0.25, 0.15]\n"
+assert marker in text, "robot 3 of case 2 not found"
+open(sys.argv[2], "w").write(text.replace(marker, marker + "    hardware: {backend: link, address: \"127.0.0.1:" + sys.argv[3] + "\", link_timeout: 0.5}\n"))
+PY
+status=0
+timeout --kill-after=5 60 "$launch" "$work/silent.yaml" --out "$work/silent" >"$work/silent.log" 2>&1 || status=$?
+((status != 0)) || fail "the run succeeded without robot 3's driver"
+grep -q "robot 3 (127.0.0.1:$silent_port) sent no state for 0.5 s" "$work/silent.log" ||
+  fail "the silent robot was not named: $(tail -n 8 "$work/silent.log")"
+echo "  silent driver: $(grep -m1 'sent no state' "$work/silent.log")"
+
 # Kill one robot side mid-run: the launcher names it, the run fails, nothing is left running.
 sampled "$scenarios/paper-case2-T0.02.yaml" "$work/long.yaml" link
 status=0
