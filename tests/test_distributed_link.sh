@@ -76,7 +76,7 @@ PY
 status=0
 timeout --kill-after=5 60 "$launch" "$work/silent.yaml" --out "$work/silent" >"$work/silent.log" 2>&1 || status=$?
 ((status != 0)) || fail "the run succeeded without robot 3's driver"
-grep -q "robot 3 (127.0.0.1:$silent_port) sent no state for 0.5 s" "$work/silent.log" ||
+grep -q "consensus-agent: robot 3 (127.0.0.1:$silent_port) sent no state for 0.5 s" "$work/silent.log" ||
   fail "the silent robot was not named: $(tail -n 8 "$work/silent.log")"
 echo "  silent driver: $(grep -m1 'sent no state' "$work/silent.log")"
 

@@ -514,8 +514,9 @@ int run_agent(const AgentOptions& options) {
     AgentProcess process(options, *scenario);
     return process.run();
   } catch (const std::exception& e) {
-    log_line(std::string("consensus-agent: robot ") + std::to_string(options.robot) + ": " +
-             e.what());
+    const std::string name = "robot " + std::to_string(options.robot);
+    const std::string what = e.what();
+    log_line("consensus-agent: " + (what.rfind(name + " ", 0) == 0 ? what : name + ": " + what));
     return kFailure;
   }
 }

@@ -48,14 +48,19 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> rob
   plant_.reset();  // the arm is behind the robot interface now
   robot_ = std::move(robot);
   observer_substeps_ = std::max(1, setup.control.observer_substeps);
-  const std::string who =
-      "robot " + std::to_string(id_) + " (" + (robot_ ? robot_->backend() : "no backend") + "): ";
   if (!robot_ || robot_->dof() != dof_)
-    throw std::invalid_argument(who + "the robot interface does not match the robot");
+    throw std::invalid_argument("robot " + std::to_string(id_) +
+                                ": the robot interface does not match the robot");
   plant::RobotStatus status = robot_->configure(h_);
   if (status.ok()) status = robot_->activate();
-  if (!status.ok()) throw RobotFailure(who + status.message);
+  if (!status.ok()) throw RobotFailure(robot_failure(status.message));
   measure();
+}
+
+std::string Agent::robot_failure(const std::string& message) const {
+  const std::string name = "robot " + std::to_string(id_);
+  if (message.rfind(name + " ", 0) == 0) return message;  // the backend named it already
+  return name + " (" + robot_->backend() + "): " + message;
 }
 
 Agent::~Agent() {
@@ -64,13 +69,10 @@ Agent::~Agent() {
 
 void Agent::measure() {
   const plant::RobotStatus status = robot_->read(measurement_);
-  if (!status.ok())
-    throw RobotFailure("robot " + std::to_string(id_) + " (" + robot_->backend() +
-                       "): " + status.message);
+  if (!status.ok()) throw RobotFailure(robot_failure(status.message));
   if (measurement_.sequence != k_)
-    throw RobotFailure("robot " + std::to_string(id_) + " (" + robot_->backend() +
-                       "): measured step " + std::to_string(measurement_.sequence) +
-                       " where the controller is at step " + std::to_string(k_));
+    throw RobotFailure(robot_failure("measured step " + std::to_string(measurement_.sequence) +
+                                     " where the controller is at step " + std::to_string(k_)));
   x_.segment(0, dof_) = measurement_.q;
   // The robot's own velocity, for the CSV and metrics only: the controller never reads it.
   x_.segment(dof_, dof_) =
@@ -186,9 +188,7 @@ const AgentRecord& Agent::sampled_step() {
   controller_derivative(x_, in_start_, k1_);
   make_record(out_);
   const plant::RobotStatus status = robot_->write(out_.tau);  // tau_k, held over the period
-  if (!status.ok())
-    throw RobotFailure("robot " + std::to_string(id_) + " (" + robot_->backend() +
-                       "): " + status.message);
+  if (!status.ok()) throw RobotFailure(robot_failure(status.message));
 
   // The controller's own states over [t_k, t_k+1): classic RK4 in substeps, its inputs held.
   const double dt = h_ / double(observer_substeps_);

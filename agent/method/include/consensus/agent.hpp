@@ -99,6 +99,8 @@ class Agent {
   void controller_derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                              Eigen::VectorXd& dx);
   void measure();
+  /// "robot N (backend): message", unless the backend's message names the robot already.
+  std::string robot_failure(const std::string& message) const;
   void fill_inputs(Stage stage, NeighbourInputs& inputs) const;
   void derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs, Eigen::VectorXd& dx);
   void make_record(const ControllerOutput& at_tk);
