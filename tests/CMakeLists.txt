@@ -21,6 +21,7 @@ consensus_test(test_controller)
 consensus_test(test_observer)
 consensus_test(test_scenario)
 consensus_test(test_simulator)
+add_dependencies(test_simulator consensus-sim)  # it runs the built consensus-sim
 # The link backend's packets, sequence counters and loopback UDP endpoint (127.0.0.1 only).
 consensus_test(test_link_protocol)
 # LinkRobot against a spawned consensus-robot (lockstep bit-exactness, garbage, watchdog, timeouts).
