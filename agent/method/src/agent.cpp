@@ -12,19 +12,26 @@ Agent::Agent(const RobotSetup& setup)
     : Agent(setup, std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters)) {}
 
 Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant)
+    : Agent(setup, std::move(plant), nullptr) {
+  if (!plant_ || plant_->dof() != dof_)
+    throw std::invalid_argument("Agent " + std::to_string(id_) +
+                                ": plant does not match the robot");
+}
+
+Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
+             std::unique_ptr<plant::RobotInterface> robot)
     : id_(setup.id),
       dof_(setup.dof()),
       num_parameters_(setup.num_parameters()),
       h_(setup.step),
       plant_(std::move(plant)),
+      robot_(std::move(robot)),
+      observer_substeps_(std::max(1, setup.control.observer_substeps)),
       controller_(setup.model, setup.gains),
       feasible_set_(setup.model, setup.retraction.lambda_lo, setup.retraction.lambda_hi),
       retraction_(setup.retraction),
       out_(setup.model),
       out_start_(setup.model) {
-  if (!plant_ || plant_->dof() != dof_)
-    throw std::invalid_argument("Agent " + std::to_string(id_) +
-                                ": plant does not match the robot");
   for (const InEdge& edge : setup.in_edges) {
     senders_.push_back(edge.from);
     queues_.emplace_back(edge.from, dof_, edge.delay_steps);
@@ -44,10 +51,7 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
 }
 
 Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> robot)
-    : Agent(setup, std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters)) {
-  plant_.reset();  // the arm is behind the robot interface now
-  robot_ = std::move(robot);
-  observer_substeps_ = std::max(1, setup.control.observer_substeps);
+    : Agent(setup, nullptr, std::move(robot)) {
   if (!robot_ || robot_->dof() != dof_)
     throw std::invalid_argument("robot " + std::to_string(id_) +
                                 ": the robot interface does not match the robot");

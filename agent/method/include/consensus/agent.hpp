@@ -95,6 +95,9 @@ class Agent {
   const ObserverController& controller() const { return controller_; }
 
  private:
+  /// What both modes share; exactly one of plant and robot is set by the public constructors.
+  Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
+        std::unique_ptr<plant::RobotInterface> robot);
   const AgentRecord& sampled_step();
   void controller_derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                              Eigen::VectorXd& dx);
