@@ -810,6 +810,229 @@ TEST(Wire, ForEachSampleRejectsWrongLengthsByName) {
   EXPECT_NO_THROW(wire::check_agent_sample(message(six, six, six, 1), 6));
 }
 
+// Issue 11: a count whose count x dof wraps in 32 bits (1431655766 x 3 = 2 mod 2^32) must not
+// pass as two values; the length check multiplies in 64 bits.
+TEST(Wire, CountTimesDofIsComputedIn64Bits) {
+  const std::vector<double> two{1.0, 2.0};
+  wire::AgentSample m =
+      wire::make_agent_sample(42, 5, 10, 0.0, two.data(), two.data(), two.data(), 2, 1);
+  m.count = 1431655766;
+  try {
+    wire::check_agent_sample(m, 3);
+    ADD_FAILURE() << "accepted a wrapped count";
+  } catch (const wire::Malformed& e) {
+    EXPECT_NE(std::string(e.what()).find("q holds 2 values, not count 1431655766 x dof 3 = "
+                                         "4294967298"),
+              std::string::npos)
+        << e.what();
+  }
+  int calls = 0;
+  EXPECT_THROW(wire::for_each_sample(m, std::size_t(3), [&](const wire::SampleView&) { ++calls; }),
+               wire::Malformed);
+  EXPECT_EQ(calls, 0);
+}
+
+TEST(Wire, NonFiniteValuesAreRejectedByName) {
+  std::vector<double> q(6, 0.5), vhat(6, 0.0), qdot_r(6, 0.0);
+  q[4] = std::nan("");  // sample 2 of 3 (dof 2): step 1001
+  const wire::AgentSample m =
+      wire::make_agent_sample(42, 5, 999, 0.0, q.data(), vhat.data(), qdot_r.data(), 2, 3);
+  try {
+    wire::check_agent_sample(m, 2);
+    ADD_FAILURE() << "accepted NaN";
+  } catch (const wire::Malformed& e) {
+    EXPECT_EQ(std::string(e.what()), "robot 5 sent NaN positions (q) at step 1001");
+  }
+  q[4] = 0.5;
+  vhat[0] = -INFINITY;
+  try {
+    wire::check_agent_sample(m, 2);
+    ADD_FAILURE() << "accepted -inf";
+  } catch (const wire::Malformed& e) {
+    EXPECT_EQ(std::string(e.what()), "robot 5 sent infinite velocity estimates (vhat) at step 999");
+  }
+  vhat[0] = 0.0;
+  EXPECT_NO_THROW(wire::check_agent_sample(m, 2));
+}
+
+// The stream of one writer is reliable and in order: each message starts where the last ended.
+TEST(Wire, SampleExpectationChecksEveryField) {
+  const std::vector<double> v(4, 0.25);
+  const wire::SampleExpectation e{42, 5, 2, 100, 1000};
+  auto message = [&](std::int64_t step) {
+    return wire::make_agent_sample(42, 5, step, 0.0, v.data(), v.data(), v.data(), 2, 2);
+  };
+  auto rejected = [&](const wire::AgentSample& m, const std::string& what) {
+    try {
+      wire::check_agent_sample(m, e);
+      ADD_FAILURE() << "accepted; expected " << what;
+    } catch (const wire::Malformed& error) {
+      EXPECT_NE(std::string(error.what()).find(what), std::string::npos) << error.what();
+    }
+  };
+  EXPECT_NO_THROW(wire::check_agent_sample(message(100), e));
+  rejected(message(99), "the stream is at step 100 (a repeated or forged sample)");
+  rejected(message(101), "the stream is at step 100 (samples missing, or forged ahead)");
+  rejected(message(0), "a repeated or forged sample");
+  wire::AgentSample m = message(100);
+  m.run_id = 43;
+  rejected(m, "run id 43, this run is 42");
+  m = message(100);
+  m.robot = 6;
+  rejected(m, "on the stream of robot 5");
+  m = message(100);
+  m.protocol_version = wire::kProtocolVersion + 1;
+  rejected(m, "robot 5 speaks protocol");
+  const wire::SampleExpectation at_end{42, 5, 2, 1000, 1000};
+  try {
+    wire::check_agent_sample(message(1000), at_end);
+    ADD_FAILURE() << "accepted samples beyond the horizon";
+  } catch (const wire::Malformed& error) {
+    EXPECT_NE(std::string(error.what()).find("beyond the horizon 1000"), std::string::npos);
+  }
+}
+
+TEST(Wire, ControlMessagesAreValidated) {
+  wire::Grant g{42, 500};
+  EXPECT_NO_THROW(wire::check_grant(g, 42, 1000));
+  g.until_step = 1001;
+  EXPECT_THROW(wire::check_grant(g, 42, 1000), wire::Malformed);
+  g.until_step = -1;
+  EXPECT_THROW(wire::check_grant(g, 42, 1000), wire::Malformed);
+  EXPECT_THROW(wire::check_grant(wire::Grant{41, 5}, 42, 1000), wire::Malformed);
+
+  const std::string text = "why";
+  wire::Stop stop{42, wire::kStopFailure, wire::borrow(text)};
+  EXPECT_NO_THROW(wire::check_stop(stop, 42));
+  stop.reason = 7;
+  EXPECT_THROW(wire::check_stop(stop, 42), wire::Malformed);
+
+  std::vector<double> q{0.1, 0.2};
+  wire::Progress p{};
+  p.robot = 5;
+  p.run_id = 42;
+  p.completed_step = 10;
+  p.status = wire::kProgressRunning;
+  p.message = wire::borrow(text);
+  p.q = wire::borrow(q);
+  EXPECT_NO_THROW(wire::check_progress(p, 42, 2, 1000));
+  EXPECT_THROW(wire::check_progress(p, 42, 3, 1000), wire::Malformed);
+  p.status = 9;
+  EXPECT_THROW(wire::check_progress(p, 42, 2, 1000), wire::Malformed);
+  p.status = wire::kProgressDone;
+  p.completed_step = 5000;
+  EXPECT_THROW(wire::check_progress(p, 42, 2, 1000), wire::Malformed);
+  p.completed_step = 10;
+  q[1] = std::nan("");
+  EXPECT_THROW(wire::check_progress(p, 42, 2, 1000), wire::Malformed);
+
+  const std::string hash = "abc";
+  wire::Hello h{5, wire::kProtocolVersion, 42, 2, wire::borrow(hash), true};
+  EXPECT_NO_THROW(wire::check_hello(h, 42, 2));
+  EXPECT_THROW(wire::check_hello(h, 42, 3), wire::Malformed);
+  h.protocol_version = 99;
+  EXPECT_THROW(wire::check_hello(h, 42, 2), wire::Malformed);
+}
+
+// Peer text is printed as data: quoted, with every control character escaped.
+TEST(Wire, QuotedEscapesControlCharacters) {
+  EXPECT_EQ(wire::quoted("plain"), "\"plain\"");
+  EXPECT_EQ(wire::quoted("a\nconsensus-clock: run complete"),
+            "\"a\\nconsensus-clock: run complete\"");
+  EXPECT_EQ(wire::quoted("tab\there \"q\" back\\slash \x1b[31m"),
+            "\"tab\\there \\\"q\\\" back\\\\slash \\x1b[31m\"");
+  EXPECT_EQ(wire::quoted("\xff"), "\"\\xff\"");
+  EXPECT_EQ(wire::quoted(nullptr), "(none)");
+  EXPECT_EQ(wire::quoted("abcdef", 3), "\"abc\"...");
+}
+
+// Authenticity without security: the first writer matched is the genuine one; a second writer
+// on the topic, or a sample from it, is an intruder, named by GUID and process.
+TEST(DdsLayer, SoleWriterPinsTheFirstWriterAndNamesASecond) {
+  const std::string xml = loopback_xml(unique_tag());
+  const cdds::Qos qos = cdds::qos::sample_stream_lossless(64);
+  SampleLink link(xml, qos);
+  ASSERT_TRUE(link.matched());
+  const cdds::PeerDirectory peers(link.b.participant);
+  cdds::SoleWriter sole("robot 5", peers);
+  EXPECT_TRUE(sole.check(link.r));
+  const std::uint64_t genuine = sole.pinned_handle();
+  EXPECT_NE(genuine, 0u);
+  write_sample(link.w, 5, 0, {1.0}, {0.0}, {0.0});
+  std::vector<std::uint64_t> senders;
+  const auto deadline = Clock::now() + kMatchTimeout;
+  while (senders.empty() && Clock::now() < deadline) {
+    link.r.take([&](const wire::AgentSample&, const cdds::SampleInfo& info) {
+      EXPECT_NO_THROW(sole.check(link.r, info));
+      senders.push_back(info.publication_handle);
+    });
+    std::this_thread::sleep_for(2ms);
+  }
+  ASSERT_EQ(senders, std::vector<std::uint64_t>{genuine});
+
+  Node intruder(3, xml);
+  cdds::Topic<wire::AgentSample> topic(intruder.participant, wire::kAgentSampleTopic);
+  cdds::Writer<wire::AgentSample> second(intruder.participant, topic, qos);
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(link.r, 2, kMatchTimeout));
+  try {
+    sole.check(link.r);
+    ADD_FAILURE() << "a second writer was accepted";
+  } catch (const cdds::Intruder& e) {
+    const std::string text = e.what();
+    EXPECT_EQ(text.rfind("another process is publishing as robot 5: writer ", 0), 0u) << text;
+    EXPECT_NE(text.find("pid " + std::to_string(::getpid())), std::string::npos) << text;
+    EXPECT_NE(text.find("matched at discovery"), std::string::npos) << text;
+  }
+  EXPECT_EQ(sole.pinned_handle(), genuine);
+}
+
+// One participant per robot: a second participant speaking for the same robot is named.
+TEST(DdsLayer, ParticipantPinsRefuseASecondParticipantForARobot) {
+  const std::string xml = loopback_xml(unique_tag());
+  Node clock(1, xml), agent(2, xml), intruder(3, xml);
+  const cdds::Qos qos = cdds::qos::control();
+  cdds::Topic<wire::Progress> tc(clock.participant, wire::kProgressTopic),
+      ta(agent.participant, wire::kProgressTopic), ti(intruder.participant, wire::kProgressTopic);
+  cdds::Reader<wire::Progress> r(clock.participant, tc, qos);
+  cdds::Writer<wire::Progress> genuine(agent.participant, ta, qos),
+      fake(intruder.participant, ti, qos);
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 2, kMatchTimeout));
+  const cdds::PeerDirectory peers(clock.participant);
+  cdds::ParticipantPins pins(peers);
+  const std::string empty;
+  wire::Progress p{};
+  p.robot = 5;
+  p.run_id = 42;
+  p.message = wire::borrow(empty);
+  genuine.write(p);
+  int seen = 0;
+  auto drain = [&](int want) {
+    const auto deadline = Clock::now() + kMatchTimeout;
+    while (seen < want && Clock::now() < deadline) {
+      r.take([&](const wire::Progress& m, const cdds::SampleInfo& info) {
+        ++seen;
+        pins.check(r, info, m.robot);
+      });
+      std::this_thread::sleep_for(2ms);
+    }
+  };
+  EXPECT_NO_THROW(drain(1));
+  ASSERT_EQ(seen, 1);
+  p.robot = 6;  // another robot from the intruder is its own business here
+  fake.write(p);
+  EXPECT_NO_THROW(drain(2));
+  p.robot = 5;
+  fake.write(p);
+  try {
+    drain(3);
+    ADD_FAILURE() << "a second participant for robot 5 was accepted";
+  } catch (const cdds::Intruder& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("another process is publishing as robot 5: writer ", 0),
+              0u)
+        << e.what();
+  }
+}
+
 TEST(Wire, ProgressQCopiesThePositions) {
   const std::vector<double> q{0.5, -0.25};
   wire::Progress p{};

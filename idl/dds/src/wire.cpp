@@ -1,21 +1,157 @@
 #include "consensus/dds/wire.hpp"
 
-#include <stdexcept>
+#include <cmath>
+#include <optional>
+#include <utility>
 
 namespace consensus::dds::wire {
+
+namespace {
+
+std::string robot_text(std::int32_t robot) { return "robot " + std::to_string(robot); }
+
+// "NaN" or "infinite" for the first non-finite value of `n` at `data`, with its index.
+std::optional<std::pair<std::size_t, const char*>> first_non_finite(const double* data,
+                                                                    std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i)
+    if (!std::isfinite(data[i])) return std::pair{i, std::isnan(data[i]) ? "NaN" : "infinite"};
+  return std::nullopt;
+}
+
+void check_run(std::uint64_t got, std::uint64_t expected, const std::string& where) {
+  if (got != expected)
+    throw Malformed(where + ": run id " + std::to_string(got) + ", this run is " +
+                    std::to_string(expected));
+}
+
+}  // namespace
 
 void check_agent_sample(const AgentSample& m, std::size_t dof) {
   const std::string where = "malformed sample message from robot " + std::to_string(m.robot) +
                             " at step " + std::to_string(m.step);
-  if (m.count < 1)
-    throw std::invalid_argument(where + ": count " + std::to_string(m.count) + " (at least 1)");
-  const std::uint64_t expected = std::uint64_t(m.count) * dof;
-  for (const auto& [field, name] :
-       {std::pair{&m.q, "q"}, std::pair{&m.vhat, "vhat"}, std::pair{&m.qdot_r, "qdot_r"}})
-    if (field->_length != expected || (expected > 0 && field->_buffer == nullptr))
-      throw std::invalid_argument(where + ": " + name + " holds " + std::to_string(field->_length) +
-                                  " values, not count " + std::to_string(m.count) + " x dof " +
-                                  std::to_string(dof) + " = " + std::to_string(expected));
+  if (m.count < 1) throw Malformed(where + ": count " + std::to_string(m.count) + " (at least 1)");
+  // 64 bits: count < 2^31 and dof is small, the product cannot wrap (in 32 bits it could, and
+  // a wrapped length would let q[count * dof] read far beyond the message).
+  const std::uint64_t expected = std::uint64_t(std::uint32_t(m.count)) * std::uint64_t(dof);
+  struct Field {
+    const dds_sequence_double* values;
+    const char* name;
+    const char* meaning;
+  };
+  const Field fields[] = {{&m.q, "q", "positions (q)"},
+                          {&m.vhat, "vhat", "velocity estimates (vhat)"},
+                          {&m.qdot_r, "qdot_r", "reference velocities (qdot_r)"}};
+  for (const auto& [field, name, meaning] : fields)
+    if (std::uint64_t(field->_length) != expected || (expected > 0 && field->_buffer == nullptr))
+      throw Malformed(where + ": " + name + " holds " + std::to_string(field->_length) +
+                      " values, not count " + std::to_string(m.count) + " x dof " +
+                      std::to_string(dof) + " = " + std::to_string(expected));
+  for (const auto& [field, name, meaning] : fields)
+    if (const auto bad = first_non_finite(field->_buffer, field->_length))
+      throw Malformed(robot_text(m.robot) + " sent " + bad->second + " " + meaning + " at step " +
+                      std::to_string(m.step + std::int64_t(bad->first / (dof ? dof : 1))));
+}
+
+void check_agent_sample(const AgentSample& m, const SampleExpectation& e) {
+  const std::string where = "malformed sample message from robot " + std::to_string(m.robot) +
+                            " at step " + std::to_string(m.step);
+  if (m.robot != e.robot)
+    throw Malformed(where + " on the stream of robot " + std::to_string(e.robot));
+  if (m.protocol_version != kProtocolVersion)
+    throw Malformed(robot_text(m.robot) + " speaks protocol " + std::to_string(m.protocol_version) +
+                    ", this agent " + std::to_string(kProtocolVersion));
+  check_run(m.run_id, e.run_id, where);
+  check_agent_sample(m, e.dof);
+  if (m.step != e.next_step)
+    throw Malformed(where + ": the stream is at step " + std::to_string(e.next_step) +
+                    (m.step < e.next_step ? " (a repeated or forged sample)"
+                                          : " (samples missing, or forged ahead)"));
+  if (m.step + std::int64_t(m.count) - 1 > e.last_step)
+    throw Malformed(where + ": " + std::to_string(m.count) + " samples reach beyond the horizon " +
+                    std::to_string(e.last_step));
+}
+
+void check_hello(const Hello& h, std::uint64_t run_id, std::size_t dof) {
+  const std::string where = "malformed hello from " + robot_text(h.robot);
+  check_run(h.run_id, run_id, where);
+  if (h.protocol_version != kProtocolVersion)
+    throw Malformed(robot_text(h.robot) + " speaks protocol " + std::to_string(h.protocol_version) +
+                    ", this process " + std::to_string(kProtocolVersion));
+  if (h.dof < 0 || std::size_t(h.dof) != dof)
+    throw Malformed(where + ": dof " + std::to_string(h.dof) + ", the scenario has " +
+                    std::to_string(dof));
+  if (!h.scenario_hash) throw Malformed(where + ": no scenario hash");
+}
+
+void check_grant(const Grant& g, std::uint64_t run_id, std::int64_t last_step) {
+  const std::string where = "malformed grant";
+  check_run(g.run_id, run_id, where);
+  if (g.until_step < 0 || g.until_step > last_step)
+    throw Malformed(where + ": until step " + std::to_string(g.until_step) + ", outside 0.." +
+                    std::to_string(last_step));
+}
+
+void check_progress(const Progress& p, std::uint64_t run_id, std::size_t dof,
+                    std::int64_t last_step) {
+  const std::string where = "malformed progress report from " + robot_text(p.robot);
+  check_run(p.run_id, run_id, where);
+  if (p.status != kProgressRunning && p.status != kProgressDone && p.status != kProgressFailed)
+    throw Malformed(where + ": status " + std::to_string(p.status));
+  if (p.completed_step < 0 || p.completed_step > last_step)
+    throw Malformed(where + ": completed step " + std::to_string(p.completed_step) +
+                    ", outside 0.." + std::to_string(last_step));
+  if (p.q._length != 0 && (std::uint64_t(p.q._length) != dof || p.q._buffer == nullptr))
+    throw Malformed(where + ": " + std::to_string(p.q._length) + " positions, dof " +
+                    std::to_string(dof));
+  if (first_non_finite(p.q._buffer, p.q._length))
+    throw Malformed(where + ": non-finite positions at step " + std::to_string(p.completed_step));
+  if (!p.message) throw Malformed(where + ": no message");
+}
+
+void check_stop(const Stop& s, std::uint64_t run_id) {
+  const std::string where = "malformed stop";
+  check_run(s.run_id, run_id, where);
+  if (s.reason != kStopHorizon && s.reason != kStopFailure && s.reason != kStopInterrupted)
+    throw Malformed(where + ": reason " + std::to_string(s.reason));
+  if (!s.reason_text) throw Malformed(where + ": no reason text");
+}
+
+std::string quoted(const char* text, std::size_t max_chars) {
+  if (!text) return "(none)";
+  static const char digits[] = "0123456789abcdef";
+  std::string out = "\"";
+  std::size_t i = 0;
+  for (; text[i] && i < max_chars; ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    switch (c) {
+      case '\\':
+        out += "\\\\";
+        break;
+      case '"':
+        out += "\\\"";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (c < 0x20 || c >= 0x7f) {
+          out += "\\x";
+          out += digits[c >> 4];
+          out += digits[c & 15];
+        } else {
+          out += char(c);
+        }
+    }
+  }
+  out += '"';
+  if (text[i]) out += "...";
+  return out;
 }
 
 }  // namespace consensus::dds::wire

@@ -8,5 +8,6 @@
 #include "consensus/dds/qos.hpp"
 #include "consensus/dds/status.hpp"
 #include "consensus/dds/topic.hpp"
+#include "consensus/dds/trust.hpp"
 #include "consensus/dds/waitset.hpp"
 #include "consensus/dds/wire.hpp"
