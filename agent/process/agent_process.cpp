@@ -65,6 +65,7 @@ class AgentProcess {
         agent_(make_agent(robot_, options.robot_address)),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
+        peers_(session_.participant),
         sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),
         sample_writer_qos_(dds::qos::sample_stream_lossless_writer()),
         control_qos_(dds::qos::control()),
@@ -82,7 +83,7 @@ class AgentProcess {
     waitset_.attach(stop_ready_, 2);
     waitset_.attach(wake_, 3);
     for (int sender : agent_.in_neighbours())
-      inbound_.push_back(std::make_unique<Inbound>(session_, sender, sample_qos_));
+      inbound_.push_back(std::make_unique<Inbound>(session_, sender, sample_qos_, peers_));
     for (const EdgeSpec& edge : scenario.edges) out_degree_ += edge.from == options.robot;
     batch_ = sample_batch(scenario, options.robot);
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
@@ -149,7 +150,7 @@ class AgentProcess {
         text = std::to_string(readers) + " of " + std::to_string(out_degree_) +
                " out-neighbours subscribed";
       for (const auto& in : inbound_)
-        if (dds::subscription_matched(in->reader).current_count < 1)
+        if (!trusted([&] { return in->writer.check(in->reader); }))
           text += std::string(text.empty() ? "" : "; ") + "no sample writer of robot " +
                   std::to_string(in->sender);
       return text;
@@ -242,25 +243,56 @@ class AgentProcess {
     last_report_ = Clock::now();
   }
 
+  // Runs `check` (a SoleWriter check, which pins the first writer matched); an intruder ends
+  // the run, named, with this robot's name in front.
+  template <class Check>
+  bool trusted(Check&& check) {
+    try {
+      return check();
+    } catch (const dds::Intruder& e) {
+      throw Stopped{kFailure, who() + ": " + e.what()};
+    }
+  }
+
+  // Every writer this agent reads from is the one it matched first: its in-neighbours' sample
+  // writers and the clock's grant and stop writers. Called by the main thread's loops.
+  void check_writers() {
+    for (auto& in : inbound_) trusted([&] { return in->writer.check(in->reader); });
+    trusted([&] { return clock_grants_.check(grant_reader_); });
+    trusted([&] { return clock_stops_.check(stop_reader_); });
+  }
+
+  // A malformed control message is dropped and counted; a few of them end the run, named.
+  void malformed_control(const wire::Malformed& e) {
+    if (++malformed_control_ >= kMalformedControlLimit)
+      throw Stopped{kFailure, who() + ": " + std::to_string(malformed_control_) +
+                                  " malformed messages from the clock, the last: " + e.what()};
+    log_line("consensus-agent: " + who() + ": dropped: " + e.what());
+  }
+
   // Moves everything that arrived into the agent's delay queues. Callers hold mutex_.
   void take_samples() {
     for (auto& in : inbound_) take_samples(*in);
   }
 
+  // Each message is checked in full before use (wire::check_agent_sample). A bad one cannot
+  // just be dropped, the stream would lose a sample: it ends the run, naming what was wrong.
   void take_samples(Inbound& in) {
-    in.reader.take([&](const wire::AgentSample& m) {
-      if (m.run_id != session_.run_id || m.robot != in.sender) return;
-      if (m.protocol_version != wire::kProtocolVersion)
-        throw Stopped{kFailure, who() + ": robot " + std::to_string(m.robot) + " speaks protocol " +
-                                    std::to_string(m.protocol_version) + ", this agent " +
-                                    std::to_string(wire::kProtocolVersion)};
-      const std::size_t dof = std::size_t(agent_.dof());
+    const std::size_t dof = std::size_t(agent_.dof());
+    in.reader.take([&](const wire::AgentSample& m, const dds::SampleInfo& info) {
+      trusted([&] {
+        in.writer.check(in.reader, info);
+        return true;
+      });
+      const wire::SampleExpectation expected{session_.run_id, in.sender, dof, in.next_step,
+                                             scenario_.steps};
       try {
-        wire::check_agent_sample(m, dof);
-      } catch (const std::invalid_argument& e) {
+        wire::check_agent_sample(m, expected);
+      } catch (const wire::Malformed& e) {
         throw Stopped{kFailure, who() + ": " + e.what()};
       }
-      wire::for_each_sample(m, dof, [&](const wire::SampleView& sample) {
+      in.next_step = m.step + m.count;
+      wire::for_each_sample(m, expected, [&](const wire::SampleView& sample) {
         incoming_.robot = m.robot;
         incoming_.step = sample.step;
         incoming_.t = double(incoming_.step) * scenario_.step;
@@ -272,8 +304,18 @@ class AgentProcess {
   }
 
   void take_grants() {
-    grant_reader_.take([&](const wire::Grant& g) {
-      if (g.run_id == session_.run_id) granted_ = std::max<std::int64_t>(granted_, g.until_step);
+    grant_reader_.take([&](const wire::Grant& g, const dds::SampleInfo& info) {
+      trusted([&] {
+        clock_grants_.check(grant_reader_, info);
+        return true;
+      });
+      try {
+        wire::check_grant(g, session_.run_id, scenario_.steps);
+      } catch (const wire::Malformed& e) {
+        malformed_control(e);
+        return;
+      }
+      granted_ = std::max<std::int64_t>(granted_, g.until_step);
     });
   }
 
@@ -310,11 +352,22 @@ class AgentProcess {
 
   void check_stop() {
     if (stop_requested.load()) throw Stopped{kInterrupted, who() + ": interrupted"};
-    stop_reader_.take([&](const wire::Stop& stop) {
-      if (stop.run_id != session_.run_id) return;
-      const std::string text = stop.reason_text ? stop.reason_text : "";
+    check_writers();
+    stop_reader_.take([&](const wire::Stop& stop, const dds::SampleInfo& info) {
+      trusted([&] {
+        clock_stops_.check(stop_reader_, info);
+        return true;
+      });
+      try {
+        wire::check_stop(stop, session_.run_id);
+      } catch (const wire::Malformed& e) {
+        malformed_control(e);
+        return;
+      }
       if (stop.reason == wire::kStopHorizon && agent_.step_index() >= scenario_.steps) return;
-      throw Stopped{kStoppedByClock, who() + ": stopped by the clock: " + text};
+      // The clock's words are data here: quoted, control characters escaped.
+      throw Stopped{kStoppedByClock,
+                    who() + ": stopped by the clock: " + wire::quoted(stop.reason_text)};
     });
   }
 
@@ -435,20 +488,32 @@ class AgentProcess {
       }
       // Keep draining: a neighbour still finishing must never block on this robot's history.
       for (auto& in : inbound_) in->reader.take([](const wire::AgentSample&) {});
-      stop_reader_.take([&](const wire::Stop& stop) { stopped |= stop.run_id == session_.run_id; });
+      try {
+        clock_stops_.check(stop_reader_);
+      } catch (const dds::Intruder& e) {
+        log_line("consensus-agent: " + who() + ": " + e.what());
+        return;
+      }
+      stop_reader_.take([&](const wire::Stop& stop, const dds::SampleInfo& info) {
+        if (info.publication_handle != clock_stops_.pinned_handle()) return;
+        stopped |= stop.run_id == session_.run_id;
+      });
       if (!stopped) waitset_.wait(20ms);
     }
   }
 
   /// The sample stream of one in-neighbour.
   struct Inbound {
-    Inbound(Session& session, int from, const dds::Qos& qos)
+    Inbound(Session& session, int from, const dds::Qos& qos, const dds::PeerDirectory& peers)
         : sender(from),
           topic(session.participant, Session::sample_topic_name(from)),
-          reader(session.participant, topic, qos) {}
+          reader(session.participant, topic, qos),
+          writer("robot " + std::to_string(from), peers) {}
     int sender;
     dds::Topic<wire::AgentSample> topic;
     dds::Reader<wire::AgentSample> reader;
+    dds::SoleWriter writer;      ///< the writer matched at discovery, the only one accepted
+    std::int64_t next_step = 0;  ///< the step its next message must start at
     std::unique_ptr<dds::DataAvailableListener> listener;  ///< set once discovery is done
   };
 
@@ -458,6 +523,7 @@ class AgentProcess {
   Agent agent_;
   std::int64_t window_;
   Session session_;
+  dds::PeerDirectory peers_;  ///< names intruders; created here, read by the listeners too
   dds::Qos sample_qos_, sample_writer_qos_, control_qos_;
   dds::Topic<wire::AgentSample> own_topic_;
   dds::Writer<wire::AgentSample> sample_writer_;
@@ -467,6 +533,9 @@ class AgentProcess {
   std::uint32_t out_degree_ = 0;
   dds::Reader<wire::Grant> grant_reader_;
   dds::Reader<wire::Stop> stop_reader_;
+  dds::SoleWriter clock_grants_{"the clock", peers_}, clock_stops_{"the clock", peers_};
+  static constexpr int kMalformedControlLimit = 3;
+  int malformed_control_ = 0;
   dds::ReadCondition stop_ready_;
   dds::GuardCondition wake_;  ///< set by the listener: finished or failed
   std::unique_ptr<dds::DataAvailableListener> grant_listener_;

@@ -28,6 +28,8 @@ using namespace std::chrono_literals;
 namespace wire = dds::wire;
 
 struct RobotState {
+  std::size_t dof = 0;  ///< from the scenario
+  int malformed = 0;    ///< malformed progress reports received for it
   bool joined = false;  ///< any Hello seen
   bool ready = false;   ///< Hello(ready): its sample streams are matched
   std::int32_t status = wire::kProgressRunning;
@@ -50,6 +52,8 @@ class ClockMaster {
         scenario_(scenario),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
+        peers_(session_.participant),
+        senders_(peers_),
         control_qos_(dds::qos::control()),
         grant_writer_(session_.participant, session_.grant, control_qos_),
         stop_writer_(session_.participant, session_.stop, control_qos_),
@@ -61,7 +65,7 @@ class ClockMaster {
         hash_(scenario_hash(scenario)) {
     waitset_.attach(hello_ready_, 1);
     waitset_.attach(wake_, 2);
-    for (const RobotSpec& robot : scenario.robots) robots_[robot.id] = RobotState{};
+    for (const RobotSpec& robot : scenario.robots) robots_[robot.id].dof = std::size_t(robot.dof());
   }
 
   // Lifecycle: the constructor configures (entities); run() admits the robots, activates (the
@@ -132,14 +136,26 @@ class ClockMaster {
     return text;
   }
 
+  // Each robot id belongs to the participant whose writer spoke for it first (Hello or
+  // Progress); anything for that robot from another participant ends the run, naming it.
+  void check_sender(const dds::detail::ReaderBase& reader, const dds::SampleInfo& info,
+                    std::int32_t robot) {
+    try {
+      senders_.check(reader, info, robot);
+    } catch (const dds::Intruder& e) {
+      throw RunEnd{wire::kStopFailure, e.what()};
+    }
+  }
+
   void take_hellos() {
-    hello_reader_.take([&](const wire::Hello& h) {
+    hello_reader_.take([&](const wire::Hello& h, const dds::SampleInfo& info) {
       if (h.run_id != session_.run_id) return;  // a stray process of another run
       const auto it = robots_.find(h.robot);
       if (it == robots_.end())
         throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) +
                                              " joined but is not in scenario '" + scenario_.name +
                                              "'"};
+      check_sender(hello_reader_, info, h.robot);
       if (h.protocol_version != wire::kProtocolVersion)
         throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) + " speaks protocol " +
                                              std::to_string(h.protocol_version) + ", the clock " +
@@ -149,6 +165,11 @@ class ClockMaster {
         throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) +
                                              " runs another scenario (hash " + hash +
                                              ", the clock has " + hash_ + "): refused"};
+      try {
+        wire::check_hello(h, session_.run_id, it->second.dof);
+      } catch (const wire::Malformed& e) {
+        throw RunEnd{wire::kStopFailure, std::string(e.what()) + ": refused"};
+      }
       it->second.joined = true;
       if (h.ready) {
         it->second.ready = true;
@@ -192,20 +213,39 @@ class ClockMaster {
     return slowest;
   }
 
-  // Callers hold mutex_. Throws RunEnd when a robot reports a failure.
+  // Callers hold mutex_. Throws RunEnd when a robot reports a failure, when another process
+  // speaks for a robot, or after kMalformedLimit malformed reports for one robot (fewer are
+  // dropped).
   void take_progress() {
-    progress_reader_.take([&](const wire::Progress& p) {
-      if (p.run_id != session_.run_id) return;
+    progress_reader_.take([&](const wire::Progress& p, const dds::SampleInfo& info) {
       const auto it = robots_.find(p.robot);
-      if (it == robots_.end()) return;
+      if (it == robots_.end()) {
+        if (++malformed_unknown_ >= kMalformedLimit)
+          throw RunEnd{wire::kStopFailure,
+                       std::to_string(malformed_unknown_) + " progress reports for robot " +
+                           std::to_string(p.robot) + ", which is not in scenario '" +
+                           scenario_.name + "'"};
+        return;
+      }
+      check_sender(progress_reader_, info, p.robot);
       RobotState& state = it->second;
+      try {
+        wire::check_progress(p, session_.run_id, state.dof, scenario_.steps);
+      } catch (const wire::Malformed& e) {
+        if (++state.malformed >= kMalformedLimit)
+          throw RunEnd{wire::kStopFailure, std::to_string(state.malformed) +
+                                               " malformed progress reports from robot " +
+                                               std::to_string(p.robot) + ", the last: " + e.what()};
+        log_line(std::string("consensus-clock: dropped: ") + e.what());
+        return;
+      }
       state.completed = std::max(state.completed, std::int64_t(p.completed_step));
       state.status = p.status;
       state.last_heard = Clock::now();
       state.q = wire::progress_q(p);
       if (p.status == wire::kProgressFailed)
-        throw RunEnd{wire::kStopFailure, "robot " + std::to_string(p.robot) +
-                                             " failed: " + (p.message ? p.message : "")};
+        throw RunEnd{wire::kStopFailure,  // the robot's words, as data
+                     "robot " + std::to_string(p.robot) + " failed: " + wire::quoted(p.message)};
     });
   }
 
@@ -307,6 +347,8 @@ class ClockMaster {
   const Scenario& scenario_;
   std::int64_t window_;
   Session session_;
+  dds::PeerDirectory peers_;      ///< names intruders; created here, read by the listener too
+  dds::ParticipantPins senders_;  ///< which participant speaks for which robot
   dds::Qos control_qos_;
   dds::Writer<wire::Grant> grant_writer_;
   dds::Writer<wire::Stop> stop_writer_;
@@ -317,6 +359,8 @@ class ClockMaster {
   dds::WaitSet waitset_;
   std::string hash_;
   std::map<int, RobotState> robots_;
+  static constexpr int kMalformedLimit = 3;
+  int malformed_unknown_ = 0;  ///< progress reports for robots not in the scenario
   std::int64_t granted_ = 0;
   Clock::time_point created_ = Clock::now(), started_, last_print_;
 
