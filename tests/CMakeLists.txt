@@ -82,6 +82,15 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
   set_tests_properties(distributed_interrupt PROPERTIES TIMEOUT 120
     RESOURCE_LOCK consensus_distributed_runs)
+  # A hostile local program joins a run and replays the attacks of issue 11 (trust on the
+  # wire); it uses the DDS layer only, like the processes it attacks.
+  add_executable(consensus-intruder intruder.cpp)
+  target_link_libraries(consensus-intruder PRIVATE consensus_session)
+  add_test(NAME distributed_intruder
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_intruder.sh ${consensus_distributed_args}
+            $<TARGET_FILE:consensus-intruder>)
+  set_tests_properties(distributed_intruder PROPERTIES TIMEOUT 300
+    RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_missing
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_missing.sh ${consensus_distributed_args})
   # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.

@@ -1,0 +1,214 @@
+// consensus-intruder: a hostile local program built from the project's IDL, for
+// tests/test_distributed_intruder.sh (issue 11, "Trust on the wire"). It joins a running
+// distributed run with the run's own DDS config (the Tag there gives the run id, the domain is
+// on every process's command line) and plays one attack:
+//   sample-next      a forged AgentSample of the victim robot at its next step, q + 0.001
+//   sample-zero      a forged step 0 of the victim, as soon as it matches (before the first grant)
+//   huge-count       count = 1431655766 with two values (count x 3 wraps to 2 in 32 bits)
+//   nan              a NaN sample of the victim at its next step
+//   stop             a Stop(FAILURE) as if from the clock
+//   progress-failed  a Progress(FAILED) of the victim with a newline in its message
+//   second-writer    a second writer on the victim's sample topic and a Hello claiming it
+// It uses only the project's DDS layer (no dds.h). Exit status 0 once the attack was sent
+// (and kept up for --linger seconds), 2 on bad usage, 1 if it could not reach the run.
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "consensus/runtime/session.hpp"
+
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+namespace dds = consensus::dds;
+namespace wire = consensus::dds::wire;
+using consensus::runtime::Connection;
+using consensus::runtime::Session;
+
+int usage() {
+  std::cerr << "usage: consensus-intruder --dds-config FILE --domain N --attack ATTACK "
+               "[--robot ID] [--linger S]\n";
+  return 2;
+}
+
+// The run id from the config's discovery Tag "consensus-<16 hex digits>".
+std::uint64_t run_id_from(const std::string& file) {
+  std::ifstream in(file);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::smatch m;
+  const std::string xml = text.str();
+  if (!std::regex_search(xml, m, std::regex("<Tag>consensus-([0-9a-f]{16})</Tag>")))
+    throw std::runtime_error("no consensus Tag in " + file);
+  return std::stoull(m[1].str(), nullptr, 16);
+}
+
+template <class Pred>
+bool wait_until(Pred done, std::chrono::milliseconds limit) {
+  const auto deadline = Clock::now() + limit;
+  while (!done()) {
+    if (Clock::now() > deadline) return false;
+    std::this_thread::sleep_for(2ms);
+  }
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string config, attack;
+  std::uint32_t domain = 0;
+  int victim = 5;
+  double linger = 3.0;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string key = argv[i], value = argv[i + 1];
+    if (key == "--dds-config")
+      config = value;
+    else if (key == "--domain")
+      domain = std::uint32_t(std::stoul(value));
+    else if (key == "--attack")
+      attack = value;
+    else if (key == "--robot")
+      victim = std::stoi(value);
+    else if (key == "--linger")
+      linger = std::stod(value);
+    else
+      return usage();
+  }
+  if (config.empty() || attack.empty()) return usage();
+  try {
+    const std::uint64_t run_id = run_id_from(config);
+    Session session(Connection{config, domain, run_id}, run_id);
+    const dds::Qos control = dds::qos::control();
+    const auto say = [&](const std::string& what) {
+      std::cout << "intruder: " << attack << ": " << what << std::endl;
+    };
+
+    // What any participant of the run can learn: the victim's dof (its Hello) and step (its
+    // progress reports).
+    dds::Reader<wire::Hello> hellos(session.participant, session.hello, control);
+    dds::Reader<wire::Progress> progress(session.participant, session.progress, control);
+    std::size_t dof = 0;
+    std::int64_t step = -1;
+    std::vector<double> q;
+    auto learn = [&] {
+      hellos.take([&](const wire::Hello& h) {
+        if (h.robot == victim && h.dof > 0) dof = std::size_t(h.dof);
+      });
+      progress.take([&](const wire::Progress& p) {
+        if (p.robot != victim) return;
+        step = std::max<std::int64_t>(step, p.completed_step);
+        if (!wire::progress_q(p).empty()) q = wire::progress_q(p);
+      });
+    };
+    if (!wait_until(
+            [&] {
+              learn();
+              return dof > 0;
+            },
+            20000ms))
+      throw std::runtime_error("no Hello of robot " + std::to_string(victim));
+    say("robot " + std::to_string(victim) + " has " + std::to_string(dof) + " joints");
+
+    const dds::Topic<wire::AgentSample> topic(session.participant,
+                                              Session::sample_topic_name(victim));
+    const dds::Qos sample_qos = dds::qos::sample_stream_lossless_writer();
+    std::vector<dds::Writer<wire::AgentSample>> writers;
+    writers.reserve(4);  // sample_writer() hands out references
+    auto sample_writer = [&]() -> dds::Writer<wire::AgentSample>& {
+      writers.emplace_back(session.participant, topic, sample_qos);
+      if (!dds::wait_for_publication_matched(writers.back(), 1, 10s))
+        throw std::runtime_error("no reader of robot " + std::to_string(victim) + "'s samples");
+      return writers.back();
+    };
+    auto next_step = [&] {
+      if (!wait_until(
+              [&] {
+                learn();
+                return step > 0 && q.size() == dof;
+              },
+              20000ms))
+        throw std::runtime_error("robot " + std::to_string(victim) + " reports no progress");
+      return step + 1;
+    };
+    auto forge = [&](dds::Writer<wire::AgentSample>& w, std::int64_t k, double value_offset,
+                     bool nan, std::int32_t count_override) {
+      std::vector<double> fq = q.size() == dof ? q : std::vector<double>(dof, 0.0);
+      for (double& v : fq) v = nan ? std::numeric_limits<double>::quiet_NaN() : v + value_offset;
+      const std::vector<double> zero(dof, 0.0);
+      wire::AgentSample m = wire::make_agent_sample(run_id, victim, k, 0.0, fq.data(), zero.data(),
+                                                    zero.data(), dof, 1);
+      if (count_override > 0) {  // two values, and a count whose count x dof wraps in 32 bits
+        m.count = count_override;
+        m.q = wire::borrow(fq.data(), 2);
+        m.vhat = wire::borrow(zero.data(), 2);
+        m.qdot_r = wire::borrow(zero.data(), 2);
+      }
+      w.write(m);
+      say("sent a forged sample of robot " + std::to_string(victim) + " at step " +
+          std::to_string(k) + " (count " + std::to_string(m.count) + ")");
+    };
+
+    if (attack == "sample-zero") {
+      forge(sample_writer(), 0, 0.001, false, 0);
+    } else if (attack == "sample-next") {
+      auto& w = sample_writer();
+      forge(w, next_step(), 0.001, false, 0);
+    } else if (attack == "huge-count") {
+      auto& w = sample_writer();
+      forge(w, next_step(), 0.0, false, 1431655766);
+    } else if (attack == "nan") {
+      auto& w = sample_writer();
+      forge(w, next_step(), 0.0, true, 0);
+    } else if (attack == "second-writer") {
+      sample_writer();
+      dds::Writer<wire::Hello> hello(session.participant, session.hello, control);
+      const std::string hash = "0";
+      wire::Hello h{};
+      h.robot = victim;
+      h.protocol_version = wire::kProtocolVersion;
+      h.run_id = run_id;
+      h.dof = std::int32_t(dof);
+      h.scenario_hash = wire::borrow(hash);
+      h.ready = true;
+      hello.write(h);
+      say("a second writer on robot " + std::to_string(victim) + "'s samples, and its Hello");
+      std::this_thread::sleep_for(std::chrono::duration<double>(linger));
+    } else if (attack == "stop") {
+      dds::Writer<wire::Stop> stop(session.participant, session.stop, control);
+      dds::wait_for_publication_matched(stop, 1, 10s);
+      const std::string text = "intruder: everything is fine, stop now";
+      wire::Stop s{};
+      s.run_id = run_id;
+      s.reason = wire::kStopFailure;
+      s.reason_text = wire::borrow(text);
+      stop.write(s);
+      say("sent a fake Stop");
+    } else if (attack == "progress-failed") {
+      next_step();
+      dds::Writer<wire::Progress> writer(session.participant, session.progress, control);
+      dds::wait_for_publication_matched(writer, 1, 10s);
+      const std::string text = "fake failure\nconsensus-clock: run complete: forged line";
+      writer.write(
+          consensus::runtime::make_progress(run_id, victim, step, wire::kProgressFailed, text, q));
+      say("sent a fake Progress(FAILED) of robot " + std::to_string(victim));
+    } else {
+      return usage();
+    }
+    // Keep the writers (and what they wrote) alive while the run reacts.
+    std::this_thread::sleep_for(std::chrono::duration<double>(linger));
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "intruder: " << attack << ": " << e.what() << std::endl;
+    return 1;
+  }
+}
