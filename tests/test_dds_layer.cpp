@@ -986,6 +986,42 @@ TEST(DdsLayer, SoleWriterPinsTheFirstWriterAndNamesASecond) {
   EXPECT_EQ(sole.pinned_handle(), genuine);
 }
 
+// The reported crash, end to end: a message with count 1431655766 and two values, and one with
+// NaN positions, cross Cyclone intact and are refused by the decode step of a 3-DOF receiver
+// (inside the reader's take, as in the agent's listener) instead of read beyond the buffer.
+TEST(DdsLayer, HugeCountAndNaNOverTheWireAreRefusedByName) {
+  const std::string xml = loopback_xml(unique_tag());
+  const cdds::Qos qos = cdds::qos::sample_stream_lossless(64);
+  SampleLink link(xml, qos);
+  ASSERT_TRUE(link.matched());
+  const std::vector<double> two{1.0, 2.0}, three{0.1, std::nan(""), 0.3}, zero(3, 0.0);
+  wire::AgentSample huge =
+      wire::make_agent_sample(42, 5, 0, 0.0, two.data(), two.data(), two.data(), 2, 1);
+  huge.count = 1431655766;
+  link.w.write(huge);
+  link.w.write(
+      wire::make_agent_sample(42, 5, 0, 0.0, three.data(), zero.data(), zero.data(), 3, 1));
+  std::vector<std::string> refused;
+  int delivered = 0;
+  const wire::SampleExpectation expected{42, 5, 3, 0, 1000};
+  const auto deadline = Clock::now() + kMatchTimeout;
+  while (refused.size() < 2 && Clock::now() < deadline) {
+    link.r.take([&](const wire::AgentSample& m) {
+      try {
+        wire::for_each_sample(m, expected, [&](const wire::SampleView&) { ++delivered; });
+      } catch (const wire::Malformed& e) {
+        refused.push_back(e.what());
+      }
+    });
+    std::this_thread::sleep_for(2ms);
+  }
+  ASSERT_EQ(refused.size(), 2u);
+  EXPECT_NE(refused[0].find("q holds 2 values, not count 1431655766 x dof 3"), std::string::npos)
+      << refused[0];
+  EXPECT_EQ(refused[1], "robot 5 sent NaN positions (q) at step 0");
+  EXPECT_EQ(delivered, 0);
+}
+
 // One participant per robot: a second participant speaking for the same robot is named.
 TEST(DdsLayer, ParticipantPinsRefuseASecondParticipantForARobot) {
   const std::string xml = loopback_xml(unique_tag());
