@@ -15,12 +15,14 @@
 
 #include "consensus/plant/mjcf.hpp"
 #include "consensus/plant/planar_arm.hpp"
+#include "test_support.hpp"
 
 namespace consensus::plant {
 namespace {
 
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
+using test_support::RandomLinks;
 
 constexpr double kG = 9.81;
 constexpr double kTimestep = 0.002;  // MuJoCo's default; H and the bias do not depend on it
@@ -44,19 +46,6 @@ std::unique_ptr<mjModel, ModelDeleter> LoadXml(const std::string& xml, const std
   std::remove(path.c_str());
   EXPECT_NE(m, nullptr) << "mj_loadXML: " << error << "\n" << xml;
   return std::unique_ptr<mjModel, ModelDeleter>(m);
-}
-
-std::vector<LinkParameters> RandomLinks(std::mt19937& rng, int n) {
-  std::uniform_real_distribution<double> mass(0.3, 3.0), length(0.3, 1.5), frac(0.1, 0.9),
-      inertia_frac(0.01, 0.2);
-  std::vector<LinkParameters> links(n);
-  for (auto& link : links) {
-    link.mass = mass(rng);
-    link.length = length(rng);
-    link.com = frac(rng) * link.length;
-    link.inertia = inertia_frac(rng) * link.mass * link.length * link.length;
-  }
-  return links;
 }
 
 struct Robot {

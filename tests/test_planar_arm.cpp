@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "consensus/plant/planar_arm.hpp"
+#include "test_support.hpp"
 
 namespace consensus::plant {
 namespace {
@@ -20,6 +21,7 @@ namespace {
 using Eigen::MatrixXd;
 using Eigen::Vector2d;
 using Eigen::VectorXd;
+using test_support::RandomLinks;
 
 constexpr double kG = 9.81;
 
@@ -34,20 +36,6 @@ constexpr double kG = 9.81;
          << "max error " << err << " > " << tol << " * " << scale << "\nactual:\n"
          << actual << "\nexpected:\n"
          << expected;
-}
-
-// Sensible physical ranges: com strictly inside the link, I a fraction of m l^2.
-std::vector<LinkParameters> RandomLinks(std::mt19937& rng, int n) {
-  std::uniform_real_distribution<double> mass(0.3, 3.0), length(0.3, 1.5), frac(0.1, 0.9),
-      inertia_frac(0.01, 0.2);
-  std::vector<LinkParameters> links(n);
-  for (auto& link : links) {
-    link.mass = mass(rng);
-    link.length = length(rng);
-    link.com = frac(rng) * link.length;
-    link.inertia = inertia_frac(rng) * link.mass * link.length * link.length;
-  }
-  return links;
 }
 
 VectorXd RandomVector(std::mt19937& rng, int n, double range) {
