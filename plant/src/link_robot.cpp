@@ -13,6 +13,7 @@ using Clock = std::chrono::steady_clock;
 /// A lost command or state is retransmitted after this long (the robot's answer to a duplicate
 /// is idempotent).
 constexpr std::chrono::milliseconds kRetransmit{100};
+constexpr char kWho[] = "link robot";
 
 std::uint64_t random_session_id() {
   std::random_device device;
@@ -60,19 +61,11 @@ UdpAddress LinkRobot::local_address() const {
 }
 
 RobotStatus LinkRobot::fail(RobotStatusCode code, std::string message) noexcept {
-  failure_ = RobotStatus::failure(code, std::move(message));
-  state_ = State::Failed;
-  return failure_;
+  return lifecycle_.fail(RobotStatus::failure(code, std::move(message)));
 }
 
 RobotStatus LinkRobot::configure(double period) {
-  if (state_ == State::Active)
-    return RobotStatus::failure(RobotStatusCode::Rejected,
-                                "link robot: configure() while active; deactivate() first");
-  if (!(std::isfinite(period) && period > 0.0))
-    return RobotStatus::failure(
-        RobotStatusCode::Rejected,
-        "link robot: the control period must be finite and > 0, got " + std::to_string(period));
+  if (RobotStatus refused = lifecycle_.check_configure(kWho, period); !refused.ok()) return refused;
   try {
     endpoint_ = std::make_unique<UdpEndpoint>(UdpAddress::loopback(0));
   } catch (const std::exception& e) {
@@ -81,35 +74,32 @@ RobotStatus LinkRobot::configure(double period) {
         "link robot: cannot bind the agent's socket for " + who() + ": " + e.what());
   }
   period_ = period;
-  failure_ = RobotStatus::success();
-  state_ = State::Inactive;
+  lifecycle_.configured_ok();
   return RobotStatus::success();
 }
 
 RobotStatus LinkRobot::activate() {
-  if (state_ == State::Unconfigured)
-    return RobotStatus::failure(RobotStatusCode::NotConfigured,
-                                "link robot: activate() before configure()");
-  if (state_ == State::Active) return RobotStatus::success();
+  if (lifecycle_.active()) return RobotStatus::success();
+  // Also from Failed: activate() queries the robot anew.
+  if (RobotStatus refused = lifecycle_.reactivate(kWho); !refused.ok()) return refused;
   tracker_.reset(0);
   latest_.sequence = 0;
   command_.sequence = 0;
   command_.flags = command_flags::kQuery;
   command_.tau.setZero();
   command_size_ = encode_command(command_, command_buffer_.data(), command_buffer_.size());
-  state_ = State::Active;
   return exchange(0);
 }
 
 RobotStatus LinkRobot::deactivate() {
-  if (state_ == State::Unconfigured || !endpoint_) return RobotStatus::success();
+  if (!lifecycle_.configured() || !endpoint_) return RobotStatus::success();
   command_.sequence = latest_.sequence;
   command_.flags = command_flags::kStop;
   command_.tau.setZero();
   command_size_ = encode_command(command_, command_buffer_.data(), command_buffer_.size());
   const UdpResult sent = endpoint_->send_to(robot_, command_buffer_.data(), command_size_);
   ++commands_sent_;
-  state_ = State::Inactive;
+  lifecycle_.stop();
   if (!sent.ok())
     return RobotStatus::failure(
         RobotStatusCode::Failed,
@@ -118,10 +108,9 @@ RobotStatus LinkRobot::deactivate() {
 }
 
 RobotStatus LinkRobot::read(JointMeasurement& measurement) noexcept {
-  if (state_ == State::Failed) return failure_;
-  if (state_ != State::Active)
-    return RobotStatus::failure(RobotStatusCode::NotConfigured,
-                                "link robot: read() while not active");
+  if (RobotStatus refused = lifecycle_.check_cycle("link robot: read() while not active");
+      !refused.ok())
+    return refused;
   measurement.sequence = std::int64_t(latest_.sequence);
   measurement.stamp = latest_.stamp;
   measurement.q = latest_.q;
@@ -130,10 +119,9 @@ RobotStatus LinkRobot::read(JointMeasurement& measurement) noexcept {
 }
 
 RobotStatus LinkRobot::write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexcept {
-  if (state_ == State::Failed) return failure_;
-  if (state_ != State::Active)
-    return RobotStatus::failure(RobotStatusCode::NotConfigured,
-                                "link robot: write() while not active");
+  if (RobotStatus refused = lifecycle_.check_cycle("link robot: write() while not active");
+      !refused.ok())
+    return refused;
   if (tau.size() != dof_)
     return RobotStatus::failure(RobotStatusCode::Rejected,
                                 "link robot: tau of size " + std::to_string(tau.size()) +

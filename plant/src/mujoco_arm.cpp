@@ -14,10 +14,7 @@ namespace consensus::plant {
 
 namespace {
 
-RobotStatus not_active(const char* call) {
-  return RobotStatus::failure(RobotStatusCode::NotConfigured,
-                              std::string("mujoco arm: ") + call + " before activate()");
-}
+constexpr char kWho[] = "mujoco arm";
 
 // mjVFS holds its file table inline (about 2 MB in 2.2): on the heap, freed with its files.
 struct VfsDeleter {
@@ -82,13 +79,7 @@ MujocoArm& MujocoArm::operator=(MujocoArm&&) noexcept = default;
 double MujocoArm::timestep() const { return model_ ? model_->opt.timestep : 0.0; }
 
 RobotStatus MujocoArm::configure(double period) {
-  if (state_ == State::Active)
-    return RobotStatus::failure(RobotStatusCode::Rejected,
-                                "mujoco arm: configure() while active; deactivate() first");
-  if (!(std::isfinite(period) && period > 0.0))
-    return RobotStatus::failure(
-        RobotStatusCode::Rejected,
-        "mujoco arm: the control period must be finite and > 0, got " + std::to_string(period));
+  if (RobotStatus refused = lifecycle_.check_configure(kWho, period); !refused.ok()) return refused;
   int substeps = substeps_;
   if (substeps == 0) {
     // The fewest steps with period / substeps <= max_timestep; the 1e-9 slack keeps a period
@@ -102,7 +93,7 @@ RobotStatus MujocoArm::configure(double period) {
   const double timestep = period / double(substeps);
 
   // A failed configure leaves the arm unconfigured.
-  state_ = State::Unconfigured;
+  lifecycle_.unconfigure();
   data_.reset();
   model_.reset();
   try {
@@ -136,31 +127,22 @@ RobotStatus MujocoArm::configure(double period) {
   active_substeps_ = substeps;
   period_ = period;
   step_ = 0;
-  failure_ = RobotStatus::success();
-  state_ = State::Inactive;
+  lifecycle_.configured_ok();
   return RobotStatus::success();
 }
 
-RobotStatus MujocoArm::activate() {
-  if (state_ == State::Unconfigured)
-    return RobotStatus::failure(RobotStatusCode::NotConfigured,
-                                "mujoco arm: activate() before configure()");
-  if (state_ == State::Failed) return failure_;
-  state_ = State::Active;
-  return RobotStatus::success();
-}
+RobotStatus MujocoArm::activate() { return lifecycle_.activate(kWho); }
 
 RobotStatus MujocoArm::deactivate() {
-  if (state_ == State::Active) {
+  if (lifecycle_.deactivate())
     for (int j = 0; j < dof(); ++j) data_->ctrl[j] = 0.0;
-    state_ = State::Inactive;
-  }
   return RobotStatus::success();
 }
 
 RobotStatus MujocoArm::read(JointMeasurement& measurement) noexcept {
-  if (state_ == State::Failed) return failure_;
-  if (state_ != State::Active) return not_active("read()");
+  if (RobotStatus refused = lifecycle_.check_cycle("mujoco arm: read() before activate()");
+      !refused.ok())
+    return refused;
   const int n = dof();
   measurement.sequence = step_;
   measurement.stamp = double(step_) * period_;
@@ -170,8 +152,9 @@ RobotStatus MujocoArm::read(JointMeasurement& measurement) noexcept {
 }
 
 RobotStatus MujocoArm::write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexcept {
-  if (state_ == State::Failed) return failure_;
-  if (state_ != State::Active) return not_active("write()");
+  if (RobotStatus refused = lifecycle_.check_cycle("mujoco arm: write() before activate()");
+      !refused.ok())
+    return refused;
   const int n = dof();
   if (tau.size() != n)
     return RobotStatus::failure(RobotStatusCode::Rejected,
@@ -197,15 +180,13 @@ RobotStatus MujocoArm::write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexc
     for (int j = 0; j < n; ++j)
       finite = finite && std::isfinite(data_->qpos[j]) && std::isfinite(data_->qvel[j]);
     if (what != nullptr || !finite) {
-      failure_ = RobotStatus::failure(RobotStatusCode::Failed,
-                                      "mujoco arm: " +
-                                          (what != nullptr ? std::string("MuJoCo found a bad ") +
-                                                                 what + " (NaN, Inf or beyond 1e10)"
-                                                           : std::string("non-finite state")) +
-                                          " in physics step " + std::to_string(s) +
-                                          " of control step " + std::to_string(step_));
-      state_ = State::Failed;
-      return failure_;
+      return lifecycle_.fail(RobotStatus::failure(
+          RobotStatusCode::Failed, "mujoco arm: " +
+                                       (what != nullptr ? std::string("MuJoCo found a bad ") +
+                                                              what + " (NaN, Inf or beyond 1e10)"
+                                                        : std::string("non-finite state")) +
+                                       " in physics step " + std::to_string(s) +
+                                       " of control step " + std::to_string(step_)));
     }
   }
   ++step_;

@@ -8,10 +8,7 @@ namespace consensus::plant {
 
 namespace {
 
-RobotStatus not_active(const char* call) {
-  return RobotStatus::failure(RobotStatusCode::NotConfigured,
-                              std::string("analytic arm: ") + call + " before activate()");
-}
+constexpr char kWho[] = "analytic arm";
 
 }  // namespace
 
@@ -37,39 +34,26 @@ AnalyticSampledArm::AnalyticSampledArm(PlanarArmModel model, Eigen::VectorXd par
 }
 
 RobotStatus AnalyticSampledArm::configure(double period) {
-  if (state_ == State::Active)
-    return RobotStatus::failure(RobotStatusCode::Rejected,
-                                "analytic arm: configure() while active; deactivate() first");
-  if (!(std::isfinite(period) && period > 0.0))
-    return RobotStatus::failure(
-        RobotStatusCode::Rejected,
-        "analytic arm: the control period must be finite and > 0, got " + std::to_string(period));
+  if (RobotStatus refused = lifecycle_.check_configure(kWho, period); !refused.ok()) return refused;
   period_ = period;
   q_ = q0_;
   v_ = v0_;
   step_ = 0;
-  failure_ = RobotStatus::success();
-  state_ = State::Inactive;
+  lifecycle_.configured_ok();
   return RobotStatus::success();
 }
 
-RobotStatus AnalyticSampledArm::activate() {
-  if (state_ == State::Unconfigured)
-    return RobotStatus::failure(RobotStatusCode::NotConfigured,
-                                "analytic arm: activate() before configure()");
-  if (state_ == State::Failed) return failure_;
-  state_ = State::Active;
-  return RobotStatus::success();
-}
+RobotStatus AnalyticSampledArm::activate() { return lifecycle_.activate(kWho); }
 
 RobotStatus AnalyticSampledArm::deactivate() {
-  if (state_ == State::Active) state_ = State::Inactive;
+  lifecycle_.deactivate();
   return RobotStatus::success();
 }
 
 RobotStatus AnalyticSampledArm::read(JointMeasurement& measurement) noexcept {
-  if (state_ == State::Failed) return failure_;
-  if (state_ != State::Active) return not_active("read()");
+  if (RobotStatus refused = lifecycle_.check_cycle("analytic arm: read() before activate()");
+      !refused.ok())
+    return refused;
   measurement.sequence = step_;
   measurement.stamp = double(step_) * period_;
   measurement.q = q_;
@@ -78,8 +62,9 @@ RobotStatus AnalyticSampledArm::read(JointMeasurement& measurement) noexcept {
 }
 
 RobotStatus AnalyticSampledArm::write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexcept {
-  if (state_ == State::Failed) return failure_;
-  if (state_ != State::Active) return not_active("write()");
+  if (RobotStatus refused = lifecycle_.check_cycle("analytic arm: write() before activate()");
+      !refused.ok())
+    return refused;
   if (tau.size() != dof())
     return RobotStatus::failure(RobotStatusCode::Rejected,
                                 "analytic arm: tau of size " + std::to_string(tau.size()) +
@@ -111,19 +96,15 @@ RobotStatus AnalyticSampledArm::write(const Eigen::Ref<const Eigen::VectorXd>& t
       vn_ += sixth * (k1v_ + 2.0 * k2v_ + 2.0 * k3v_ + k4v_);
     }
   } catch (const std::exception& error) {
-    failure_ =
+    return lifecycle_.fail(
         RobotStatus::failure(RobotStatusCode::Failed,
-                             "analytic arm: step " + std::to_string(step_) + ": " + error.what());
-    state_ = State::Failed;
-    return failure_;
+                             "analytic arm: step " + std::to_string(step_) + ": " + error.what()));
   }
   if (!(qn_.allFinite() && vn_.allFinite())) {
-    failure_ = RobotStatus::failure(
+    return lifecycle_.fail(RobotStatus::failure(
         RobotStatusCode::Failed,
         "analytic arm: non-finite state after step " + std::to_string(step_) +
-            " (the torque or the velocity is too large for the integration step)");
-    state_ = State::Failed;
-    return failure_;
+            " (the torque or the velocity is too large for the integration step)"));
   }
   q_.swap(qn_);
   v_.swap(vn_);

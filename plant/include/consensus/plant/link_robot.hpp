@@ -19,6 +19,7 @@
 
 #include "consensus/plant/link_protocol.hpp"
 #include "consensus/plant/robot_interface.hpp"
+#include "consensus/plant/robot_lifecycle.hpp"
 #include "consensus/plant/udp_link.hpp"
 
 namespace consensus::plant {
@@ -58,8 +59,6 @@ class LinkRobot final : public RobotInterface {
   std::uint64_t retransmissions() const { return retransmissions_; }
 
  private:
-  enum class State { Unconfigured, Inactive, Active, Failed };
-
   /// Sends command_[0, command_size_) and waits for a State with sequence >= min_sequence,
   /// retransmitting every kRetransmit, up to link_timeout.
   RobotStatus exchange(std::uint64_t min_sequence) noexcept;
@@ -72,8 +71,7 @@ class LinkRobot final : public RobotInterface {
   double link_timeout_;
   std::uint64_t session_id_;
   double period_ = 0.0;
-  State state_ = State::Unconfigured;
-  RobotStatus failure_;
+  RobotLifecycle lifecycle_;
   std::unique_ptr<UdpEndpoint> endpoint_;
   SequenceTracker tracker_{0};
   LinkStatePacket latest_;     ///< newest accepted state

@@ -11,6 +11,7 @@
 
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/robot_interface.hpp"
+#include "consensus/plant/robot_lifecycle.hpp"
 
 struct mjModel_;
 struct mjData_;
@@ -58,7 +59,6 @@ class MujocoArm final : public RobotInterface {
   const std::string& mjcf() const { return mjcf_; }
 
  private:
-  enum class State { Unconfigured, Inactive, Active, Failed };
   struct ModelDeleter {
     void operator()(mjModel_* m) const;
   };
@@ -76,8 +76,7 @@ class MujocoArm final : public RobotInterface {
   std::string mjcf_;
   std::unique_ptr<mjModel_, ModelDeleter> model_;
   std::unique_ptr<mjData_, DataDeleter> data_;
-  State state_ = State::Unconfigured;
-  RobotStatus failure_;
+  RobotLifecycle lifecycle_;
   std::int64_t step_ = 0;
 };
 

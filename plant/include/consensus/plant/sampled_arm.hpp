@@ -8,6 +8,7 @@
 
 #include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/robot_interface.hpp"
+#include "consensus/plant/robot_lifecycle.hpp"
 
 namespace consensus::plant {
 
@@ -45,14 +46,11 @@ class AnalyticSampledArm final : public RobotInterface {
   double period() const { return period_; }
 
  private:
-  enum class State { Unconfigured, Inactive, Active, Failed };
-
   AnalyticPlant plant_;
   Eigen::VectorXd q0_, v0_;
   int substeps_;
   double period_ = 0.0;
-  State state_ = State::Unconfigured;
-  RobotStatus failure_;
+  RobotLifecycle lifecycle_;
   Eigen::VectorXd q_, v_;
   std::int64_t step_ = 0;
   // RK4 workspace, sized once.
