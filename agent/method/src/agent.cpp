@@ -198,24 +198,34 @@ const AgentRecord& Agent::sampled_step() {
   const double dt = h_ / double(observer_substeps_);
   for (int s = 0; s < observer_substeps_; ++s) {
     if (s > 0) controller_derivative(x_, in_start_, k1_);
-    stage_x_ = x_ + (0.5 * dt) * k1_;
-    controller_derivative(stage_x_, in_start_, k2_);
-    stage_x_ = x_ + (0.5 * dt) * k2_;
-    controller_derivative(stage_x_, in_start_, k3_);
-    stage_x_ = x_ + dt * k3_;
-    controller_derivative(stage_x_, in_start_, k4_);
-    x_ += (dt / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
+    rk4_stages(&Agent::controller_derivative, dt, in_start_, in_start_);
   }
   in_end_ = in_start_;  // what the transmitted qdot_r of t_k+1 is computed with
+  finish_step();
+  return record_;
+}
+
+void Agent::rk4_stages(Derivative f, double dt, const NeighbourInputs& middle,
+                       const NeighbourInputs& end) {
+  stage_x_ = x_ + (0.5 * dt) * k1_;
+  (this->*f)(stage_x_, middle, k2_);
+  stage_x_ = x_ + (0.5 * dt) * k2_;
+  (this->*f)(stage_x_, middle, k3_);
+  stage_x_ = x_ + dt * k3_;
+  (this->*f)(stage_x_, end, k4_);
+  x_ += (dt / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
+}
+
+void Agent::finish_step() {
   if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
     ++metrics_.retractions;
   ++k_;
-  measure();  // q_k+1: in lockstep the robot reached it with the write above
+  if (robot_) measure();  // q_k+1: in lockstep the robot reached it with the write of step k
   if (!x_.allFinite())
     throw NumericalFailure("robot " + std::to_string(id_) + ": state became non-finite at t = " +
                            std::to_string(time()) + " s (step " + std::to_string(k_) + ")");
+  // Samples that no later step can read are released, keeping memory bounded.
   for (DelayQueue& queue : queues_) queue.release_before_step(k_);
-  return record_;
 }
 
 const AgentRecord& Agent::record() {
@@ -239,22 +249,8 @@ const AgentRecord& Agent::step() {
   // Classic RK4 over this agent's own states; tau is re-evaluated at every stage (SPEC 7.1).
   derivative(x_, in_start_, k1_);
   make_record(out_);
-  stage_x_ = x_ + (0.5 * h_) * k1_;
-  derivative(stage_x_, in_middle_, k2_);
-  stage_x_ = x_ + (0.5 * h_) * k2_;
-  derivative(stage_x_, in_middle_, k3_);
-  stage_x_ = x_ + h_ * k3_;
-  derivative(stage_x_, in_end_, k4_);
-  x_ += (h_ / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
-
-  if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
-    ++metrics_.retractions;
-  ++k_;
-  if (!x_.allFinite())
-    throw NumericalFailure("robot " + std::to_string(id_) + ": state became non-finite at t = " +
-                           std::to_string(time()) + " s (step " + std::to_string(k_) + ")");
-  // Samples that no later step can read are released, keeping memory bounded.
-  for (DelayQueue& queue : queues_) queue.release_before_step(k_);
+  rk4_stages(&Agent::derivative, h_, in_middle_, in_end_);
+  finish_step();
   return record_;
 }
 
