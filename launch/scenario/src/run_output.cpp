@@ -1,10 +1,15 @@
 #include "consensus/run_output.hpp"
 
+#include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -56,6 +61,33 @@ std::string format_double(double value) {
 }
 
 namespace {
+/// "cannot write PATH: No space left on device": what failed, where, and errno's text.
+[[noreturn]] void throw_write_error(const std::string& what, const std::string& path, int error) {
+  throw std::runtime_error(what + " " + path + ": " + std::strerror(error));
+}
+
+/// write(2) until everything is out; a short write is retried, so the error (EFBIG, ENOSPC,
+/// EIO) is the one of the byte that could not be written.
+void write_all(int fd, const char* data, std::size_t size, const std::string& path) {
+  while (size > 0) {
+    const ssize_t n = ::write(fd, data, size);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) throw_write_error("cannot write", path, n < 0 ? errno : ENOSPC);
+    data += n;
+    size -= std::size_t(n);
+  }
+}
+
+int create_file(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw_write_error("cannot create", path, errno);
+  return fd;
+}
+
+void close_file(int fd, const std::string& path) {
+  if (::close(fd) != 0 && errno != EINTR) throw_write_error("cannot write", path, errno);
+}
+
 void append_number(std::string& line, double value) {
   char buffer[32];
   const auto result = std::to_chars(buffer, buffer + sizeof buffer, value);
@@ -64,10 +96,19 @@ void append_number(std::string& line, double value) {
 }
 
 void write_json(const fs::path& path, const nlohmann::json& value) {
-  std::ofstream out(path);
-  out << value.dump(2) << '\n';
-  out.close();
-  if (!out) throw std::runtime_error("cannot write " + path.string());
+  write_text_file(path.string(), value.dump(2) + '\n');
+}
+
+/// The JSON in `path`; a missing, cut or malformed file is named in the error.
+nlohmann::json read_json(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("missing " + path.string());
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw std::runtime_error(path.string() + " is incomplete or not JSON (byte " +
+                             std::to_string(e.byte) + ")");
+  }
 }
 
 nlohmann::json to_json(const Eigen::VectorXd& v) {
@@ -75,11 +116,36 @@ nlohmann::json to_json(const Eigen::VectorXd& v) {
 }
 }  // namespace
 
+void write_text_file(const std::string& path, const std::string& text) {
+  const int fd = create_file(path);
+  try {
+    write_all(fd, text.data(), text.size(), path);
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  close_file(fd, path);
+}
+
 RobotCsvWriter::RobotCsvWriter(const std::string& path, const RobotSetup& robot)
-    : path_(path), out_(path, std::ios::binary | std::ios::trunc) {
-  if (!out_) throw std::runtime_error("cannot create " + path);
-  out_ << robot_csv_header(robot.dof(), robot.num_parameters()) << '\n';
-  out_.flush();
+    : path_(path), fd_(create_file(path)) {
+  buffer_ = robot_csv_header(robot.dof(), robot.num_parameters()) + '\n';
+  flush();
+}
+
+RobotCsvWriter::~RobotCsvWriter() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void RobotCsvWriter::flush() {
+  if (fd_ < 0) throw std::runtime_error("cannot write " + path_ + ": already closed");
+  try {
+    write_all(fd_, buffer_.data(), buffer_.size(), path_);
+  } catch (...) {
+    buffer_.clear();  // written in part: the file is broken, and a retry would say so again
+    throw;
+  }
+  buffer_.clear();
 }
 
 void RobotCsvWriter::write(const AgentRecord& r) {
@@ -90,15 +156,16 @@ void RobotCsvWriter::write(const AgentRecord& r) {
   for (const Eigen::VectorXd* v : {&r.q, &r.qdot, &r.vhat, &r.tau, &r.ahat})
     for (Eigen::Index i = 0; i < v->size(); ++i) append_number(line_, (*v)[i]);
   line_.push_back('\n');
-  out_.write(line_.data(), std::streamsize(line_.size()));
+  buffer_ += line_;
   ++rows_;
-  if ((rows_ & 63) == 0) out_.flush();  // a killed process keeps all but the last few rows
+  if ((rows_ & 63) == 0) flush();  // a killed process keeps all but the last few rows
 }
 
 void RobotCsvWriter::close() {
-  out_.flush();
-  out_.close();
-  if (!out_) throw std::runtime_error("error while writing " + path_);
+  flush();
+  const int fd = fd_;
+  fd_ = -1;
+  close_file(fd, path_);
 }
 
 bool is_output_step(const Scenario& scenario, std::int64_t k) {
@@ -129,12 +196,7 @@ void write_robot_metrics(const std::string& dir, const RobotSetup& robot, const 
 void write_run_metadata(const std::string& dir, const Scenario& scenario,
                         const std::string& command_line,
                         const std::optional<TransportInfo>& transport) {
-  {
-    std::ofstream out(fs::path(dir) / "scenario.yaml", std::ios::binary);
-    out << scenario.source_text;
-    out.close();
-    if (!out) throw std::runtime_error("cannot write scenario.yaml in " + dir);
-  }
+  write_text_file((fs::path(dir) / "scenario.yaml").string(), scenario.source_text);
   nlohmann::json j;
   j["scenario"] = scenario.name;
   j["scenario_file"] = scenario.source_file;
@@ -182,6 +244,51 @@ RobotTrace read_positions(const fs::path& path, int dof) {
 }
 }  // namespace
 
+std::int64_t expected_csv_rows(const Scenario& scenario) {
+  // Step k's row is written when step k is done, for k % every == 0, and the row of the last
+  // step K: ceil(K / every) rows before K, plus K's.
+  const std::int64_t every = scenario.output.every, K = scenario.steps;
+  return (K + every - 1) / every + 1;
+}
+
+std::string check_robot_files(const std::string& dir, const Scenario& scenario, int robot_id) {
+  const fs::path metrics_path = fs::path(dir) / robot_metrics_name(robot_id);
+  const fs::path csv_path = fs::path(dir) / robot_csv_name(robot_id);
+  try {
+    const nlohmann::json m = read_json(metrics_path);
+    const std::string status = m.value("status", "");
+    if (status != "completed")
+      return metrics_path.string() + " says status '" + status + "'" +
+             (m.contains("failure") ? ": " + m["failure"].dump() : "");
+    const std::int64_t done = m.value("steps_done", std::int64_t(-1));
+    if (done != scenario.steps)
+      return metrics_path.string() + " says steps_done " + std::to_string(done) + ", the run has " +
+             std::to_string(scenario.steps);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  std::ifstream in(csv_path, std::ios::binary);
+  if (!in) return "missing " + csv_path.string();
+  std::string line;
+  if (!std::getline(in, line) || line.empty() || line[0] != 't')
+    return csv_path.string() + " has no header";
+  const auto columns = std::count(line.begin(), line.end(), ',');
+  std::int64_t rows = 0;
+  bool cut = false;
+  while (std::getline(in, line)) {
+    cut = in.eof();  // the last line lacks its newline
+    if (std::count(line.begin(), line.end(), ',') != columns || cut)
+      return csv_path.string() + " is cut at row " + std::to_string(rows + 1);
+    ++rows;
+  }
+  const std::int64_t expected = expected_csv_rows(scenario);
+  if (rows != expected)
+    return csv_path.string() + " has " + std::to_string(rows) + " rows, the run " +
+           std::to_string(expected) + " (steps " + std::to_string(scenario.steps) +
+           ", one row every " + std::to_string(scenario.output.every) + ")";
+  return "";
+}
+
 RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
                          const std::string& failure) {
   RunSummary s;
@@ -191,9 +298,7 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
   nlohmann::json robots = nlohmann::json::array();
   for (const RobotSpec& robot : scenario.robots) {
     traces.push_back(read_positions(fs::path(dir) / robot_csv_name(robot.id), robot.dof()));
-    std::ifstream in(fs::path(dir) / robot_metrics_name(robot.id));
-    if (!in) throw std::runtime_error("missing " + robot_metrics_name(robot.id) + " in " + dir);
-    const nlohmann::json m = nlohmann::json::parse(in);
+    const nlohmann::json m = read_json(fs::path(dir) / robot_metrics_name(robot.id));
     s.peak_torque = std::max(s.peak_torque, m.at("peak_torque").get<double>());
     s.peak_torque_after_settle =
         std::max(s.peak_torque_after_settle, m.at("peak_torque_after_0_5s").get<double>());
@@ -315,8 +420,27 @@ RunFolder::RunFolder(std::string target, bool overwrite)
     throw std::runtime_error("run folder " + target_ +
                              " already exists (use --overwrite to replace it)");
   staging_ = target_ + ".partial-" + std::to_string(::getpid());
+  remove_stale_staging();
   fs::remove_all(staging_);
   fs::create_directories(staging_);
+}
+
+// A launcher killed with SIGKILL cannot remove its staging folder; the next run of the same
+// target does, once no process has that pid any more.
+void RunFolder::remove_stale_staging() const {
+  const fs::path target(target_);
+  const fs::path parent = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  const std::string prefix = target.filename().string() + ".partial-";
+  std::error_code error;
+  for (const auto& entry : fs::directory_iterator(parent, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(prefix, 0) != 0 || !entry.is_directory(error)) continue;
+    const std::string digits = name.substr(prefix.size());
+    if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    const long pid = std::strtol(digits.c_str(), nullptr, 10);
+    if (pid > 0 && ::kill(pid_t(pid), 0) != 0 && errno == ESRCH)
+      fs::remove_all(entry.path(), error);
+  }
 }
 
 RunFolder::~RunFolder() {

@@ -53,21 +53,40 @@ std::string format_double(double value);
 
 /// Writes one robot's CSV: the header, then one row per record. Rows are written in full
 /// lines so a reader never sees half a row, and flushed so a killed run keeps what it reached.
+/// Every write is checked: a failure throws std::runtime_error("cannot write PATH: <errno
+/// text>"), e.g. "File too large" or "No space left on device".
 class RobotCsvWriter {
  public:
   /// Creates `path` with the header of `robot`'s columns.
   RobotCsvWriter(const std::string& path, const RobotSetup& robot);
+  ~RobotCsvWriter();
+  RobotCsvWriter(const RobotCsvWriter&) = delete;
+  RobotCsvWriter& operator=(const RobotCsvWriter&) = delete;
   void write(const AgentRecord& record);
-  /// Flushes and checks that everything reached the file; throws std::runtime_error otherwise.
+  /// Writes what is buffered and closes the file, checking both; throws std::runtime_error.
   void close();
   std::int64_t rows() const { return rows_; }
 
  private:
+  void flush();
   std::string path_;
-  std::ofstream out_;
+  int fd_ = -1;
+  std::string buffer_;  ///< whole rows not yet written
   std::string line_;
   std::int64_t rows_ = 0;
 };
+
+/// Writes `text` to `path` (created or truncated), checking every write and the close; throws
+/// std::runtime_error("cannot write PATH: <errno text>").
+void write_text_file(const std::string& path, const std::string& text);
+
+/// Rows of a complete robot CSV: steps 0, every, 2 every, ... below the last step, and the last.
+std::int64_t expected_csv_rows(const Scenario& scenario);
+
+/// "" if robot `robot_id`'s files in `dir` are those of a completed run: robot_<id>.json reads
+/// as JSON with status "completed" and steps_done = the scenario's steps, and robot_<id>.csv
+/// has its header and expected_csv_rows() whole rows. Otherwise what is wrong, naming the file.
+std::string check_robot_files(const std::string& dir, const Scenario& scenario, int robot_id);
 
 /// Whether the record at step k is written: every output.every steps, and the last step.
 bool is_output_step(const Scenario& scenario, std::int64_t k);
@@ -121,7 +140,8 @@ void write_failed_run_summary(const std::string& dir, const Scenario& scenario,
 /// the target, which is renamed into place by commit().
 class RunFolder {
  public:
-  /// Throws std::runtime_error if `target` exists and !overwrite.
+  /// Throws std::runtime_error if `target` exists and !overwrite. Removes the staging folders
+  /// of `target` left by dead processes (a launcher killed with SIGKILL).
   RunFolder(std::string target, bool overwrite);
   ~RunFolder();  ///< removes the staging folder if commit() was not reached
   RunFolder(const RunFolder&) = delete;
@@ -131,6 +151,7 @@ class RunFolder {
   void commit();
 
  private:
+  void remove_stale_staging() const;
   std::string target_, staging_;
   bool overwrite_;
   bool committed_ = false;
