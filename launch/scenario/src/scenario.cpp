@@ -1,11 +1,16 @@
 #include "consensus/scenario.hpp"
 
+#include <sys/stat.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <set>
 #include <sstream>
@@ -225,6 +230,12 @@ std::string scenario_schema_markdown() {
 
 namespace {
 
+/// Most steps of a run (time.horizon / time.step), and of any delay: 1e8 steps already take
+/// hours to days to compute and write tens of GB of CSV per robot, so more is a typo (a step of
+/// 1e-12 s, a horizon of 1e12 s), and bounded counts keep every int64 step index and the
+/// launcher's wall-time limit far from overflow.
+constexpr std::int64_t kMaxSteps = 100'000'000;
+
 struct Context {
   std::string file;
 };
@@ -308,6 +319,22 @@ class Fields {
       fail(ctx_, value, name, "expected an integer");
     return result;
   }
+  /// Robot ids, counts and iterations: they travel as int32 on the wire (idl/consensus.idl)
+  /// and are int in the code, so a larger value would wrap (4294967302 -> 6).
+  int to_int32(const YAML::Node& value, const std::string& name) const {
+    const std::int64_t result = to_integer(value, name);
+    if (result < std::numeric_limits<std::int32_t>::min() ||
+        result > std::numeric_limits<std::int32_t>::max())
+      fail(ctx_, value, name,
+           "must fit in 32 bits (at most " +
+               std::to_string(std::numeric_limits<std::int32_t>::max()) + "), got " +
+               std::to_string(result));
+    return int(result);
+  }
+  int int32(const char* key, int fallback) const {
+    if (!has(key)) return fallback;
+    return to_int32(node_[key], field(key));
+  }
   std::string to_text(const YAML::Node& value, const std::string& name) const {
     if (!value.IsScalar()) fail(ctx_, value, name, "expected a string");
     return value.Scalar();
@@ -386,6 +413,11 @@ void parse_scalar_gains(const Fields& f, ControllerGains& g, bool top_level) {
 std::int64_t whole_steps(const Fields& f, const char* key, double seconds, double step,
                          const YAML::Node& where, const std::string& field) {
   const double ratio = seconds / step;
+  if (ratio > double(kMaxSteps))
+    fail(f.ctx(), where, field,
+         format_number(seconds) + " s is " + format_number(ratio) + " steps of " +
+             format_number(step) + " s; at most " + std::to_string(kMaxSteps) +
+             " steps are allowed (days of computation and tens of GB of CSV per robot)");
   const double rounded = std::round(ratio);
   if (std::abs(ratio - rounded) > 1e-9 * std::max(1.0, ratio))
     fail(f.ctx(), where, field,
@@ -404,19 +436,24 @@ EdgeSpec parse_edge(const Context& ctx, const YAML::Node& node, const std::strin
     // Compact form "j -> i": robot i receives from robot j.
     const std::string text = node.Scalar();
     const auto arrow = text.find("->");
-    int from = 0, to = 0;
+    long long from = 0, to = 0;
     char extra = 0;
     if (arrow == std::string::npos ||
-        std::sscanf(text.substr(0, arrow).c_str(), "%d %c", &from, &extra) != 1 ||
-        std::sscanf(text.substr(arrow + 2).c_str(), "%d %c", &to, &extra) != 1)
+        std::sscanf(text.substr(0, arrow).c_str(), "%lld %c", &from, &extra) != 1 ||
+        std::sscanf(text.substr(arrow + 2).c_str(), "%lld %c", &to, &extra) != 1)
       fail(ctx, node, name, "expected \"j -> i\" (robot ids) or a mapping, got '" + text + "'");
-    edge.from = from;
-    edge.to = to;
+    for (const long long id : {from, to})
+      if (id < 1 || id > std::numeric_limits<std::int32_t>::max())
+        fail(ctx, node, name,
+             "robot id " + std::to_string(id) + " is not in 1.." +
+                 std::to_string(std::numeric_limits<std::int32_t>::max()));
+    edge.from = int(from);
+    edge.to = int(to);
     return edge;
   }
   Fields f(ctx, node, name, "edges[]");
-  edge.from = int(f.to_integer(f.required("from"), f.field("from")));
-  edge.to = int(f.to_integer(f.required("to"), f.field("to")));
+  edge.from = f.to_int32(f.required("from"), f.field("from"));
+  edge.to = f.to_int32(f.required("to"), f.field("to"));
   edge.weight = f.number("weight", default_weight);
   f.positive("weight", edge.weight);
   edge.delay = f.number("delay", default_delay);
@@ -497,7 +534,7 @@ void parse_control(const Fields& top, Scenario& s) {
   if (!top.has("control")) return;
   Fields c(top.ctx(), top["control"], "control", "control");
   s.control.mode = parse_choice(c, "mode", kModeChoices, s.control.mode);
-  s.control.observer_substeps = int(c.integer("observer_substeps", s.control.observer_substeps));
+  s.control.observer_substeps = c.int32("observer_substeps", s.control.observer_substeps);
   if (s.control.observer_substeps < 1)
     fail(c.ctx(), c["observer_substeps"], c.field("observer_substeps"), "must be >= 1");
 }
@@ -533,7 +570,7 @@ void parse_hardware(const Fields& f, plant::HardwareSettings& hw, int dof, bool 
   const std::int64_t seed = f.integer("noise_seed", std::int64_t(hw.noise_seed));
   if (seed < 0) fail(ctx, f["noise_seed"], f.field("noise_seed"), "must be >= 0");
   hw.noise_seed = std::uint64_t(seed);
-  hw.watchdog_periods = int(f.integer("watchdog_periods", hw.watchdog_periods));
+  hw.watchdog_periods = f.int32("watchdog_periods", hw.watchdog_periods);
   if (hw.watchdog_periods < 1)
     fail(ctx, f["watchdog_periods"], f.field("watchdog_periods"), "must be >= 1");
   hw.link_timeout = f.number("link_timeout", hw.link_timeout);
@@ -570,7 +607,7 @@ std::vector<Fields> parse_robots(const Fields& top, const ControllerDefaults& de
     const std::string name = "robots[" + std::to_string(r) + "]";
     Fields f(ctx, robots[r], name, "robots[]");
     RobotSpec robot;
-    robot.id = int(f.to_integer(f.required("id"), f.field("id")));
+    robot.id = f.to_int32(f.required("id"), f.field("id"));
     if (robot.id < 1) fail(ctx, f["id"], f.field("id"), "must be >= 1");
     if (seen_ids.count(robot.id))
       fail(ctx, f["id"], f.field("id"),
@@ -628,7 +665,7 @@ void parse_retraction(const Fields& top, const YAML::Node& root,
       fail(ctx, r["lambda_hi"], r.field("lambda_hi"),
            "must be above lambda_lo (" + format_number(s.retraction.lambda_lo) + ")");
     s.retraction.bisection_iterations =
-        int(r.integer("bisection_iterations", s.retraction.bisection_iterations));
+        r.int32("bisection_iterations", s.retraction.bisection_iterations);
     if (s.retraction.bisection_iterations < 1)
       fail(ctx, r["bisection_iterations"], r.field("bisection_iterations"), "must be >= 1");
     if (s.retraction.enabled) {
@@ -839,8 +876,26 @@ Scenario load_scenario_string(const std::string& yaml, const std::string& name) 
 }
 
 Scenario load_scenario_file(const std::string& path) {
+  struct stat info {};
+  if (::stat(path.c_str(), &info) != 0) {
+    if (errno == ENOENT) throw ScenarioError(path, 0, 0, "", "cannot open the file");
+    throw ScenarioError(path, 0, 0, "",
+                        std::string("cannot open the file: ") + std::strerror(errno));
+  }
+  if (S_ISDIR(info.st_mode))
+    throw ScenarioError(path, 0, 0, "", "is a directory, not a scenario file");
+  if (!S_ISREG(info.st_mode))
+    throw ScenarioError(path, 0, 0, "",
+                        std::string("is not a regular file (") +
+                            (S_ISFIFO(info.st_mode)   ? "a FIFO"
+                             : S_ISSOCK(info.st_mode) ? "a socket"
+                             : S_ISCHR(info.st_mode)  ? "a character device"
+                                                      : "a device") +
+                            "); give a scenario YAML file");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw ScenarioError(path, 0, 0, "", "cannot open the file");
+  if (!in)
+    throw ScenarioError(path, 0, 0, "",
+                        std::string("cannot read the file: ") + std::strerror(errno));
   std::ostringstream text;
   text << in.rdbuf();
   return load_scenario_string(text.str(), path);
