@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
                  "Link robots: IP:PORT of the robot side (default: the scenario's address)");
   consensus::runtime::add_connection_options(app, options.connection, options.window,
                                              options.timeouts);
+  consensus::runtime::add_parent_option(app, options.parent_pid);
   CLI11_PARSE(app, argc, argv);
   return consensus::runtime::run_agent(options);
 }

@@ -309,13 +309,32 @@ class AgentProcess {
   }
 
   void check_stop() {
-    if (stop_requested.load()) throw Stopped{kInterrupted, who() + ": interrupted"};
+    if (stop_requested.load())
+      throw Stopped{kInterrupted, who() + ": interrupted" +
+                                      (parent_alive(options_.parent_pid) ? std::string()
+                                                                         : " (the launcher died)")};
     stop_reader_.take([&](const wire::Stop& stop) {
       if (stop.run_id != session_.run_id) return;
       const std::string text = stop.reason_text ? stop.reason_text : "";
       if (stop.reason == wire::kStopHorizon && agent_.step_index() >= scenario_.steps) return;
       throw Stopped{kStoppedByClock, who() + ": stopped by the clock: " + text};
     });
+  }
+
+  // The clock's grant writer, once matched, is matched until the clock leaves DDS: at its exit,
+  // or a participant lease (1 s) after it was killed. A clock that stops a run sends its stop
+  // first (check_stop comes before this), so losing it otherwise means it died.
+  bool clock_present() {
+    const bool present = dds::subscription_matched(grant_reader_).current_count > 0;
+    clock_seen_ = clock_seen_ || present;
+    return present;
+  }
+
+  void check_clock() {
+    if (!clock_present() && clock_seen_)
+      throw Stopped{kFailure, who() + ": the clock is gone at step " +
+                                  std::to_string(agent_.step_index()) +
+                                  " (it left DDS without stopping the run)"};
   }
 
   // Steps while inputs and grant allow, then flushes: neighbours must hold everything computed
@@ -359,6 +378,7 @@ class AgentProcess {
         std::lock_guard<std::mutex> lock(mutex_);
         if (failure_) throw *failure_;
         check_stop();
+        check_clock();
         take_grants();  // normally the listeners' job; this keeps a missed call harmless
         take_samples();
         advance();
@@ -383,7 +403,8 @@ class AgentProcess {
     if (publish_blocked_)
       return reason + "out-neighbours acknowledge no samples (the writer's history is full)";
     if (k < scenario_.steps && k >= granted_)
-      return reason + "waiting for a grant beyond step " + std::to_string(granted_);
+      return reason + "waiting for a grant beyond step " + std::to_string(granted_) +
+             (clock_seen_ ? "" : " (no clock has appeared)");
     for (int sender : agent_.in_neighbours()) {
       const DelayQueue& queue = agent_.queue(sender);
       if (!queue.ready_for(k))
@@ -394,19 +415,34 @@ class AgentProcess {
     return reason + "waiting";
   }
 
-  void finish(const std::string& failure, int code) {
+  // A file that could not be written fails the robot (exit 1, the clock told), whatever the
+  // computation did: a run folder is complete or says why not.
+  void finish(std::string& failure, int& code) {
     {
       // From here on the listener only drains, and this thread alone uses agent and writers.
       std::lock_guard<std::mutex> lock(mutex_);
       finishing_ = true;
     }
-    try {
-      csv_.close();
-      write_robot_metrics(options_.out_dir, robot_, agent_.metrics(), agent_.step_index(), failure);
-    } catch (const std::exception& e) {
-      log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
-    }
-    if (!failure.empty()) log_line(std::string("consensus-agent: ") + failure);
+    auto written = [&](auto&& write) {
+      try {
+        write();
+      } catch (const std::exception& e) {
+        log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
+        if (code == kSuccess) {
+          failure = who() + ": " + e.what();
+          code = kFailure;
+        }
+      }
+    };
+    written([&] { csv_.close(); });
+    const std::string recorded = failure;
+    written([&] {
+      write_robot_metrics(options_.out_dir, robot_, agent_.metrics(), agent_.step_index(),
+                          recorded);
+    });
+    if (!failure.empty())
+      log_line("consensus-agent: " + (failure.rfind(who() + ":", 0) == 0 ? "" : who() + ": ") +
+               failure);
     try {
       flush_waiting(code == kSuccess ? options_.timeouts.stall : std::chrono::milliseconds(2000));
       report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
@@ -436,6 +472,10 @@ class AgentProcess {
       // Keep draining: a neighbour still finishing must never block on this robot's history.
       for (auto& in : inbound_) in->reader.take([](const wire::AgentSample&) {});
       stop_reader_.take([&](const wire::Stop& stop) { stopped |= stop.run_id == session_.run_id; });
+      if (!stopped && !clock_present()) {
+        log_line("consensus-agent: " + who() + ": the clock is gone after the horizon");
+        return;
+      }
       if (!stopped) waitset_.wait(20ms);
     }
   }
@@ -484,6 +524,7 @@ class AgentProcess {
 
   std::mutex mutex_;  ///< guards the agent, its CSV and writers, and the flags below
   bool initial_sent_ = false, final_recorded_ = false, finishing_ = false;
+  bool clock_seen_ = false;                 ///< the clock's grant writer was matched once
   bool publish_blocked_ = false;            ///< the last write found the writer's history full
   std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
@@ -493,6 +534,11 @@ class AgentProcess {
 
 int run_agent(const AgentOptions& options) {
   install_stop_signals();
+  if (!follow_parent(options.parent_pid)) {
+    log_line("consensus-agent: robot " + std::to_string(options.robot) + ": the launcher (pid " +
+             std::to_string(options.parent_pid) + ") is gone");
+    return kInterrupted;
+  }
   const std::optional<Scenario> scenario =
       load_scenario_or_log(options.scenario_file, "consensus-agent");
   if (!scenario) return kBadInput;

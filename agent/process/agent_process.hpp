@@ -18,6 +18,7 @@ struct AgentOptions {
   /// Link robots: "IP:PORT" of the robot side (the launcher's consensus-robot); "" = the
   /// scenario's hardware.address.
   std::string robot_address;
+  long parent_pid = 0;  ///< consensus-launch's pid: exit when it dies (0: started by hand)
 };
 int run_agent(const AgentOptions& options);
 

@@ -11,6 +11,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet,-q", options.quiet, "No progress lines");
   consensus::runtime::add_connection_options(app, options.connection, options.window,
                                              options.timeouts);
+  consensus::runtime::add_parent_option(app, options.parent_pid);
+  app.add_option("--report-fd", options.report_fd,
+                 "File descriptor that gets the reason of a failed run (for consensus-launch)");
   CLI11_PARSE(app, argc, argv);
   return consensus::runtime::run_clock(options);
 }

@@ -3,6 +3,8 @@
 // horizon or at the first failure.
 #include "clock_master.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -78,6 +80,7 @@ class ClockMaster {
     } catch (const std::exception& e) {
       end = {wire::kStopFailure, std::string("clock: ") + e.what()};
     }
+    if (end.reason != wire::kStopHorizon) report_reason(end.what());
     deactivate(end);
     if (end.reason == wire::kStopHorizon) {
       if (!options_.quiet) print_progress(true);
@@ -89,6 +92,16 @@ class ClockMaster {
   }
 
  private:
+  // The launcher reads this from its pipe: the clock knows who stopped responding, while the
+  // survivors it stopped only know that they were stopped.
+  void report_reason(const std::string& reason) const {
+    if (options_.report_fd < 0) return;
+    const std::string line = reason + "\n";
+    if (::write(options_.report_fd, line.data(), line.size()) < 0) {
+      // the launcher is gone or not listening: the reason is in the log anyway
+    }
+  }
+
   void deactivate(const RunEnd& end) {
     progress_listener_.reset();  // waits for a call in progress
     stop(end);
@@ -106,6 +119,10 @@ class ClockMaster {
     } catch (const std::exception& e) {
       log_line(std::string("consensus-clock: could not send stop: ") + e.what());
     }
+  }
+
+  std::string interrupted() const {
+    return parent_alive(options_.parent_pid) ? "interrupted" : "interrupted (the launcher died)";
   }
 
   std::string missing_ready() const {
@@ -160,7 +177,7 @@ class ClockMaster {
   void admit() {
     const auto deadline = Clock::now() + options_.timeouts.discovery;
     while (!missing_ready().empty()) {
-      if (stop_requested.load()) throw RunEnd{wire::kStopInterrupted, "interrupted"};
+      if (stop_requested.load()) throw RunEnd{wire::kStopInterrupted, interrupted()};
       if (Clock::now() > deadline)
         throw RunEnd{wire::kStopFailure, "not all robots ready after " +
                                              seconds_text(options_.timeouts.discovery) + ": " +
@@ -248,7 +265,7 @@ class ClockMaster {
       {
         std::lock_guard<std::mutex> lock(mutex_);
         if (listener_end_) return *listener_end_;
-        if (stop_requested.load()) return {wire::kStopInterrupted, "interrupted"};
+        if (stop_requested.load()) return {wire::kStopInterrupted, interrupted()};
         take_hellos();
         take_progress();  // normally the listener's job; this keeps a missed call harmless
         bool all_done = true;
@@ -329,6 +346,11 @@ class ClockMaster {
 
 int run_clock(const ClockOptions& options) {
   install_stop_signals();
+  if (!follow_parent(options.parent_pid)) {
+    log_line("consensus-clock: the launcher (pid " + std::to_string(options.parent_pid) +
+             ") is gone");
+    return kInterrupted;
+  }
   const std::optional<Scenario> scenario =
       load_scenario_or_log(options.scenario_file, "consensus-clock");
   if (!scenario) return kBadInput;

@@ -13,7 +13,9 @@ struct ClockOptions {
   Connection connection;
   std::int64_t window = 0;
   Timeouts timeouts;
-  bool quiet = false;  ///< no progress lines
+  bool quiet = false;   ///< no progress lines
+  long parent_pid = 0;  ///< consensus-launch's pid: exit when it dies (0: started by hand)
+  int report_fd = -1;   ///< the reason a run stopped early goes here too (the launcher's pipe)
 };
 int run_clock(const ClockOptions& options);
 

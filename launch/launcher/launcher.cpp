@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
@@ -43,6 +44,9 @@ constexpr std::uint64_t kDomainSpread = 220;
 /// simulated horizon (distributed runs take well under 1 s per simulated second).
 constexpr double kRunTimeoutBase = 120.0;          // [s]
 constexpr double kRunTimeoutPerSimulatedS = 10.0;  // [s per simulated s]
+/// The automatic limit never exceeds a year: steady_clock counts int64 nanoseconds (292 years),
+/// and no run lasts that long.
+constexpr double kRunTimeoutMax = 365.0 * 24 * 3600;  // [s]
 /// After a failure the clock tells the survivors first (they then close their files), so
 /// SIGTERM waits this long; an interrupt is forwarded at once.
 constexpr auto kTerminateDelay = 3s;
@@ -65,6 +69,9 @@ struct Child {
   bool running = false;
   int status = 0;
 };
+
+/// The file descriptor consensus-clock writes the reason of a failed run to (--report-fd).
+constexpr int kClockReportFd = 3;
 
 fs::path program_dir() { return fs::read_symlink("/proc/self/exe").parent_path(); }
 
@@ -96,7 +103,7 @@ void wait_for_child_exit(std::chrono::milliseconds timeout) {
 // posix_spawn, not fork: fork would copy the launcher's page tables and make every page it
 // touches afterwards fault copy-on-write (with TLB shootdowns, expensive on a virtual machine),
 // once per robot.
-pid_t spawn(const std::vector<std::string>& argv) {
+pid_t spawn(const std::vector<std::string>& argv, int report_pipe = -1) {
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
@@ -114,8 +121,12 @@ pid_t spawn(const std::vector<std::string>& argv) {
   posix_spawnattr_setpgroup(&attributes, 0);
   posix_spawnattr_setsigdefault(&attributes, &defaults);
   posix_spawnattr_setsigmask(&attributes, &none);
+  posix_spawn_file_actions_t files;
+  posix_spawn_file_actions_init(&files);
+  if (report_pipe >= 0) posix_spawn_file_actions_adddup2(&files, report_pipe, kClockReportFd);
   pid_t pid = 0;
-  const int error = posix_spawn(&pid, args[0], nullptr, &attributes, args.data(), environ);
+  const int error = posix_spawn(&pid, args[0], &files, &attributes, args.data(), environ);
+  posix_spawn_file_actions_destroy(&files);
   posix_spawnattr_destroy(&attributes);
   if (error != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(error));
   return pid;
@@ -260,13 +271,30 @@ class Launch {
         "--discovery-timeout",
         std::to_string(options_.timeouts.discovery.count() / 1000.0),
         "--stall-timeout",
-        std::to_string(options_.timeouts.stall.count() / 1000.0)};
+        std::to_string(options_.timeouts.stall.count() / 1000.0),
+        "--parent-pid",
+        std::to_string(::getpid())};
     block_child_exit_signal();
-    auto launch = [&](const std::string& name, std::vector<std::string> argv) {
+    auto launch = [&](const std::string& name, std::vector<std::string> argv, int pipe = -1) {
       argv.insert(argv.end(), common.begin(), common.end());
-      children_.push_back(Child{name, runtime::spawn(argv), true, 0});
+      children_.push_back(Child{name, runtime::spawn(argv, pipe), true, 0});
     };
-    if (runs_clock_) launch("clock", {find_program("consensus-clock"), options_.scenario_file});
+    if (runs_clock_) {
+      int ends[2];
+      if (pipe2(ends, O_CLOEXEC | O_NONBLOCK) != 0)
+        throw std::runtime_error(std::string("cannot create a pipe: ") + std::strerror(errno));
+      if (ends[1] == kClockReportFd) {  // dup2 onto itself would keep close-on-exec
+        const int moved = fcntl(ends[1], F_DUPFD_CLOEXEC, kClockReportFd + 1);
+        ::close(ends[1]);
+        ends[1] = moved;
+      }
+      clock_report_ = ends[0];
+      launch("clock",
+             {find_program("consensus-clock"), options_.scenario_file, "--report-fd",
+              std::to_string(kClockReportFd)},
+             ends[1]);
+      ::close(ends[1]);
+    }
     // Link robots without an address get a consensus-robot each, started first: its port is
     // what the agent needs.
     std::map<int, std::string> robot_address;
@@ -281,7 +309,8 @@ class Launch {
           Child{name,
                 runtime::spawn({find_program("consensus-robot"), options_.scenario_file, "--id",
                                 std::to_string(id), "--port-file", port_file.string(), "--counters",
-                                (fs::path(dir_) / robot_link_name(id)).string()}),
+                                (fs::path(dir_) / robot_link_name(id)).string(), "--parent-pid",
+                                std::to_string(::getpid())}),
                 true, 0});
       try {
         robot_address[id] =
@@ -312,21 +341,31 @@ class Launch {
   }
 
   /// Waits until every child exited; returns why the run failed ("" if it did not).
+  ///
+  /// A robot that exits with kStoppedByClock is a consequence: the clock stopped it because
+  /// something else failed. The reason is, in this order: the first other child that failed
+  /// (with the clock's account of it, if any), the clock's reason (it names a robot that went
+  /// silent, e.g. a frozen one, which never exits by itself), the wall-time limit, and only
+  /// then a robot stopped by the clock.
   std::string supervise() {
-    const auto limit =
-        options_.timeout.count() > 0
-            ? std::chrono::duration_cast<Clock::duration>(options_.timeout)
-            : std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                  kRunTimeoutBase + kRunTimeoutPerSimulatedS * scenario_.horizon()));
+    const double automatic_s =
+        std::min(kRunTimeoutMax, kRunTimeoutBase + kRunTimeoutPerSimulatedS * scenario_.horizon());
+    const auto limit = options_.timeout.count() > 0
+                           ? std::chrono::duration_cast<Clock::duration>(options_.timeout)
+                           : std::chrono::duration_cast<Clock::duration>(
+                                 std::chrono::duration<double>(automatic_s));
     const auto started = Clock::now();
     trace("spawned", started);
-    std::string failure;
+    std::string failure, consequence;
+    const Child* cause = nullptr;  ///< the first child that failed by itself
     std::optional<Clock::time_point> terminate_at, kill_at;
+    bool terminating = false;  ///< SIGTERM sent to what was left
     auto running = [&] {
       return std::any_of(children_.begin(), children_.end(),
                          [](const Child& c) { return c.running; });
     };
     while (running()) {
+      read_clock_report();
       int status = 0;
       const pid_t pid = waitpid(-1, &status, WNOHANG);
       if (pid > 0) {
@@ -335,7 +374,14 @@ class Launch {
             child.running = false;
             child.status = status;
             trace(child.name + " exited");
-            if (failed(child) && failure.empty()) failure = describe_exit(child);
+            if (!failed(child)) continue;
+            // After the launcher's own SIGTERM an exit says nothing about the cause either.
+            if ((WIFEXITED(status) && WEXITSTATUS(status) == kStoppedByClock) || terminating) {
+              if (consequence.empty()) consequence = describe_exit(child);
+            } else if (failure.empty()) {
+              failure = describe_exit(child);
+              cause = &child;
+            }
           }
         continue;
       }
@@ -343,46 +389,70 @@ class Launch {
       if (failure.empty() && stop_requested.load()) failure = "interrupted";
       if (failure.empty() && now - started > limit)
         failure = "the run exceeded its wall-time limit of " +
-                  std::to_string(std::chrono::duration<double>(limit).count()) + " s";
-      if (!failure.empty() && !terminate_at) {
+                  seconds_text(std::chrono::duration_cast<std::chrono::milliseconds>(limit));
+      if ((!failure.empty() || !consequence.empty()) && !terminate_at) {
         terminate_at = now + (failure == "interrupted" ? Clock::duration(0) : kTerminateDelay);
         kill_at = *terminate_at + kKillDelay;
       }
       if (terminate_at && now >= *terminate_at) {
         for (const Child& child : children_)
-          if (child.running) kill(child.pid, SIGTERM);
+          if (child.running) {
+            kill(child.pid, SIGTERM);
+            kill(child.pid, SIGCONT);  // a stopped (frozen) process handles SIGTERM only then
+          }
         terminate_at = Clock::time_point::max();
+        terminating = true;
       }
       if (kill_at && now >= *kill_at)
         for (const Child& child : children_)
           if (child.running) kill(child.pid, SIGKILL);
       wait_for_child_exit(kSupervisePoll);
     }
-    return failure;
+    read_clock_report();
+    if (failure == "interrupted") return failure;
+    const std::string clock_said = clock_reason();
+    if (cause && !clock_said.empty()) {
+      if (cause->name == "clock") return "the clock stopped the run: " + clock_said;
+      if (WIFEXITED(cause->status)) return failure + ": " + clock_said;
+    }
+    if (!failure.empty()) return failure;
+    if (!clock_said.empty()) return "the clock stopped the run: " + clock_said;
+    return consequence;
   }
 
-  int finish(const std::string& failure) {
+  int finish(std::string failure) {
+    if (failure.empty() && runs_clock_) failure = verify_files();
     if (!failure.empty()) {
       log_line(std::string("consensus-launch: run failed: ") + failure);
-      if (runs_clock_) write_failed_run_summary(dir_, scenario_, failure);
-      if (folder_) folder_->commit();  // keep what the survivors wrote, for inspection
-      log_line(std::string("consensus-launch: partial run folder: ") + out_);
+      // Keep what the survivors wrote, for inspection, but only under a summary that says the
+      // run failed and why; without one (the disk is full) the staging folder goes.
+      try {
+        if (runs_clock_) write_failed_run_summary(dir_, scenario_, failure);
+        if (folder_) folder_->commit();
+        log_line(std::string("consensus-launch: partial run folder: ") + out_);
+      } catch (const std::exception& e) {
+        log_line(std::string("consensus-launch: no run folder kept: ") + e.what());
+      }
       return failure == "interrupted" ? kInterrupted : kFailure;
     }
     if (runs_clock_) {
-      bool all_here = true;
-      for (const RobotSpec& robot : scenario_.robots)
-        all_here = all_here && fs::exists(fs::path(dir_) / robot_metrics_name(robot.id));
-      if (all_here) {
-        const RunSummary summary = summarize_run(dir_, scenario_, "");
-        if (folder_) folder_->commit();
-        std::cout << summary.one_line(scenario_) << "\n"
+      std::optional<RunSummary> summary;
+      if (all_robots_here()) {
+        try {
+          summary = summarize_run(dir_, scenario_, "");
+        } catch (const std::exception& e) {
+          log_line(std::string("consensus-launch: run failed: ") + e.what() +
+                   " (no run folder kept)");
+          return kFailure;
+        }
+      }
+      if (folder_) folder_->commit();
+      if (summary)
+        std::cout << summary->one_line(scenario_) << "\n"
                   << "run folder: " << out_ << "\n";
-      } else {
-        if (folder_) folder_->commit();
+      else
         std::cout << "launch: this host's part is done; the other hosts' files are not in " << out_
                   << ", so no summary was made here\n";
-      }
     } else {
       std::cout << "launch: robots " << robots_.size() << " done on " << options_.host << "\n";
     }
@@ -390,6 +460,55 @@ class Launch {
   }
 
  private:
+  /// Every robot of the scenario wrote here: always for a local run, on one host of a
+  /// multi-host run only if the hosts share the folder.
+  bool all_robots_here() const {
+    if (!multi_host_) return true;
+    return std::all_of(scenario_.robots.begin(), scenario_.robots.end(), [&](const RobotSpec& r) {
+      return fs::exists(fs::path(dir_) / robot_metrics_name(r.id));
+    });
+  }
+
+  /// "" if every robot of this host (of the run, when all are here) left complete files; the
+  /// first problem otherwise. Exit status 0 is not enough: a process may have been cut short
+  /// in ways it could not report.
+  std::string verify_files() const {
+    std::vector<int> ids = robots_;
+    if (multi_host_ && all_robots_here())
+      for (const RobotSpec& r : scenario_.robots)
+        if (std::find(ids.begin(), ids.end(), r.id) == ids.end()) ids.push_back(r.id);
+    for (int id : ids) {
+      const std::string problem = check_robot_files(dir_, scenario_, id);
+      if (!problem.empty())
+        return "robot " + std::to_string(id) + "'s files are incomplete: " + problem;
+    }
+    return "";
+  }
+
+  /// Collects what the clock wrote to its report pipe so far.
+  void read_clock_report() {
+    if (clock_report_ < 0) return;
+    char buffer[1024];
+    while (true) {
+      const ssize_t n = ::read(clock_report_, buffer, sizeof buffer);
+      if (n > 0) {
+        clock_report_text_.append(buffer, std::size_t(n));
+        continue;
+      }
+      if (n < 0 && errno == EINTR) continue;
+      if (n == 0) {  // the clock is gone: nothing more will come
+        ::close(clock_report_);
+        clock_report_ = -1;
+      }
+      return;
+    }
+  }
+
+  /// The clock's first reported reason, without its newline ("" if none).
+  std::string clock_reason() const {
+    return clock_report_text_.substr(0, clock_report_text_.find('\n'));
+  }
+
   const LaunchOptions& options_;
   const Scenario& scenario_;
   const bool multi_host_;
@@ -402,6 +521,8 @@ class Launch {
   std::string dir_;  ///< where the files go now: out_, or its staging folder
   std::optional<RunFolder> folder_;
   std::vector<Child> children_;
+  int clock_report_ = -1;  ///< read end of the clock's --report-fd pipe
+  std::string clock_report_text_;
 };
 
 }  // namespace

@@ -5,6 +5,9 @@
 // 127.0.0.1:P (docs/hardware-protocol-draft.md, "Cycle"). P = 0 binds an ephemeral port; the
 // bound port goes to --port-file (written to FILE.tmp, then renamed: a reader never sees half a
 // number). On exit the counters go to --counters as JSON.
+#include <sys/prctl.h>
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
@@ -46,6 +49,7 @@ int main(int argc, char** argv) {
   int id = 0;
   int port = 0;
   bool free_run = false;
+  long parent_pid = 0;
   app.add_option("scenario", scenario_path, "scenario file (YAML)")->required();
   app.add_option("--id", id, "the robot's id in the scenario")->required();
   app.add_option("--port", port, "UDP port on 127.0.0.1 (0: an ephemeral one)")
@@ -54,9 +58,20 @@ int main(int argc, char** argv) {
   app.add_option("--counters", counters_file, "write the link counters here as JSON on exit");
   app.add_flag("--free-run", free_run,
                "advance every period on the robot's own clock instead of in lockstep");
+  app.add_option("--parent-pid", parent_pid,
+                 "Exit (SIGTERM) when this process, the launcher, dies; 0: never");
   CLI11_PARSE(app, argc, argv);
 
   const std::string me = "robot " + std::to_string(id);
+  std::signal(SIGXFSZ, SIG_IGN);  // a file over the size limit: EFBIG and a message, not death
+  if (parent_pid > 0) {
+    // The same rule as consensus::runtime::follow_parent (this layer does not link it).
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (long(getppid()) != parent_pid) {
+      std::fprintf(stderr, "%s: the launcher (pid %ld) is gone\n", me.c_str(), parent_pid);
+      return plant::kRobotExitFailed;
+    }
+  }
   std::unique_ptr<plant::RobotServer> server;
   try {
     const Scenario scenario = load_scenario_file(scenario_path);

@@ -1,5 +1,6 @@
 #include "consensus/runtime/process.hpp"
 
+#include <sys/prctl.h>
 #include <unistd.h>
 
 #include <csignal>
@@ -20,7 +21,20 @@ void install_stop_signals() {
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
+  // A file over the size limit (ulimit -f) is an error of write(2), EFBIG, which the writers
+  // report with the file's name; the default action of SIGXFSZ would kill the process silently.
+  std::signal(SIGXFSZ, SIG_IGN);
 }
+
+bool follow_parent(long parent) {
+  if (parent <= 0) return true;
+  // SIGTERM (a clean stop) when the launcher dies, even by SIGKILL. It may have died before
+  // this line: then this process is already someone else's child.
+  prctl(PR_SET_PDEATHSIG, SIGTERM);
+  return long(getppid()) == parent;
+}
+
+bool parent_alive(long parent) { return parent <= 0 || long(getppid()) == parent; }
 
 void trace(const std::string& event, std::chrono::steady_clock::time_point at) {
   if (std::getenv("CONSENSUS_TRACE"))

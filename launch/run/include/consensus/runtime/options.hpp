@@ -21,6 +21,12 @@ inline void add_seconds_option(CLI::App& app, const std::string& name,
       ->check(CLI::PositiveNumber);
 }
 
+/// --parent-pid: set by consensus-launch (follow_parent in process.hpp).
+inline void add_parent_option(CLI::App& app, long& parent) {
+  app.add_option("--parent-pid", parent,
+                 "Exit (SIGTERM) when this process, the launcher, dies; 0: never");
+}
+
 inline void add_connection_options(CLI::App& app, Connection& connection, std::int64_t& window,
                                    Timeouts& timeouts) {
   app.add_option("--run-id", connection.run_id,

@@ -33,6 +33,14 @@ std::optional<Scenario> load_scenario_or_log(const std::string& file, const std:
 
 /// SIGINT/SIGTERM set this flag (installed by install_stop_signals); loops poll it.
 extern std::atomic<bool> stop_requested;
+/// Also ignores SIGXFSZ, so that a file over the size limit fails with EFBIG and a message.
 void install_stop_signals();
+
+/// For a process started by consensus-launch with --parent-pid `parent` (> 0): asks for
+/// SIGTERM when the launcher dies (prctl PR_SET_PDEATHSIG), so that no process of a run
+/// outlives it. False if the launcher is already gone; true for parent <= 0 (started by hand).
+bool follow_parent(long parent);
+/// False once the launcher given as --parent-pid `parent` (> 0) has died.
+bool parent_alive(long parent);
 
 }  // namespace consensus::runtime
