@@ -84,6 +84,15 @@ if(CONSENSUS_WITH_DDS)
     RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_missing
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_missing.sh ${consensus_distributed_args})
+  # Faults that must lose nothing and be named right (issue 12): a file-size limit, a full
+  # tmpfs (root only, else skipped with 77), the launcher, the clock or a robot killed/frozen.
+  foreach(mode disk tmpfs orphans clock frozen)
+    add_test(NAME distributed_faults_${mode}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_faults.sh ${consensus_distributed_args}
+              ${mode})
+    set_tests_properties(distributed_faults_${mode} PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77
+      RESOURCE_LOCK consensus_distributed_runs)
+  endforeach()
   # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.
   add_test(NAME distributed_multihost
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_multihost.sh ${consensus_distributed_args})

@@ -2,9 +2,12 @@
 // 5), and every kind of invalid scenario is refused with the field, the line of the offending
 // node and a message "file:line:column: field: problem".
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -329,7 +332,8 @@ const std::vector<std::string> kHosts = {"hosts:", "  - {name: lab1, address: 10
 std::vector<InvalidCase> invalid_cases() {
   return {
       {"UnknownTopLevelKey", [](Yaml& y) { y.insert_after("name: base", {"colour: red"}); },
-       "colour", "colour: red", "unknown key (allowed: clock_host, control, controller, description"},
+       "colour", "colour: red",
+       "unknown key (allowed: clock_host, control, controller, description"},
       {"UnknownNestedKey", [](Yaml& y) { y.replace("step: 0.001", "  stepp: 0.001"); },
        "time.stepp", "stepp", "unknown key (allowed: horizon, step)"},
       {"UnknownLinkKey",
@@ -473,6 +477,21 @@ std::vector<InvalidCase> invalid_cases() {
              .replace("ahat0: [1.2", "    ahat0: [1.2, 0.3, 0.16, 0.1, 0.1, 0.1]");
        },
        "robots[1].links", "{mass: 1.2", "all robots need the same number of joints"},
+      // Ids travel as int32 (idl/consensus.idl): a larger one must not wrap (2^32 + 6 -> 6).
+      {"IdBeyond32Bits", [](Yaml& y) { y.replace("- id: 2", "  - id: 4294967302"); },
+       "robots[1].id", "id: 4294967302",
+       "must fit in 32 bits (at most 2147483647), got 4294967302"},
+      {"CompactEdgeIdBeyond32Bits",
+       [](Yaml& y) { y.replace("\"1 -> 2\"", "    - \"4294967297 -> 2\""); }, "graph.edges[0]",
+       "4294967297 -> 2", "robot id 4294967297 is not in 1..2147483647"},
+      {"EdgeFromBeyond32Bits",
+       [](Yaml& y) { y.replace("\"1 -> 2\"", "    - {from: 4294967297, to: 2}"); },
+       "graph.edges[0].from", "from: 4294967297", "must fit in 32 bits"},
+      // At most 1e8 steps: a horizon of 1e12 s or a step of 1e-12 s is a typo, not a run.
+      {"HorizonTooManySteps", [](Yaml& y) { y.replace("horizon:", "  horizon: 1e12"); },
+       "time.horizon", "horizon: 1e12", "steps of 0.001 s; at most 100000000 steps"},
+      {"StepTooSmall", [](Yaml& y) { y.replace("step: 0.001", "  step: 1e-12"); }, "time.horizon",
+       "horizon: 0.5", "is 5e+11 steps of 1e-12 s; at most 100000000 steps"},
       {"YamlSyntaxError", [](Yaml& y) { y.replace("alpha:", "  alpha: 3.0: 4.0"); }, "",
        "alpha: 3.0: 4.0", "YAML syntax: "},
       {"YamlBadIndentation", [](Yaml& y) { y.replace("Gamma:", "   Gamma: 0.01"); }, "",
@@ -537,6 +556,50 @@ TEST(InvalidScenarioFile, MissingFile) {
     EXPECT_EQ(e.field(), "");
     EXPECT_EQ(std::string(e.what()), path + ": cannot open the file");
   }
+}
+
+// A path that is not a readable regular file gets its own message, not "the file is empty".
+TEST(InvalidScenarioFile, Directory) {
+  const std::string path = ::testing::TempDir();
+  try {
+    load_scenario_file(path);
+    FAIL() << "accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(std::string(e.what()), path + ": is a directory, not a scenario file");
+  }
+}
+
+TEST(InvalidScenarioFile, Fifo) {
+  const std::string path =
+      ::testing::TempDir() + "/test_scenario_fifo-" + std::to_string(::getpid()) + ".yaml";
+  ::unlink(path.c_str());
+  ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0) << std::strerror(errno);
+  try {
+    load_scenario_file(path);  // must not block on the FIFO
+    ADD_FAILURE() << "accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              path + ": is not a regular file (a FIFO); give a scenario YAML file");
+  }
+  ::unlink(path.c_str());
+}
+
+TEST(InvalidScenarioFile, Unreadable) {
+  if (::geteuid() == 0) GTEST_SKIP() << "root reads any file";
+  const std::string path =
+      ::testing::TempDir() + "/test_scenario_unreadable-" + std::to_string(::getpid()) + ".yaml";
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << Yaml().text();
+  }
+  ::chmod(path.c_str(), 0);
+  try {
+    load_scenario_file(path);
+    ADD_FAILURE() << "accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(std::string(e.what()), path + ": cannot read the file: Permission denied");
+  }
+  ::unlink(path.c_str());
 }
 
 // The full message of a file with an error, column included: "file:line:column: field: problem".

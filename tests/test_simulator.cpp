@@ -347,6 +347,47 @@ TEST(RunFolder, CommittedRunHasEveryFile) {
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 2);
 }
 
+// A complete run passes check_robot_files; each way a file can be cut is named, with the file,
+// and summarize_run turns a cut metrics file into a message naming it (not a raw parse error).
+TEST(RunFolder, CheckRobotFilesNamesWhatIsCut) {
+  const fs::path dir = fresh_dir("check-files");
+  const Scenario scenario = load_scenario_string(shortened("paper-case1", "0.5"), "short");
+  const auto r = run_scenario(scenario, dir / "run");
+  const std::string run = r->dir.string();
+  EXPECT_EQ(expected_csv_rows(scenario), 51);  // steps 0, 10, ..., 500 (every 10)
+  for (const RobotSpec& robot : scenario.robots)
+    EXPECT_EQ(check_robot_files(run, scenario, robot.id), "") << "robot " << robot.id;
+
+  const fs::path csv = r->dir / robot_csv_name(2);
+  const std::string rows = read_text(csv);
+  write_text(csv, rows.substr(0, rows.size() - 5));  // the last row lost its end
+  EXPECT_NE(check_robot_files(run, scenario, 2).find(csv.string() + " is cut at row 51"),
+            std::string::npos)
+      << check_robot_files(run, scenario, 2);
+  write_text(csv, rows.substr(0, rows.rfind('\n', rows.size() - 2) + 1));  // a whole row less
+  EXPECT_NE(check_robot_files(run, scenario, 2).find(csv.string() + " has 50 rows, the run 51"),
+            std::string::npos)
+      << check_robot_files(run, scenario, 2);
+
+  const fs::path metrics = r->dir / robot_metrics_name(3);
+  const std::string json = read_text(metrics);
+  write_text(metrics, json.substr(0, json.size() / 2));
+  EXPECT_NE(
+      check_robot_files(run, scenario, 3).find(metrics.string() + " is incomplete or not JSON"),
+      std::string::npos)
+      << check_robot_files(run, scenario, 3);
+  try {
+    summarize_run(run, scenario, "");
+    ADD_FAILURE() << "a cut metrics file was summarized";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(metrics.string() + " is incomplete or not JSON"),
+              std::string::npos)
+        << e.what();
+  }
+  fs::remove(metrics);
+  EXPECT_EQ(check_robot_files(run, scenario, 3), "missing " + metrics.string());
+}
+
 // ---------------------------------------------------------------------------------------------
 // Determinism
 

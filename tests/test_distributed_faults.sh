@@ -1,0 +1,188 @@
+#!/bin/bash
+# Faults that must lose nothing and be named right (issue 12). One fault per MODE:
+#   disk     every file is limited to 64 kB (ulimit -f, SIGXFSZ ignored): the agents' writes fail
+#            with EFBIG; the launcher exits 1 naming the file and "File too large", and the run
+#            folder's summary.json says the run failed and why.
+#   tmpfs    (root only, else skipped with 77) the run folder is on a 256 kB tmpfs: "No space
+#            left on device", and since not even summary.json fits, no run folder is kept.
+#   orphans  the launcher is killed with SIGKILL mid-run: its children follow within 5 s
+#            (PR_SET_PDEATHSIG), and the next run into the same folder removes the stale staging.
+#   clock    the clock (started by hand, as are the agents) is killed with SIGKILL mid-run: every
+#            agent exits 1 within 3 s saying "the clock is gone at step k".
+#   frozen   robot 3 is frozen with SIGSTOP: the launcher's failure names robot 3 (the clock's
+#            "went silent"), not a survivor that exited with 3 because the clock stopped it.
+# Each asserts the exit code, the message, and that no process of the run is left.
+# Usage: test_distributed_faults.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR MODE
+source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
+mode=${6:?mode: disk, tmpfs, orphans, clock or frozen}
+
+started=$(now_ms)
+out=$work/run
+# paper-case2-T1 with a long horizon: a fault always lands mid-run (it is cut short anyway).
+shorten "$scenarios/paper-case2-T1.yaml" "$work/long.yaml" 2000.0 "[1, 2, 5, 10, 20, 40]"
+
+no_process_left() {
+  local left
+  for ((i = 0; i < 50; i++)); do
+    left=$(pgrep -af -- "$work" | grep -v "^$$ " || true)
+    [[ -z $left ]] && return 0
+    sleep 0.1
+  done
+  fail "processes of the run are left: $left"
+}
+
+# Rows robot $1 wrote so far into the staging folder (or into folder $2).
+rows_of() {
+  local f
+  for f in ${2:-"$out".partial-*}/"robot_$1.csv"; do [[ -f $f ]] && wc -l <"$f" && return; done
+  echo 0
+}
+
+# await_rows ID MIN PID [DIR]: until robot ID wrote MIN rows, while PID runs.
+await_rows() {
+  for ((i = 0; i < 1500; i++)); do
+    (($(rows_of "$1" "${4:-}") > $2)) && return 0
+    kill -0 "$3" 2>/dev/null || fail "the run ended before the fault: $(tail -n 20 "$work"/*.err)"
+    sleep 0.02
+  done
+  fail "robot $1 wrote no $2 rows within 30 s"
+}
+
+case $mode in
+disk)
+  status=0
+  (
+    trap '' XFSZ # inherited by every process: write() fails with EFBIG instead
+    ulimit -f 64 # kB per file: the CSVs of case 1 are ~480 kB, everything else fits
+    timeout --kill-after=5 120 "$launch" "$scenarios/paper-case1.yaml" --out "$out" \
+      >"$work/launch.out" 2>"$work/launch.err"
+  ) || status=$?
+  ((status == 1)) || fail "the launcher exited with $status, expected 1: $(cat "$work/launch.err")"
+  cause="cannot write $out.partial-[0-9]+/robot_[0-9]+\.(csv|json): File too large"
+  # The first to exit names the robot: its own exit status, or the clock's account of it.
+  grep -qE "consensus-launch: run failed: .*robot [0-9]+ .*$cause" \
+    "$work/launch.err" || fail "the launcher's failure does not name the file: $(cat "$work/launch.err")"
+  grep -q "run complete" "$work/launch.out" && fail "the clock claims a complete run"
+  echo "  $(grep -m1 'consensus-launch: run failed' "$work/launch.err")"
+  [[ -f $out/summary.json ]] || fail "no summary.json in the kept folder $out"
+  python3 - "$out/summary.json" <<'EOF' || fail "summary.json does not say why (above)"
+import json, sys
+s = json.load(open(sys.argv[1]))
+ok = s.get("status") == "failed" and "File too large" in s.get("failure", "")
+print("  summary.json: %s (%s)" % (s.get("status"), s.get("failure")))
+sys.exit(0 if ok else 1)
+EOF
+  ;;
+tmpfs)
+  mkdir -p "$work/disk"
+  mount -t tmpfs -o size=256k tmpfs "$work/disk" 2>/dev/null || {
+    echo "SKIP: cannot mount a tmpfs (needs root)"
+    exit 77
+  }
+  unmount() { umount "$work/disk"; }
+  extra_cleanup=unmount
+  out=$work/disk/run
+  status=0
+  timeout --kill-after=5 120 "$launch" "$scenarios/paper-case1.yaml" --out "$out" \
+    >"$work/launch.out" 2>"$work/launch.err" || status=$?
+  ((status == 1)) || fail "the launcher exited with $status, expected 1: $(cat "$work/launch.err")"
+  grep -qE "run failed: .*robot [0-9]+ .*cannot write $out.partial-[0-9]+/robot_[0-9]+\.(csv|json): No space left on device" \
+    "$work/launch.err" || fail "the launcher's failure does not name the file: $(cat "$work/launch.err")"
+  grep -qE "consensus-launch: no run folder kept: cannot write .*summary.json: No space left on device" \
+    "$work/launch.err" || fail "the launcher does not say why no folder is kept: $(cat "$work/launch.err")"
+  [[ -z $(ls -A "$work/disk") ]] || fail "left on the full disk: $(ls -A "$work/disk")"
+  echo "  $(grep -m1 'consensus-launch: run failed' "$work/launch.err")"
+  ;;
+orphans)
+  timeout --kill-after=5 120 "$launch" "$work/long.yaml" --out "$out" \
+    >"$work/launch.out" 2>"$work/launch.err" &
+  waiter=$!
+  await_rows 3 150 "$waiter"
+  launcher=$(pgrep -P "$waiter" -f consensus-launch)
+  children=$(pgrep -P "$launcher" | tr '\n' ' ')
+  (($(wc -w <<<"$children") == 7)) || fail "expected clock + 6 agents, found: $children"
+  kill -9 "$launcher"
+  killed_at=$(now_ms)
+  # SIGTERM lets them close their files and leave DDS cleanly, which takes up to ~2 s.
+  while (($(now_ms) - killed_at < 5000)); do
+    alive=$(for pid in $children; do if kill -0 "$pid" 2>/dev/null; then echo "$pid"; fi; done)
+    [[ -z $alive ]] && break
+    sleep 0.05
+  done
+  [[ -z $alive ]] || fail "children outlived the launcher by 5 s: $(ps -o pid,args -p "${alive//$'\n'/,}")"
+  echo "  all 7 children gone $(($(now_ms) - killed_at)) ms after the launcher's SIGKILL"
+  wait "$waiter" || true
+  n=$(grep -c "robot [0-9]: interrupted (the launcher died)" "$work/launch.err" || true)
+  ((n == 6)) || fail "$n of 6 agents said the launcher died: $(cat "$work/launch.err")"
+  stale=$(echo "$out".partial-*)
+  [[ -d $stale ]] || fail "no staging folder left by the killed launcher"
+  # The next run into the same folder removes it (its launcher is dead).
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/short.yaml" 2.0 "[1, 2]"
+  distributed "$work/short.yaml" "$out"
+  [[ ! -e $stale ]] || fail "the stale staging folder $stale is still there"
+  ;;
+clock)
+  run_id=$((($$ << 16) + RANDOM + 1))
+  config=$work/dds.xml
+  cat >"$config" <<EOF
+<CycloneDDS xmlns="https://cdds.io/config">
+  <Domain id="any">
+    <General>
+      <Interfaces><NetworkInterface name="lo" multicast="false"/></Interfaces>
+      <AllowMulticast>false</AllowMulticast>
+    </General>
+    <Discovery>
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>16</MaxAutoParticipantIndex>
+      <Peers><Peer address="127.0.0.1"/></Peers>
+      <Tag>consensus-test-faults-$run_id</Tag>
+      <LeaseDuration>1000ms</LeaseDuration>
+    </Discovery>
+  </Domain>
+</CycloneDDS>
+EOF
+  common=(--run-id "$run_id" --domain "$((1 + run_id % 200))" --dds-config "$config")
+  mkdir -p "$out"
+  timeout --kill-after=5 120 "$clock" "$work/long.yaml" --quiet "${common[@]}" \
+    >"$work/clock.out" 2>"$work/clock.err" &
+  clock_waiter=$!
+  declare -A agent_pid
+  for id in 1 2 3 4 5 6; do
+    timeout --kill-after=5 120 "$agent" "$work/long.yaml" --id "$id" --out "$out" "${common[@]}" \
+      >"$work/agent$id.out" 2>"$work/agent$id.err" &
+    agent_pid[$id]=$!
+  done
+  await_rows 3 150 "$clock_waiter" "$out"
+  kill -9 "$(pgrep -P "$clock_waiter" -f consensus-clock)"
+  killed_at=$(now_ms)
+  for id in 1 2 3 4 5 6; do
+    status=0
+    wait "${agent_pid[$id]}" || status=$?
+    ((status == 1)) || fail "robot $id exited with $status, expected 1: $(cat "$work/agent$id.err")"
+    grep -qE "robot $id: the clock is gone at step [0-9]+" "$work/agent$id.err" ||
+      fail "robot $id does not say the clock is gone: $(cat "$work/agent$id.err")"
+  done
+  latency=$(($(now_ms) - killed_at))
+  echo "  every agent left $latency ms after the clock's SIGKILL: $(cat "$work/agent3.err")"
+  ((latency <= 3000)) || fail "the agents needed $latency ms to notice (limit 3000 ms)"
+  ;;
+frozen)
+  timeout --kill-after=5 120 "$launch" "$work/long.yaml" --out "$out" \
+    >"$work/launch.out" 2>"$work/launch.err" &
+  waiter=$!
+  await_rows 3 150 "$waiter"
+  victim=$(pgrep -f -- "consensus-agent .*--id 3 --out $out.partial-")
+  kill -STOP "$victim"
+  stopped_at=$(now_ms)
+  status=0
+  wait "$waiter" || status=$?
+  echo "  launcher exited with $status, $(($(now_ms) - stopped_at)) ms after the freeze"
+  ((status == 1)) || fail "the launcher exited with $status, expected 1: $(cat "$work/launch.err")"
+  grep -q "consensus-launch: run failed: the clock stopped the run: robot 3 went silent" \
+    "$work/launch.err" || fail "the launcher does not blame robot 3: $(cat "$work/launch.err")"
+  echo "  $(grep -m1 'consensus-launch: run failed' "$work/launch.err")"
+  ;;
+*) fail "unknown mode $mode" ;;
+esac
+no_process_left
+echo "PASS: test_distributed_faults $mode ($(elapsed "$started") s)"
