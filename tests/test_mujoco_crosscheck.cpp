@@ -3,6 +3,7 @@
 // with its own recursive algorithms (CRB and RNE), so agreement is independent evidence.
 #include <gtest/gtest.h>
 #include <mujoco/mujoco.h>
+#include <unistd.h>
 
 #include <Eigen/Core>
 #include <cmath>
@@ -34,7 +35,9 @@ struct DataDeleter {
 
 std::unique_ptr<mjModel, ModelDeleter> LoadXml(const std::string& xml, const std::string& name) {
   // mj_loadXML in 2.2.2 reads from a file (or a VFS); a temp file is the simplest.
-  const std::string path = ::testing::TempDir() + name + ".xml";
+  // One file per process: ctest -j runs the instances of this test (and other builders'
+  // copies) at once, and a shared name let one remove another's file.
+  const std::string path = ::testing::TempDir() + name + "-" + std::to_string(::getpid()) + ".xml";
   {
     std::ofstream out(path);
     out << xml;
