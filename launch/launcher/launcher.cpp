@@ -249,11 +249,7 @@ class Launch {
     }
     const std::string config_file =
         (fs::path(dir_) / (multi_host_ ? "dds-" + options_.host + ".xml" : "dds.xml")).string();
-    {
-      std::ofstream xml(config_file);
-      xml << dds::cyclone_xml(network_);
-      if (!xml) throw std::runtime_error("cannot write " + config_file);
-    }
+    write_text_file(config_file, dds::cyclone_xml(network_));
     if (runs_clock_)
       write_run_metadata(dir_, scenario_, options_.command_line,
                          TransportInfo{network_.tag, domain_id_});
@@ -421,7 +417,7 @@ class Launch {
   }
 
   int finish(std::string failure) {
-    if (failure.empty() && runs_clock_) failure = verify_files();
+    if (failure.empty()) failure = verify_files();
     if (!failure.empty()) {
       log_line(std::string("consensus-launch: run failed: ") + failure);
       // Keep what the survivors wrote, for inspection, but only under a summary that says the
