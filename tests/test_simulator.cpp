@@ -384,6 +384,9 @@ TEST(RunFolder, CheckRobotFilesNamesWhatIsCut) {
               std::string::npos)
         << e.what();
   }
+  write_failed_run_summary(run, scenario, "cut files");
+  EXPECT_NE(read_text(r->dir / "summary.json").find("robot_3.json is incomplete or not JSON"),
+            std::string::npos);
   fs::remove(metrics);
   EXPECT_EQ(check_robot_files(run, scenario, 3), "missing " + metrics.string());
 }

@@ -44,8 +44,8 @@ constexpr std::uint64_t kDomainSpread = 220;
 /// simulated horizon (distributed runs take well under 1 s per simulated second).
 constexpr double kRunTimeoutBase = 120.0;          // [s]
 constexpr double kRunTimeoutPerSimulatedS = 10.0;  // [s per simulated s]
-/// The automatic limit never exceeds a year: steady_clock counts int64 nanoseconds (292 years),
-/// and no run lasts that long.
+/// No limit exceeds a year (automatic or --timeout): steady_clock counts int64 nanoseconds
+/// (292 years), and no run lasts that long.
 constexpr double kRunTimeoutMax = 365.0 * 24 * 3600;  // [s]
 /// After a failure the clock tells the survivors first (they then close their files), so
 /// SIGTERM waits this long; an interrupt is forwarded at once.
@@ -346,10 +346,11 @@ class Launch {
   std::string supervise() {
     const double automatic_s =
         std::min(kRunTimeoutMax, kRunTimeoutBase + kRunTimeoutPerSimulatedS * scenario_.horizon());
-    const auto limit = options_.timeout.count() > 0
-                           ? std::chrono::duration_cast<Clock::duration>(options_.timeout)
-                           : std::chrono::duration_cast<Clock::duration>(
-                                 std::chrono::duration<double>(automatic_s));
+    const double limit_s = options_.timeout.count() > 0
+                               ? std::min(double(options_.timeout.count()), kRunTimeoutMax)
+                               : automatic_s;
+    const auto limit =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(limit_s));
     const auto started = Clock::now();
     trace("spawned", started);
     std::string failure, consequence;

@@ -381,12 +381,17 @@ void write_failed_run_summary(const std::string& dir, const Scenario& scenario,
   for (const RobotSpec& robot : scenario.robots) {
     nlohmann::json r;
     r["id"] = robot.id;
-    std::ifstream in(fs::path(dir) / robot_metrics_name(robot.id));
-    const nlohmann::json m = in ? nlohmann::json::parse(in, nullptr, false) : nlohmann::json();
+    const fs::path path = fs::path(dir) / robot_metrics_name(robot.id);
+    std::ifstream in(path);
+    const bool written = bool(in);
+    const nlohmann::json m = written ? nlohmann::json::parse(in, nullptr, false) : nlohmann::json();
     if (m.is_object()) {
       r["status"] = m.value("status", "unknown");
       r["steps_done"] = m.value("steps_done", std::int64_t(0));
       if (m.contains("failure")) r["failure"] = m["failure"];
+    } else if (written) {
+      r["status"] =
+          robot_metrics_name(robot.id) + " is incomplete or not JSON (cut while written?)";
     } else {
       r["status"] = "no metrics written (the process did not finish)";
     }
