@@ -443,6 +443,8 @@ class AgentProcess {
     if (!failure.empty())
       log_line("consensus-agent: " + (failure.rfind(who() + ":", 0) == 0 ? "" : who() + ": ") +
                failure);
+    // Orphaned (the launcher died, and with it the run): nobody waits for samples or reports.
+    if (!parent_alive(options_.parent_pid)) return;
     try {
       flush_waiting(code == kSuccess ? options_.timeouts.stall : std::chrono::milliseconds(2000));
       report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);

@@ -115,7 +115,8 @@ class ClockMaster {
       message.reason = end.reason;
       message.reason_text = wire::borrow(text);
       stop_writer_.write(message);
-      dds::wait_for_acks(stop_writer_, 2s);
+      // Orphaned (the launcher died): the agents are being stopped by their own SIGTERM.
+      if (parent_alive(options_.parent_pid)) dds::wait_for_acks(stop_writer_, 2s);
     } catch (const std::exception& e) {
       log_line(std::string("consensus-clock: could not send stop: ") + e.what());
     }
