@@ -341,9 +341,9 @@ class Launch {
   /// An agent that exits with kStoppedByClock is a consequence: the clock stopped it because
   /// something else failed (so is a consensus-robot's 3, kRobotExitWatchdog: its agent went
   /// silent), and so is any exit after the launcher's own SIGTERM. The reason is, in this
-  /// order: the first other child that failed (with the clock's account of it, if any), the
-  /// clock's reason (it names a robot that went silent, e.g. a frozen one, which never exits by
-  /// itself), the wall-time limit or an interrupt, and only then a robot stopped by the clock.
+  /// order: an interrupt, the first other child that failed (with the clock's account of it,
+  /// if any), the wall-time limit, the clock's reason (it names a robot that went silent, e.g.
+  /// a frozen one, which never exits by itself), and only then a robot stopped by the clock.
   std::string supervise() {
     const double automatic_s =
         std::min(kRunTimeoutMax, kRunTimeoutBase + kRunTimeoutPerSimulatedS * scenario_.horizon());
