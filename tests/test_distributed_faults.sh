@@ -9,12 +9,14 @@
 #            (PR_SET_PDEATHSIG), and the next run into the same folder removes the stale staging.
 #   clock    the clock (started by hand, as are the agents) is killed with SIGKILL mid-run: every
 #            agent exits 1 within 3 s saying "the clock is gone at step k".
+#   timeout  --timeout 10000000000 (s; in ns beyond int64) is capped, not wrapped into a negative
+#            limit that ends the run at once: a short run succeeds with consensus-sim's CSVs.
 #   frozen   robot 3 is frozen with SIGSTOP: the launcher's failure names robot 3 (the clock's
 #            "went silent"), not a survivor that exited with 3 because the clock stopped it.
 # Each asserts the exit code, the message, and that no process of the run is left.
 # Usage: test_distributed_faults.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR MODE
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
-mode=${6:?mode: disk, tmpfs, orphans, clock or frozen}
+mode=${6:?mode: disk, tmpfs, orphans, clock, timeout or frozen}
 
 started=$(now_ms)
 out=$work/run
@@ -165,6 +167,12 @@ EOF
   latency=$(($(now_ms) - killed_at))
   echo "  every agent left $latency ms after the clock's SIGKILL: $(cat "$work/agent3.err")"
   ((latency <= 3000)) || fail "the agents needed $latency ms to notice (limit 3000 ms)"
+  ;;
+timeout)
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/short.yaml" 2.0 "[1, 2]"
+  reference "$work/short.yaml" "$work/ref"
+  distributed "$work/short.yaml" "$out" --timeout 10000000000
+  same_csvs "$work/ref" "$out" "--timeout 10000000000"
   ;;
 frozen)
   timeout --kill-after=5 120 "$launch" "$work/long.yaml" --out "$out" \
