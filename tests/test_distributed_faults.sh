@@ -64,6 +64,8 @@ disk)
   # The first to exit names the robot: its own exit status, or the clock's account of it.
   grep -qE "consensus-launch: run failed: .*robot [0-9]+ .*$cause" \
     "$work/launch.err" || fail "the launcher's failure does not name the file: $(cat "$work/launch.err")"
+  grep -qE "consensus-agent: robot [0-9]+: $cause" "$work/launch.err" ||
+    fail "no agent names the file it could not write: $(cat "$work/launch.err")"
   grep -q "run complete" "$work/launch.out" && fail "the clock claims a complete run"
   echo "  $(grep -m1 'consensus-launch: run failed' "$work/launch.err")"
   [[ -f $out/summary.json ]] || fail "no summary.json in the kept folder $out"
