@@ -13,10 +13,14 @@
 #            limit that ends the run at once: a short run succeeds with consensus-sim's CSVs.
 #   frozen   robot 3 is frozen with SIGSTOP: the launcher's failure names robot 3 (the clock's
 #            "went silent"), not a survivor that exited with 3 because the clock stopped it.
+#   spawn    consensus-agent cannot be started (a copy of the programs in which it has no execute
+#            permission: posix_spawn fails with EACCES, as it fails with EAGAIN at the process
+#            limit): the launcher stops the clock it already started, waits for it, names the
+#            robot and the errno, and keeps no staging folder.
 # Each asserts the exit code, the message, and that no process of the run is left.
 # Usage: test_distributed_faults.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR MODE
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
-mode=${6:?mode: disk, tmpfs, orphans, clock, timeout or frozen}
+mode=${6:?mode: disk, tmpfs, orphans, clock, timeout, frozen or spawn}
 
 started=$(now_ms)
 out=$work/run
@@ -191,6 +195,22 @@ frozen)
   grep -q "consensus-launch: run failed: the clock stopped the run: robot 3 went silent" \
     "$work/launch.err" || fail "the launcher does not blame robot 3: $(cat "$work/launch.err")"
   echo "  $(grep -m1 'consensus-launch: run failed' "$work/launch.err")"
+  ;;
+spawn)
+  # The launcher finds its programs next to its own executable.
+  mkdir -p "$work/bin"
+  cp "$(dirname "$launch")"/consensus-{launch,clock,agent} "$work/bin/"
+  chmod a-x "$work/bin/consensus-agent"
+  status=0
+  timeout --kill-after=5 60 "$work/bin/consensus-launch" "$work/long.yaml" --out "$out" \
+    >"$work/launch.out" 2>"$work/launch.err" || status=$?
+  ((status == 1)) || fail "the launcher exited with $status, expected 1: $(cat "$work/launch.err")"
+  grep -qE "consensus-launch: cannot start robot 1: Permission denied \(EACCES\), program $work/bin/consensus-agent; stopped the 1 process\(es\) already started, no run folder kept" \
+    "$work/launch.err" || fail "the launcher does not name the robot and errno: $(cat "$work/launch.err")"
+  leftovers=$(find "$work" -maxdepth 1 -name 'run*')
+  [[ -z $leftovers ]] || fail "left behind: $leftovers"
+  (($(elapsed "$started" | cut -d. -f1) < 20)) || fail "the failed start took $(elapsed "$started") s"
+  echo "  $(cat "$work/launch.err")"
   ;;
 *) fail "unknown mode $mode" ;;
 esac

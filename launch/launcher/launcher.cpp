@@ -100,10 +100,18 @@ void wait_for_child_exit(std::chrono::milliseconds timeout) {
   sigtimedwait(&child_exits, nullptr, &limit);  // EINTR (Ctrl-C) and EAGAIN are fine
 }
 
+/// "Permission denied (EACCES)": the text and the symbolic name of an errno value.
+std::string errno_text(int error) {
+  const char* name = strerrorname_np(error);
+  return std::string(std::strerror(error)) + (name ? std::string(" (") + name + ")" : "");
+}
+
 // posix_spawn, not fork: fork would copy the launcher's page tables and make every page it
 // touches afterwards fault copy-on-write (with TLB shootdowns, expensive on a virtual machine),
 // once per robot.
-pid_t spawn(const std::vector<std::string>& argv, int report_pipe = -1) {
+// A failure (EAGAIN at the process limit, EACCES for a program without execute permission)
+// throws "cannot start robot 3: ...", naming the process by `name`.
+pid_t spawn(const std::string& name, const std::vector<std::string>& argv, int report_pipe = -1) {
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
@@ -128,7 +136,9 @@ pid_t spawn(const std::vector<std::string>& argv, int report_pipe = -1) {
   const int error = posix_spawn(&pid, args[0], &files, &attributes, args.data(), environ);
   posix_spawn_file_actions_destroy(&files);
   posix_spawnattr_destroy(&attributes);
-  if (error != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(error));
+  if (error != 0)
+    throw std::runtime_error("cannot start " + name + ": " + errno_text(error) + ", program " +
+                             argv[0]);
   return pid;
 }
 
@@ -271,9 +281,59 @@ class Launch {
         "--parent-pid",
         std::to_string(::getpid())};
     block_child_exit_signal();
+    try {
+      start_children(common, window);
+    } catch (const std::exception& e) {
+      // Nothing may outlive a failed start, and nothing of the run folder may go while a
+      // started process still reads its dds.xml: stop them all and wait for them first.
+      const std::size_t started = std::size_t(std::count_if(
+          children_.begin(), children_.end(), [](const Child& c) { return c.running; }));
+      stop_children();
+      throw std::runtime_error(std::string(e.what()) + "; stopped the " + std::to_string(started) +
+                               " process(es) already started" +
+                               (folder_ ? ", no run folder kept" : ""));
+    }
+  }
+
+  /// Stops every child still running and waits for all of them: SIGTERM (and SIGCONT, for a
+  /// stopped process) at once, SIGKILL after kKillDelay.
+  void stop_children() {
+    auto reap = [&] {
+      bool any = false;
+      for (Child& child : children_) {
+        if (!child.running) continue;
+        int status = 0;
+        if (waitpid(child.pid, &status, WNOHANG) == child.pid) {
+          child.running = false;
+          child.status = status;
+        } else {
+          any = true;
+        }
+      }
+      return any;
+    };
+    for (const Child& child : children_)
+      if (child.running) {
+        kill(child.pid, SIGTERM);
+        kill(child.pid, SIGCONT);
+      }
+    const auto kill_at = Clock::now() + kKillDelay;
+    bool killed = false;
+    while (reap()) {
+      if (!killed && Clock::now() >= kill_at) {
+        for (const Child& child : children_)
+          if (child.running) kill(child.pid, SIGKILL);
+        killed = true;
+      }
+      wait_for_child_exit(kSupervisePoll);
+    }
+  }
+
+  /// The clock, the consensus-robot stand-ins and the agents, with `common` options.
+  void start_children(const std::vector<std::string>& common, const std::string& window) {
     auto launch = [&](const std::string& name, std::vector<std::string> argv, int pipe = -1) {
       argv.insert(argv.end(), common.begin(), common.end());
-      children_.push_back(Child{name, runtime::spawn(argv, pipe), true, 0});
+      children_.push_back(Child{name, runtime::spawn(name, argv, pipe), true, 0});
     };
     if (runs_clock_) {
       int ends[2];
@@ -303,19 +363,13 @@ class Launch {
       const std::string name = "consensus-robot " + std::to_string(id);
       children_.push_back(
           Child{name,
-                runtime::spawn({find_program("consensus-robot"), options_.scenario_file, "--id",
-                                std::to_string(id), "--port-file", port_file.string(), "--counters",
-                                (fs::path(dir_) / robot_link_name(id)).string(), "--parent-pid",
-                                std::to_string(::getpid())}),
+                runtime::spawn(name, {find_program("consensus-robot"), options_.scenario_file,
+                                      "--id", std::to_string(id), "--port-file", port_file.string(),
+                                      "--counters", (fs::path(dir_) / robot_link_name(id)).string(),
+                                      "--parent-pid", std::to_string(::getpid())}),
                 true, 0});
-      try {
-        robot_address[id] =
-            "127.0.0.1:" + await_port_file(port_file, children_.back(), kRobotBoxStartTimeout);
-      } catch (...) {
-        for (const Child& child : children_)
-          if (child.running) kill(child.pid, SIGTERM);  // nothing may outlive a failed start
-        throw;
-      }
+      robot_address[id] =
+          "127.0.0.1:" + await_port_file(port_file, children_.back(), kRobotBoxStartTimeout);
     }
     for (int id : robots_) {
       std::vector<std::string> argv = {find_program("consensus-agent"),
