@@ -97,7 +97,7 @@ if(CONSENSUS_WITH_DDS)
   # Faults that must lose nothing and be named right (issue 12): a file-size limit, a full
   # tmpfs (root only, else skipped with 77), the launcher, the clock or a robot killed/frozen,
   # a --timeout beyond steady_clock's range.
-  foreach(mode disk tmpfs orphans clock timeout frozen spawn)
+  foreach(mode disk tmpfs orphans clock timeout frozen spawn clash)
     add_test(NAME distributed_faults_${mode}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_faults.sh ${consensus_distributed_args}
               ${mode})

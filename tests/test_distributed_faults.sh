@@ -17,10 +17,14 @@
 #            permission: posix_spawn fails with EACCES, as it fails with EAGAIN at the process
 #            limit): the launcher stops the clock it already started, waits for it, names the
 #            robot and the errno, and keeps no staging folder.
+#   clash    two launches at once with the same --run-id (as two `--host a` launches of one
+#            multi-host scenario get, from its hash): at least one fails within 20 s naming the
+#            clash ("another process is publishing as ...", both pids, the shared run id); a run
+#            that succeeds anyway has consensus-sim's CSVs, a failed one a summary that says so.
 # Each asserts the exit code, the message, and that no process of the run is left.
 # Usage: test_distributed_faults.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR MODE
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
-mode=${6:?mode: disk, tmpfs, orphans, clock, timeout, frozen or spawn}
+mode=${6:?mode: disk, tmpfs, orphans, clock, timeout, frozen, spawn or clash}
 
 started=$(now_ms)
 out=$work/run
@@ -211,6 +215,39 @@ spawn)
   [[ -z $leftovers ]] || fail "left behind: $leftovers"
   (($(elapsed "$started" | cut -d. -f1) < 20)) || fail "the failed start took $(elapsed "$started") s"
   echo "  $(cat "$work/launch.err")"
+  ;;
+clash)
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/short.yaml" 2.0 "[1, 2]"
+  reference "$work/short.yaml" "$work/ref"
+  run_id=$((($$ << 20) + RANDOM + 1))
+  tag=$(printf 'consensus-%016x' "$run_id")
+  declare -A waiter
+  for run in a b; do
+    timeout --kill-after=5 60 "$launch" "$work/short.yaml" --out "$work/run-$run" \
+      --run-id "$run_id" >"$work/$run.out" 2>"$work/$run.err" &
+    waiter[$run]=$!
+  done
+  named=0
+  for run in a b; do
+    status=0
+    wait "${waiter[$run]}" || status=$?
+    if ((status == 0)); then
+      same_csvs "$work/ref" "$work/run-$run" "run $run, which succeeded despite the clash"
+      continue
+    fi
+    ((status == 1)) || fail "run $run exited with $status: $(cat "$work/$run.err")"
+    if grep -qE "consensus-launch: run failed: .*another process is publishing as (the clock|robot [0-9]): .*pid [0-9]+ on host .*pid [0-9]+ on host .*another launch uses run id $tag" \
+      "$work/$run.err"; then
+      named=$((named + 1))
+      echo "  run $run: $(grep -m1 -oE 'consensus-launch: run failed: .{0,120}' "$work/$run.err")..."
+    fi
+    if [[ -f $work/run-$run/summary.json ]]; then
+      grep -q '"status": *"failed"' "$work/run-$run/summary.json" ||
+        fail "run $run failed, but its summary.json does not say so"
+    fi
+  done
+  ((named >= 1)) || fail "no launcher names the clash: $(cat "$work/a.err" "$work/b.err")"
+  (($(elapsed "$started" | cut -d. -f1) < 20)) || fail "the clash took $(elapsed "$started") s to fail"
   ;;
 *) fail "unknown mode $mode" ;;
 esac

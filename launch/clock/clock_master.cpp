@@ -59,6 +59,8 @@ class ClockMaster {
         control_qos_(dds::qos::control()),
         grant_writer_(session_.participant, session_.grant, control_qos_),
         stop_writer_(session_.participant, session_.stop, control_qos_),
+        grant_monitor_(session_.participant, session_.grant, control_qos_),
+        clocks_("the clock", peers_),
         hello_reader_(session_.participant, session_.hello, control_qos_),
         progress_reader_(session_.participant, session_.progress, control_qos_),
         hello_ready_(hello_reader_),
@@ -161,8 +163,23 @@ class ClockMaster {
     try {
       senders_.check(reader, info, robot);
     } catch (const dds::Intruder& e) {
-      throw RunEnd{wire::kStopFailure, e.what()};
+      throw RunEnd{wire::kStopFailure, e.what() + clash_hint()};
     }
+  }
+
+  // A second clock of this run (another launch with the same run id) ends it, naming both.
+  void check_clocks() {
+    try {
+      clocks_.check(grant_monitor_);
+    } catch (const dds::Intruder& e) {
+      throw RunEnd{wire::kStopFailure, e.what() + clash_hint()};
+    }
+  }
+
+  // Two honest launches meet only when they share a run id; say how that happens.
+  std::string clash_hint() const {
+    return " (unless that is an intruder: another launch uses run id " + run_tag(session_.run_id) +
+           ", i.e. the same --run-id, or the same multi-host scenario and --host)";
   }
 
   void take_hellos() {
@@ -204,6 +221,7 @@ class ClockMaster {
         throw RunEnd{wire::kStopFailure, "not all robots ready after " +
                                              seconds_text(options_.timeouts.discovery) + ": " +
                                              admission_gap()};
+      check_clocks();
       take_hellos();
       waitset_.wait(5ms);
     }
@@ -307,6 +325,7 @@ class ClockMaster {
         std::lock_guard<std::mutex> lock(mutex_);
         if (listener_end_) return *listener_end_;
         if (stop_requested.load()) return {wire::kStopInterrupted, interrupted()};
+        check_clocks();
         take_hellos();
         take_progress();  // normally the listener's job; this keeps a missed call harmless
         bool all_done = true;
@@ -370,6 +389,10 @@ class ClockMaster {
   dds::Qos control_qos_;
   dds::Writer<wire::Grant> grant_writer_;
   dds::Writer<wire::Stop> stop_writer_;
+  /// Reads the grant topic only to see who else writes it: created after grant_writer_, it
+  /// matches that local writer first, so any other writer is a second clock of the same run.
+  dds::Reader<wire::Grant> grant_monitor_;
+  dds::SoleWriter clocks_;
   dds::Reader<wire::Hello> hello_reader_;
   dds::Reader<wire::Progress> progress_reader_;
   dds::ReadCondition hello_ready_;
