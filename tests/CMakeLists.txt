@@ -51,6 +51,10 @@ add_test(NAME check_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_check_cli.sh $<TARGET_FILE:consensus-check>
           $<TARGET_FILE:consensus-sim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(check_cli PROPERTIES TIMEOUT 120)
+add_test(NAME check_scale
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_check_scale.sh $<TARGET_FILE:consensus-check>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(check_scale PROPERTIES TIMEOUT 120)
 
 # The distributed runtime end to end (test_distributed_*.sh, helpers in distributed_common.sh):
 # real consensus-clock and consensus-agent processes, started by consensus-launch or by hand,

@@ -3,9 +3,11 @@
 // ids, as in the paper's figures; node index = robot id - 1.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <random>
 #include <stdexcept>
 #include <utility>
 #include <vector>
@@ -300,6 +302,74 @@ TEST(GraphValidation, InNeighboursRejectsOutOfRangeIndex) {
   const Digraph g(2);
   EXPECT_THROW(g.in_neighbours(2), std::invalid_argument);
   EXPECT_THROW(g.in_neighbours(-1), std::invalid_argument);
+}
+
+// The graph searches (Tarjan's components, roots from the condensation) against the
+// definitions, by brute-force reachability, on random graphs of every density.
+std::vector<bool> reaches(const Digraph& g, int source) {
+  std::vector<bool> seen(std::size_t(g.size()), false);
+  std::vector<int> stack{source};
+  seen[std::size_t(source)] = true;
+  while (!stack.empty()) {
+    const int j = stack.back();
+    stack.pop_back();
+    for (int i = 0; i < g.size(); ++i)
+      if (g.adjacency()(i, j) > 0.0 && !seen[std::size_t(i)]) {
+        seen[std::size_t(i)] = true;
+        stack.push_back(i);
+      }
+  }
+  return seen;
+}
+
+TEST(Digraph, GraphSearchesMatchReachabilityOnRandomGraphs) {
+  std::mt19937 random(12);
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = 1 + int(random() % 25);
+    const double density = double(random() % 100) / 100.0 * 3.0 / n;
+    Digraph g(n);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i)
+        if (i != j && double(random() % 1000) / 1000.0 < density) g.add_edge(j, i, 1.0);
+    std::vector<std::vector<bool>> reach;
+    for (int a = 0; a < n; ++a) reach.push_back(reaches(g, a));
+    std::vector<int> roots;
+    for (int a = 0; a < n; ++a)
+      if (std::all_of(reach[std::size_t(a)].begin(), reach[std::size_t(a)].end(),
+                      [](bool b) { return b; }))
+        roots.push_back(a);
+    EXPECT_EQ(g.roots(), roots) << "trial " << trial;
+    EXPECT_EQ(g.strongly_connected(), int(roots.size()) == n) << "trial " << trial;
+    const std::vector<int> component = g.strong_components();
+    int next = 0;
+    for (int a = 0; a < n; ++a) {
+      // Numbered in the order of their smallest node.
+      bool first = true;
+      for (int b = 0; b < a; ++b)
+        if (component[std::size_t(b)] == component[std::size_t(a)]) first = false;
+      if (first) EXPECT_EQ(component[std::size_t(a)], next++) << "trial " << trial;
+      for (int b = 0; b < n; ++b)
+        EXPECT_EQ(component[std::size_t(a)] == component[std::size_t(b)],
+                  reach[std::size_t(a)][std::size_t(b)] && reach[std::size_t(b)][std::size_t(a)])
+            << "trial " << trial << " nodes " << a << ", " << b;
+    }
+  }
+}
+
+// Above 500 roots gamma comes from a sparse solve: still gamma' L = 0, sum 1, positive.
+TEST(Digraph, LeftNullVectorOfALargeSparseGraph) {
+  const int n = 1200;
+  Digraph g(n);
+  std::mt19937 random(3);
+  for (int i = 0; i < n; ++i) g.add_edge(i, (i + 1) % n, 1.0 + double(random() % 4));
+  for (int k = 0; k < n / 2; ++k) {
+    const int from = int(random() % n), to = int(random() % n);
+    if (from != to && g.adjacency()(to, from) == 0.0) g.add_edge(from, to, 0.5);
+  }
+  const Eigen::VectorXd gamma = g.left_null_vector();
+  EXPECT_NEAR(gamma.sum(), 1.0, 1e-12);
+  EXPECT_GT(gamma.minCoeff(), 0.0);
+  EXPECT_LT((gamma.transpose() * g.laplacian()).cwiseAbs().maxCoeff(), 1e-12);
 }
 
 }  // namespace

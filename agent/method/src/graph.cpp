@@ -2,6 +2,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <Eigen/SparseCore>
+#include <Eigen/SparseLU>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -28,23 +30,101 @@ void check_index(int index, int n, const char* what) {
   }
 }
 
-// Nodes reachable from `source` following edge direction (j -> i whenever W(i, j) > 0).
-std::vector<bool> reachable_from(const Eigen::MatrixXd& w, int source) {
+// out[j]: the nodes that receive from j (edges j -> i, W(i, j) > 0), ascending. One O(N^2)
+// scan of the dense matrix; every graph search below is then O(N + E).
+std::vector<std::vector<int>> out_lists(const Eigen::MatrixXd& w) {
   const int n = int(w.rows());
-  std::vector<bool> seen(n, false);
-  std::vector<int> stack{source};
-  seen[source] = true;
-  while (!stack.empty()) {
-    const int j = stack.back();
-    stack.pop_back();
-    for (int i = 0; i < n; ++i) {
-      if (w(i, j) > 0.0 && !seen[i]) {
-        seen[i] = true;
-        stack.push_back(i);
+  std::vector<std::vector<int>> out(static_cast<std::size_t>(n));
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i)
+      if (w(i, j) > 0.0) out[std::size_t(j)].push_back(i);
+  return out;
+}
+
+// Tarjan's strongly connected components, iterative (no recursion depth limit at any N).
+// Returns a component label per node, in no particular order.
+std::vector<int> tarjan_components(const std::vector<std::vector<int>>& out) {
+  const int n = int(out.size());
+  std::vector<int> index(std::size_t(n), -1), low(std::size_t(n), 0), label(std::size_t(n), -1);
+  std::vector<bool> on_stack(std::size_t(n), false);
+  std::vector<int> stack;
+  std::vector<std::pair<int, std::size_t>> calls;  // node, next out-edge to visit
+  int next_index = 0, next_label = 0;
+  for (int root = 0; root < n; ++root) {
+    if (index[std::size_t(root)] >= 0) continue;
+    calls.push_back({root, 0});
+    while (!calls.empty()) {
+      auto& [v, edge] = calls.back();
+      const std::size_t uv = std::size_t(v);
+      if (edge == 0 && index[uv] < 0) {
+        index[uv] = low[uv] = next_index++;
+        stack.push_back(v);
+        on_stack[uv] = true;
+      }
+      if (edge < out[uv].size()) {
+        const int w = out[uv][edge++];
+        const std::size_t uw = std::size_t(w);
+        if (index[uw] < 0) {
+          calls.push_back({w, 0});  // invalidates v and edge: they are not used below
+        } else if (on_stack[uw]) {
+          low[uv] = std::min(low[uv], index[uw]);
+        }
+        continue;
+      }
+      if (low[uv] == index[uv]) {
+        int w;
+        do {
+          w = stack.back();
+          stack.pop_back();
+          on_stack[std::size_t(w)] = false;
+          label[std::size_t(w)] = next_label;
+        } while (w != v);
+        ++next_label;
+      }
+      const int finished = v;
+      calls.pop_back();
+      if (!calls.empty()) {
+        const std::size_t parent = std::size_t(calls.back().first);
+        low[parent] = std::min(low[parent], low[std::size_t(finished)]);
       }
     }
   }
-  return seen;
+  return label;
+}
+
+/// Above this many roots gamma comes from a sparse solve: the dense full-pivoting LU is O(m^3)
+/// (6 s for 2000 roots), the graphs of scenarios are sparse. Below it, the dense solve keeps the
+/// figures of the paper's scenarios exactly as they were.
+constexpr int kMaxRootsForDenseSolve = 500;
+
+// gamma on the roots of a large graph: Lr^T g = 0 with g(m-1) pinned to 1. Lr is the
+// Laplacian of a strongly connected graph, an irreducible singular M-matrix, so every proper
+// principal submatrix is a nonsingular M-matrix: A x = -b (A: Lr^T without its last row and
+// column, b: its last column without the last row) has one solution, and the last equation
+// holds with it (rank m-1).
+Eigen::VectorXd sparse_root_null_vector(const Eigen::MatrixXd& l, const std::vector<int>& roots) {
+  const int m = int(roots.size());
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(m - 1);
+  for (int c = 0; c < m; ++c)
+    for (int r = 0; r < m; ++r) {
+      const double value = l(roots[std::size_t(c)], roots[std::size_t(r)]);  // (Lr^T)(r, c)
+      if (value == 0.0 || r == m - 1) continue;
+      if (c == m - 1)
+        rhs(r) = -value;
+      else
+        entries.emplace_back(r, c, value);
+    }
+  Eigen::SparseMatrix<double> a(m - 1, m - 1);
+  a.setFromTriplets(entries.begin(), entries.end());
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+  lu.compute(a);
+  if (lu.info() != Eigen::Success)
+    throw std::logic_error("Digraph::left_null_vector: the reduced sparse system is singular");
+  Eigen::VectorXd g(m);
+  g.head(m - 1) = lu.solve(rhs);
+  g(m - 1) = 1.0;
+  return g;
 }
 
 }  // namespace
@@ -106,28 +186,38 @@ std::vector<int> Digraph::in_neighbours(int i) const {
 }
 
 std::vector<int> Digraph::roots() const {
-  // O(N^3) reachability is plenty for the handful of robots in a scenario.
+  // A root reaches every node, so the roots are exactly the members of the only strong
+  // component that no other component sends to (with two such source components there are none:
+  // neither reaches the other).
+  const std::vector<int> component = strong_components();
+  const int components = 1 + *std::max_element(component.begin(), component.end());
+  std::vector<bool> receives(std::size_t(components), false);
+  for (int i = 0; i < size(); ++i)
+    for (int j = 0; j < size(); ++j)
+      if (adjacency_(i, j) > 0.0 && component[std::size_t(i)] != component[std::size_t(j)])
+        receives[std::size_t(component[std::size_t(i)])] = true;
+  if (std::count(receives.begin(), receives.end(), false) != 1) return {};
+  const int source = int(std::find(receives.begin(), receives.end(), false) - receives.begin());
   std::vector<int> out;
-  for (int r = 0; r < size(); ++r) {
-    const std::vector<bool> seen = reachable_from(adjacency_, r);
-    if (std::all_of(seen.begin(), seen.end(), [](bool s) { return s; })) out.push_back(r);
-  }
+  for (int r = 0; r < size(); ++r)
+    if (component[std::size_t(r)] == source) out.push_back(r);
   return out;
 }
 
-bool Digraph::strongly_connected() const { return int(roots().size()) == size(); }
+bool Digraph::strongly_connected() const {
+  const std::vector<int> component = strong_components();
+  return std::all_of(component.begin(), component.end(), [](int c) { return c == 0; });
+}
 
 std::vector<int> Digraph::strong_components() const {
-  const int n = size();
-  std::vector<std::vector<bool>> reach(n);
-  for (int a = 0; a < n; ++a) reach[a] = reachable_from(adjacency_, a);
-  std::vector<int> component(n, -1);
+  // Renumbered in the order of each component's smallest node.
+  const std::vector<int> label = tarjan_components(out_lists(adjacency_));
+  std::vector<int> number(label.size(), -1), component(label.size());
   int next = 0;
-  for (int a = 0; a < n; ++a) {
-    if (component[a] >= 0) continue;
-    for (int b = a; b < n; ++b)
-      if (reach[a][b] && reach[b][a]) component[b] = next;
-    ++next;
+  for (std::size_t a = 0; a < label.size(); ++a) {
+    int& c = number[std::size_t(label[a])];
+    if (c < 0) c = next++;
+    component[a] = c;
   }
   return component;
 }
@@ -151,22 +241,27 @@ Eigen::VectorXd Digraph::left_null_vector() const {
   // strictly positive. Solving only there gives exact zeros instead of round-off noise.
   const int m = int(root_set.size());
   const Eigen::MatrixXd l = laplacian();
-  Eigen::MatrixXd lr(m, m);
-  for (int r = 0; r < m; ++r) {
-    for (int c = 0; c < m; ++c) lr(r, c) = l(root_set[r], root_set[c]);
+  Eigen::VectorXd g;
+  if (m > kMaxRootsForDenseSolve) {
+    g = sparse_root_null_vector(l, root_set);
+  } else {
+    Eigen::MatrixXd lr(m, m);
+    for (int r = 0; r < m; ++r) {
+      for (int c = 0; c < m; ++c) lr(r, c) = l(root_set[r], root_set[c]);
+    }
+    // Lr has rank m-1 with right null vector 1, so any m-1 of the equations Lr^T g = 0 are
+    // independent and 1^T g = 1 is not in their span: replacing one equation by the normalisation
+    // yields a nonsingular square system.
+    Eigen::MatrixXd a = lr.transpose();
+    a.row(m - 1).setOnes();
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(m);
+    rhs(m - 1) = 1.0;
+    const Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
+    if (!lu.isInvertible()) {
+      throw std::logic_error("Digraph::left_null_vector: normalised system is singular");
+    }
+    g = lu.solve(rhs);
   }
-  // Lr has rank m-1 with right null vector 1, so any m-1 of the equations Lr^T g = 0 are
-  // independent and 1^T g = 1 is not in their span: replacing one equation by the normalisation
-  // yields a nonsingular square system.
-  Eigen::MatrixXd a = lr.transpose();
-  a.row(m - 1).setOnes();
-  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(m);
-  rhs(m - 1) = 1.0;
-  const Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
-  if (!lu.isInvertible()) {
-    throw std::logic_error("Digraph::left_null_vector: normalised system is singular");
-  }
-  Eigen::VectorXd g = lu.solve(rhs);
   for (int r = 0; r < m; ++r) {
     if (std::abs(g(r)) < 1e-12) g(r) = 0.0;  // Round-off only; true entries are > 0.
   }

@@ -50,7 +50,8 @@ GraphProperties graph_properties(const Scenario& s) {
   for (int index : graph.roots()) g.roots.push_back(s.robots[std::size_t(index)].id);
   g.spanning_tree = graph.has_spanning_tree();
   g.strongly_connected = graph.strongly_connected();
-  g.laplacian_eigenvalues = graph.laplacian_eigenvalues();
+  if (graph.size() <= kMaxRobotsForEigenvalues)
+    g.laplacian_eigenvalues = graph.laplacian_eigenvalues();
   if (g.spanning_tree) g.gamma = graph.left_null_vector();
   g.max_degree = graph.max_degree();
   return g;
@@ -265,6 +266,9 @@ std::string format_report(const PreflightReport& r) {
   row("strongly connected", yes(g.strongly_connected));
   std::string eig;
   for (const auto& z : g.laplacian_eigenvalues) eig += (eig.empty() ? "" : ", ") + complex_text(z);
+  if (r.robots > kMaxRobotsForEigenvalues)
+    eig = "not computed above " + std::to_string(kMaxRobotsForEigenvalues) +
+          " robots (O(N^3); no finding depends on them)";
   row("Laplacian eigenvalues", eig);
   row("gamma (gamma' L = 0, sum 1)", g.gamma ? vector_text(*g.gamma) : "none (no spanning tree)");
   row("D (max degree)", num(g.max_degree));

@@ -40,10 +40,16 @@ struct Finding {
   int robot = 0;  ///< robot id the finding is about, 0 for the whole network
 };
 
+/// Above this many robots the report leaves the Laplacian's eigenvalues out: they cost O(N^3)
+/// (2 s at 1000 robots, 16 s at 2000), and no finding depends on them (the theorems need only
+/// the spanning tree and strong connectivity, found by graph searches).
+inline constexpr int kMaxRobotsForEigenvalues = 500;
+
 struct GraphProperties {
   std::vector<int> roots;  ///< robot ids
   bool spanning_tree = false;
   bool strongly_connected = false;
+  /// Empty above kMaxRobotsForEigenvalues robots.
   std::vector<std::complex<double>> laplacian_eigenvalues;
   std::optional<Eigen::VectorXd> gamma;  ///< gamma' L = 0, sum 1; only with a spanning tree
   double max_degree = 0.0;               ///< D
