@@ -13,10 +13,18 @@
 #            limit that ends the run at once: a short run succeeds with consensus-sim's CSVs.
 #   frozen   robot 3 is frozen with SIGSTOP: the launcher's failure names robot 3 (the clock's
 #            "went silent"), not a survivor that exited with 3 because the clock stopped it.
+#   spawn    consensus-agent cannot be started (a copy of the programs in which it has no execute
+#            permission: posix_spawn fails with EACCES, as it fails with EAGAIN at the process
+#            limit): the launcher stops the clock it already started, waits for it, names the
+#            robot and the errno, and keeps no staging folder.
+#   clash    two launches at once with the same --run-id (as two `--host a` launches of one
+#            multi-host scenario get, from its hash): at least one fails within 20 s naming the
+#            clash ("another process is publishing as ...", both pids, the shared run id); a run
+#            that succeeds anyway has consensus-sim's CSVs, a failed one a summary that says so.
 # Each asserts the exit code, the message, and that no process of the run is left.
 # Usage: test_distributed_faults.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR MODE
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
-mode=${6:?mode: disk, tmpfs, orphans, clock, timeout or frozen}
+mode=${6:?mode: disk, tmpfs, orphans, clock, timeout, frozen, spawn or clash}
 
 started=$(now_ms)
 out=$work/run
@@ -191,6 +199,55 @@ frozen)
   grep -q "consensus-launch: run failed: the clock stopped the run: robot 3 went silent" \
     "$work/launch.err" || fail "the launcher does not blame robot 3: $(cat "$work/launch.err")"
   echo "  $(grep -m1 'consensus-launch: run failed' "$work/launch.err")"
+  ;;
+spawn)
+  # The launcher finds its programs next to its own executable.
+  mkdir -p "$work/bin"
+  cp "$(dirname "$launch")"/consensus-{launch,clock,agent} "$work/bin/"
+  chmod a-x "$work/bin/consensus-agent"
+  status=0
+  timeout --kill-after=5 60 "$work/bin/consensus-launch" "$work/long.yaml" --out "$out" \
+    >"$work/launch.out" 2>"$work/launch.err" || status=$?
+  ((status == 1)) || fail "the launcher exited with $status, expected 1: $(cat "$work/launch.err")"
+  grep -qE "consensus-launch: cannot start robot 1: Permission denied \(EACCES\), program $work/bin/consensus-agent; stopped the 1 process\(es\) already started, no run folder kept" \
+    "$work/launch.err" || fail "the launcher does not name the robot and errno: $(cat "$work/launch.err")"
+  leftovers=$(find "$work" -maxdepth 1 -name 'run*')
+  [[ -z $leftovers ]] || fail "left behind: $leftovers"
+  (($(elapsed "$started" | cut -d. -f1) < 20)) || fail "the failed start took $(elapsed "$started") s"
+  echo "  $(cat "$work/launch.err")"
+  ;;
+clash)
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/short.yaml" 2.0 "[1, 2]"
+  reference "$work/short.yaml" "$work/ref"
+  run_id=$((($$ << 20) + RANDOM + 1))
+  tag=$(printf 'consensus-%016x' "$run_id")
+  declare -A waiter
+  for run in a b; do
+    timeout --kill-after=5 60 "$launch" "$work/short.yaml" --out "$work/run-$run" \
+      --run-id "$run_id" >"$work/$run.out" 2>"$work/$run.err" &
+    waiter[$run]=$!
+  done
+  named=0
+  for run in a b; do
+    status=0
+    wait "${waiter[$run]}" || status=$?
+    if ((status == 0)); then
+      same_csvs "$work/ref" "$work/run-$run" "run $run, which succeeded despite the clash"
+      continue
+    fi
+    ((status == 1)) || fail "run $run exited with $status: $(cat "$work/$run.err")"
+    if grep -qE "consensus-launch: run failed: .*another process is publishing as (the clock|robot [0-9]): .*pid [0-9]+ on host .*pid [0-9]+ on host .*another launch uses run id $tag" \
+      "$work/$run.err"; then
+      named=$((named + 1))
+      echo "  run $run: $(grep -m1 -oE 'consensus-launch: run failed: .{0,120}' "$work/$run.err")..."
+    fi
+    if [[ -f $work/run-$run/summary.json ]]; then
+      grep -q '"status": *"failed"' "$work/run-$run/summary.json" ||
+        fail "run $run failed, but its summary.json does not say so"
+    fi
+  done
+  ((named >= 1)) || fail "no launcher names the clash: $(cat "$work/a.err" "$work/b.err")"
+  (($(elapsed "$started" | cut -d. -f1) < 20)) || fail "the clash took $(elapsed "$started") s to fail"
   ;;
 *) fail "unknown mode $mode" ;;
 esac
