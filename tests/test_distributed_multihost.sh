@@ -91,12 +91,21 @@ EOF
 
 reference "$scenario" "$work/ref"
 
+# Without a run id the hosts refuse: two launches of one scenario must never meet.
+status=0
+ip netns exec "$prefix-${hosts[0]}" timeout 30 "$launch" "$scenario" --host "${hosts[0]}" \
+  --out "$work/no-id" >"$work/no-id.log" 2>&1 || status=$?
+((status == 2)) || fail "a multi-host launch without --run-id exited with $status"
+grep -q "a multi-host run needs --run-id ID, the same on every host" "$work/no-id.log" ||
+  fail "no reason given: $(cat "$work/no-id.log")"
+run_id=$((RANDOM * 32768 + RANDOM + 1))
+
 out=$work/shared-run
 t0=$(now_ms)
 declare -A pid
 for host in "${hosts[@]}"; do
   timeout --kill-after=5 90 ip netns exec "$prefix-$host" \
-    "$launch" "$scenario" --host "$host" --out "$out" >"$work/$host.log" 2>&1 &
+    "$launch" "$scenario" --host "$host" --run-id "$run_id" --out "$out" >"$work/$host.log" 2>&1 &
   pid[$host]=$!
 done
 for host in "${hosts[@]}"; do

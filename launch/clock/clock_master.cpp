@@ -179,7 +179,7 @@ class ClockMaster {
   // Two honest launches meet only when they share a run id; say how that happens.
   std::string clash_hint() const {
     return " (unless that is an intruder: another launch uses run id " + run_tag(session_.run_id) +
-           ", i.e. the same --run-id, or the same multi-host scenario and --host)";
+           ", i.e. the same --run-id)";
   }
 
   void take_hellos() {

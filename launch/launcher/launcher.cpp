@@ -214,16 +214,21 @@ class Launch {
       return kBadInput;
     }
 
-    // Run identity: random for a local run (concurrent runs never meet), shared by every host
-    // of a multi-host run (derived from the scenario unless given).
+    // Run identity: random for a local run (concurrent runs never meet). The hosts of a
+    // multi-host run must share theirs without talking first, and a per-scenario default would
+    // let two launches of one scenario meet: so the user gives one id to every host.
     run_id_ = options_.run_id;
+    if (run_id_ == 0 && multi_host_) {
+      log_line(
+          "consensus-launch: a multi-host run needs --run-id ID, the same on every host "
+          "and new for every launch (for example --run-id $(date +%s)), so that two "
+          "launches of '" +
+          scenario_.name + "' never meet");
+      return kBadInput;
+    }
     if (run_id_ == 0) {
-      if (multi_host_) {
-        run_id_ = resolve_run_id(Connection{}, scenario_);
-      } else {
-        std::random_device random;
-        run_id_ = (std::uint64_t(random()) << 32 | random()) | 1;
-      }
+      std::random_device random;
+      run_id_ = (std::uint64_t(random()) << 32 | random()) | 1;
     }
     domain_id_ = std::uint32_t(1 + run_id_ % kDomainSpread);
 

@@ -14,7 +14,7 @@ struct LaunchOptions {
   std::string host;     ///< "" = run every robot locally
   bool overwrite = false;
   std::int64_t window = 0;
-  std::uint64_t run_id = 0;  ///< 0 = random (local) / scenario hash (multi-host)
+  std::uint64_t run_id = 0;  ///< 0 = random (local only: a multi-host run must be given one)
   bool ignore_check = false;
   std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
   Timeouts timeouts;
