@@ -97,13 +97,19 @@ tmpfs)
   status=0
   timeout --kill-after=5 120 "$launch" "$scenarios/paper-case1.yaml" --out "$out" \
     >"$work/launch.out" 2>"$work/launch.err" || status=$?
+  # Case 1 writes up to 3 MB: refused before anything is written or started, with the estimate.
   ((status == 1)) || fail "the launcher exited with $status, expected 1: $(cat "$work/launch.err")"
-  grep -qE "run failed: .*robot [0-9]+ .*cannot write $out.partial-[0-9]+/robot_[0-9]+\.(csv|json): No space left on device" \
-    "$work/launch.err" || fail "the launcher's failure does not name the file: $(cat "$work/launch.err")"
-  grep -qE "consensus-launch: no run folder kept: cannot write .*summary.json: No space left on device" \
-    "$work/launch.err" || fail "the launcher does not say why no folder is kept: $(cat "$work/launch.err")"
-  [[ -z $(ls -A "$work/disk") ]] || fail "left on the full disk: $(ls -A "$work/disk")"
-  echo "  $(grep -m1 'consensus-launch: run failed' "$work/launch.err")"
+  grep -qE "consensus-launch: not enough room for the run in $work/disk: it writes up to [0-9.]+ MB \(6 robot CSVs of 2001 rows\), 0\.[0-9] MB are free" \
+    "$work/launch.err" || fail "the launcher does not refuse up front: $(cat "$work/launch.err")"
+  [[ -z $(ls -A "$work/disk") ]] || fail "left on the small disk: $(ls -A "$work/disk")"
+  echo "  $(cat "$work/launch.err")"
+  # The same from consensus-sim.
+  status=0
+  timeout 60 "$sim" "$scenarios/paper-case1.yaml" --out "$out" >"$work/sim.out" 2>"$work/sim.err" || status=$?
+  ((status == 1)) || fail "consensus-sim exited with $status, expected 1: $(cat "$work/sim.err")"
+  grep -q "consensus-sim: not enough room for the run in $work/disk" "$work/sim.err" ||
+    fail "consensus-sim does not refuse up front: $(cat "$work/sim.err")"
+  [[ -z $(ls -A "$work/disk") ]] || fail "consensus-sim left on the small disk: $(ls -A "$work/disk")"
   ;;
 orphans)
   timeout --kill-after=5 120 "$launch" "$work/long.yaml" --out "$out" \

@@ -270,6 +270,20 @@ TEST(PaperTable, CheckpointSpreadsMatchSpec) {
 // ---------------------------------------------------------------------------------------------
 // Run folder
 
+// The up-front space check must never refuse a run that fits by a wide margin, nor let through
+// one that does not: the bound covers what a real run wrote and is within 2x of it.
+TEST(RunFolder, SizeBoundCoversARealRun) {
+  const Scenario scenario = load_scenario_string(shortened("paper-case1", "2.0"), "case1");
+  const auto run = run_scenario(scenario, fresh_dir("size"));
+  std::uintmax_t written = 0;
+  for (const auto& entry : fs::recursive_directory_iterator(run->dir))
+    if (entry.is_regular_file()) written += entry.file_size();
+  const std::uintmax_t bound = run_size_bound(scenario);
+  EXPECT_GE(bound, written);
+  EXPECT_LE(bound, 2 * written + 200000) << "written " << written;
+  EXPECT_NO_THROW(require_room_for_run(scenario, run->dir.string()));
+}
+
 TEST(RunFolder, RefusesAnExistingTargetUnlessOverwrite) {
   const fs::path parent = fresh_dir("refuse");
   const fs::path target = parent / "run";

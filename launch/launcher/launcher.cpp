@@ -248,6 +248,7 @@ class Launch {
   void spawn() {
     out_ = strip_trailing_slashes(options_.out_dir.empty() ? "runs/" + scenario_.name
                                                            : options_.out_dir);
+    require_room_for_run(scenario_, out_);  // before anything is written or started
     if (multi_host_) {
       // Hosts of one run share the folder name; each writes its own robots' files into it.
       fs::create_directories(out_);

@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
       return consensus::kPreflightRefused;
     if (out.empty()) out = "runs/" + scenario.name;
     const auto parent = std::filesystem::path(out).parent_path();
+    consensus::require_room_for_run(scenario, out);
     if (!parent.empty()) std::filesystem::create_directories(parent);
     consensus::RunFolder folder(out, overwrite);
     const bool show_progress = !quiet && ::isatty(STDERR_FILENO);  // no \r litter in logs

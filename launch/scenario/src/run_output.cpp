@@ -428,6 +428,45 @@ std::string RunSummary::one_line(const Scenario& scenario) const {
   return line.str();
 }
 
+std::uintmax_t run_size_bound(const Scenario& scenario) {
+  constexpr std::uintmax_t kNumberBytes = 25;      // "-2.2250738585072014e-308" and a comma
+  constexpr std::uintmax_t kPerRobotFiles = 8192;  // robot_<id>.json, the CSV header, link files
+  constexpr std::uintmax_t kPerRunFiles = 65536;   // summary.json, run.json, dds.xml, the scenario
+  const std::int64_t every = scenario.output.every;
+  const std::uintmax_t rows = std::uintmax_t((scenario.steps + every - 1) / every + 1);
+  std::uintmax_t bytes = kPerRunFiles + scenario.source_text.size();
+  for (const RobotSpec& robot : scenario.robots) {
+    const std::uintmax_t n = std::uintmax_t(robot.dof());
+    const std::uintmax_t columns =
+        1 + 4 * n +
+        std::uintmax_t(plant::PlanarArmModel(robot.dof(), scenario.gravity).num_parameters());
+    bytes += kPerRobotFiles + rows * columns * kNumberBytes;
+  }
+  return bytes;
+}
+
+void require_room_for_run(const Scenario& scenario, const std::string& target) {
+  // The nearest folder that exists already: the run folder and its parents are made later.
+  fs::path where = fs::absolute(target);
+  while (!where.empty() && !fs::exists(where) && where != where.parent_path())
+    where = where.parent_path();
+  std::error_code error;
+  const fs::space_info space = fs::space(where, error);
+  if (error) return;  // no figure to compare with: the checked writes still catch a full disk
+  const std::uintmax_t needed = run_size_bound(scenario);
+  auto megabytes = [](std::uintmax_t bytes) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.1f MB", double(bytes) / 1e6);
+    return std::string(text);
+  };
+  if (space.available < needed)
+    throw std::runtime_error(
+        "not enough room for the run in " + where.string() + ": it writes up to " +
+        megabytes(needed) + " (" + std::to_string(scenario.robots.size()) + " robot CSVs of " +
+        std::to_string((scenario.steps + scenario.output.every - 1) / scenario.output.every + 1) +
+        " rows), " + megabytes(space.available) + " are free");
+}
+
 RunFolder::RunFolder(std::string target, bool overwrite)
     : target_(std::move(target)), overwrite_(overwrite) {
   target_ = strip_trailing_slashes(std::move(target_));

@@ -146,6 +146,14 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
 void write_failed_run_summary(const std::string& dir, const Scenario& scenario,
                               const std::string& failure);
 
+/// An upper bound of what a run writes into its folder [bytes]: every robot's CSV rows with
+/// every number at the longest text a double takes (24 characters and its separator), and a
+/// few kB per robot and per run for the metrics, the summary and the run's own files.
+std::uintmax_t run_size_bound(const Scenario& scenario);
+/// Refuses, before anything is written, a run that may not fit: throws std::runtime_error
+/// naming `target`'s file system, the bound and the free space when less is available.
+void require_room_for_run(const Scenario& scenario, const std::string& target);
+
 /// A run folder that appears complete or not at all: files go into a staging folder next to
 /// the target, which is renamed into place by commit().
 class RunFolder {
