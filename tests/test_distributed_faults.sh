@@ -134,10 +134,13 @@ orphans)
   ((n == 6)) || fail "$n of 6 agents said the launcher died: $(cat "$work/launch.err")"
   stale=$(echo "$out".partial-*)
   [[ -d $stale ]] || fail "no staging folder left by the killed launcher"
-  # The next run into the same folder removes it (its launcher is dead).
+  # The next run into the same parent folder reports it (its launcher is dead) and keeps it.
   shorten "$scenarios/paper-case2-T1.yaml" "$work/short.yaml" 2.0 "[1, 2]"
-  distributed "$work/short.yaml" "$out"
-  [[ ! -e $stale ]] || fail "the stale staging folder $stale is still there"
+  distributed "$work/short.yaml" "$work/next-run"
+  grep -qF "consensus-launch: found $stale: the partial folder of a run whose process (pid $launcher) is gone" \
+    "$work/next-run.log" || fail "the next run did not report $stale: $(head -n 5 "$work/next-run.log")"
+  [[ -d $stale ]] || fail "the stale staging folder $stale was thrown away"
+  echo "  the next run reported: $(grep -m1 'found' "$work/next-run.log")"
   ;;
 clock)
   run_id=$((($$ << 16) + RANDOM + 1))

@@ -261,6 +261,8 @@ class Launch {
       const auto parent = fs::path(out_).parent_path();
       if (!parent.empty()) fs::create_directories(parent);
       folder_.emplace(out_, options_.overwrite);
+      for (const std::string& stale : folder_->stale_partials())
+        log_line("consensus-launch: found " + stale);
       dir_ = folder_->staging();
     }
     const std::string config_file =

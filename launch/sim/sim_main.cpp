@@ -42,6 +42,8 @@ int main(int argc, char** argv) {
     consensus::require_room_for_run(scenario, out);
     if (!parent.empty()) std::filesystem::create_directories(parent);
     consensus::RunFolder folder(out, overwrite);
+    for (const std::string& stale : folder.stale_partials())
+      std::cerr << "consensus-sim: found " << stale << "\n";
     const bool show_progress = !quiet && ::isatty(STDERR_FILENO);  // no \r litter in logs
     auto progress = [&](std::int64_t k) {
       if (show_progress)

@@ -474,27 +474,31 @@ RunFolder::RunFolder(std::string target, bool overwrite)
     throw std::runtime_error("run folder " + target_ +
                              " already exists (use --overwrite to replace it)");
   staging_ = target_ + ".partial-" + std::to_string(::getpid());
-  remove_stale_staging();
+  find_stale_staging();
   fs::remove_all(staging_);
   fs::create_directories(staging_);
 }
 
-// A launcher killed with SIGKILL cannot remove its staging folder; the next run of the same
-// target does, once no process has that pid any more.
-void RunFolder::remove_stale_staging() const {
+// A launcher killed with SIGKILL cannot remove its staging folder. The next run into the same
+// parent folder recognises it by its name (<target>.partial-<pid>) and a pid no process has any
+// more, and reports it; what it holds (the CSVs up to the kill) is not thrown away.
+void RunFolder::find_stale_staging() {
   const fs::path target(target_);
   const fs::path parent = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  const std::string prefix = target.filename().string() + ".partial-";
+  const std::string marker = ".partial-";
   std::error_code error;
   for (const auto& entry : fs::directory_iterator(parent, error)) {
     const std::string name = entry.path().filename().string();
-    if (name.rfind(prefix, 0) != 0 || !entry.is_directory(error)) continue;
-    const std::string digits = name.substr(prefix.size());
+    const auto at = name.rfind(marker);
+    if (at == std::string::npos || at == 0 || !entry.is_directory(error)) continue;
+    const std::string digits = name.substr(at + marker.size());
     if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos) continue;
     const long pid = std::strtol(digits.c_str(), nullptr, 10);
     if (pid > 0 && ::kill(pid_t(pid), 0) != 0 && errno == ESRCH)
-      fs::remove_all(entry.path(), error);
+      stale_.push_back(entry.path().string() + ": the partial folder of a run whose process (pid " +
+                       digits + ") is gone; kept for inspection, remove it when done");
   }
+  std::sort(stale_.begin(), stale_.end());
 }
 
 RunFolder::~RunFolder() {

@@ -158,8 +158,9 @@ void require_room_for_run(const Scenario& scenario, const std::string& target);
 /// the target, which is renamed into place by commit().
 class RunFolder {
  public:
-  /// Throws std::runtime_error if `target` exists and !overwrite. Removes the staging folders
-  /// of `target` left by dead processes (a launcher killed with SIGKILL).
+  /// Throws std::runtime_error if `target` exists and !overwrite. Finds the staging folders
+  /// that dead processes (a launcher killed with SIGKILL) left in `target`'s parent folder:
+  /// they are kept, for inspection, and listed by stale_partials() for the caller to report.
   RunFolder(std::string target, bool overwrite);
   ~RunFolder();  ///< removes the staging folder if commit() was not reached
   RunFolder(const RunFolder&) = delete;
@@ -167,10 +168,13 @@ class RunFolder {
   const std::string& staging() const { return staging_; }
   const std::string& target() const { return target_; }
   void commit();
+  /// "PATH: the partial folder of a run whose process (pid N) is gone", one per folder found.
+  const std::vector<std::string>& stale_partials() const { return stale_; }
 
  private:
-  void remove_stale_staging() const;
+  void find_stale_staging();
   std::string target_, staging_;
+  std::vector<std::string> stale_;
   bool overwrite_;
   bool committed_ = false;
 };
