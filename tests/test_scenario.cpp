@@ -176,6 +176,28 @@ TEST(ResolveRobot, CarriesWhatTheRobotRunsWith) {
   EXPECT_EQ(resolve_robots(s).size(), s.robots.size());
 }
 
+// The step count is bounded (1e8 by default, a typo otherwise), and --max-steps raises it.
+TEST(StepLimit, HorizonOverTheLimitIsRefusedUnlessRaised) {
+  std::string text = read_text(shipped("paper-case1"));
+  const auto at = text.find("horizon: 20.0");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 13, "horizon: 200000.0");  // 2e8 steps of 1 ms
+  const auto checkpoints = text.find("checkpoints: [");
+  ASSERT_NE(checkpoints, std::string::npos);
+  text.replace(checkpoints, text.find(']', checkpoints) - checkpoints + 1, "checkpoints: []");
+  try {
+    load_scenario_string(text, "long.yaml");
+    FAIL() << "2e8 steps were accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.field(), "time.horizon");
+    EXPECT_NE(e.problem().find("at most 100000000 steps are allowed"), std::string::npos)
+        << e.what();
+    EXPECT_NE(e.problem().find("--max-steps N raises the limit"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(load_scenario_string(text, "long.yaml", 300'000'000).steps, 200'000'000);
+  EXPECT_THROW(load_scenario_string(text, "long.yaml", 0), ScenarioError);
+}
+
 TEST(ShippedScenario, Case2Delay002) {
   const Scenario s = load_scenario_file(shipped("paper-case2-T0.02"));
   EXPECT_EQ(s.name, "paper-case2-T0.02");

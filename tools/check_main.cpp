@@ -10,9 +10,12 @@ int main(int argc, char** argv) {
   CLI::App app{"Checks a scenario against the assumptions of the paper's theorems."};
   std::string scenario_path;
   app.add_option("scenario", scenario_path, "Scenario YAML file")->required();
+  std::int64_t max_steps = consensus::kDefaultMaxSteps;
+  app.add_option("--max-steps", max_steps, "Most steps a run may have (horizon / step)")
+      ->default_val(max_steps);
   CLI11_PARSE(app, argc, argv);
   try {
-    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path);
+    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path, max_steps);
     const consensus::PreflightReport report = consensus::preflight(scenario);
     std::cout << consensus::format_report(report);
     return report.ok() ? 0 : 1;
@@ -20,8 +23,7 @@ int main(int argc, char** argv) {
     std::cerr << "consensus-check: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {  // a defect of the check itself: say so, never abort
-    std::cerr << "consensus-check: " << scenario_path << ": the check failed: " << e.what()
-              << "\n";
+    std::cerr << "consensus-check: " << scenario_path << ": the check failed: " << e.what() << "\n";
     return 1;
   }
 }

@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   app.add_option("--out", options.out_dir, "Run folder to write robot_<id>.csv into")->required();
   app.add_option("--robot-address", options.robot_address,
                  "Link robots: IP:PORT of the robot side (default: the scenario's address)");
+  consensus::runtime::add_max_steps_option(app, options.max_steps);
   consensus::runtime::add_connection_options(app, options.connection, options.window,
                                              options.timeouts);
   consensus::runtime::add_parent_option(app, options.parent_pid);

@@ -618,7 +618,7 @@ int run_agent(const AgentOptions& options) {
     return kInterrupted;
   }
   const std::optional<Scenario> scenario =
-      load_scenario_or_log(options.scenario_file, "consensus-agent");
+      load_scenario_or_log(options.scenario_file, "consensus-agent", options.max_steps);
   if (!scenario) return kBadInput;
   try {
     scenario->robot_index(options.robot);

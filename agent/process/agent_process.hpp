@@ -9,6 +9,7 @@
 namespace consensus::runtime {
 
 struct AgentOptions {
+  std::int64_t max_steps = kDefaultMaxSteps;  ///< --max-steps
   std::string scenario_file;
   int robot = 0;
   std::string out_dir;

@@ -9,6 +9,7 @@ int main(int argc, char** argv) {
   CLI::App app{"Clock master: admits the robots, grants simulated time, stops the run."};
   app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
   app.add_flag("--quiet,-q", options.quiet, "No progress lines");
+  consensus::runtime::add_max_steps_option(app, options.max_steps);
   consensus::runtime::add_connection_options(app, options.connection, options.window,
                                              options.timeouts);
   consensus::runtime::add_parent_option(app, options.parent_pid);

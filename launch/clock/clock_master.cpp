@@ -420,7 +420,7 @@ int run_clock(const ClockOptions& options) {
     return kInterrupted;
   }
   const std::optional<Scenario> scenario =
-      load_scenario_or_log(options.scenario_file, "consensus-clock");
+      load_scenario_or_log(options.scenario_file, "consensus-clock", options.max_steps);
   if (!scenario) return kBadInput;
   try {
     ClockMaster clock(options, *scenario);

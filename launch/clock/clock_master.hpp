@@ -9,6 +9,7 @@
 namespace consensus::runtime {
 
 struct ClockOptions {
+  std::int64_t max_steps = kDefaultMaxSteps;  ///< --max-steps
   std::string scenario_file;
   Connection connection;
   std::int64_t window = 0;

@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
   CLI::App app{"Starts the clock and one process per robot, supervises them, writes the run."};
   app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
   app.add_option("--out,-o", options.out_dir, "Run folder (default: runs/<scenario name>)");
+  consensus::runtime::add_max_steps_option(app, options.max_steps);
   app.add_option("--host", options.host,
                  "Run only the robots (and the clock) that the scenario assigns to this host");
   app.add_flag("--overwrite", options.overwrite, "Replace an existing run folder");

@@ -286,6 +286,8 @@ class Launch {
         std::to_string(options_.timeouts.discovery.count() / 1000.0),
         "--stall-timeout",
         std::to_string(options_.timeouts.stall.count() / 1000.0),
+        "--max-steps",
+        std::to_string(options_.max_steps),
         "--parent-pid",
         std::to_string(::getpid())};
     block_child_exit_signal();
@@ -374,7 +376,8 @@ class Launch {
                 runtime::spawn(name, {find_program("consensus-robot"), options_.scenario_file,
                                       "--id", std::to_string(id), "--port-file", port_file.string(),
                                       "--counters", (fs::path(dir_) / robot_link_name(id)).string(),
-                                      "--parent-pid", std::to_string(::getpid())}),
+                                      "--parent-pid", std::to_string(::getpid()), "--max-steps",
+                                      std::to_string(options_.max_steps)}),
                 true, 0});
       robot_address[id] =
           "127.0.0.1:" + await_port_file(port_file, children_.back(), kRobotBoxStartTimeout);
@@ -590,7 +593,7 @@ class Launch {
 int run_launch(const LaunchOptions& options) {
   install_stop_signals();
   const std::optional<Scenario> loaded =
-      load_scenario_or_log(options.scenario_file, "consensus-launch");
+      load_scenario_or_log(options.scenario_file, "consensus-launch", options.max_steps);
   if (!loaded) return kBadInput;
   if (!preflight_gate(*loaded, options.ignore_check, "consensus-launch")) return kPreflightRefused;
   Launch launch(options, *loaded);

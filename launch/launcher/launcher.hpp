@@ -9,6 +9,7 @@
 namespace consensus::runtime {
 
 struct LaunchOptions {
+  std::int64_t max_steps = kDefaultMaxSteps;  ///< --max-steps
   std::string scenario_file;
   std::string out_dir;  ///< "" = runs/<scenario name>
   std::string host;     ///< "" = run every robot locally

@@ -21,6 +21,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet,-q", quiet, "Print only the one-line summary");
   app.add_flag("--schema", schema, "Print the scenario schema as Markdown and exit");
   app.add_flag("--ignore-check", ignore_check, "Run even if the pre-flight check finds errors");
+  std::int64_t max_steps = consensus::kDefaultMaxSteps;
+  app.add_option("--max-steps", max_steps, "Most steps a run may have (horizon / step)")
+      ->default_val(max_steps);
   CLI11_PARSE(app, argc, argv);
 
   if (schema) {
@@ -33,7 +36,7 @@ int main(int argc, char** argv) {
   }
   const std::string command_line = consensus::join_command_line(argc, argv);
   try {
-    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path);
+    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path, max_steps);
     // The pre-flight check of consensus-check; on errors nothing is written.
     if (!consensus::preflight_gate(scenario, ignore_check, "consensus-sim"))
       return consensus::kPreflightRefused;

@@ -60,6 +60,8 @@ int main(int argc, char** argv) {
                "advance every period on the robot's own clock instead of in lockstep");
   app.add_option("--parent-pid", parent_pid,
                  "Exit (SIGTERM) when this process, the launcher, dies; 0: never");
+  std::int64_t max_steps = kDefaultMaxSteps;
+  app.add_option("--max-steps", max_steps, "Most steps a run may have")->default_val(max_steps);
   CLI11_PARSE(app, argc, argv);
 
   const std::string me = "robot " + std::to_string(id);
@@ -74,7 +76,7 @@ int main(int argc, char** argv) {
   }
   std::unique_ptr<plant::RobotServer> server;
   try {
-    const Scenario scenario = load_scenario_file(scenario_path);
+    const Scenario scenario = load_scenario_file(scenario_path, max_steps);
     const RobotSetup setup = resolve_robot(scenario, id);
     const plant::HardwareSettings& hw = setup.hardware;
     const int substeps = plant::physics_substeps(setup.step, hw.physics_step);

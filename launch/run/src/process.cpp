@@ -42,9 +42,10 @@ void trace(const std::string& event, std::chrono::steady_clock::time_point at) {
              std::to_string(std::chrono::duration<double>(at.time_since_epoch()).count()));
 }
 
-std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program) {
+std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program,
+                                             std::int64_t max_steps) {
   try {
-    return load_scenario_file(file);
+    return load_scenario_file(file, max_steps);
   } catch (const std::exception& e) {
     log_line(program + ": " + e.what());
     return std::nullopt;

@@ -230,14 +230,9 @@ std::string scenario_schema_markdown() {
 
 namespace {
 
-/// Most steps of a run (time.horizon / time.step), and of any delay: 1e8 steps already take
-/// hours to days to compute and write tens of GB of CSV per robot, so more is a typo (a step of
-/// 1e-12 s, a horizon of 1e12 s), and bounded counts keep every int64 step index and the
-/// launcher's wall-time limit far from overflow.
-constexpr std::int64_t kMaxSteps = 100'000'000;
-
 struct Context {
   std::string file;
+  std::int64_t max_steps = kDefaultMaxSteps;
 };
 
 [[noreturn]] void fail(const Context& ctx, const YAML::Node& node, const std::string& field,
@@ -413,11 +408,13 @@ void parse_scalar_gains(const Fields& f, ControllerGains& g, bool top_level) {
 std::int64_t whole_steps(const Fields& f, const char* key, double seconds, double step,
                          const YAML::Node& where, const std::string& field) {
   const double ratio = seconds / step;
-  if (ratio > double(kMaxSteps))
+  const std::int64_t limit = f.ctx().max_steps;
+  if (ratio > double(limit))
     fail(f.ctx(), where, field,
          format_number(seconds) + " s is " + format_number(ratio) + " steps of " +
-             format_number(step) + " s; at most " + std::to_string(kMaxSteps) +
-             " steps are allowed (days of computation and tens of GB of CSV per robot)");
+             format_number(step) + " s; at most " + std::to_string(limit) +
+             " steps are allowed (each 1e8 steps: hours of computation and tens of GB of CSV "
+             "per robot); --max-steps N raises the limit");
   const double rounded = std::round(ratio);
   if (std::abs(ratio - rounded) > 1e-9 * std::max(1.0, ratio))
     fail(f.ctx(), where, field,
@@ -864,8 +861,13 @@ Digraph Scenario::graph() const {
   return g;
 }
 
-Scenario load_scenario_string(const std::string& yaml, const std::string& name) {
-  Context ctx{name};
+Scenario load_scenario_string(const std::string& yaml, const std::string& name,
+                              std::int64_t max_steps) {
+  if (max_steps < 1 || max_steps > kLargestMaxSteps)
+    throw ScenarioError(name, 0, 0, "",
+                        "--max-steps must be between 1 and " + std::to_string(kLargestMaxSteps) +
+                            ", got " + std::to_string(max_steps));
+  Context ctx{name, max_steps};
   YAML::Node root;
   try {
     root = YAML::Load(yaml);
@@ -875,7 +877,7 @@ Scenario load_scenario_string(const std::string& yaml, const std::string& name) 
   return parse(ctx, root, yaml);
 }
 
-Scenario load_scenario_file(const std::string& path) {
+Scenario load_scenario_file(const std::string& path, std::int64_t max_steps) {
   struct stat info {};
   if (::stat(path.c_str(), &info) != 0) {
     if (errno == ENOENT) throw ScenarioError(path, 0, 0, "", "cannot open the file");
@@ -898,7 +900,7 @@ Scenario load_scenario_file(const std::string& path) {
                         std::string("cannot read the file: ") + std::strerror(errno));
   std::ostringstream text;
   text << in.rdbuf();
-  return load_scenario_string(text.str(), path);
+  return load_scenario_string(text.str(), path, max_steps);
 }
 
 std::string scenario_hash(const Scenario& scenario) {

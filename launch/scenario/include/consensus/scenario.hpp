@@ -89,9 +89,18 @@ RobotSetup resolve_robot(const Scenario& scenario, int id);
 /// Every robot of the scenario, in file order.
 std::vector<RobotSetup> resolve_robots(const Scenario& scenario);
 
+/// Most steps of a run (time.horizon / time.step) and of any delay, unless raised with
+/// --max-steps: 1e8 steps already take hours to days and write tens of GB of CSV per robot, so
+/// more is usually a typo (a step of 1e-12 s, a horizon of 1e12 s); bounded counts also keep
+/// every step index and wall-time limit far from overflow.
+inline constexpr std::int64_t kDefaultMaxSteps = 100'000'000;
+/// The largest --max-steps accepted: step indices and their products stay inside int64.
+inline constexpr std::int64_t kLargestMaxSteps = 1'000'000'000'000;
+
 /// Loads and validates a scenario. Throws ScenarioError.
-Scenario load_scenario_file(const std::string& path);
-Scenario load_scenario_string(const std::string& yaml, const std::string& name = "<string>");
+Scenario load_scenario_file(const std::string& path, std::int64_t max_steps = kDefaultMaxSteps);
+Scenario load_scenario_string(const std::string& yaml, const std::string& name = "<string>",
+                              std::int64_t max_steps = kDefaultMaxSteps);
 
 /// FNV-1a 64-bit hash of the scenario text, as 16 hex digits (recorded with every run and used
 /// by distributed peers to refuse a different scenario).

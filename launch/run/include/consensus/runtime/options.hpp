@@ -27,6 +27,12 @@ inline void add_parent_option(CLI::App& app, long& parent) {
                  "Exit (SIGTERM) when this process, the launcher, dies; 0: never");
 }
 
+inline void add_max_steps_option(CLI::App& app, std::int64_t& max_steps) {
+  app.add_option("--max-steps", max_steps,
+                 "Most steps a run may have (horizon / step, and any delay)")
+      ->default_val(max_steps);
+}
+
 inline void add_connection_options(CLI::App& app, Connection& connection, std::int64_t& window,
                                    Timeouts& timeouts) {
   app.add_option("--run-id", connection.run_id,

@@ -29,7 +29,8 @@ void trace(const std::string& event,
 
 /// Loads a scenario for `program` ("consensus-agent", ...); on error logs
 /// "program: file:line:column: field: problem" and returns nothing.
-std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program);
+std::optional<Scenario> load_scenario_or_log(const std::string& file, const std::string& program,
+                                             std::int64_t max_steps = kDefaultMaxSteps);
 
 /// SIGINT/SIGTERM set this flag (installed by install_stop_signals); loops poll it.
 extern std::atomic<bool> stop_requested;
