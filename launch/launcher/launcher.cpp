@@ -25,6 +25,7 @@
 #include "consensus/plant/hardware_settings.hpp"
 #include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
+#include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
 
@@ -216,6 +217,18 @@ class Launch {
       }
     }
     domain_id_ = std::uint32_t(1 + run_id_ % kDomainSpread);
+    // Fixed participant indices need their ports: a local run whose domain another run (or
+    // anything else) already uses there moves on to the next domain.
+    if (!multi_host_)
+      for (std::uint64_t k = 0; k < kDomainSpread; ++k) {
+        if (participant_ports_free(domain_id_, int(scenario_.robots.size()) + 1)) break;
+        domain_id_ = std::uint32_t(1 + domain_id_ % kDomainSpread);
+      }
+    timeouts_ = options_.timeouts;
+    const int robot_count = int(scenario_.robots.size());
+    if (!options_.discovery_timeout_given)
+      timeouts_.discovery = scaled_default_timeout(robot_count);
+    if (!options_.stall_timeout_given) timeouts_.stall = scaled_default_timeout(robot_count);
 
     network_.tag = run_tag(run_id_);
     if (multi_host_) {
@@ -255,21 +268,18 @@ class Launch {
                          TransportInfo{network_.tag, domain_id_});
 
     const std::string window = std::to_string(resolve_window(scenario_, options_.window));
-    const std::vector<std::string> common = {
-        "--run-id",
-        std::to_string(run_id_),
-        "--domain",
-        std::to_string(domain_id_),
-        "--dds-config",
-        config_file,
-        "--window",
-        window,
-        "--discovery-timeout",
-        std::to_string(options_.timeouts.discovery.count() / 1000.0),
-        "--stall-timeout",
-        std::to_string(options_.timeouts.stall.count() / 1000.0),
-        "--parent-pid",
-        std::to_string(::getpid())};
+    const std::vector<std::string> common = {"--run-id",
+                                             std::to_string(run_id_),
+                                             "--domain",
+                                             std::to_string(domain_id_),
+                                             "--window",
+                                             window,
+                                             "--discovery-timeout",
+                                             std::to_string(timeouts_.discovery.count() / 1000.0),
+                                             "--stall-timeout",
+                                             std::to_string(timeouts_.stall.count() / 1000.0),
+                                             "--parent-pid",
+                                             std::to_string(::getpid())};
     block_child_exit_signal();
     auto launch = [&](const std::string& name, std::vector<std::string> argv, int pipe = -1) {
       argv.insert(argv.end(), common.begin(), common.end());
@@ -287,7 +297,7 @@ class Launch {
       clock_report_ = ends[0];
       launch("clock",
              {find_program("consensus-clock"), options_.scenario_file, "--report-fd",
-              std::to_string(kClockReportFd)},
+              std::to_string(kClockReportFd), "--dds-config", write_process_config(0)},
              ends[1]);
       ::close(ends[1]);
     }
@@ -323,7 +333,9 @@ class Launch {
                                        "--id",
                                        std::to_string(id),
                                        "--out",
-                                       dir_};
+                                       dir_,
+                                       "--dds-config",
+                                       write_process_config(id)};
       if (robot_address.count(id)) {
         argv.push_back("--robot-address");
         argv.push_back(robot_address[id]);
@@ -458,6 +470,22 @@ class Launch {
   }
 
  private:
+  /// The config of the clock (`robot_id` 0) or of robot `robot_id`: a fixed participant index
+  /// and only the peers it must match (dds-clock.xml, dds-robot-<id>.xml). The run's dds.xml
+  /// (auto index, every index as a peer) stays for tools that join a run.
+  std::string write_process_config(int robot_id) const {
+    const int index =
+        robot_id == 0 ? kClockParticipantIndex : robot_participant_index(scenario_, robot_id);
+    const dds::NetworkConfig config = dds::graph_discovery_config(
+        network_, domain_id_, index, discovery_peers(scenario_, robot_id, multi_host_));
+    const std::string file =
+        (fs::path(dir_) /
+         (robot_id == 0 ? "dds-clock.xml" : "dds-robot-" + std::to_string(robot_id) + ".xml"))
+            .string();
+    write_text_file(file, dds::cyclone_xml(config));
+    return file;
+  }
+
   /// Every robot of the scenario wrote here: always for a local run, on one host of a
   /// multi-host run only if the hosts share the folder.
   bool all_robots_here() const {
@@ -515,8 +543,9 @@ class Launch {
   std::uint64_t run_id_ = 0;
   std::uint32_t domain_id_ = 0;
   dds::NetworkConfig network_;
-  std::string out_;  ///< the run folder as named
-  std::string dir_;  ///< where the files go now: out_, or its staging folder
+  Timeouts timeouts_;  ///< options_.timeouts, the defaults scaled with the number of robots
+  std::string out_;    ///< the run folder as named
+  std::string dir_;    ///< where the files go now: out_, or its staging folder
   std::optional<RunFolder> folder_;
   std::vector<Child> children_;
   int clock_report_ = -1;  ///< read end of the clock's --report-fd pipe
