@@ -196,7 +196,7 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1:74x0"}; });
   rejects([](cdds::NetworkConfig& c) { c.peers = {"239.0.0.1:7410"}; });
   rejects([](cdds::NetworkConfig& c) { c.participant_index = -1; });
-  rejects([](cdds::NetworkConfig& c) { c.participant_index = 301; });
+  rejects([](cdds::NetworkConfig& c) { c.participant_index = 120; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "has space"; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "x<y"; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "${HOME}"; });

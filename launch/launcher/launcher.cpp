@@ -217,13 +217,14 @@ class Launch {
       }
     }
     domain_id_ = std::uint32_t(1 + run_id_ % kDomainSpread);
-    // Fixed participant indices need their ports: a local run whose domain another run (or
-    // anything else) already uses there moves on to the next domain.
-    if (!multi_host_)
-      for (std::uint64_t k = 0; k < kDomainSpread; ++k) {
-        if (participant_ports_free(domain_id_, int(scenario_.robots.size()) + 1)) break;
-        domain_id_ = std::uint32_t(1 + domain_id_ % kDomainSpread);
-      }
+    // Fixed participant indices need their ports: a local run takes free ones outside the
+    // ephemeral port range (possibly in another domain).
+    if (!multi_host_) {
+      indices_ = local_participant_indices(domain_id_, run_id_, int(scenario_.robots.size()) + 1,
+                                           std::uint32_t(kDomainSpread));
+      domain_id_ = indices_.domain;
+    }
+    indices_.domain = domain_id_;
     timeouts_ = options_.timeouts;
     const int robot_count = int(scenario_.robots.size());
     if (!options_.discovery_timeout_given)
@@ -240,6 +241,7 @@ class Launch {
       network_.fragment_size = dds::kLoopbackFragmentSize;
     }
     network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
+    network_.lease_duration = scaled_lease_duration(int(scenario_.robots.size()));
     return std::nullopt;
   }
 
@@ -474,10 +476,10 @@ class Launch {
   /// and only the peers it must match (dds-clock.xml, dds-robot-<id>.xml). The run's dds.xml
   /// (auto index, every index as a peer) stays for tools that join a run.
   std::string write_process_config(int robot_id) const {
-    const int index =
-        robot_id == 0 ? kClockParticipantIndex : robot_participant_index(scenario_, robot_id);
+    const int index = robot_id == 0 ? clock_participant_index(indices_)
+                                    : robot_participant_index(scenario_, robot_id, indices_);
     const dds::NetworkConfig config = dds::graph_discovery_config(
-        network_, domain_id_, index, discovery_peers(scenario_, robot_id, multi_host_));
+        network_, domain_id_, index, discovery_peers(scenario_, robot_id, indices_, multi_host_));
     const std::string file =
         (fs::path(dir_) /
          (robot_id == 0 ? "dds-clock.xml" : "dds-robot-" + std::to_string(robot_id) + ".xml"))
@@ -543,6 +545,7 @@ class Launch {
   std::uint64_t run_id_ = 0;
   std::uint32_t domain_id_ = 0;
   dds::NetworkConfig network_;
+  ParticipantIndices indices_;  ///< the processes' fixed participant indices
   Timeouts timeouts_;  ///< options_.timeouts, the defaults scaled with the number of robots
   std::string out_;    ///< the run folder as named
   std::string dir_;    ///< where the files go now: out_, or its staging folder

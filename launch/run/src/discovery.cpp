@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <fstream>
 #include <set>
 
 namespace consensus::runtime {
@@ -31,22 +32,25 @@ bool udp_port_free(int port) {
 
 }  // namespace
 
-int robot_participant_index(const Scenario& scenario, int id) {
-  return scenario.robot_index(id) + 1;
+int clock_participant_index(const ParticipantIndices& indices) { return indices.base; }
+
+int robot_participant_index(const Scenario& scenario, int id, const ParticipantIndices& indices) {
+  return indices.base + scenario.robot_index(id) + 1;
 }
 
 std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int robot_id,
-                                                bool multi_host, const std::string& local_address) {
+                                                const ParticipantIndices& indices, bool multi_host,
+                                                const std::string& local_address) {
   auto address = [&](const std::string& host) {
     return multi_host ? host_address(scenario, host) : local_address;
   };
   std::vector<dds::DiscoveryPeer> peers;
   if (robot_id == 0) {
     for (const RobotSpec& r : scenario.robots)
-      peers.push_back({address(r.host), robot_participant_index(scenario, r.id)});
+      peers.push_back({address(r.host), robot_participant_index(scenario, r.id, indices)});
     return peers;
   }
-  peers.push_back({address(scenario.clock_host), kClockParticipantIndex});
+  peers.push_back({address(scenario.clock_host), clock_participant_index(indices)});
   std::set<int> neighbours;
   for (const EdgeSpec& e : scenario.edges) {
     if (e.to == robot_id && e.from != robot_id) neighbours.insert(e.from);
@@ -54,21 +58,45 @@ std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int ro
   }
   for (int id : neighbours) {
     const RobotSpec& r = scenario.robots[std::size_t(scenario.robot_index(id))];
-    peers.push_back({address(r.host), robot_participant_index(scenario, id)});
+    peers.push_back({address(r.host), robot_participant_index(scenario, id, indices)});
   }
   return peers;
 }
 
-bool participant_ports_free(std::uint32_t domain, int processes) {
-  for (int index = 0; index < processes; ++index) {
-    const int port = dds::discovery_port(domain, index);
-    if (!udp_port_free(port) || !udp_port_free(port + 1)) return false;
+ParticipantIndices local_participant_indices(std::uint32_t domain, std::uint64_t run_id,
+                                             int processes, std::uint32_t domain_spread) {
+  const int slots = dds::kMaxFixedParticipantIndex + 2 - processes;  // possible bases
+  if (processes < 1 || slots < 1 || domain_spread < 1) return {domain, 0};
+  int ephemeral_low = 32768, ephemeral_high = 60999;
+  std::ifstream("/proc/sys/net/ipv4/ip_local_port_range") >> ephemeral_low >> ephemeral_high;
+  auto usable = [&](std::uint32_t d, int base) {
+    for (int index = base; index < base + processes; ++index) {
+      const int port = dds::discovery_port(d, index);
+      if (port + 1 > 65535 || (port + 1 >= ephemeral_low && port <= ephemeral_high)) return false;
+    }
+    for (int index = base; index < base + processes; ++index) {
+      const int port = dds::discovery_port(d, index);
+      if (!udp_port_free(port) || !udp_port_free(port + 1)) return false;
+    }
+    return true;
+  };
+  const int first_base = int((run_id / domain_spread) * 37 % std::uint64_t(slots));
+  for (std::uint32_t k = 0; k < domain_spread; ++k) {
+    const std::uint32_t d = 1 + (domain - 1 + k) % domain_spread;
+    for (int tried = 0; tried < slots; tried += processes) {
+      const int base = (first_base + tried) % slots;
+      if (usable(d, base)) return {d, base};
+    }
   }
-  return true;
+  return {domain, 0};
 }
 
 std::chrono::milliseconds scaled_default_timeout(int robots) {
   return std::chrono::milliseconds(30000 + 500 * std::max(0, robots));
+}
+
+std::chrono::milliseconds scaled_lease_duration(int robots) {
+  return std::chrono::milliseconds(1000 + 50 * std::max(0, robots - 24));
 }
 
 }  // namespace consensus::runtime

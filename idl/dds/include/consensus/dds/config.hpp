@@ -14,10 +14,10 @@ namespace consensus::dds {
 /// Largest MaxAutoParticipantIndex: Cyclone's unicast port mapping (7400 + 250 d + 11 + 2 i)
 /// leaves room for indices 0..119 before one domain's ports run into the next one's.
 inline constexpr int kMaxParticipantIndexLimit = 119;
-/// Largest fixed ParticipantIndex: beyond 119 a participant's ports fall into the next domain's
-/// range (harmless if no other run uses it; the launcher checks); 300 keeps the ports of domain
-/// kMaxDomainId below 65536.
-inline constexpr int kMaxFixedParticipantIndex = 300;
+/// Largest fixed ParticipantIndex: Cyclone 0.10.2 accepts 0..120 ("out of range" beyond), and
+/// up to 119 a participant's ports stay inside its domain's range. So one run on one host has
+/// at most 120 DDS processes (the clock and 119 robots).
+inline constexpr int kMaxFixedParticipantIndex = kMaxParticipantIndexLimit;
 /// Largest domain id (and ExternalDomainId) whose port range (7400 + 250 d) still fits UDP.
 inline constexpr std::uint32_t kMaxDomainId = 230;
 /// Bounds of MaxMessageSize and FragmentSize [bytes]: Cyclone's own floor, and the largest

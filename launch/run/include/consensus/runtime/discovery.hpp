@@ -15,22 +15,37 @@
 
 namespace consensus::runtime {
 
-inline constexpr int kClockParticipantIndex = 0;
-/// The fixed participant index of robot `id`: its position in the scenario + 1.
-int robot_participant_index(const Scenario& scenario, int id);
+/// Where a run's fixed participant indices lie: the clock has index `base`, the robot at scenario
+/// position p index base + p + 1, all in DDS domain `domain`.
+struct ParticipantIndices {
+  std::uint32_t domain = 0;
+  int base = 0;
+};
+int clock_participant_index(const ParticipantIndices& indices);
+int robot_participant_index(const Scenario& scenario, int id, const ParticipantIndices& indices);
 
 /// The participants the clock (`robot_id` 0) or robot `robot_id` must discover. Their address
 /// is `local_address` for a local run, their host's address for a multi-host run.
 std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int robot_id,
-                                                bool multi_host,
+                                                const ParticipantIndices& indices, bool multi_host,
                                                 const std::string& local_address = "127.0.0.1");
 
-/// True if nothing on this host holds the unicast ports (discovery and data) of participant
-/// indices 0..processes-1 in `domain`: a local run's fixed indices are free to take.
-bool participant_ports_free(std::uint32_t domain, int processes);
+/// A local run's indices: starting from `domain` (and the next ones, wrapping after
+/// `domain_spread`) and a base derived from the run id, the first whose unicast ports
+/// (discovery and data of every index) lie outside this host's ephemeral port range (where any
+/// socket may take them at random) and are free now. The run-id base keeps two runs started at
+/// the same moment in one domain apart (they both see the ports free). {domain, 0} if none.
+ParticipantIndices local_participant_indices(std::uint32_t domain, std::uint64_t run_id,
+                                             int processes, std::uint32_t domain_spread);
 
 /// Default discovery and stall timeouts grow with the number of robots (30 s + 0.5 s per
 /// robot), so large runs need no hand-set timeouts.
 std::chrono::milliseconds scaled_default_timeout(int robots);
+
+/// The participant lease of a run with `robots` robots: 1 s up to 24 robots, then 50 ms more per
+/// robot (64 robots: 3 s). Starting 65 processes on two cores starves Cyclone's lease renewal
+/// for more than a second; an expired lease drops a peer and matches its writers again under a
+/// new handle, which the agents rightly refuse as a second writer.
+std::chrono::milliseconds scaled_lease_duration(int robots);
 
 }  // namespace consensus::runtime
