@@ -240,7 +240,10 @@ class Launch {
       network_.max_message_size = dds::kLoopbackMaxMessageSize;
       network_.fragment_size = dds::kLoopbackFragmentSize;
     }
-    network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
+    // The run's own processes have fixed indices; dds.xml is for tools that join the run, and
+    // its peers (every index up to this) must reach them wherever the indices lie.
+    network_.max_participant_index = multi_host_ ? participant_index_limit(int(robots_.size()) + 1)
+                                                 : dds::kMaxParticipantIndexLimit;
     network_.lease_duration = scaled_lease_duration(int(scenario_.robots.size()));
     return std::nullopt;
   }
