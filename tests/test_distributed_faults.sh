@@ -145,23 +145,7 @@ orphans)
 clock)
   run_id=$((($$ << 16) + RANDOM + 1))
   config=$work/dds.xml
-  cat >"$config" <<EOF
-<CycloneDDS xmlns="https://cdds.io/config">
-  <Domain id="any">
-    <General>
-      <Interfaces><NetworkInterface name="lo" multicast="false"/></Interfaces>
-      <AllowMulticast>false</AllowMulticast>
-    </General>
-    <Discovery>
-      <ParticipantIndex>auto</ParticipantIndex>
-      <MaxAutoParticipantIndex>16</MaxAutoParticipantIndex>
-      <Peers><Peer address="127.0.0.1"/></Peers>
-      <Tag>consensus-test-faults-$run_id</Tag>
-      <LeaseDuration>1000ms</LeaseDuration>
-    </Discovery>
-  </Domain>
-</CycloneDDS>
-EOF
+  hand_started_config "$config" "consensus-test-faults-$run_id"
   common=(--run-id "$run_id" --domain "$((1 + run_id % 200))" --dds-config "$config")
   mkdir -p "$out"
   timeout --kill-after=5 120 "$clock" "$work/long.yaml" --quiet "${common[@]}" \

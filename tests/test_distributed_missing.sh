@@ -14,23 +14,7 @@ shorten "$scenarios/paper-case2-T0.02.yaml" "$scenario" 2.0 "[1, 2]"
 run_id=$((($$ << 16) + RANDOM + 1))
 domain=$((1 + run_id % 200))
 config=$work/dds.xml
-cat >"$config" <<EOF
-<CycloneDDS xmlns="https://cdds.io/config">
-  <Domain id="any">
-    <General>
-      <Interfaces><NetworkInterface name="lo" multicast="false"/></Interfaces>
-      <AllowMulticast>false</AllowMulticast>
-    </General>
-    <Discovery>
-      <ParticipantIndex>auto</ParticipantIndex>
-      <MaxAutoParticipantIndex>16</MaxAutoParticipantIndex>
-      <Peers><Peer address="127.0.0.1"/></Peers>
-      <Tag>consensus-test-missing-$run_id</Tag>
-      <LeaseDuration>1000ms</LeaseDuration>
-    </Discovery>
-  </Domain>
-</CycloneDDS>
-EOF
+hand_started_config "$config" "consensus-test-missing-$run_id"
 common=(--run-id "$run_id" --domain "$domain" --dds-config "$config")
 mkdir -p "$work/out"
 
