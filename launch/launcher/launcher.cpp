@@ -151,10 +151,6 @@ std::string describe_exit(const Child& child) {
          std::to_string(WEXITSTATUS(child.status));
 }
 
-/// Longest a launch waits for another to bind the DDS ports it chose, and for its own processes
-/// to bind theirs: start-up of a process takes tens of ms, a loaded machine a few seconds.
-constexpr auto kPortChoiceLockTimeout = std::chrono::milliseconds(10000);
-
 /// Longest wait for a consensus-robot to report its port.
 constexpr auto kRobotBoxStartTimeout = 10s;
 
@@ -239,7 +235,6 @@ class Launch {
     // Fixed participant indices need their ports: a local run takes free ones outside the
     // ephemeral port range (possibly in another domain).
     if (!multi_host_) {
-      port_lock_.emplace(kPortChoiceLockTimeout);
       indices_ = local_participant_indices(domain_id_, run_id_, int(scenario_.robots.size()) + 1,
                                            std::uint32_t(kDomainSpread));
       domain_id_ = indices_.domain;
@@ -313,10 +308,6 @@ class Launch {
     block_child_exit_signal();
     try {
       start_children(common, window);
-      if (port_lock_) {  // the next local launch may choose once these ports are held
-        await_ports_bound(indices_, int(scenario_.robots.size()) + 1, kPortChoiceLockTimeout);
-        port_lock_.reset();
-      }
     } catch (const std::exception& e) {
       // Nothing may outlive a failed start, and nothing of the run folder may go while a
       // started process still reads its dds.xml: stop them all and wait for them first.
@@ -622,8 +613,7 @@ class Launch {
   std::uint64_t run_id_ = 0;
   std::uint32_t domain_id_ = 0;
   dds::NetworkConfig network_;
-  ParticipantIndices indices_;               ///< the processes' fixed participant indices
-  std::optional<PortChoiceLock> port_lock_;  ///< held from choosing the ports to their binding
+  ParticipantIndices indices_;  ///< the processes' fixed participant indices
   Timeouts timeouts_;  ///< options_.timeouts, the defaults scaled with the number of robots
   std::string out_;    ///< the run folder as named
   std::string dir_;    ///< where the files go now: out_, or its staging folder

@@ -1,15 +1,12 @@
 #include "consensus/runtime/discovery.hpp"
 
-#include <fcntl.h>
 #include <netinet/in.h>
-#include <sys/file.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <fstream>
 #include <set>
-#include <thread>
 
 namespace consensus::runtime {
 
@@ -21,50 +18,19 @@ std::string host_address(const Scenario& scenario, const std::string& host) {
   throw std::invalid_argument("host '" + host + "' is not in the scenario's hosts");
 }
 
-}  // namespace
-
 bool udp_port_free(int port) {
   const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd < 0) return true;  // cannot tell: let Cyclone report it
   sockaddr_in address{};
   address.sin_family = AF_INET;
-  // Loopback only: a port Cyclone holds on any address refuses this bind too.
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  address.sin_addr.s_addr = htonl(INADDR_ANY);
   address.sin_port = htons(std::uint16_t(port));
   const bool free = ::bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
   ::close(fd);
   return free;
 }
 
-PortChoiceLock::PortChoiceLock(std::chrono::milliseconds timeout) {
-  // One lock file per machine and user; opened close-on-exec, so children never hold it.
-  const std::string path = "/tmp/consensus-dds-ports-" + std::to_string(::getuid()) + ".lock";
-  fd_ = ::open(path.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0600);
-  if (fd_ < 0) return;
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-    if (std::chrono::steady_clock::now() > deadline) {
-      ::close(fd_);
-      fd_ = -1;
-      return;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-}
-
-PortChoiceLock::~PortChoiceLock() {
-  if (fd_ >= 0) ::close(fd_);  // closing releases the lock
-}
-
-void await_ports_bound(const ParticipantIndices& indices, int processes,
-                       std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  for (int index = indices.base; index < indices.base + processes; ++index) {
-    const int port = dds::discovery_port(indices.domain, index);
-    while (udp_port_free(port) && std::chrono::steady_clock::now() < deadline)
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-}
+}  // namespace
 
 int clock_participant_index(const ParticipantIndices& indices) { return indices.base; }
 

@@ -35,30 +35,6 @@ std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int ro
 /// (discovery and data of every index) lie outside this host's ephemeral port range (where any
 /// socket may take them at random) and are free now. The run-id base keeps two runs started at
 /// the same moment in one domain apart (they both see the ports free). {domain, 0} if none.
-/// Whether nothing holds UDP `port` on 127.0.0.1 (or on every address) right now.
-bool udp_port_free(int port);
-
-/// Serialises, between the local launches of one machine, the time from choosing fixed DDS
-/// ports to holding them: without it two launches started at the same moment can both find
-/// the same ports free. Held from before local_participant_indices until the run's processes
-/// have bound their ports (await_ports_bound), at most `timeout`; a lock that cannot be had in
-/// that time is gone on (the processes then name taken ports themselves).
-class PortChoiceLock {
- public:
-  explicit PortChoiceLock(std::chrono::milliseconds timeout);
-  ~PortChoiceLock();
-  PortChoiceLock(const PortChoiceLock&) = delete;
-  PortChoiceLock& operator=(const PortChoiceLock&) = delete;
-
- private:
-  int fd_ = -1;
-};
-
-/// Waits until every discovery port of `processes` participants from `indices` is taken (by
-/// the run's own processes), at most `timeout`.
-void await_ports_bound(const ParticipantIndices& indices, int processes,
-                       std::chrono::milliseconds timeout);
-
 ParticipantIndices local_participant_indices(std::uint32_t domain, std::uint64_t run_id,
                                              int processes, std::uint32_t domain_spread);
 
