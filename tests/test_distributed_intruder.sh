@@ -27,9 +27,7 @@ attack() {
     sleep 0.01
   done
   [[ -n $cmdline ]] || fail "$name: no clock process"
-  # The clock's own config has its fixed participant index; the intruder takes the run's
-  # dds.xml next to it (automatic index, every index as a peer), as any tool joining a run.
-  config=$(dirname "$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)")/dds.xml
+  config=$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)
   domain=$(grep -oE -- '--domain [0-9]+' <<<"$cmdline" | cut -d' ' -f2)
   loopback_only "$config"
   if [[ $when != early ]]; then
