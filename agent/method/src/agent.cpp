@@ -139,15 +139,10 @@ void Agent::fill_inputs(Stage stage, NeighbourInputs& inputs) const {
 void Agent::derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                        Eigen::VectorXd& dx) {
   const int n = dof_;
-  controller_.evaluate(x.segment(0, n), x.segment(2 * n, n), x.segment(3 * n, n),
-                       x.tail(num_parameters_), inputs, out_);
-  if (out_.floor_active) ++metrics_.floor_activations;
+  controller_derivative(x, inputs, dx);  // the controller's states, and tau in out_
   plant_->acceleration(x.segment(0, n), x.segment(n, n), out_.tau, qdd_);
   dx.segment(0, n) = x.segment(n, n);
   dx.segment(n, n) = qdd_;
-  dx.segment(2 * n, n) = out_.dxhat;
-  dx.segment(3 * n, n) = out_.dvhat;
-  dx.tail(num_parameters_) = out_.dahat;
 }
 
 void Agent::make_record(const ControllerOutput& at_tk) {
@@ -180,7 +175,9 @@ void Agent::controller_derivative(const Eigen::VectorXd& x, const NeighbourInput
   controller_.evaluate(x.segment(0, n), x.segment(2 * n, n), x.segment(3 * n, n),
                        x.tail(num_parameters_), inputs, out_);
   if (out_.floor_active) ++metrics_.floor_activations;
-  dx.segment(0, 2 * n).setZero();  // q is held at the measurement, v is the robot's business
+  // Sampled mode: q is held at the measurement, v is the robot's business; the continuous
+  // derivative() overwrites both with the plant's.
+  dx.segment(0, 2 * n).setZero();
   dx.segment(2 * n, n) = out_.dxhat;
   dx.segment(3 * n, n) = out_.dvhat;
   dx.tail(num_parameters_) = out_.dahat;
