@@ -74,6 +74,8 @@ if(CONSENSUS_WITH_DDS)
   set_tests_properties(distributed_link PROPERTIES TIMEOUT 300 RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_twelve
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_twelve.sh ${consensus_distributed_args})
+  add_test(NAME distributed_scale
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_scale.sh ${consensus_distributed_args})
   add_test(NAME distributed_kill
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_kill.sh ${consensus_distributed_args})
   add_test(NAME distributed_concurrent
@@ -115,13 +117,14 @@ if(CONSENSUS_WITH_DDS)
   set_tests_properties(distributed_sampled PROPERTIES TIMEOUT 300)
   set_tests_properties(distributed_twelve PROPERTIES TIMEOUT 200)
   set_tests_properties(distributed_kill PROPERTIES TIMEOUT 200)
+  set_tests_properties(distributed_scale PROPERTIES TIMEOUT 300)
   set_tests_properties(distributed_concurrent distributed_concurrent_same_domain
     PROPERTIES TIMEOUT 300)
   set_tests_properties(distributed_missing PROPERTIES TIMEOUT 120)
   set_tests_properties(distributed_multihost PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
   set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
-    distributed_multihost PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
+    distributed_multihost distributed_scale PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
 endif()
 
 # Install into a temporary prefix, run the installed consensus-sim, build a find_package consumer

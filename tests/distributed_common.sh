@@ -75,6 +75,7 @@ distributed() {
   ((status == 0)) ||
     fail "consensus-launch $(basename "$scenario") $* exited with $status:$(printf '\n')$(tail -n 15 "$dir.log")"
   loopback_only "$dir/dds.xml"
+  process_configs_loopback_only "$dir"
 }
 
 # loopback_only CONFIG: the launcher's DDS config of a local run keeps every packet on lo.
@@ -85,6 +86,24 @@ loopback_only() {
   local peers
   peers=$(grep -o '<Peer address="[^"]*"' "$1" | sort -u | tr '\n' ' ')
   [[ $peers == '<Peer address="127.0.0.1" ' ]] || fail "$1 has peers $peers"
+}
+
+# process_configs_loopback_only DIR: the per-process configs of a local run (dds-clock.xml,
+# dds-robot-<id>.xml: fixed participant index, the graph's peers) stay on lo as well, and their
+# peers are loopback addresses with a port.
+process_configs_loopback_only() {
+  local f count=0
+  for f in "$1"/dds-clock.xml "$1"/dds-robot-*.xml; do
+    [[ -f $f ]] || fail "no per-process DDS config $f"
+    grep -q '<NetworkInterface name="lo"' "$f" || fail "$f is not bound to lo"
+    grep -q '<AllowMulticast>false</AllowMulticast>' "$f" || fail "$f allows multicast"
+    grep -qE '<ParticipantIndex>[0-9]+</ParticipantIndex>' "$f" || fail "$f has no fixed index"
+    if grep -o '<Peer address="[^"]*"' "$f" | grep -vqE '^<Peer address="127\.0\.0\.1:[0-9]+"$'; then
+      fail "$f has a peer that is not 127.0.0.1:PORT"
+    fi
+    count=$((count + 1))
+  done
+  ((count >= 2)) || fail "$1 has $count per-process DDS configs"
 }
 
 # same_csvs REFERENCE DIR WHAT: every robot_<id>.csv of the reference exists in DIR and is byte

@@ -190,7 +190,13 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   rejects([](cdds::NetworkConfig& c) { c.peers = {"localhost"}; });
   rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.256"}; });
   rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0"}; });
-  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1:7410"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1:0"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1:65536"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1:"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"127.0.0.1:74x0"}; });
+  rejects([](cdds::NetworkConfig& c) { c.peers = {"239.0.0.1:7410"}; });
+  rejects([](cdds::NetworkConfig& c) { c.participant_index = -1; });
+  rejects([](cdds::NetworkConfig& c) { c.participant_index = 120; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "has space"; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "x<y"; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "${HOME}"; });
@@ -216,6 +222,22 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   EXPECT_FALSE(cdds::is_ipv4_multicast("240.0.0.0"));
   EXPECT_THROW(cdds::participant_index_for(0), std::invalid_argument);
   EXPECT_EQ(cdds::participant_index_for(7), 11);
+}
+
+TEST(DdsConfig, GraphDiscoveryFixesTheIndexAndListsOnlyThePeers) {
+  EXPECT_EQ(cdds::discovery_port(0, 0), 7410);
+  EXPECT_EQ(cdds::discovery_port(3, 5), 7400 + 750 + 10 + 10);
+  EXPECT_THROW(cdds::discovery_port(231, 0), std::invalid_argument);
+  cdds::NetworkConfig base;
+  base.tag = "t";
+  const cdds::NetworkConfig c =
+      cdds::graph_discovery_config(base, 2, 4, {{"127.0.0.1", 0}, {"10.0.0.2", 3}});
+  const std::string xml = cdds::cyclone_xml(c);
+  EXPECT_NE(xml.find("<ParticipantIndex>4</ParticipantIndex>"), std::string::npos);
+  EXPECT_NE(xml.find("<Peer address=\"127.0.0.1:7910\"/>"), std::string::npos);
+  EXPECT_NE(xml.find("<Peer address=\"10.0.0.2:7916\"/>"), std::string::npos);
+  EXPECT_EQ(xml.find("<Peer address=\"127.0.0.1\"/>"), std::string::npos);
+  EXPECT_NE(xml.find("<AllowMulticast>false</AllowMulticast>"), std::string::npos);
 }
 
 TEST(DdsConfig, ParseIpv4IsStrict) {

@@ -220,12 +220,16 @@ clash)
       --run-id "$run_id" >"$work/$run.out" 2>"$work/$run.err" &
     waiter[$run]=$!
   done
-  named=0
+  # Each process has fixed DDS ports. A launch whose ports are taken picks others (and then
+  # never meets the other run: both succeed); two that pick the same ports at the same moment
+  # clash on them, and the loser names the ports. Runs that meet in DDS fail named (pinning).
+  named=0 succeeded=0
   for run in a b; do
     status=0
     wait "${waiter[$run]}" || status=$?
     if ((status == 0)); then
       same_csvs "$work/ref" "$work/run-$run" "run $run, which succeeded despite the clash"
+      succeeded=$((succeeded + 1))
       continue
     fi
     ((status == 1)) || fail "run $run exited with $status: $(cat "$work/$run.err")"
@@ -233,13 +237,19 @@ clash)
       "$work/$run.err"; then
       named=$((named + 1))
       echo "  run $run: $(grep -m1 -oE 'consensus-launch: run failed: .{0,120}' "$work/$run.err")..."
+    elif grep -qE "cannot open DDS domain [0-9]+ as participant index [0-9]+: its UDP ports [0-9]+ and [0-9]+ are taken" \
+      "$work/$run.err"; then
+      named=$((named + 1))
+      echo "  run $run: $(grep -m1 -oE 'consensus-(agent|clock): .{0,140}' "$work/$run.err")..."
     fi
     if [[ -f $work/run-$run/summary.json ]]; then
       grep -q '"status": *"failed"' "$work/run-$run/summary.json" ||
         fail "run $run failed, but its summary.json does not say so"
     fi
   done
-  ((named >= 1)) || fail "no launcher names the clash: $(cat "$work/a.err" "$work/b.err")"
+  ((named >= 1 || succeeded == 2)) ||
+    fail "a run failed without naming the clash: $(cat "$work/a.err" "$work/b.err")"
+  ((succeeded < 2)) || echo "  both runs chose their own ports and never met: both succeeded"
   (($(elapsed "$started" | cut -d. -f1) < 20)) || fail "the clash took $(elapsed "$started") s to fail"
   ;;
 *) fail "unknown mode $mode" ;;

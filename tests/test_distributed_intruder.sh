@@ -27,7 +27,9 @@ attack() {
     sleep 0.01
   done
   [[ -n $cmdline ]] || fail "$name: no clock process"
-  config=$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)
+  # The clock's own config has its fixed participant index; the intruder takes the run's
+  # dds.xml next to it (automatic index, every index as a peer), as any tool joining a run.
+  config=$(dirname "$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)")/dds.xml
   domain=$(grep -oE -- '--domain [0-9]+' <<<"$cmdline" | cut -d' ' -f2)
   loopback_only "$config"
   if [[ $when != early ]]; then

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <iomanip>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -28,6 +29,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 namespace wire = dds::wire;
+
+/// When this process started (static initialisation, before main and before DDS): the launcher
+/// starts the clock first, so "robots ready after" counts from the run's spawn.
+const Clock::time_point process_started = Clock::now();
 
 struct RobotState {
   std::size_t dof = 0;  ///< from the scenario
@@ -229,9 +234,12 @@ class ClockMaster {
     last_print_ = started_;
     if (!options_.quiet)
       std::cout
-          << "clock: " << robots_.size() << " robots ready after "
+          << "clock: " << robots_.size() << " robots ready after " << std::fixed
+          << std::setprecision(2)
+          << std::chrono::duration<double>(started_ - process_started).count()
+          << " s (DDS discovery "
           << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
-          << " ms; window " << window_ << " steps" << std::endl;
+          << " ms); window " << window_ << " steps" << std::defaultfloat << std::endl;
   }
 
   void activate() {

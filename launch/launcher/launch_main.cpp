@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
                                          "Longest time without progress before giving up");
   CLI11_PARSE(app, argc, argv);
   options.timeout = std::chrono::seconds(timeout);
+  options.discovery_timeout_given = app.count("--discovery-timeout") > 0;
+  options.stall_timeout_given = app.count("--stall-timeout") > 0;
   options.command_line = consensus::join_command_line(argc, argv);
   return consensus::runtime::run_launch(options);
 }

@@ -25,6 +25,7 @@
 #include "consensus/plant/hardware_settings.hpp"
 #include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
+#include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
 
@@ -150,6 +151,10 @@ std::string describe_exit(const Child& child) {
          std::to_string(WEXITSTATUS(child.status));
 }
 
+/// Longest a launch waits for another to bind the DDS ports it chose, and for its own processes
+/// to bind theirs: start-up of a process takes tens of ms, a loaded machine a few seconds.
+constexpr auto kPortChoiceLockTimeout = std::chrono::milliseconds(10000);
+
 /// Longest wait for a consensus-robot to report its port.
 constexpr auto kRobotBoxStartTimeout = 10s;
 
@@ -231,6 +236,20 @@ class Launch {
       run_id_ = (std::uint64_t(random()) << 32 | random()) | 1;
     }
     domain_id_ = std::uint32_t(1 + run_id_ % kDomainSpread);
+    // Fixed participant indices need their ports: a local run takes free ones outside the
+    // ephemeral port range (possibly in another domain).
+    if (!multi_host_) {
+      port_lock_.emplace(kPortChoiceLockTimeout);
+      indices_ = local_participant_indices(domain_id_, run_id_, int(scenario_.robots.size()) + 1,
+                                           std::uint32_t(kDomainSpread));
+      domain_id_ = indices_.domain;
+    }
+    indices_.domain = domain_id_;
+    timeouts_ = options_.timeouts;
+    const int robot_count = int(scenario_.robots.size());
+    if (!options_.discovery_timeout_given)
+      timeouts_.discovery = scaled_default_timeout(robot_count);
+    if (!options_.stall_timeout_given) timeouts_.stall = scaled_default_timeout(robot_count);
 
     network_.tag = run_tag(run_id_);
     if (multi_host_) {
@@ -241,7 +260,11 @@ class Launch {
       network_.max_message_size = dds::kLoopbackMaxMessageSize;
       network_.fragment_size = dds::kLoopbackFragmentSize;
     }
-    network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
+    // The run's own processes have fixed indices; dds.xml is for tools that join the run, and
+    // its peers (every index up to this) must reach them wherever the indices lie.
+    network_.max_participant_index = multi_host_ ? participant_index_limit(int(robots_.size()) + 1)
+                                                 : dds::kMaxParticipantIndexLimit;
+    network_.lease_duration = scaled_lease_duration(int(scenario_.robots.size()));
     return std::nullopt;
   }
 
@@ -273,26 +296,27 @@ class Launch {
                          TransportInfo{network_.tag, domain_id_});
 
     const std::string window = std::to_string(resolve_window(scenario_, options_.window));
-    const std::vector<std::string> common = {
-        "--run-id",
-        std::to_string(run_id_),
-        "--domain",
-        std::to_string(domain_id_),
-        "--dds-config",
-        config_file,
-        "--window",
-        window,
-        "--discovery-timeout",
-        std::to_string(options_.timeouts.discovery.count() / 1000.0),
-        "--stall-timeout",
-        std::to_string(options_.timeouts.stall.count() / 1000.0),
-        "--max-steps",
-        std::to_string(options_.max_steps),
-        "--parent-pid",
-        std::to_string(::getpid())};
+    const std::vector<std::string> common = {"--run-id",
+                                             std::to_string(run_id_),
+                                             "--domain",
+                                             std::to_string(domain_id_),
+                                             "--window",
+                                             window,
+                                             "--discovery-timeout",
+                                             std::to_string(timeouts_.discovery.count() / 1000.0),
+                                             "--stall-timeout",
+                                             std::to_string(timeouts_.stall.count() / 1000.0),
+                                             "--max-steps",
+                                             std::to_string(options_.max_steps),
+                                             "--parent-pid",
+                                             std::to_string(::getpid())};
     block_child_exit_signal();
     try {
       start_children(common, window);
+      if (port_lock_) {  // the next local launch may choose once these ports are held
+        await_ports_bound(indices_, int(scenario_.robots.size()) + 1, kPortChoiceLockTimeout);
+        port_lock_.reset();
+      }
     } catch (const std::exception& e) {
       // Nothing may outlive a failed start, and nothing of the run folder may go while a
       // started process still reads its dds.xml: stop them all and wait for them first.
@@ -357,7 +381,7 @@ class Launch {
       clock_report_ = ends[0];
       launch("clock",
              {find_program("consensus-clock"), options_.scenario_file, "--report-fd",
-              std::to_string(kClockReportFd)},
+              std::to_string(kClockReportFd), "--dds-config", write_process_config(0)},
              ends[1]);
       ::close(ends[1]);
     }
@@ -388,7 +412,9 @@ class Launch {
                                        "--id",
                                        std::to_string(id),
                                        "--out",
-                                       dir_};
+                                       dir_,
+                                       "--dds-config",
+                                       write_process_config(id)};
       if (robot_address.count(id)) {
         argv.push_back("--robot-address");
         argv.push_back(robot_address[id]);
@@ -523,6 +549,22 @@ class Launch {
   }
 
  private:
+  /// The config of the clock (`robot_id` 0) or of robot `robot_id`: a fixed participant index
+  /// and only the peers it must match (dds-clock.xml, dds-robot-<id>.xml). The run's dds.xml
+  /// (auto index, every index as a peer) stays for tools that join a run.
+  std::string write_process_config(int robot_id) const {
+    const int index = robot_id == 0 ? clock_participant_index(indices_)
+                                    : robot_participant_index(scenario_, robot_id, indices_);
+    const dds::NetworkConfig config = dds::graph_discovery_config(
+        network_, domain_id_, index, discovery_peers(scenario_, robot_id, indices_, multi_host_));
+    const std::string file =
+        (fs::path(dir_) /
+         (robot_id == 0 ? "dds-clock.xml" : "dds-robot-" + std::to_string(robot_id) + ".xml"))
+            .string();
+    write_text_file(file, dds::cyclone_xml(config));
+    return file;
+  }
+
   /// Every robot of the scenario wrote here: always for a local run, on one host of a
   /// multi-host run only if the hosts share the folder.
   bool all_robots_here() const {
@@ -580,8 +622,11 @@ class Launch {
   std::uint64_t run_id_ = 0;
   std::uint32_t domain_id_ = 0;
   dds::NetworkConfig network_;
-  std::string out_;  ///< the run folder as named
-  std::string dir_;  ///< where the files go now: out_, or its staging folder
+  ParticipantIndices indices_;               ///< the processes' fixed participant indices
+  std::optional<PortChoiceLock> port_lock_;  ///< held from choosing the ports to their binding
+  Timeouts timeouts_;  ///< options_.timeouts, the defaults scaled with the number of robots
+  std::string out_;    ///< the run folder as named
+  std::string dir_;    ///< where the files go now: out_, or its staging folder
   std::optional<RunFolder> folder_;
   std::vector<Child> children_;
   int clock_report_ = -1;  ///< read end of the clock's --report-fd pipe

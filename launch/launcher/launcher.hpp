@@ -19,6 +19,9 @@ struct LaunchOptions {
   bool ignore_check = false;
   std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
   Timeouts timeouts;
+  /// Given on the command line; otherwise discovery and stall timeouts scale with the robots.
+  bool discovery_timeout_given = false;
+  bool stall_timeout_given = false;
   std::string command_line;
 };
 int run_launch(const LaunchOptions& options);

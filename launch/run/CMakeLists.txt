@@ -6,6 +6,7 @@
 add_library(consensus_run STATIC
   src/process.cpp
   src/window.cpp
+  src/discovery.cpp
 )
 target_include_directories(consensus_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_run PUBLIC consensus_scenario consensus_dds_config)

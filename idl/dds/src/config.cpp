@@ -1,5 +1,6 @@
 #include "consensus/dds/config.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cctype>
 #include <sstream>
@@ -77,7 +78,17 @@ void validate(const NetworkConfig& c) {
 
   if (c.peers.empty()) reject("no peers: without multicast, discovery needs unicast peers");
   for (const std::string& p : c.peers) {
-    const auto peer = parse_ipv4(p);
+    const std::size_t colon = p.find(':');
+    if (colon != std::string::npos) {
+      const std::string port = p.substr(colon + 1);
+      const bool digits =
+          !port.empty() && port.size() <= 5 && std::all_of(port.begin(), port.end(), [](char ch) {
+            return std::isdigit(static_cast<unsigned char>(ch));
+          });
+      if (!digits || std::stoi(port) < 1 || std::stoi(port) > 65535)
+        reject("peer '" + p + "': the port must be in 1..65535");
+    }
+    const auto peer = parse_ipv4(p.substr(0, colon));
     if (!peer) reject("peer '" + p + "' is not an IPv4 dotted quad");
     const std::array<int, 4>& o = *peer;
     if (is_multicast(o)) reject("peer " + p + " is multicast (224.0.0.0/4)");
@@ -88,6 +99,11 @@ void validate(const NetworkConfig& c) {
 
   if (c.max_participant_index < 1 || c.max_participant_index > kMaxParticipantIndexLimit) {
     reject("max_participant_index must be in 1.." + std::to_string(kMaxParticipantIndexLimit));
+  }
+
+  if (c.participant_index &&
+      (*c.participant_index < 0 || *c.participant_index > kMaxFixedParticipantIndex)) {
+    reject("participant_index must be in 0.." + std::to_string(kMaxFixedParticipantIndex));
   }
 
   if (c.tag.size() > kMaxTagLength) reject("tag longer than 64 characters");
@@ -115,6 +131,23 @@ void validate(const NetworkConfig& c) {
   }
 }
 
+int discovery_port(std::uint32_t domain, int index) {
+  if (domain > kMaxDomainId || index < 0 || index > kMaxFixedParticipantIndex)
+    throw std::invalid_argument("discovery_port: domain <= " + std::to_string(kMaxDomainId) +
+                                ", index 0.." + std::to_string(kMaxFixedParticipantIndex));
+  return 7400 + 250 * int(domain) + 10 + 2 * index;
+}
+
+NetworkConfig graph_discovery_config(NetworkConfig base, std::uint32_t domain, int own_index,
+                                     const std::vector<DiscoveryPeer>& peers) {
+  base.participant_index = own_index;
+  base.peers.clear();
+  for (const DiscoveryPeer& p : peers)
+    base.peers.push_back(p.address + ":" +
+                         std::to_string(discovery_port(domain, p.participant_index)));
+  return base;
+}
+
 std::string cyclone_xml(const NetworkConfig& c) {
   validate(c);
   const char* attribute = parse_ipv4(c.network_interface) ? "address" : "name";
@@ -132,7 +165,9 @@ std::string cyclone_xml(const NetworkConfig& c) {
   if (c.fragment_size) x << "      <FragmentSize>" << *c.fragment_size << "B</FragmentSize>\n";
   x << "    </General>\n"
     << "    <Discovery>\n"
-    << "      <ParticipantIndex>auto</ParticipantIndex>\n"
+    << "      <ParticipantIndex>"
+    << (c.participant_index ? std::to_string(*c.participant_index) : "auto")
+    << "</ParticipantIndex>\n"
     << "      <MaxAutoParticipantIndex>" << c.max_participant_index
     << "</MaxAutoParticipantIndex>\n"
     << "      <Peers>\n";

@@ -20,9 +20,36 @@ std::string connection_xml(const Connection& connection, std::uint64_t run_id) {
   return xml.str();
 }
 
+namespace {
+
+// Cyclone only says "dds_create_domain: Error" when the fixed ports of a participant index
+// are taken; name the ports and the likely cause.
+dds::Domain open_domain(const Connection& connection, std::uint64_t run) {
+  const std::string xml = connection_xml(connection, run);
+  try {
+    return dds::Domain(connection.domain_id, xml);
+  } catch (const dds::Error& e) {
+    const auto open = xml.find("<ParticipantIndex>");
+    const auto close = xml.find("</ParticipantIndex>");
+    if (open == std::string::npos || close == std::string::npos) throw;
+    const std::string text = xml.substr(open + 18, close - open - 18);
+    if (text.empty() || text.find_first_not_of("0123456789") != std::string::npos) throw;
+    const int port = dds::discovery_port(connection.domain_id, std::stoi(text));
+    throw std::runtime_error(
+        "cannot open DDS domain " + std::to_string(connection.domain_id) +
+        " as participant index " + text + ": its UDP ports " + std::to_string(port) + " and " +
+        std::to_string(port + 1) +
+        " are taken (by another launch that chose the same ports at the same moment, e.g. one "
+        "with the same --run-id, or by another program; start the run again) [" +
+        e.what() + "]");
+  }
+}
+
+}  // namespace
+
 Session::Session(const Connection& connection, std::uint64_t run)
     : run_id(run),
-      domain(connection.domain_id, connection_xml(connection, run)),
+      domain(open_domain(connection, run)),
       participant(domain),
       hello(participant, dds::wire::kHelloTopic),
       grant(participant, dds::wire::kGrantTopic),

@@ -1,7 +1,7 @@
 #pragma once
 // Generation of the Cyclone XML configuration. The generated config always disables multicast,
-// sets ParticipantIndex auto (unicast discovery is impossible without it) and lists explicit
-// unicast peers; by default everything stays on the loopback interface.
+// sets a participant index (auto, or a fixed one: unicast discovery is impossible without one)
+// and lists explicit unicast peers; by default everything stays on the loopback interface.
 #include <array>
 #include <chrono>
 #include <cstdint>
@@ -14,6 +14,10 @@ namespace consensus::dds {
 /// Largest MaxAutoParticipantIndex: Cyclone's unicast port mapping (7400 + 250 d + 11 + 2 i)
 /// leaves room for indices 0..119 before one domain's ports run into the next one's.
 inline constexpr int kMaxParticipantIndexLimit = 119;
+/// Largest fixed ParticipantIndex: Cyclone 0.10.2 accepts 0..120 ("out of range" beyond), and
+/// up to 119 a participant's ports stay inside its domain's range. So one run on one host has
+/// at most 120 DDS processes (the clock and 119 robots).
+inline constexpr int kMaxFixedParticipantIndex = kMaxParticipantIndexLimit;
 /// Largest domain id (and ExternalDomainId) whose port range (7400 + 250 d) still fits UDP.
 inline constexpr std::uint32_t kMaxDomainId = 230;
 /// Bounds of MaxMessageSize and FragmentSize [bytes]: Cyclone's own floor, and the largest
@@ -28,8 +32,13 @@ inline constexpr int kLoopbackFragmentSize = 16000;
 struct NetworkConfig {
   /// Interface name ("lo") or its IPv4 address. Only non-loopback for test namespaces.
   std::string network_interface = "lo";
-  /// Unicast discovery peers, IPv4 dotted quads; multicast (224.0.0.0/4) is rejected.
+  /// Unicast discovery peers, IPv4 dotted quads; multicast (224.0.0.0/4) is rejected. A peer
+  /// without a port is sent SPDP on the ports of every index 0..max_participant_index; with
+  /// ":PORT" (see discovery_port) only that one participant is.
   std::vector<std::string> peers{"127.0.0.1"};
+  /// Discovery/ParticipantIndex: a fixed index instead of auto (0..kMaxFixedParticipantIndex).
+  /// Creating the participant fails if that index's ports are taken on this host.
+  std::optional<int> participant_index;
   /// MaxAutoParticipantIndex. Cyclone 0.10.2 admits at most this many processes per domain on
   /// one host (not +1): size it with participant_index_for().
   int max_participant_index = 16;
@@ -57,6 +66,24 @@ struct NetworkConfig {
 
 /// MaxAutoParticipantIndex for `processes` DDS processes on one host plus headroom for tools.
 int participant_index_for(int processes, int headroom = 4);
+
+/// Cyclone's unicast discovery port of participant `index` in `domain` with the default
+/// Discovery/Ports: PB + DG domain + PG index + d1 = 7400 + 250 domain + 2 index + 10 (user data
+/// goes to the next port, d3 = 11).
+int discovery_port(std::uint32_t domain, int index);
+
+/// A participant another one must discover: its host's address and its fixed index.
+struct DiscoveryPeer {
+  std::string address;  ///< IPv4 dotted quad
+  int participant_index = 0;
+};
+
+/// The config of one process of a run whose participants have fixed indices: `base` with
+/// ParticipantIndex `own_index` and exactly `peers` (address:discovery_port) as unicast peers.
+/// Without multicast Cyclone then discovers only these participants (and whoever contacts it),
+/// so discovery follows the communication graph instead of growing with all pairs.
+NetworkConfig graph_discovery_config(NetworkConfig base, std::uint32_t domain, int own_index,
+                                     const std::vector<DiscoveryPeer>& peers);
 
 /// Throws std::invalid_argument naming the offending field.
 void validate(const NetworkConfig& config);

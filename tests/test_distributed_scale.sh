@@ -1,0 +1,31 @@
+#!/bin/bash
+# Scale (issue 13): 64 robots from tools/make-scenario as 1 clock + 64 agent processes with the
+# launcher's default timeouts. Discovery follows the graph (fixed participant indices, peers
+# are the neighbours and the clock), so start-up takes seconds instead of failing; the CSVs
+# match consensus-sim byte for byte.
+# Usage: test_distributed_scale.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
+source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
+
+started=$(now_ms)
+robots=64
+scenario=$work/scale.yaml
+"$src/tools/make-scenario" --robots "$robots" --seed 7 --horizon 3 --out "$scenario" ||
+  fail "make-scenario failed"
+
+reference "$scenario" "$work/ref"
+grep -q "completed at t = 3 s" "$work/ref.log" || fail "reference run incomplete: $(cat "$work/ref.log")"
+
+t0=$(now_ms)
+distributed "$scenario" "$work/run"
+grep -q "clock + $robots robot process(es)" "$work/run.log" ||
+  fail "not run as clock + $robots agent processes: $(head -n 3 "$work/run.log")"
+ready=$(grep -m1 -oE "$robots robots ready after [0-9.]+ s" "$work/run.log" || true)
+[[ -n $ready ]] || fail "no 'robots ready after' line: $(head -n 5 "$work/run.log")"
+# An agent's config lists only its neighbours and the clock, the clock's every agent.
+[[ $(grep -c '<Peer address=' "$work/run/dds-clock.xml") == "$robots" ]] ||
+  fail "dds-clock.xml does not list the $robots agents"
+peers=$(grep -c '<Peer address=' "$work/run/dds-robot-1.xml")
+((peers >= 3 && peers < 10)) || fail "dds-robot-1.xml lists $peers peers, not its neighbours"
+same_csvs "$work/ref" "$work/run" "$robots robots, $ready ($(elapsed "$t0") s)"
+
+echo "PASS: test_distributed_scale ($(elapsed "$started") s)"
