@@ -83,9 +83,12 @@ loopback_only() {
   [[ -f $1 ]] || fail "no DDS config $1"
   grep -q '<NetworkInterface name="lo"' "$1" || fail "$1 is not bound to lo"
   grep -q '<AllowMulticast>false</AllowMulticast>' "$1" || fail "$1 allows multicast"
-  local peers
-  peers=$(grep -o '<Peer address="[^"]*"' "$1" | sort -u | tr '\n' ' ')
-  [[ $peers == '<Peer address="127.0.0.1" ' ]] || fail "$1 has peers $peers"
+  # Tools join with ephemeral ports and the run's processes (127.0.0.1:PORT) as peers.
+  grep -q '<ParticipantIndex>none</ParticipantIndex>' "$1" || fail "$1 has a participant index"
+  grep -q '<Peer address=' "$1" || fail "$1 has no peers"
+  if grep -o '<Peer address="[^"]*"' "$1" | grep -vqE '^<Peer address="127\.0\.0\.1:[0-9]+"$'; then
+    fail "$1 has a peer that is not 127.0.0.1:PORT"
+  fi
 }
 
 # process_configs_loopback_only DIR: the per-process configs of a local run (dds-clock.xml,
@@ -97,7 +100,8 @@ process_configs_loopback_only() {
     [[ -f $f ]] || fail "no per-process DDS config $f"
     grep -q '<NetworkInterface name="lo"' "$f" || fail "$f is not bound to lo"
     grep -q '<AllowMulticast>false</AllowMulticast>' "$f" || fail "$f allows multicast"
-    grep -qE '<ParticipantIndex>[0-9]+</ParticipantIndex>' "$f" || fail "$f has no fixed index"
+    grep -q '<ParticipantIndex>0</ParticipantIndex>' "$f" || fail "$f has no fixed index"
+    grep -qE '<Base>[0-9]+</Base>' "$f" || fail "$f has no port of its own"
     if grep -o '<Peer address="[^"]*"' "$f" | grep -vqE '^<Peer address="127\.0\.0\.1:[0-9]+"$'; then
       fail "$f has a peer that is not 127.0.0.1:PORT"
     fi

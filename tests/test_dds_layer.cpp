@@ -3,6 +3,8 @@
 // domains of this one process talk over loopback UDP as separate processes would. Every wait
 // is bounded (a few seconds at most), so no test can hang.
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <array>
@@ -197,6 +199,16 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   rejects([](cdds::NetworkConfig& c) { c.peers = {"239.0.0.1:7410"}; });
   rejects([](cdds::NetworkConfig& c) { c.participant_index = -1; });
   rejects([](cdds::NetworkConfig& c) { c.participant_index = 120; });
+  rejects([](cdds::NetworkConfig& c) { c.own_port = 1023; });
+  rejects([](cdds::NetworkConfig& c) { c.own_port = 65535; });
+  rejects([](cdds::NetworkConfig& c) {
+    c.own_port = 3000;
+    c.participant_index = 1;
+  });
+  rejects([](cdds::NetworkConfig& c) {
+    c.own_port = 3000;
+    c.ephemeral_ports = true;
+  });
   rejects([](cdds::NetworkConfig& c) { c.tag = "has space"; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "x<y"; });
   rejects([](cdds::NetworkConfig& c) { c.tag = "${HOME}"; });
@@ -230,14 +242,64 @@ TEST(DdsConfig, GraphDiscoveryFixesTheIndexAndListsOnlyThePeers) {
   EXPECT_THROW(cdds::discovery_port(231, 0), std::invalid_argument);
   cdds::NetworkConfig base;
   base.tag = "t";
-  const cdds::NetworkConfig c =
-      cdds::graph_discovery_config(base, 2, 4, {{"127.0.0.1", 0}, {"10.0.0.2", 3}});
+  cdds::NetworkConfig c = cdds::graph_discovery_config(
+      base, {{"127.0.0.1", cdds::discovery_port(2, 0)}, {"10.0.0.2", cdds::discovery_port(2, 3)}});
+  c.participant_index = 4;
   const std::string xml = cdds::cyclone_xml(c);
   EXPECT_NE(xml.find("<ParticipantIndex>4</ParticipantIndex>"), std::string::npos);
   EXPECT_NE(xml.find("<Peer address=\"127.0.0.1:7910\"/>"), std::string::npos);
   EXPECT_NE(xml.find("<Peer address=\"10.0.0.2:7916\"/>"), std::string::npos);
   EXPECT_EQ(xml.find("<Peer address=\"127.0.0.1\"/>"), std::string::npos);
   EXPECT_NE(xml.find("<AllowMulticast>false</AllowMulticast>"), std::string::npos);
+}
+
+TEST(DdsConfig, OwnPortAndEphemeralPorts) {
+  cdds::NetworkConfig c;
+  c.tag = "t";
+  c.own_port = 3010;
+  std::string xml = cdds::cyclone_xml(c);
+  EXPECT_NE(xml.find("<ParticipantIndex>0</ParticipantIndex>"), std::string::npos);
+  EXPECT_NE(xml.find("<Base>3010</Base>"), std::string::npos);
+  EXPECT_NE(xml.find("<DomainGain>0</DomainGain>"), std::string::npos);
+  EXPECT_NE(xml.find("<UnicastMetaOffset>0</UnicastMetaOffset>"), std::string::npos);
+  EXPECT_NE(xml.find("<UnicastDataOffset>1</UnicastDataOffset>"), std::string::npos);
+  c.own_port.reset();
+  c.ephemeral_ports = true;
+  xml = cdds::cyclone_xml(c);
+  EXPECT_NE(xml.find("<ParticipantIndex>none</ParticipantIndex>"), std::string::npos);
+  EXPECT_EQ(xml.find("<Ports>"), std::string::npos);
+}
+
+// Cyclone takes the port layout as written: a domain with own_port P listens on P and P + 1 and
+// an ephemeral-port participant that names P as its only peer matches it (the run's tools).
+TEST(DdsLayer, OwnPortDomainListensThereAndAnEphemeralPeerMatchesIt) {
+  const int port = 3000 + 2 * int(::getpid() % 2000);  // inside the reserved range
+  cdds::NetworkConfig fixed;
+  fixed.tag = unique_tag();
+  fixed.own_port = port;
+  fixed.external_domain_id = external_domain_id();             // one network domain for both
+  fixed.peers = {"127.0.0.1:" + std::to_string(port + 4000)};  // nobody: it learns the tool
+  cdds::NetworkConfig tool = fixed;
+  tool.own_port.reset();
+  tool.ephemeral_ports = true;
+  tool.peers = {"127.0.0.1:" + std::to_string(port)};
+  Node a(91, cdds::cyclone_xml(fixed));
+  for (int p : {port, port + 1}) {  // held now: a second bind fails
+    const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    address.sin_port = htons(std::uint16_t(p));
+    EXPECT_NE(::bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address), 0) << p;
+    ::close(fd);
+  }
+  Node b(92, cdds::cyclone_xml(tool));
+  cdds::Topic<wire::Hello> ta(a.participant, wire::kHelloTopic);
+  cdds::Topic<wire::Hello> tb(b.participant, wire::kHelloTopic);
+  cdds::Writer<wire::Hello> w(a.participant, ta, cdds::qos::control());
+  cdds::Reader<wire::Hello> r(b.participant, tb, cdds::qos::control());
+  EXPECT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
+  EXPECT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
 }
 
 TEST(DdsConfig, ParseIpv4IsStrict) {

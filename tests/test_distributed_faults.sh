@@ -237,7 +237,7 @@ clash)
       "$work/$run.err"; then
       named=$((named + 1))
       echo "  run $run: $(grep -m1 -oE 'consensus-launch: run failed: .{0,120}' "$work/$run.err")..."
-    elif grep -qE "cannot open DDS domain [0-9]+ as participant index [0-9]+: its UDP ports [0-9]+ and [0-9]+ are taken" \
+    elif grep -qE "cannot open DDS domain [0-9]+ as participant index [0-9]+ \(UDP ports [0-9]+ and [0-9]+; holders " \
       "$work/$run.err"; then
       named=$((named + 1))
       echo "  run $run: $(grep -m1 -oE 'consensus-(agent|clock): .{0,140}' "$work/$run.err")..."

@@ -151,10 +151,6 @@ std::string describe_exit(const Child& child) {
          std::to_string(WEXITSTATUS(child.status));
 }
 
-/// Longest a launch waits for another to bind the DDS ports it chose, and for its own processes
-/// to bind theirs: start-up of a process takes tens of ms, a loaded machine a few seconds.
-constexpr auto kPortChoiceLockTimeout = std::chrono::milliseconds(10000);
-
 /// Longest wait for a consensus-robot to report its port.
 constexpr auto kRobotBoxStartTimeout = 10s;
 
@@ -236,15 +232,18 @@ class Launch {
       run_id_ = (std::uint64_t(random()) << 32 | random()) | 1;
     }
     domain_id_ = std::uint32_t(1 + run_id_ % kDomainSpread);
-    // Fixed participant indices need their ports: a local run takes free ones outside the
-    // ephemeral port range (possibly in another domain).
+    // Every process listens on fixed ports: a local run reserves a block of its own (held
+    // until the launcher ends), a multi-host run uses fixed indices in its domain.
     if (!multi_host_) {
-      port_lock_.emplace(kPortChoiceLockTimeout);
-      indices_ = local_participant_indices(domain_id_, run_id_, int(scenario_.robots.size()) + 1,
-                                           std::uint32_t(kDomainSpread));
-      domain_id_ = indices_.domain;
+      try {
+        reservation_.emplace(2 * (int(scenario_.robots.size()) + 1), run_id_);
+      } catch (const std::runtime_error& e) {
+        log_line(std::string("consensus-launch: ") + e.what());
+        return kFailure;
+      }
+      ports_.first_port = reservation_->first_port();
     }
-    indices_.domain = domain_id_;
+    ports_.domain = domain_id_;
     timeouts_ = options_.timeouts;
     const int robot_count = int(scenario_.robots.size());
     if (!options_.discovery_timeout_given)
@@ -260,10 +259,9 @@ class Launch {
       network_.max_message_size = dds::kLoopbackMaxMessageSize;
       network_.fragment_size = dds::kLoopbackFragmentSize;
     }
-    // The run's own processes have fixed indices; dds.xml is for tools that join the run, and
-    // its peers (every index up to this) must reach them wherever the indices lie.
-    network_.max_participant_index = multi_host_ ? participant_index_limit(int(robots_.size()) + 1)
-                                                 : dds::kMaxParticipantIndexLimit;
+    // dds.xml is for tools that join the run. Multi-host: auto index, peers every index of
+    // the hosts; local: ephemeral ports and the run's processes as peers (tool_config).
+    network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
     network_.lease_duration = scaled_lease_duration(int(scenario_.robots.size()));
     return std::nullopt;
   }
@@ -290,7 +288,9 @@ class Launch {
     }
     const std::string config_file =
         (fs::path(dir_) / (multi_host_ ? "dds-" + options_.host + ".xml" : "dds.xml")).string();
-    write_text_file(config_file, dds::cyclone_xml(network_));
+    write_text_file(
+        config_file,
+        dds::cyclone_xml(multi_host_ ? network_ : tool_config(network_, scenario_, ports_)));
     if (runs_clock_)
       write_run_metadata(dir_, scenario_, options_.command_line,
                          TransportInfo{network_.tag, domain_id_});
@@ -313,10 +313,6 @@ class Launch {
     block_child_exit_signal();
     try {
       start_children(common, window);
-      if (port_lock_) {  // the next local launch may choose once these ports are held
-        await_ports_bound(indices_, int(scenario_.robots.size()) + 1, kPortChoiceLockTimeout);
-        port_lock_.reset();
-      }
     } catch (const std::exception& e) {
       // Nothing may outlive a failed start, and nothing of the run folder may go while a
       // started process still reads its dds.xml: stop them all and wait for them first.
@@ -553,10 +549,8 @@ class Launch {
   /// and only the peers it must match (dds-clock.xml, dds-robot-<id>.xml). The run's dds.xml
   /// (auto index, every index as a peer) stays for tools that join a run.
   std::string write_process_config(int robot_id) const {
-    const int index = robot_id == 0 ? clock_participant_index(indices_)
-                                    : robot_participant_index(scenario_, robot_id, indices_);
-    const dds::NetworkConfig config = dds::graph_discovery_config(
-        network_, domain_id_, index, discovery_peers(scenario_, robot_id, indices_, multi_host_));
+    const dds::NetworkConfig config =
+        process_config(network_, scenario_, robot_id, ports_, multi_host_);
     const std::string file =
         (fs::path(dir_) /
          (robot_id == 0 ? "dds-clock.xml" : "dds-robot-" + std::to_string(robot_id) + ".xml"))
@@ -622,8 +616,9 @@ class Launch {
   std::uint64_t run_id_ = 0;
   std::uint32_t domain_id_ = 0;
   dds::NetworkConfig network_;
-  ParticipantIndices indices_;               ///< the processes' fixed participant indices
-  std::optional<PortChoiceLock> port_lock_;  ///< held from choosing the ports to their binding
+  ProcessPorts ports_;  ///< where the run's processes listen
+  /// A local run's ports, held until the launcher ends (after its children are reaped).
+  std::optional<PortReservation> reservation_;
   Timeouts timeouts_;  ///< options_.timeouts, the defaults scaled with the number of robots
   std::string out_;    ///< the run folder as named
   std::string dir_;    ///< where the files go now: out_, or its staging folder

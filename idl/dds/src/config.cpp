@@ -106,6 +106,12 @@ void validate(const NetworkConfig& c) {
     reject("participant_index must be in 0.." + std::to_string(kMaxFixedParticipantIndex));
   }
 
+  if (c.own_port && (*c.own_port < 1024 || *c.own_port > 65534))
+    reject("own_port must be in 1024..65534 (it and the next port)");
+  if (int(c.participant_index.has_value()) + int(c.own_port.has_value()) + int(c.ephemeral_ports) >
+      1)
+    reject("participant_index, own_port and ephemeral_ports exclude each other");
+
   if (c.tag.size() > kMaxTagLength) reject("tag longer than 64 characters");
   for (char ch : c.tag) {
     const bool ok = std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-';
@@ -138,13 +144,10 @@ int discovery_port(std::uint32_t domain, int index) {
   return 7400 + 250 * int(domain) + 10 + 2 * index;
 }
 
-NetworkConfig graph_discovery_config(NetworkConfig base, std::uint32_t domain, int own_index,
-                                     const std::vector<DiscoveryPeer>& peers) {
-  base.participant_index = own_index;
+NetworkConfig graph_discovery_config(NetworkConfig base, const std::vector<DiscoveryPeer>& peers) {
   base.peers.clear();
   for (const DiscoveryPeer& p : peers)
-    base.peers.push_back(p.address + ":" +
-                         std::to_string(discovery_port(domain, p.participant_index)));
+    base.peers.push_back(p.address + ":" + std::to_string(p.port));
   return base;
 }
 
@@ -166,13 +169,29 @@ std::string cyclone_xml(const NetworkConfig& c) {
   x << "    </General>\n"
     << "    <Discovery>\n"
     << "      <ParticipantIndex>"
-    << (c.participant_index ? std::to_string(*c.participant_index) : "auto")
+    << (c.participant_index ? std::to_string(*c.participant_index)
+        : c.own_port        ? std::string("0")
+        : c.ephemeral_ports ? std::string("none")
+                            : std::string("auto"))
     << "</ParticipantIndex>\n"
     << "      <MaxAutoParticipantIndex>" << c.max_participant_index
     << "</MaxAutoParticipantIndex>\n"
     << "      <Peers>\n";
   for (const std::string& p : c.peers) x << "        <Peer address=\"" << p << "\"/>\n";
   x << "      </Peers>\n";
+  if (c.own_port) {
+    // Index 0 at Base own_port: discovery on own_port, data on own_port + 1, whatever the
+    // domain. The multicast offsets are unused (multicast is off).
+    x << "      <Ports>\n"
+      << "        <Base>" << *c.own_port << "</Base>\n"
+      << "        <DomainGain>0</DomainGain>\n"
+      << "        <ParticipantGain>2</ParticipantGain>\n"
+      << "        <MulticastMetaOffset>0</MulticastMetaOffset>\n"
+      << "        <MulticastDataOffset>1</MulticastDataOffset>\n"
+      << "        <UnicastMetaOffset>0</UnicastMetaOffset>\n"
+      << "        <UnicastDataOffset>1</UnicastDataOffset>\n"
+      << "      </Ports>\n";
+  }
   if (!c.tag.empty()) x << "      <Tag>" << c.tag << "</Tag>\n";
   if (c.external_domain_id) {
     x << "      <ExternalDomainId>" << *c.external_domain_id << "</ExternalDomainId>\n";

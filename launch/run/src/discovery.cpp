@@ -4,12 +4,16 @@
 #include <netinet/in.h>
 #include <sys/file.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
-#include <thread>
+#include <sstream>
+#include <stdexcept>
 
 namespace consensus::runtime {
 
@@ -36,44 +40,70 @@ bool udp_port_free(int port) {
   return free;
 }
 
-PortChoiceLock::PortChoiceLock(std::chrono::milliseconds timeout) {
-  // One lock file per machine and user; opened close-on-exec, so children never hold it.
-  const std::string path = "/tmp/consensus-dds-ports-" + std::to_string(::getuid()) + ".lock";
-  fd_ = ::open(path.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0600);
-  if (fd_ < 0) return;
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-    if (std::chrono::steady_clock::now() > deadline) {
-      ::close(fd_);
-      fd_ = -1;
-      return;
+std::string udp_port_holders(int port) {
+  // /proc/net/udp lines: "sl local_address rem_address st ... uid timeout inode ..." with
+  // local_address as HEXIP:HEXPORT.
+  std::map<std::string, std::string> inode_address;
+  std::ifstream table("/proc/net/udp");
+  std::string line;
+  std::getline(table, line);  // header
+  while (std::getline(table, line)) {
+    std::istringstream fields(line);
+    std::string slot, local, remote, state, queues, timer, retransmits, uid, timeout, inode;
+    fields >> slot >> local >> remote >> state >> queues >> timer >> retransmits >> uid >>
+        timeout >> inode;
+    const auto colon = local.find(':');
+    if (colon == std::string::npos) continue;
+    if (std::stoi(local.substr(colon + 1), nullptr, 16) != port) continue;
+    const std::uint32_t ip = std::uint32_t(std::stoul(local.substr(0, colon), nullptr, 16));
+    std::ostringstream dotted;  // the kernel prints the address in host byte order
+    dotted << (ip & 255) << '.' << (ip >> 8 & 255) << '.' << (ip >> 16 & 255) << '.' << (ip >> 24);
+    inode_address[inode] = dotted.str();
+  }
+  if (inode_address.empty()) return "";
+  std::string holders;
+  std::set<std::string> found;
+  std::error_code error;
+  for (const auto& process : std::filesystem::directory_iterator("/proc", error)) {
+    const std::string pid = process.path().filename();
+    if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::error_code fd_error;
+    for (const auto& fd : std::filesystem::directory_iterator(process.path() / "fd", fd_error)) {
+      std::error_code link_error;
+      const std::string target = std::filesystem::read_symlink(fd.path(), link_error).string();
+      if (target.rfind("socket:[", 0) != 0) continue;
+      const std::string inode = target.substr(8, target.size() - 9);
+      const auto it = inode_address.find(inode);
+      if (it == inode_address.end()) continue;
+      std::ifstream cmdline(process.path() / "cmdline");
+      std::string command((std::istreambuf_iterator<char>(cmdline)), {});
+      for (char& ch : command)
+        if (ch == '\0') ch = ' ';
+      if (command.size() > 160) command = command.substr(0, 160) + "...";
+      while (!command.empty() && command.back() == ' ') command.pop_back();
+      if (!holders.empty()) holders += "; ";
+      holders += "pid " + pid + " (" + command + ") on " + it->second;
+      found.insert(inode);
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-}
-
-PortChoiceLock::~PortChoiceLock() {
-  if (fd_ >= 0) ::close(fd_);  // closing releases the lock
-}
-
-void await_ports_bound(const ParticipantIndices& indices, int processes,
-                       std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  for (int index = indices.base; index < indices.base + processes; ++index) {
-    const int port = dds::discovery_port(indices.domain, index);
-    while (udp_port_free(port) && std::chrono::steady_clock::now() < deadline)
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  if (found.size() < inode_address.size()) {
+    if (!holders.empty()) holders += "; ";
+    holders += "a socket of another user or namespace";
   }
+  return holders;
 }
 
-int clock_participant_index(const ParticipantIndices& indices) { return indices.base; }
+int process_slot(const Scenario& scenario, int robot_id) {
+  return robot_id == 0 ? 0 : scenario.robot_index(robot_id) + 1;
+}
 
-int robot_participant_index(const Scenario& scenario, int id, const ParticipantIndices& indices) {
-  return indices.base + scenario.robot_index(id) + 1;
+int discovery_port_of(const Scenario& scenario, int robot_id, const ProcessPorts& ports) {
+  const int slot = process_slot(scenario, robot_id);
+  return ports.first_port ? *ports.first_port + 2 * slot : dds::discovery_port(ports.domain, slot);
 }
 
 std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int robot_id,
-                                                const ParticipantIndices& indices, bool multi_host,
+                                                const ProcessPorts& ports, bool multi_host,
                                                 const std::string& local_address) {
   auto address = [&](const std::string& host) {
     return multi_host ? host_address(scenario, host) : local_address;
@@ -81,10 +111,10 @@ std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int ro
   std::vector<dds::DiscoveryPeer> peers;
   if (robot_id == 0) {
     for (const RobotSpec& r : scenario.robots)
-      peers.push_back({address(r.host), robot_participant_index(scenario, r.id, indices)});
+      peers.push_back({address(r.host), discovery_port_of(scenario, r.id, ports)});
     return peers;
   }
-  peers.push_back({address(scenario.clock_host), clock_participant_index(indices)});
+  peers.push_back({address(scenario.clock_host), discovery_port_of(scenario, 0, ports)});
   std::set<int> neighbours;
   for (const EdgeSpec& e : scenario.edges) {
     if (e.to == robot_id && e.from != robot_id) neighbours.insert(e.from);
@@ -92,37 +122,80 @@ std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int ro
   }
   for (int id : neighbours) {
     const RobotSpec& r = scenario.robots[std::size_t(scenario.robot_index(id))];
-    peers.push_back({address(r.host), robot_participant_index(scenario, id, indices)});
+    peers.push_back({address(r.host), discovery_port_of(scenario, id, ports)});
   }
   return peers;
 }
 
-ParticipantIndices local_participant_indices(std::uint32_t domain, std::uint64_t run_id,
-                                             int processes, std::uint32_t domain_spread) {
-  const int slots = dds::kMaxFixedParticipantIndex + 2 - processes;  // possible bases
-  if (processes < 1 || slots < 1 || domain_spread < 1) return {domain, 0};
-  int ephemeral_low = 32768, ephemeral_high = 60999;
-  std::ifstream("/proc/sys/net/ipv4/ip_local_port_range") >> ephemeral_low >> ephemeral_high;
-  auto usable = [&](std::uint32_t d, int base) {
-    for (int index = base; index < base + processes; ++index) {
-      const int port = dds::discovery_port(d, index);
-      if (port + 1 > 65535 || (port + 1 >= ephemeral_low && port <= ephemeral_high)) return false;
+dds::NetworkConfig process_config(const dds::NetworkConfig& base, const Scenario& scenario,
+                                  int robot_id, const ProcessPorts& ports, bool multi_host) {
+  dds::NetworkConfig config =
+      dds::graph_discovery_config(base, discovery_peers(scenario, robot_id, ports, multi_host));
+  if (ports.first_port)
+    config.own_port = discovery_port_of(scenario, robot_id, ports);
+  else
+    config.participant_index = process_slot(scenario, robot_id);
+  return config;
+}
+
+dds::NetworkConfig tool_config(const dds::NetworkConfig& base, const Scenario& scenario,
+                               const ProcessPorts& ports) {
+  std::vector<dds::DiscoveryPeer> peers{{"127.0.0.1", discovery_port_of(scenario, 0, ports)}};
+  for (const RobotSpec& r : scenario.robots)
+    peers.push_back({"127.0.0.1", discovery_port_of(scenario, r.id, ports)});
+  dds::NetworkConfig config = dds::graph_discovery_config(base, peers);
+  config.ephemeral_ports = true;
+  return config;
+}
+
+PortReservation::PortReservation(int count, std::uint64_t spread) {
+  const int units_total = (dds::kReservedPortLast + 1 - dds::kReservedPortFirst) / kPortUnit;
+  const int units = (count + kPortUnit - 1) / kPortUnit;
+  const std::string dir = "/tmp/consensus-dds-ports";
+  // Shared by every user of the machine (sticky, like /tmp); a lock needs only a read-only fd.
+  if (::mkdir(dir.c_str(), 01777) == 0) ::chmod(dir.c_str(), 01777);
+  auto lock_unit = [&](int unit) {
+    const std::string path = dir + "/" + std::to_string(dds::kReservedPortFirst + unit * kPortUnit);
+    const int fd = ::open(path.c_str(), O_CREAT | O_RDONLY | O_CLOEXEC, 0644);
+    if (fd < 0) return -1;
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      ::close(fd);
+      return -1;
     }
-    for (int index = base; index < base + processes; ++index) {
-      const int port = dds::discovery_port(d, index);
-      if (!udp_port_free(port) || !udp_port_free(port + 1)) return false;
-    }
-    return true;
+    return fd;
   };
-  const int first_base = int((run_id / domain_spread) * 37 % std::uint64_t(slots));
-  for (std::uint32_t k = 0; k < domain_spread; ++k) {
-    const std::uint32_t d = 1 + (domain - 1 + k) % domain_spread;
-    for (int tried = 0; tried < slots; tried += processes) {
-      const int base = (first_base + tried) % slots;
-      if (usable(d, base)) return {d, base};
+  const int starts = units_total - units + 1;
+  if (count >= 1 && starts >= 1) {
+    const int first = int(spread % std::uint64_t(starts));
+    for (int tried = 0; tried < starts; ++tried) {
+      const int start = (first + tried) % starts;
+      std::vector<int> fds;
+      for (int u = start; u < start + units; ++u) {
+        const int fd = lock_unit(u);
+        if (fd < 0) break;
+        fds.push_back(fd);
+      }
+      bool usable = int(fds.size()) == units;
+      // Ours now: no other launch probes or uses them. Skip ports another program holds (or
+      // a process of a killed launch that has not noticed yet).
+      const int port = dds::kReservedPortFirst + start * kPortUnit;
+      for (int p = port; usable && p < port + count; ++p) usable = udp_port_free(p);
+      if (usable) {
+        lock_fds_ = std::move(fds);
+        first_port_ = port;
+        return;
+      }
+      for (int fd : fds) ::close(fd);
     }
   }
-  return {domain, 0};
+  throw std::runtime_error(
+      "no block of " + std::to_string(count) + " free UDP ports in " +
+      std::to_string(dds::kReservedPortFirst) + ".." + std::to_string(dds::kReservedPortLast) +
+      " for the run's DDS participants (other runs hold them; see " + dir + ")");
+}
+
+PortReservation::~PortReservation() {
+  for (int fd : lock_fds_) ::close(fd);  // closing releases the locks
 }
 
 std::chrono::milliseconds scaled_default_timeout(int robots) {

@@ -4,6 +4,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "consensus/runtime/discovery.hpp"
+
 namespace consensus::runtime {
 
 std::string connection_xml(const Connection& connection, std::uint64_t run_id) {
@@ -34,14 +36,22 @@ dds::Domain open_domain(const Connection& connection, std::uint64_t run) {
     if (open == std::string::npos || close == std::string::npos) throw;
     const std::string text = xml.substr(open + 18, close - open - 18);
     if (text.empty() || text.find_first_not_of("0123456789") != std::string::npos) throw;
-    const int port = dds::discovery_port(connection.domain_id, std::stoi(text));
-    throw std::runtime_error(
-        "cannot open DDS domain " + std::to_string(connection.domain_id) +
-        " as participant index " + text + ": its UDP ports " + std::to_string(port) + " and " +
-        std::to_string(port + 1) +
-        " are taken (by another launch that chose the same ports at the same moment, e.g. one "
-        "with the same --run-id, or by another program; start the run again) [" +
-        e.what() + "]");
+    // A port of its own (Ports/Base, local runs) or the default mapping of a fixed index.
+    const auto base = xml.find("<Base>");
+    const int port = base != std::string::npos
+                         ? std::stoi(xml.substr(base + 6))
+                         : dds::discovery_port(connection.domain_id, std::stoi(text));
+    // Name who holds them now (the true cause), or say that nobody does.
+    std::string holders;
+    for (int p : {port, port + 1}) {
+      const std::string h = udp_port_holders(p);
+      holders += (holders.empty() ? "" : ", ") + std::to_string(p) + ": " +
+                 (h.empty() ? std::string("free now") : h);
+    }
+    throw std::runtime_error("cannot open DDS domain " + std::to_string(connection.domain_id) +
+                             " as participant index " + text + " (UDP ports " +
+                             std::to_string(port) + " and " + std::to_string(port + 1) +
+                             "; holders " + holders + ") [" + e.what() + "]");
   }
 }
 

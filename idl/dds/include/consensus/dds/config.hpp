@@ -18,6 +18,10 @@ inline constexpr int kMaxParticipantIndexLimit = 119;
 /// up to 119 a participant's ports stay inside its domain's range. So one run on one host has
 /// at most 120 DDS processes (the clock and 119 robots).
 inline constexpr int kMaxFixedParticipantIndex = kMaxParticipantIndexLimit;
+/// The range of the ports local runs reserve for their participants (own_port): below
+/// Cyclone's default mapping (7400 + 250 d + ..., every domain) and the ephemeral range.
+inline constexpr int kReservedPortFirst = 3000;
+inline constexpr int kReservedPortLast = 7399;
 /// Largest domain id (and ExternalDomainId) whose port range (7400 + 250 d) still fits UDP.
 inline constexpr std::uint32_t kMaxDomainId = 230;
 /// Bounds of MaxMessageSize and FragmentSize [bytes]: Cyclone's own floor, and the largest
@@ -39,6 +43,16 @@ struct NetworkConfig {
   /// Discovery/ParticipantIndex: a fixed index instead of auto (0..kMaxFixedParticipantIndex).
   /// Creating the participant fails if that index's ports are taken on this host.
   std::optional<int> participant_index;
+  /// A discovery port of its own instead of Cyclone's domain/index port mapping: the
+  /// participant listens on own_port (discovery) and own_port + 1 (data), written as
+  /// Discovery/Ports with this Base, DomainGain 0 and ParticipantIndex 0. Local runs use it
+  /// with ports the launcher reserved (kReservedPortFirst..kReservedPortLast), which no
+  /// default-mapped participant of any domain and no ephemeral socket can ever take.
+  std::optional<int> own_port;
+  /// ParticipantIndex none: both unicast ports ephemeral (chosen by the kernel, so they cannot
+  /// collide). For tools that join a run whose participants they name as IP:PORT peers: those
+  /// answer the tool's SPDP although they never heard of it.
+  bool ephemeral_ports = false;
   /// MaxAutoParticipantIndex. Cyclone 0.10.2 admits at most this many processes per domain on
   /// one host (not +1): size it with participant_index_for().
   int max_participant_index = 16;
@@ -75,15 +89,15 @@ int discovery_port(std::uint32_t domain, int index);
 /// A participant another one must discover: its host's address and its fixed index.
 struct DiscoveryPeer {
   std::string address;  ///< IPv4 dotted quad
-  int participant_index = 0;
+  int port = 0;         ///< its unicast discovery port
 };
 
-/// The config of one process of a run whose participants have fixed indices: `base` with
-/// ParticipantIndex `own_index` and exactly `peers` (address:discovery_port) as unicast peers.
-/// Without multicast Cyclone then discovers only these participants (and whoever contacts it),
-/// so discovery follows the communication graph instead of growing with all pairs.
-NetworkConfig graph_discovery_config(NetworkConfig base, std::uint32_t domain, int own_index,
-                                     const std::vector<DiscoveryPeer>& peers);
+/// The config of one process of a run whose participants have fixed ports: `base` with exactly
+/// `peers` (address:port) as unicast peers. Without multicast Cyclone then discovers only these
+/// participants (and whoever contacts it), so discovery follows the communication graph
+/// instead of growing with all pairs. The caller sets the process's own port (participant_index
+/// or own_port).
+NetworkConfig graph_discovery_config(NetworkConfig base, const std::vector<DiscoveryPeer>& peers);
 
 /// Throws std::invalid_argument naming the offending field.
 void validate(const NetworkConfig& config);

@@ -1,11 +1,12 @@
 #pragma once
-// Discovery that follows the communication graph (issue 13). Every process of a run has a fixed
-// Cyclone participant index (the clock 0, the robot at scenario position p index p + 1) and its
-// own config whose unicast peers are exactly the participants it must match: an agent its in-
-// and out-neighbours and the clock, the clock every agent. Without multicast Cyclone discovers
-// only those, so start-up no longer costs SPDP and SEDP between all pairs of processes.
+// Discovery that follows the communication graph (issue 13). Every process of a run listens on
+// fixed ports (ProcessPorts) and has its own config whose unicast peers are exactly the
+// participants it must match: an agent its in- and out-neighbours and the clock, the clock
+// every agent. Without multicast Cyclone discovers only those, so start-up no longer costs SPDP
+// and SEDP between all pairs of processes.
 #include <chrono>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,52 +16,70 @@
 
 namespace consensus::runtime {
 
-/// Where a run's fixed participant indices lie: the clock has index `base`, the robot at scenario
-/// position p index base + p + 1, all in DDS domain `domain`.
-struct ParticipantIndices {
+/// Where a run's participants listen; every process has a slot: the clock 0, the robot at
+/// scenario position p slot p + 1.
+/// - A local run: ports the launcher reserved (PortReservation), slot s on first_port + 2 s
+///   (discovery; data on the next port), written as the process's own Cyclone port base.
+/// - A multi-host run: fixed participant index s in `domain` with Cyclone's default port
+///   mapping, which every host computes alike without talking to the others.
+struct ProcessPorts {
   std::uint32_t domain = 0;
-  int base = 0;
+  std::optional<int> first_port;  ///< set for a local run
 };
-int clock_participant_index(const ParticipantIndices& indices);
-int robot_participant_index(const Scenario& scenario, int id, const ParticipantIndices& indices);
+/// The slot of the clock (`robot_id` 0) or of robot `robot_id`.
+int process_slot(const Scenario& scenario, int robot_id);
+/// Its unicast discovery port.
+int discovery_port_of(const Scenario& scenario, int robot_id, const ProcessPorts& ports);
 
 /// The participants the clock (`robot_id` 0) or robot `robot_id` must discover. Their address
 /// is `local_address` for a local run, their host's address for a multi-host run.
 std::vector<dds::DiscoveryPeer> discovery_peers(const Scenario& scenario, int robot_id,
-                                                const ParticipantIndices& indices, bool multi_host,
+                                                const ProcessPorts& ports, bool multi_host,
                                                 const std::string& local_address = "127.0.0.1");
 
-/// A local run's indices: starting from `domain` (and the next ones, wrapping after
-/// `domain_spread`) and a base derived from the run id, the first whose unicast ports
-/// (discovery and data of every index) lie outside this host's ephemeral port range (where any
-/// socket may take them at random) and are free now. The run-id base keeps two runs started at
-/// the same moment in one domain apart (they both see the ports free). {domain, 0} if none.
+/// The Cyclone config of the clock (`robot_id` 0) or robot `robot_id`: `base` with its own
+/// fixed port and exactly the peers it must match.
+dds::NetworkConfig process_config(const dds::NetworkConfig& base, const Scenario& scenario,
+                                  int robot_id, const ProcessPorts& ports, bool multi_host);
+
+/// The config for tools that join a local run (its dds.xml): ephemeral ports of their own (they
+/// can take nobody's) and every process of the run as a peer.
+dds::NetworkConfig tool_config(const dds::NetworkConfig& base, const Scenario& scenario,
+                               const ProcessPorts& ports);
+
 /// Whether nothing holds UDP `port` on 127.0.0.1 (or on every address) right now.
 bool udp_port_free(int port);
 
-/// Serialises, between the local launches of one machine, the time from choosing fixed DDS
-/// ports to holding them: without it two launches started at the same moment can both find
-/// the same ports free. Held from before local_participant_indices until the run's processes
-/// have bound their ports (await_ports_bound), at most `timeout`; a lock that cannot be had in
-/// that time is gone on (the processes then name taken ports themselves).
-class PortChoiceLock {
+/// Who holds UDP `port` (any address) on this host now, from /proc/net/udp and the processes'
+/// open sockets: "pid 123 (consensus-agent --id 4 ...) on 0.0.0.0", several joined by "; ",
+/// "a socket of another user or namespace" when the socket is seen but not its process, ""
+/// when nothing holds it.
+std::string udp_port_holders(int port);
+
+/// A block of `count` consecutive UDP ports in dds::kReservedPortFirst..kReservedPortLast held
+/// for one local run, as long as this object lives (the launcher keeps it until its children
+/// are gone). The range is disjoint from every port Cyclone's default mapping gives any domain
+/// and index (so no `ParticipantIndex auto` participant, of this run or another program, can
+/// take one) and from the ephemeral range. Launches exclude each other with one lock file per
+/// unit of kPortUnit ports (flock, released by the kernel when the launcher dies, so a killed
+/// launch never leaks its block); a unit another program holds a port of is skipped. No port is
+/// probed once another launch holds it, so a probe never races another run's start-up (the
+/// previous design's bind probes did: issue 13).
+class PortReservation {
  public:
-  explicit PortChoiceLock(std::chrono::milliseconds timeout);
-  ~PortChoiceLock();
-  PortChoiceLock(const PortChoiceLock&) = delete;
-  PortChoiceLock& operator=(const PortChoiceLock&) = delete;
+  static constexpr int kPortUnit = 16;
+  /// Throws std::runtime_error naming the range when no block is free. `spread` picks where
+  /// the search starts (the run id), so concurrent launches rarely try the same units.
+  PortReservation(int count, std::uint64_t spread);
+  ~PortReservation();
+  PortReservation(const PortReservation&) = delete;
+  PortReservation& operator=(const PortReservation&) = delete;
+  int first_port() const { return first_port_; }
 
  private:
-  int fd_ = -1;
+  std::vector<int> lock_fds_;
+  int first_port_ = 0;
 };
-
-/// Waits until every discovery port of `processes` participants from `indices` is taken (by
-/// the run's own processes), at most `timeout`.
-void await_ports_bound(const ParticipantIndices& indices, int processes,
-                       std::chrono::milliseconds timeout);
-
-ParticipantIndices local_participant_indices(std::uint32_t domain, std::uint64_t run_id,
-                                             int processes, std::uint32_t domain_spread);
 
 /// Default discovery and stall timeouts grow with the number of robots (30 s + 0.5 s per
 /// robot), so large runs need no hand-set timeouts.
