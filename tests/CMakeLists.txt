@@ -76,6 +76,8 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_twelve.sh ${consensus_distributed_args})
   add_test(NAME distributed_scale
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_scale.sh ${consensus_distributed_args})
+  add_test(NAME distributed_discovery_trace
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_discovery_trace.sh ${consensus_distributed_args})
   add_test(NAME distributed_kill
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_kill.sh ${consensus_distributed_args})
   add_test(NAME distributed_concurrent
@@ -124,7 +126,9 @@ if(CONSENSUS_WITH_DDS)
   set_tests_properties(distributed_multihost PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
   set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
-    distributed_multihost distributed_scale PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
+    distributed_multihost distributed_scale distributed_discovery_trace
+    PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
+  set_tests_properties(distributed_discovery_trace PROPERTIES TIMEOUT 200)
 endif()
 
 # Install into a temporary prefix, run the installed consensus-sim, build a find_package consumer

@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   app.add_option("--window", options.window, "Grant window in steps (0: automatic)");
   app.add_option("--run-id", options.run_id,
                  "Run id (default: random locally, from the scenario with --host)");
+  app.add_flag("--dds-trace", options.dds_trace,
+               "Each process writes Cyclone's discovery trace to dds-trace-<process>.log");
   app.add_flag("--ignore-check", options.ignore_check, "Run even if consensus-check finds errors");
   long long timeout = 0;
   app.add_option("--timeout", timeout, "Wall-time limit of the whole run [s] (0: automatic)");

@@ -549,12 +549,11 @@ class Launch {
   /// and only the peers it must match (dds-clock.xml, dds-robot-<id>.xml). The run's dds.xml
   /// (auto index, every index as a peer) stays for tools that join a run.
   std::string write_process_config(int robot_id) const {
-    const dds::NetworkConfig config =
-        process_config(network_, scenario_, robot_id, ports_, multi_host_);
-    const std::string file =
-        (fs::path(dir_) /
-         (robot_id == 0 ? "dds-clock.xml" : "dds-robot-" + std::to_string(robot_id) + ".xml"))
-            .string();
+    dds::NetworkConfig config = process_config(network_, scenario_, robot_id, ports_, multi_host_);
+    const std::string process = robot_id == 0 ? "clock" : "robot-" + std::to_string(robot_id);
+    if (options_.dds_trace)
+      config.trace_file = fs::absolute(fs::path(dir_) / ("dds-trace-" + process + ".log")).string();
+    const std::string file = (fs::path(dir_) / ("dds-" + process + ".xml")).string();
     write_text_file(file, dds::cyclone_xml(config));
     return file;
   }

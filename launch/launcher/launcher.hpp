@@ -17,6 +17,9 @@ struct LaunchOptions {
   std::int64_t window = 0;
   std::uint64_t run_id = 0;  ///< 0 = random (local only: a multi-host run must be given one)
   bool ignore_check = false;
+  /// --dds-trace: every process writes Cyclone's discovery trace to dds-trace-<process>.log in
+  /// the run folder (to check that discovery follows the graph).
+  bool dds_trace = false;
   std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
   Timeouts timeouts;
   /// Given on the command line; otherwise discovery and stall timeouts scale with the robots.

@@ -112,6 +112,9 @@ void validate(const NetworkConfig& c) {
       1)
     reject("participant_index, own_port and ephemeral_ports exclude each other");
 
+  if (c.trace_file.find_first_of("<>&\"'") != std::string::npos)
+    reject("trace_file '" + c.trace_file + "' has a character XML would need escaped");
+
   if (c.tag.size() > kMaxTagLength) reject("tag longer than 64 characters");
   for (char ch : c.tag) {
     const bool ok = std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-';
@@ -204,8 +207,13 @@ std::string cyclone_xml(const NetworkConfig& c) {
     << "        <WhcHighInit>" << c.writer_history_watermark << "B</WhcHighInit>\n"
     << "        <WhcAdaptive>false</WhcAdaptive>\n"
     << "      </Watermarks>\n"
-    << "    </Internal>\n"
-    << "  </Domain>\n"
+    << "    </Internal>\n";
+  if (!c.trace_file.empty())
+    x << "    <Tracing>\n"
+      << "      <Category>discovery</Category>\n"
+      << "      <OutputFile>" << c.trace_file << "</OutputFile>\n"
+      << "    </Tracing>\n";
+  x << "  </Domain>\n"
     << "</CycloneDDS>\n";
   return x.str();
 }

@@ -53,6 +53,8 @@ struct NetworkConfig {
   /// collide). For tools that join a run whose participants they name as IP:PORT peers: those
   /// answer the tool's SPDP although they never heard of it.
   bool ephemeral_ports = false;
+  /// Cyclone's discovery trace (Tracing/Category discovery) into this file; "" = none.
+  std::string trace_file;
   /// MaxAutoParticipantIndex. Cyclone 0.10.2 admits at most this many processes per domain on
   /// one host (not +1): size it with participant_index_for().
   int max_participant_index = 16;
