@@ -137,13 +137,6 @@ class ClockMaster {
     return parent_alive(options_.parent_pid) ? "interrupted" : "interrupted (the launcher died)";
   }
 
-  std::string missing_ready() const {
-    std::string ids;
-    for (const auto& [id, state] : robots_)
-      if (!state.ready) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
-    return ids;
-  }
-
   /// Who never appeared, and who appeared but still waits for its neighbours' streams.
   std::string admission_gap() const {
     std::string absent, waiting;
@@ -212,6 +205,7 @@ class ClockMaster {
       }
       it->second.joined = true;
       if (h.ready) {
+        if (!it->second.ready) ++ready_count_;
         it->second.ready = true;
         it->second.last_heard = Clock::now();
       }
@@ -220,7 +214,7 @@ class ClockMaster {
 
   void admit() {
     const auto deadline = Clock::now() + options_.timeouts.discovery;
-    while (!missing_ready().empty()) {
+    while (ready_count_ < robots_.size()) {  // a count: O(1) per wake-up, O(N) in all
       if (stop_requested.load()) throw RunEnd{wire::kStopInterrupted, interrupted()};
       if (Clock::now() > deadline)
         throw RunEnd{wire::kStopFailure, "not all robots ready after " +
@@ -402,6 +396,7 @@ class ClockMaster {
   dds::Reader<wire::Grant> grant_monitor_;
   dds::SoleWriter clocks_;
   dds::Reader<wire::Hello> hello_reader_;
+  std::size_t ready_count_ = 0;  ///< robots whose Hello(ready) arrived
   dds::Reader<wire::Progress> progress_reader_;
   dds::ReadCondition hello_ready_;
   dds::GuardCondition wake_;  ///< set by the progress listener: all done, or a failure

@@ -133,9 +133,7 @@ void SoleWriter::check(const detail::ReaderBase& reader, const SampleInfo& info)
 
 void ParticipantPins::check(const detail::ReaderBase& reader, const SampleInfo& info,
                             std::int32_t robot) {
-  const auto known = std::find_if(known_.begin(), known_.end(), [&](const auto& k) {
-    return k.first == info.publication_handle;
-  });
+  const auto known = known_.find(info.publication_handle);
   std::string participant;
   std::optional<WriterIdentity> identity;
   if (known != known_.end()) {
@@ -148,22 +146,21 @@ void ParticipantPins::check(const detail::ReaderBase& reader, const SampleInfo& 
                      "(handle " +
                      std::to_string(info.publication_handle) + ")");
     participant = identity->participant;
-    known_.emplace_back(info.publication_handle, participant);
+    known_.emplace(info.publication_handle, participant);
   }
-  const auto pin =
-      std::find_if(pins_.begin(), pins_.end(), [&](const Pin& p) { return p.robot == robot; });
+  const auto pin = pins_.find(robot);
   if (pin == pins_.end()) {
     if (!identity) identity = matched_publication(reader, info.publication_handle, peers_);
-    pins_.push_back(Pin{robot, identity ? *identity : WriterIdentity{}});
-    pins_.back().first.participant = participant;
+    WriterIdentity& first = pins_[robot] = identity ? *identity : WriterIdentity{};
+    first.participant = participant;
     return;
   }
-  if (pin->first.participant == participant) return;
+  if (pin->second.participant == participant) return;
   if (!identity) identity = matched_publication(reader, info.publication_handle, peers_);
   WriterIdentity other = identity ? *identity : WriterIdentity{};
   other.participant = participant;
   throw Intruder("another process is publishing as robot " + std::to_string(robot) + ": " +
-                 other.describe() + " besides the " + pin->first.describe() +
+                 other.describe() + " besides the " + pin->second.describe() +
                  " that spoke for it first");
 }
 

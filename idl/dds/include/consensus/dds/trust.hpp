@@ -12,6 +12,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "consensus/dds/domain.hpp"
@@ -95,13 +96,11 @@ class ParticipantPins {
   void check(const detail::ReaderBase& reader, const SampleInfo& info, std::int32_t robot);
 
  private:
-  struct Pin {
-    std::int32_t robot;
-    WriterIdentity first;  ///< the writer that pinned it
-  };
+  // Hashed: the clock checks every Hello and progress report of N robots (O(1) each, so
+  // admission and a round cost O(N), not O(N^2)).
   const PeerDirectory* peers_;
-  std::vector<Pin> pins_;
-  std::vector<std::pair<std::uint64_t, std::string>> known_;  ///< handle -> participant cache
+  std::unordered_map<std::int32_t, WriterIdentity> pins_;  ///< robot -> the writer that pinned it
+  std::unordered_map<std::uint64_t, std::string> known_;   ///< handle -> participant cache
 };
 
 }  // namespace consensus::dds
