@@ -19,6 +19,7 @@
 #include <stdexcept>
 
 #include "consensus/run_output.hpp"
+#include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/runtime.hpp"
 #include "consensus/runtime/session.hpp"
 
@@ -56,6 +57,8 @@ class ClockMaster {
  public:
   ClockMaster(const ClockOptions& options, const Scenario& scenario)
       : options_(options),
+        silence_limit_(
+            std::max(options.timeouts.silence, scaled_silence_limit(int(scenario.robots.size())))),
         scenario_(scenario),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
@@ -335,11 +338,10 @@ class ClockMaster {
         for (const auto& [id, state] : robots_) {
           if (state.status != wire::kProgressDone) {
             all_done = false;
-            if (now - state.last_heard > options_.timeouts.silence)
+            if (now - state.last_heard > silence_limit_)
               return {wire::kStopFailure, "robot " + std::to_string(id) + " went silent at step " +
                                               std::to_string(state.completed) + " (no report for " +
-                                              seconds_text(options_.timeouts.silence) +
-                                              ": crashed or hung)"};
+                                              seconds_text(silence_limit_) + ": crashed or hung)"};
           }
         }
         if (all_done) {
@@ -383,6 +385,7 @@ class ClockMaster {
   }
 
   const ClockOptions& options_;
+  const std::chrono::milliseconds silence_limit_;  ///< silent this long = dead (scaled with N)
   const Scenario& scenario_;
   std::int64_t window_;
   Session session_;

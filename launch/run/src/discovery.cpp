@@ -202,6 +202,10 @@ std::chrono::milliseconds scaled_default_timeout(int robots) {
   return std::chrono::milliseconds(30000 + 500 * std::max(0, robots));
 }
 
+std::chrono::milliseconds scaled_silence_limit(int robots) {
+  return std::chrono::milliseconds(1500 + 50 * std::max(0, robots - 24));
+}
+
 std::chrono::milliseconds scaled_lease_duration(int robots) {
   return std::chrono::milliseconds(1000 + 50 * std::max(0, robots - 24));
 }

@@ -91,4 +91,10 @@ std::chrono::milliseconds scaled_default_timeout(int robots);
 /// new handle, which the agents rightly refuse as a second writer.
 std::chrono::milliseconds scaled_lease_duration(int robots);
 
+/// How long the clock lets a robot of a run with `robots` robots be silent before it counts as
+/// dead: 1.5 s up to 24 robots, then 50 ms more per robot (128: 6.7 s, half a second beyond the
+/// lease). 129 processes on two busy cores starved one past 1.5 s (bench_scale at 128 robots
+/// under a load of 8-10), which is a slow robot, not a dead one.
+std::chrono::milliseconds scaled_silence_limit(int robots);
+
 }  // namespace consensus::runtime
