@@ -20,7 +20,7 @@ work=$(mktemp -d /tmp/consensus-bench-scale.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 now() { date +%s.%N; }
 
-printf '%5s %8s %8s %8s %6s %9s %8s %8s %10s %10s %s\n' N ready_s sim_s dist_s ratio s_per_sim cpu_s rss_MB samples/st deliv/st same
+printf '%5s %8s %8s %8s %6s %9s %8s %8s %8s %10s %10s %s\n' N ready_s sim_s dist_s ratio s_per_sim cpu_s agent_MB clock_MB samples/st deliv/st same
 for n in "${sizes[@]}"; do
   scenario=$work/s$n.yaml
   "$here/../tools/make-scenario" --robots "$n" --seed 7 --horizon "$horizon" --out "$scenario" >/dev/null
@@ -31,12 +31,14 @@ for n in "${sizes[@]}"; do
   /usr/bin/time -f '%U %S' -o "$work/cpu$n" "$bin/consensus-launch" "$scenario" --out "$work/run$n" \
     >"$work/run$n.log" 2>&1 &
   pid=$!
-  rss=""
+  rss="" clock_rss=""
   # Mean agent RSS once all are ready (the clock has printed its line), sampled once.
   while kill -0 "$pid" 2>/dev/null; do
     if grep -q "robots ready after" "$work/run$n.log"; then
       agents=$(pgrep -d, -f "consensus-agent .*$work/run$n" || true)
       [[ -n $agents ]] && rss=$(ps -o rss= -p "$agents" | awk '{s += $1; k++} END {if (k) printf "%.1f", s / k / 1024}')
+      clock_pid=$(pgrep -f "consensus-clock .*$work/run$n" | head -n 1 || true)
+      [[ -n $clock_pid ]] && clock_rss=$(ps -o rss= -p "$clock_pid" | awk '{printf "%.1f", $1 / 1024}')
       break
     fi
     sleep 0.05
@@ -55,11 +57,11 @@ for n in "${sizes[@]}"; do
   else
     same="FAILED($status): $(tail -n 2 "$work/run$n.log" | tr '\n' ' ')"
   fi
-  read -r user sys <"$work/cpu$n" || true
+  read -r user sys < <(tail -n 1 "$work/cpu$n") || true  # after "Command exited ..." if any
   awk -v n="$n" -v ready="$ready" -v sim="$(echo "$t1 - $t0" | bc)" -v dist="$(echo "$t2 - $t1" | bc)" \
-    -v h="$horizon" -v cpu="$(echo "${user:-0} + ${sys:-0}" | bc)" -v rss="${rss:--}" -v e="$edges" \
+    -v h="$horizon" -v cpu="$(echo "${user:-0} + ${sys:-0}" | bc)" -v rss="${rss:--}" -v crss="${clock_rss:--}" -v e="$edges" \
     -v w="$window" -v same="$same" 'BEGIN {
-      printf "%5d %8s %8.2f %8.2f %6.1f %9.2f %8.1f %8s %10d %10.1f %s\n", n, ready, sim, dist,
-        dist / sim, dist / h, cpu, rss, n, e + (n + 1) / w, same }'
+      printf "%5d %8s %8.2f %8.2f %6.1f %9.2f %8.1f %8s %8s %10d %10.1f %s\n", n, ready, sim, dist,
+        dist / sim, dist / h, cpu, rss, crss, n, e + (n + 1) / w, same }'
   rm -rf "$work/ref$n" "$work/run$n"
 done

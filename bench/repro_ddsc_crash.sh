@@ -57,7 +57,9 @@ XML
     "$(echo "$(date +%s.%N) - $started" | bc)" "$clock_end"
   for what in "${!ends[@]}"; do printf '%s x%d; ' "$what" "${ends[$what]}"; done
   echo
-  grep -h -m1 -E "Segmentation|SIGSEGV|signal" "$work"/agent*.log "$work/clock.log" 2>/dev/null | head -n 2
+  # The most frequent reasons, robot ids and numbers folded.
+  cat "$work"/agent*.log "$work/clock.log" | grep -E "^consensus-(agent|clock)" |
+    sed -E 's/[0-9]+(\.[0-9]+)?/#/g' | sort | uniq -c | sort -rn | head -n 4 | cut -c1-220
   unset ends
 done
 rm -rf "$work"

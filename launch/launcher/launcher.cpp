@@ -241,9 +241,10 @@ class Launch {
         log_line(std::string("consensus-launch: ") + e.what());
         return kFailure;
       }
-      ports_.first_port = reservation_->first_port();
     }
-    ports_.domain = domain_id_;
+    ports_ =
+        ProcessPorts(scenario_, domain_id_,
+                     reservation_ ? std::optional<int>(reservation_->first_port()) : std::nullopt);
     timeouts_ = options_.timeouts;
     const int robot_count = int(scenario_.robots.size());
     if (!options_.discovery_timeout_given)

@@ -93,12 +93,21 @@ std::string udp_port_holders(int port) {
   return holders;
 }
 
-int process_slot(const Scenario& scenario, int robot_id) {
-  return robot_id == 0 ? 0 : scenario.robot_index(robot_id) + 1;
+ProcessPorts::ProcessPorts(const Scenario& scenario, std::uint32_t domain_id,
+                           std::optional<int> first)
+    : domain(domain_id), first_port(first) {
+  // A local run's block has a slot per process whatever hosts the scenario names.
+  std::map<std::string, int> robots_on;  // per host, so far
+  for (const RobotSpec& r : scenario.robots)
+    robot_slots.push_back(first_port ? int(robot_slots.size()) + 1 : ++robots_on[r.host]);
+}
+
+int process_slot(const Scenario& scenario, int robot_id, const ProcessPorts& ports) {
+  return robot_id == 0 ? 0 : ports.robot_slots.at(std::size_t(scenario.robot_index(robot_id)));
 }
 
 int discovery_port_of(const Scenario& scenario, int robot_id, const ProcessPorts& ports) {
-  const int slot = process_slot(scenario, robot_id);
+  const int slot = process_slot(scenario, robot_id, ports);
   return ports.first_port ? *ports.first_port + 2 * slot : dds::discovery_port(ports.domain, slot);
 }
 
@@ -134,7 +143,7 @@ dds::NetworkConfig process_config(const dds::NetworkConfig& base, const Scenario
   if (ports.first_port)
     config.own_port = discovery_port_of(scenario, robot_id, ports);
   else
-    config.participant_index = process_slot(scenario, robot_id);
+    config.participant_index = process_slot(scenario, robot_id, ports);
   return config;
 }
 

@@ -16,18 +16,23 @@
 
 namespace consensus::runtime {
 
-/// Where a run's participants listen; every process has a slot: the clock 0, the robot at
-/// scenario position p slot p + 1.
+/// Where a run's participants listen; every process has a slot on its host: the clock 0, a
+/// robot 1 + the number of robots before it in the scenario on the same host (locally: its
+/// position + 1).
 /// - A local run: ports the launcher reserved (PortReservation), slot s on first_port + 2 s
 ///   (discovery; data on the next port), written as the process's own Cyclone port base.
 /// - A multi-host run: fixed participant index s in `domain` with Cyclone's default port
-///   mapping, which every host computes alike without talking to the others.
+///   mapping, which every host computes alike without talking to the others (per host, so
+///   Cyclone's 121 indices bound the processes of one host, not of the run).
 struct ProcessPorts {
+  ProcessPorts() = default;
+  ProcessPorts(const Scenario& scenario, std::uint32_t domain, std::optional<int> first_port);
   std::uint32_t domain = 0;
   std::optional<int> first_port;  ///< set for a local run
+  std::vector<int> robot_slots;   ///< by scenario position
 };
 /// The slot of the clock (`robot_id` 0) or of robot `robot_id`.
-int process_slot(const Scenario& scenario, int robot_id);
+int process_slot(const Scenario& scenario, int robot_id, const ProcessPorts& ports);
 /// Its unicast discovery port.
 int discovery_port_of(const Scenario& scenario, int robot_id, const ProcessPorts& ports);
 
