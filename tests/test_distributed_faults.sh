@@ -18,9 +18,11 @@
 #            limit): the launcher stops the clock it already started, waits for it, names the
 #            robot and the errno, and keeps no staging folder.
 #   clash    two launches at once with the same --run-id (as two `--host a` launches of one
-#            multi-host scenario get, from its hash): at least one fails within 20 s naming the
-#            clash ("another process is publishing as ...", both pids, the shared run id); a run
-#            that succeeds anyway has consensus-sim's CSVs, a failed one a summary that says so.
+#            multi-host scenario get, from its hash). Local launches reserve disjoint port
+#            blocks and their processes list only each other's ports, so they normally never
+#            meet and both succeed with consensus-sim's CSVs; if they do meet, at least one fails
+#            within 20 s naming the clash ("another process is publishing as ...", both pids, the
+#            shared run id, or the holders of taken ports) with a summary that says so.
 # Each asserts the exit code, the message, and that no process of the run is left.
 # Usage: test_distributed_faults.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR MODE
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
@@ -220,9 +222,9 @@ clash)
       --run-id "$run_id" >"$work/$run.out" 2>"$work/$run.err" &
     waiter[$run]=$!
   done
-  # Each process has fixed DDS ports. A launch whose ports are taken picks others (and then
-  # never meets the other run: both succeed); two that pick the same ports at the same moment
-  # clash on them, and the loser names the ports. Runs that meet in DDS fail named (pinning).
+  # Each launch reserves its own ports (PortReservation), so the two normally never meet and
+  # both succeed; a process whose ports are taken names their holders; runs that meet in DDS
+  # fail named (pinning).
   named=0 succeeded=0
   for run in a b; do
     status=0
