@@ -1,8 +1,14 @@
 // The distributed runtime's transport-free decisions: grant windows, history bounds, run ids.
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
+#include <optional>
+#include <stdexcept>
 #include <string>
 
+#include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/runtime.hpp"
 #include "consensus/runtime/session.hpp"
 #include "consensus/scenario.hpp"
@@ -104,3 +110,42 @@ TEST(Runtime, MissingScenarioIsReportedNotThrown) {
 }
 
 }  // namespace
+
+// Local runs' port blocks (issue 13): inside the reserved range, disjoint while held (also for
+// the same spread, i.e. two launches with one run id), a port another program holds is
+// skipped, and a released block can be had again.
+TEST(PortReservation, BlocksAreDisjointSkipHeldPortsAndComeBack) {
+  using consensus::runtime::PortReservation;
+  const int count = 2 * (64 + 1);
+  std::optional<int> first_a;
+  {
+    PortReservation a(count, 12345);
+    PortReservation b(count, 12345);
+    first_a = a.first_port();
+    for (const PortReservation* r : {&a, &b}) {
+      EXPECT_GE(r->first_port(), consensus::dds::kReservedPortFirst);
+      EXPECT_LE(r->first_port() + count - 1, consensus::dds::kReservedPortLast);
+      EXPECT_EQ((r->first_port() - consensus::dds::kReservedPortFirst) % PortReservation::kPortUnit,
+                0);
+    }
+    EXPECT_TRUE(a.first_port() + count <= b.first_port() ||
+                b.first_port() + count <= a.first_port())
+        << a.first_port() << " and " << b.first_port();
+  }
+  // Another program holds a port of that block now: the next reservation avoids it.
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  address.sin_port = htons(std::uint16_t(*first_a + 3));
+  const bool held = ::bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
+  {
+    PortReservation c(count, 12345);
+    if (held) {
+      EXPECT_TRUE(*first_a + 3 < c.first_port() || *first_a + 3 >= c.first_port() + count);
+      EXPECT_FALSE(consensus::runtime::udp_port_holders(*first_a + 3).empty());
+    }
+  }
+  ::close(fd);
+  EXPECT_THROW(PortReservation(consensus::dds::kReservedPortLast, 1), std::runtime_error);
+}
