@@ -18,9 +18,11 @@
 #            limit): the launcher stops the clock it already started, waits for it, names the
 #            robot and the errno, and keeps no staging folder.
 #   clash    two launches at once with the same --run-id (as two `--host a` launches of one
-#            multi-host scenario get, from its hash): at least one fails within 20 s naming the
-#            clash ("another process is publishing as ...", both pids, the shared run id); a run
-#            that succeeds anyway has consensus-sim's CSVs, a failed one a summary that says so.
+#            multi-host scenario get, from its hash). Local launches reserve disjoint port
+#            blocks and their processes list only each other's ports, so they normally never
+#            meet and both succeed with consensus-sim's CSVs; if they do meet, at least one fails
+#            within 20 s naming the clash ("another process is publishing as ...", both pids, the
+#            shared run id, or the holders of taken ports) with a summary that says so.
 # Each asserts the exit code, the message, and that no process of the run is left.
 # Usage: test_distributed_faults.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR MODE
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
@@ -220,12 +222,16 @@ clash)
       --run-id "$run_id" >"$work/$run.out" 2>"$work/$run.err" &
     waiter[$run]=$!
   done
-  named=0
+  # Each launch reserves its own ports (PortReservation), so the two normally never meet and
+  # both succeed; a process whose ports are taken names their holders; runs that meet in DDS
+  # fail named (pinning).
+  named=0 succeeded=0
   for run in a b; do
     status=0
     wait "${waiter[$run]}" || status=$?
     if ((status == 0)); then
       same_csvs "$work/ref" "$work/run-$run" "run $run, which succeeded despite the clash"
+      succeeded=$((succeeded + 1))
       continue
     fi
     ((status == 1)) || fail "run $run exited with $status: $(cat "$work/$run.err")"
@@ -233,13 +239,19 @@ clash)
       "$work/$run.err"; then
       named=$((named + 1))
       echo "  run $run: $(grep -m1 -oE 'consensus-launch: run failed: .{0,120}' "$work/$run.err")..."
+    elif grep -qE "cannot open DDS domain [0-9]+ as participant index [0-9]+ \(UDP ports [0-9]+ and [0-9]+; holders " \
+      "$work/$run.err"; then
+      named=$((named + 1))
+      echo "  run $run: $(grep -m1 -oE 'consensus-(agent|clock): .{0,140}' "$work/$run.err")..."
     fi
     if [[ -f $work/run-$run/summary.json ]]; then
       grep -q '"status": *"failed"' "$work/run-$run/summary.json" ||
         fail "run $run failed, but its summary.json does not say so"
     fi
   done
-  ((named >= 1)) || fail "no launcher names the clash: $(cat "$work/a.err" "$work/b.err")"
+  ((named >= 1 || succeeded == 2)) ||
+    fail "a run failed without naming the clash: $(cat "$work/a.err" "$work/b.err")"
+  ((succeeded < 2)) || echo "  both runs chose their own ports and never met: both succeeded"
   (($(elapsed "$started" | cut -d. -f1) < 20)) || fail "the clash took $(elapsed "$started") s to fail"
   ;;
 *) fail "unknown mode $mode" ;;

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <iomanip>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -18,6 +19,7 @@
 #include <stdexcept>
 
 #include "consensus/run_output.hpp"
+#include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/runtime.hpp"
 #include "consensus/runtime/session.hpp"
 
@@ -28,6 +30,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 namespace wire = dds::wire;
+
+/// When this process started (static initialisation, before main and before DDS): the launcher
+/// starts the clock first, so "robots ready after" counts from the run's spawn.
+const Clock::time_point process_started = Clock::now();
 
 struct RobotState {
   std::size_t dof = 0;  ///< from the scenario
@@ -51,6 +57,8 @@ class ClockMaster {
  public:
   ClockMaster(const ClockOptions& options, const Scenario& scenario)
       : options_(options),
+        silence_limit_(
+            std::max(options.timeouts.silence, scaled_silence_limit(int(scenario.robots.size())))),
         scenario_(scenario),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
@@ -132,13 +140,6 @@ class ClockMaster {
     return parent_alive(options_.parent_pid) ? "interrupted" : "interrupted (the launcher died)";
   }
 
-  std::string missing_ready() const {
-    std::string ids;
-    for (const auto& [id, state] : robots_)
-      if (!state.ready) ids += (ids.empty() ? "" : ", ") + std::to_string(id);
-    return ids;
-  }
-
   /// Who never appeared, and who appeared but still waits for its neighbours' streams.
   std::string admission_gap() const {
     std::string absent, waiting;
@@ -207,6 +208,7 @@ class ClockMaster {
       }
       it->second.joined = true;
       if (h.ready) {
+        if (!it->second.ready) ++ready_count_;
         it->second.ready = true;
         it->second.last_heard = Clock::now();
       }
@@ -215,7 +217,7 @@ class ClockMaster {
 
   void admit() {
     const auto deadline = Clock::now() + options_.timeouts.discovery;
-    while (!missing_ready().empty()) {
+    while (ready_count_ < robots_.size()) {  // a count: O(1) per wake-up, O(N) in all
       if (stop_requested.load()) throw RunEnd{wire::kStopInterrupted, interrupted()};
       if (Clock::now() > deadline)
         throw RunEnd{wire::kStopFailure, "not all robots ready after " +
@@ -229,9 +231,12 @@ class ClockMaster {
     last_print_ = started_;
     if (!options_.quiet)
       std::cout
-          << "clock: " << robots_.size() << " robots ready after "
+          << "clock: " << robots_.size() << " robots ready after " << std::fixed
+          << std::setprecision(2)
+          << std::chrono::duration<double>(started_ - process_started).count()
+          << " s (DDS discovery "
           << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
-          << " ms; window " << window_ << " steps" << std::endl;
+          << " ms); window " << window_ << " steps" << std::defaultfloat << std::endl;
   }
 
   void activate() {
@@ -333,11 +338,10 @@ class ClockMaster {
         for (const auto& [id, state] : robots_) {
           if (state.status != wire::kProgressDone) {
             all_done = false;
-            if (now - state.last_heard > options_.timeouts.silence)
+            if (now - state.last_heard > silence_limit_)
               return {wire::kStopFailure, "robot " + std::to_string(id) + " went silent at step " +
                                               std::to_string(state.completed) + " (no report for " +
-                                              seconds_text(options_.timeouts.silence) +
-                                              ": crashed or hung)"};
+                                              seconds_text(silence_limit_) + ": crashed or hung)"};
           }
         }
         if (all_done) {
@@ -381,6 +385,7 @@ class ClockMaster {
   }
 
   const ClockOptions& options_;
+  const std::chrono::milliseconds silence_limit_;  ///< silent this long = dead (scaled with N)
   const Scenario& scenario_;
   std::int64_t window_;
   Session session_;
@@ -394,6 +399,7 @@ class ClockMaster {
   dds::Reader<wire::Grant> grant_monitor_;
   dds::SoleWriter clocks_;
   dds::Reader<wire::Hello> hello_reader_;
+  std::size_t ready_count_ = 0;  ///< robots whose Hello(ready) arrived
   dds::Reader<wire::Progress> progress_reader_;
   dds::ReadCondition hello_ready_;
   dds::GuardCondition wake_;  ///< set by the progress listener: all done, or a failure

@@ -25,6 +25,7 @@
 #include "consensus/plant/hardware_settings.hpp"
 #include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
+#include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
 
@@ -231,6 +232,24 @@ class Launch {
       run_id_ = (std::uint64_t(random()) << 32 | random()) | 1;
     }
     domain_id_ = std::uint32_t(1 + run_id_ % kDomainSpread);
+    // Every process listens on fixed ports: a local run reserves a block of its own (held
+    // until the launcher ends), a multi-host run uses fixed indices in its domain.
+    if (!multi_host_) {
+      try {
+        reservation_.emplace(2 * (int(scenario_.robots.size()) + 1), run_id_);
+      } catch (const std::runtime_error& e) {
+        log_line(std::string("consensus-launch: ") + e.what());
+        return kFailure;
+      }
+    }
+    ports_ =
+        ProcessPorts(scenario_, domain_id_,
+                     reservation_ ? std::optional<int>(reservation_->first_port()) : std::nullopt);
+    timeouts_ = options_.timeouts;
+    const int robot_count = int(scenario_.robots.size());
+    if (!options_.discovery_timeout_given)
+      timeouts_.discovery = scaled_default_timeout(robot_count);
+    if (!options_.stall_timeout_given) timeouts_.stall = scaled_default_timeout(robot_count);
 
     network_.tag = run_tag(run_id_);
     if (multi_host_) {
@@ -241,7 +260,10 @@ class Launch {
       network_.max_message_size = dds::kLoopbackMaxMessageSize;
       network_.fragment_size = dds::kLoopbackFragmentSize;
     }
+    // dds.xml is for tools that join the run. Multi-host: auto index, peers every index of
+    // the hosts; local: ephemeral ports and the run's processes as peers (tool_config).
     network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
+    network_.lease_duration = scaled_lease_duration(int(scenario_.robots.size()));
     return std::nullopt;
   }
 
@@ -267,29 +289,28 @@ class Launch {
     }
     const std::string config_file =
         (fs::path(dir_) / (multi_host_ ? "dds-" + options_.host + ".xml" : "dds.xml")).string();
-    write_text_file(config_file, dds::cyclone_xml(network_));
+    write_text_file(
+        config_file,
+        dds::cyclone_xml(multi_host_ ? network_ : tool_config(network_, scenario_, ports_)));
     if (runs_clock_)
       write_run_metadata(dir_, scenario_, options_.command_line,
                          TransportInfo{network_.tag, domain_id_});
 
     const std::string window = std::to_string(resolve_window(scenario_, options_.window));
-    const std::vector<std::string> common = {
-        "--run-id",
-        std::to_string(run_id_),
-        "--domain",
-        std::to_string(domain_id_),
-        "--dds-config",
-        config_file,
-        "--window",
-        window,
-        "--discovery-timeout",
-        std::to_string(options_.timeouts.discovery.count() / 1000.0),
-        "--stall-timeout",
-        std::to_string(options_.timeouts.stall.count() / 1000.0),
-        "--max-steps",
-        std::to_string(options_.max_steps),
-        "--parent-pid",
-        std::to_string(::getpid())};
+    const std::vector<std::string> common = {"--run-id",
+                                             std::to_string(run_id_),
+                                             "--domain",
+                                             std::to_string(domain_id_),
+                                             "--window",
+                                             window,
+                                             "--discovery-timeout",
+                                             std::to_string(timeouts_.discovery.count() / 1000.0),
+                                             "--stall-timeout",
+                                             std::to_string(timeouts_.stall.count() / 1000.0),
+                                             "--max-steps",
+                                             std::to_string(options_.max_steps),
+                                             "--parent-pid",
+                                             std::to_string(::getpid())};
     block_child_exit_signal();
     try {
       start_children(common, window);
@@ -357,7 +378,7 @@ class Launch {
       clock_report_ = ends[0];
       launch("clock",
              {find_program("consensus-clock"), options_.scenario_file, "--report-fd",
-              std::to_string(kClockReportFd)},
+              std::to_string(kClockReportFd), "--dds-config", write_process_config(0)},
              ends[1]);
       ::close(ends[1]);
     }
@@ -388,7 +409,9 @@ class Launch {
                                        "--id",
                                        std::to_string(id),
                                        "--out",
-                                       dir_};
+                                       dir_,
+                                       "--dds-config",
+                                       write_process_config(id)};
       if (robot_address.count(id)) {
         argv.push_back("--robot-address");
         argv.push_back(robot_address[id]);
@@ -523,6 +546,19 @@ class Launch {
   }
 
  private:
+  /// The config of the clock (`robot_id` 0) or of robot `robot_id`: a fixed participant index
+  /// and only the peers it must match (dds-clock.xml, dds-robot-<id>.xml). The run's dds.xml
+  /// (auto index, every index as a peer) stays for tools that join a run.
+  std::string write_process_config(int robot_id) const {
+    dds::NetworkConfig config = process_config(network_, scenario_, robot_id, ports_, multi_host_);
+    const std::string process = robot_id == 0 ? "clock" : "robot-" + std::to_string(robot_id);
+    if (options_.dds_trace)
+      config.trace_file = fs::absolute(fs::path(dir_) / ("dds-trace-" + process + ".log")).string();
+    const std::string file = (fs::path(dir_) / ("dds-" + process + ".xml")).string();
+    write_text_file(file, dds::cyclone_xml(config));
+    return file;
+  }
+
   /// Every robot of the scenario wrote here: always for a local run, on one host of a
   /// multi-host run only if the hosts share the folder.
   bool all_robots_here() const {
@@ -580,8 +616,12 @@ class Launch {
   std::uint64_t run_id_ = 0;
   std::uint32_t domain_id_ = 0;
   dds::NetworkConfig network_;
-  std::string out_;  ///< the run folder as named
-  std::string dir_;  ///< where the files go now: out_, or its staging folder
+  ProcessPorts ports_;  ///< where the run's processes listen
+  /// A local run's ports, held until the launcher ends (after its children are reaped).
+  std::optional<PortReservation> reservation_;
+  Timeouts timeouts_;  ///< options_.timeouts, the defaults scaled with the number of robots
+  std::string out_;    ///< the run folder as named
+  std::string dir_;    ///< where the files go now: out_, or its staging folder
   std::optional<RunFolder> folder_;
   std::vector<Child> children_;
   int clock_report_ = -1;  ///< read end of the clock's --report-fd pipe

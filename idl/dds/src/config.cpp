@@ -1,5 +1,6 @@
 #include "consensus/dds/config.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cctype>
 #include <sstream>
@@ -77,7 +78,17 @@ void validate(const NetworkConfig& c) {
 
   if (c.peers.empty()) reject("no peers: without multicast, discovery needs unicast peers");
   for (const std::string& p : c.peers) {
-    const auto peer = parse_ipv4(p);
+    const std::size_t colon = p.find(':');
+    if (colon != std::string::npos) {
+      const std::string port = p.substr(colon + 1);
+      const bool digits =
+          !port.empty() && port.size() <= 5 && std::all_of(port.begin(), port.end(), [](char ch) {
+            return std::isdigit(static_cast<unsigned char>(ch));
+          });
+      if (!digits || std::stoi(port) < 1 || std::stoi(port) > 65535)
+        reject("peer '" + p + "': the port must be in 1..65535");
+    }
+    const auto peer = parse_ipv4(p.substr(0, colon));
     if (!peer) reject("peer '" + p + "' is not an IPv4 dotted quad");
     const std::array<int, 4>& o = *peer;
     if (is_multicast(o)) reject("peer " + p + " is multicast (224.0.0.0/4)");
@@ -89,6 +100,20 @@ void validate(const NetworkConfig& c) {
   if (c.max_participant_index < 1 || c.max_participant_index > kMaxParticipantIndexLimit) {
     reject("max_participant_index must be in 1.." + std::to_string(kMaxParticipantIndexLimit));
   }
+
+  if (c.participant_index &&
+      (*c.participant_index < 0 || *c.participant_index > kMaxFixedParticipantIndex)) {
+    reject("participant_index must be in 0.." + std::to_string(kMaxFixedParticipantIndex));
+  }
+
+  if (c.own_port && (*c.own_port < 1024 || *c.own_port > 65534))
+    reject("own_port must be in 1024..65534 (it and the next port)");
+  if (int(c.participant_index.has_value()) + int(c.own_port.has_value()) + int(c.ephemeral_ports) >
+      1)
+    reject("participant_index, own_port and ephemeral_ports exclude each other");
+
+  if (c.trace_file.find_first_of("<>&\"'") != std::string::npos)
+    reject("trace_file '" + c.trace_file + "' has a character XML would need escaped");
 
   if (c.tag.size() > kMaxTagLength) reject("tag longer than 64 characters");
   for (char ch : c.tag) {
@@ -115,6 +140,20 @@ void validate(const NetworkConfig& c) {
   }
 }
 
+int discovery_port(std::uint32_t domain, int index) {
+  if (domain > kMaxDomainId || index < 0 || index > kMaxFixedParticipantIndex)
+    throw std::invalid_argument("discovery_port: domain <= " + std::to_string(kMaxDomainId) +
+                                ", index 0.." + std::to_string(kMaxFixedParticipantIndex));
+  return 7400 + 250 * int(domain) + 10 + 2 * index;
+}
+
+NetworkConfig graph_discovery_config(NetworkConfig base, const std::vector<DiscoveryPeer>& peers) {
+  base.peers.clear();
+  for (const DiscoveryPeer& p : peers)
+    base.peers.push_back(p.address + ":" + std::to_string(p.port));
+  return base;
+}
+
 std::string cyclone_xml(const NetworkConfig& c) {
   validate(c);
   const char* attribute = parse_ipv4(c.network_interface) ? "address" : "name";
@@ -132,12 +171,30 @@ std::string cyclone_xml(const NetworkConfig& c) {
   if (c.fragment_size) x << "      <FragmentSize>" << *c.fragment_size << "B</FragmentSize>\n";
   x << "    </General>\n"
     << "    <Discovery>\n"
-    << "      <ParticipantIndex>auto</ParticipantIndex>\n"
+    << "      <ParticipantIndex>"
+    << (c.participant_index ? std::to_string(*c.participant_index)
+        : c.own_port        ? std::string("0")
+        : c.ephemeral_ports ? std::string("none")
+                            : std::string("auto"))
+    << "</ParticipantIndex>\n"
     << "      <MaxAutoParticipantIndex>" << c.max_participant_index
     << "</MaxAutoParticipantIndex>\n"
     << "      <Peers>\n";
   for (const std::string& p : c.peers) x << "        <Peer address=\"" << p << "\"/>\n";
   x << "      </Peers>\n";
+  if (c.own_port) {
+    // Index 0 at Base own_port: discovery on own_port, data on own_port + 1, whatever the
+    // domain. The multicast offsets are unused (multicast is off).
+    x << "      <Ports>\n"
+      << "        <Base>" << *c.own_port << "</Base>\n"
+      << "        <DomainGain>0</DomainGain>\n"
+      << "        <ParticipantGain>2</ParticipantGain>\n"
+      << "        <MulticastMetaOffset>0</MulticastMetaOffset>\n"
+      << "        <MulticastDataOffset>1</MulticastDataOffset>\n"
+      << "        <UnicastMetaOffset>0</UnicastMetaOffset>\n"
+      << "        <UnicastDataOffset>1</UnicastDataOffset>\n"
+      << "      </Ports>\n";
+  }
   if (!c.tag.empty()) x << "      <Tag>" << c.tag << "</Tag>\n";
   if (c.external_domain_id) {
     x << "      <ExternalDomainId>" << *c.external_domain_id << "</ExternalDomainId>\n";
@@ -150,8 +207,13 @@ std::string cyclone_xml(const NetworkConfig& c) {
     << "        <WhcHighInit>" << c.writer_history_watermark << "B</WhcHighInit>\n"
     << "        <WhcAdaptive>false</WhcAdaptive>\n"
     << "      </Watermarks>\n"
-    << "    </Internal>\n"
-    << "  </Domain>\n"
+    << "    </Internal>\n";
+  if (!c.trace_file.empty())
+    x << "    <Tracing>\n"
+      << "      <Category>discovery</Category>\n"
+      << "      <OutputFile>" << c.trace_file << "</OutputFile>\n"
+      << "    </Tracing>\n";
+  x << "  </Domain>\n"
     << "</CycloneDDS>\n";
   return x.str();
 }
