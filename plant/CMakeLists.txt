@@ -11,6 +11,7 @@ add_library(consensus_plant
   src/link_protocol.cpp
   src/udp_link.cpp
   src/link_robot.cpp
+  src/realtime.cpp
 )
 add_library(consensus::plant ALIAS consensus_plant)
 target_include_directories(consensus_plant PUBLIC

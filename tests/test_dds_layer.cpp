@@ -893,13 +893,13 @@ TEST(Wire, SampleExpectationChecksEveryField) {
 }
 
 TEST(Wire, ControlMessagesAreValidated) {
-  wire::Grant g{42, 500};
+  wire::Grant g{42, 500, 0};
   EXPECT_NO_THROW(wire::check_grant(g, 42, 1000));
   g.until_step = 1001;
   EXPECT_THROW(wire::check_grant(g, 42, 1000), wire::Malformed);
   g.until_step = -1;
   EXPECT_THROW(wire::check_grant(g, 42, 1000), wire::Malformed);
-  EXPECT_THROW(wire::check_grant(wire::Grant{41, 5}, 42, 1000), wire::Malformed);
+  EXPECT_THROW(wire::check_grant(wire::Grant{41, 5, 0}, 42, 1000), wire::Malformed);
 
   const std::string text = "why";
   wire::Stop stop{42, wire::kStopFailure, wire::borrow(text)};

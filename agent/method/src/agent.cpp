@@ -37,6 +37,7 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
     queues_.emplace_back(edge.from, dof_, edge.delay_steps);
   }
   const int m = int(senders_.size());
+  late_.assign(std::size_t(m), 0);
   in_start_ = in_middle_ = in_end_ = NeighbourInputs(dof_, m);
   for (int j = 0; j < m; ++j)
     in_start_.weights[j] = in_middle_.weights[j] = in_end_.weights[j] = setup.in_edges[j].weight;
@@ -116,22 +117,34 @@ void Agent::receive(const Sample& sample) {
                            std::to_string(sample.robot) + ", which is not an in-neighbour");
 }
 
+void Agent::hold_late_samples() {
+  if (!robot_)
+    throw std::logic_error("robot " + std::to_string(id_) +
+                           ": real time needs sampled-data control (control.mode: sampled)");
+  hold_late_ = true;
+}
+
 bool Agent::ready() const {
   for (const DelayQueue& queue : queues_)
-    if (!queue.ready_for(k_)) return false;
+    if (hold_late_ ? queue.newest() < 0 : !queue.ready_for(k_)) return false;
   return true;
 }
 
 void Agent::require_ready(const char* what) const {
   for (const DelayQueue& queue : queues_)
-    if (!queue.ready_for(k_))
+    if (hold_late_ ? queue.newest() < 0 : !queue.ready_for(k_))
       throw std::logic_error("robot " + std::to_string(id_) + " cannot " + what + " step " +
                              std::to_string(k_) + ": sample " +
                              std::to_string(queue.newest_needed(k_)) + " of robot " +
                              std::to_string(queue.sender()) + " has not arrived");
 }
 
-void Agent::fill_inputs(Stage stage, NeighbourInputs& inputs) const {
+void Agent::fill_inputs(Stage stage, NeighbourInputs& inputs) {
+  if (hold_late_) {  // sampled mode reads the start stage only
+    for (std::size_t j = 0; j < queues_.size(); ++j)
+      if (!queues_[j].lookup_held(k_, inputs.q.col(j), inputs.vhat.col(j))) ++late_[j];
+    return;
+  }
   for (std::size_t j = 0; j < queues_.size(); ++j)
     queues_[j].lookup(k_, stage, inputs.q.col(j), inputs.vhat.col(j));
 }

@@ -104,9 +104,34 @@ void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd>
   }
 }
 
+bool DelayQueue::lookup_held(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q,
+                             Eigen::Ref<Eigen::VectorXd> vhat) const {
+  if (newest_ < 0)
+    throw std::logic_error("delay queue for robot " + std::to_string(sender_) +
+                           ": no sample yet, not even the initial one (step " + std::to_string(k) +
+                           ")");
+  const std::int64_t wanted = k - delay_steps_;
+  if (wanted < 0) {  // initial history: at rest at the first transmitted position
+    q = initial_q_;
+    vhat.setZero();
+    return true;
+  }
+  const bool on_time = newest_ >= wanted;
+  const std::int64_t used = on_time ? wanted : newest_;
+  if (used < oldest_)
+    throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
+                           std::to_string(used) + " was already released");
+  const double* p = slot(used);
+  q = Eigen::Map<const Eigen::VectorXd>(p, dof_);
+  vhat = Eigen::Map<const Eigen::VectorXd>(p + dof_, dof_);
+  return on_time;
+}
+
 void DelayQueue::release_before_step(std::int64_t k) {
-  // Step k reads nothing older than k - n.
-  const std::int64_t keep_from = std::min(std::max<std::int64_t>(k - delay_steps_, 0), newest_ + 1);
+  // Step k reads nothing older than k - n; the newest sample stays (it may stand in for a late
+  // one in real time).
+  const std::int64_t keep_from =
+      std::min(std::max<std::int64_t>(k - delay_steps_, 0), std::max<std::int64_t>(newest_, 0));
   if (keep_from > oldest_) oldest_ = keep_from;
 }
 

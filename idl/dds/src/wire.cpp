@@ -89,6 +89,8 @@ void check_grant(const Grant& g, std::uint64_t run_id, std::int64_t last_step) {
   if (g.until_step < 0 || g.until_step > last_step)
     throw Malformed(where + ": until step " + std::to_string(g.until_step) + ", outside 0.." +
                     std::to_string(last_step));
+  if (g.start_ns < 0)
+    throw Malformed(where + ": negative start instant " + std::to_string(g.start_ns));
 }
 
 void check_progress(const Progress& p, std::uint64_t run_id, std::size_t dof,

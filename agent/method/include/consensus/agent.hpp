@@ -91,6 +91,16 @@ class Agent {
   /// The record of the current time without stepping (the last CSV row). Requires ready().
   const AgentRecord& record();
 
+  /// Real time (sampled mode only; docs/hardware.md, "Real-time mode"): from now on step k
+  /// never waits. It uses neighbour sample k - n as always; one that has not arrived stands in
+  /// the newest earlier one and is counted late on its edge. So a run whose samples all arrive
+  /// in time computes exactly the lockstep bits. ready() then needs only each in-neighbour's
+  /// initial sample. Throws std::logic_error in continuous mode.
+  void hold_late_samples();
+  bool holds_late_samples() const { return hold_late_; }
+  /// Late samples per in-neighbour, in the order of in_neighbours() (zeros in lockstep).
+  const std::vector<std::int64_t>& late_samples() const { return late_; }
+
   const AgentMetrics& metrics() const { return metrics_; }
   const ObserverController& controller() const { return controller_; }
 
@@ -111,7 +121,7 @@ class Agent {
   void measure();
   /// "robot N (backend): message", unless the backend's message names the robot already.
   std::string robot_failure(const std::string& message) const;
-  void fill_inputs(Stage stage, NeighbourInputs& inputs) const;
+  void fill_inputs(Stage stage, NeighbourInputs& inputs);
   void derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs, Eigen::VectorXd& dx);
   void make_record(const ControllerOutput& at_tk);
   void require_ready(const char* what) const;
@@ -123,6 +133,8 @@ class Agent {
   std::int64_t k_ = 0;
   std::vector<int> senders_;
   std::vector<DelayQueue> queues_;
+  bool hold_late_ = false;
+  std::vector<std::int64_t> late_;  ///< per in-neighbour, real time only
   std::unique_ptr<plant::ContinuousPlant> plant_;  ///< continuous mode
   std::unique_ptr<plant::RobotInterface> robot_;   ///< sampled mode
   int observer_substeps_ = 1;

@@ -49,8 +49,15 @@ class DelayQueue {
   void lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd> q,
               Eigen::Ref<Eigen::VectorXd> vhat) const;
 
+  /// Real time, sampled mode (docs/hardware.md, "Real-time mode"): the one input of step k is
+  /// sample k - n (k for n = 0), as in lockstep. If it has not arrived, the newest earlier one
+  /// stands in for it and the call returns false (the sample is late). An index below 0 gives
+  /// the initial history. Requires sample 0 (the initial history) to have arrived.
+  bool lookup_held(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q,
+                   Eigen::Ref<Eigen::VectorXd> vhat) const;
+
   /// Releases the samples that no step >= k can read. Never releases sample 0's position,
-  /// which is the initial history.
+  /// which is the initial history, nor the newest sample (what stands in for a late one).
   void release_before_step(std::int64_t k);
 
   /// Number of samples currently held (bounded by the delay plus how far the sender runs ahead).

@@ -76,6 +76,7 @@ inline AgentSample make_agent_sample(std::uint64_t run_id, std::int32_t robot, s
   s.q = borrow(q, dof * std::size_t(count));
   s.vhat = borrow(vhat, dof * std::size_t(count));
   s.qdot_r = borrow(qdot_r, dof * std::size_t(count));
+  s.sent_ns = 0;
   return s;
 }
 
