@@ -239,6 +239,11 @@ TEST(LinkRobot, FreeRunRobotStopsItselfWhenTheAgentFallsSilent) {
   query.tau.setZero(setup.dof());
   const std::vector<std::uint8_t> bytes = command_bytes(query);
   ASSERT_TRUE(agent.send_to(UdpAddress::loopback(port), bytes.data(), bytes.size()).ok());
+  // A query is answered but does not start the robot's clock; the first torque command does.
+  LinkCommandPacket first = query;
+  first.flags = 0;
+  const std::vector<std::uint8_t> step0 = command_bytes(first);
+  ASSERT_TRUE(agent.send_to(UdpAddress::loopback(port), step0.data(), step0.size()).ok());
 
   // Then silence: read states until the watchdog's fault appears.
   const LinkExpectation expect{1, 42, setup.dof()};

@@ -238,15 +238,19 @@ int RobotServer::run_lockstep(const volatile std::sig_atomic_t* stop) {
 int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
   const std::string me = "robot " + std::to_string(robot_id_);
   const double idle = 2.0 * hardware_.link_timeout;
-  const auto started = Clock::now();
-  // Wait for the agent's first valid command (the session to adopt and the peer to stream to).
-  while (!has_session_) {
+  auto last_heard = Clock::now();  // a query before the start counts as a sign of life
+  // Wait for the agent's first torque command: the session to adopt, the peer to stream to,
+  // and the instant the robot's clock starts (the agent's first control cycle). Queries before
+  // it (the agent activating, then keeping the link alive until the run's start instant) are
+  // answered with the state of step 0.
+  bool clock_started = false;
+  while (!clock_started) {
     if (stop && *stop) {
       exit_message_ = me + ": stopped by a signal before the first command";
       return kRobotExitStopped;
     }
     const auto now = Clock::now();
-    if (now - started > seconds(idle)) {
+    if (now - last_heard > seconds(idle)) {
       exit_message_ =
           me + ": no command from the agent for " + number(idle) + " s: arm stopped (zero torque)";
       log(exit_message_);
@@ -266,9 +270,16 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
       exit_message_ = me + ": stop command before the first step";
       return kRobotExitStopped;
     }
-    if (in == Incoming::Step) held_tau_ = command_.tau;
+    if (in == Incoming::Query) {
+      last_heard = Clock::now();
+      ++resent_;
+      send_state();
+    }
+    if (in == Incoming::Step) {
+      held_tau_ = command_.tau;
+      clock_started = true;
+    }
   }
-  send_state();  // step 0
 
   const auto period = seconds(period_);
   auto next_tick = Clock::now() + period;
@@ -294,6 +305,9 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
       switch (classify(got.size, from, true)) {
         case Incoming::Step:
           if (!fault_flags_) held_tau_ = command_.tau;
+          // Command k belongs to the period [t_k, t_k+1); one that arrives after the tick that
+          // ended it is applied, but late.
+          if (command_.sequence < std::uint64_t(step_)) ++late_commands_;
           fresh = true;
           break;
         case Incoming::Query:
@@ -312,6 +326,7 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
     if (!(fault_flags_ & state_flags::kFaultWatchdog) &&
         periods_without >= hardware_.watchdog_periods) {
       set_fault(state_flags::kFaultWatchdog, LinkFaultCode::Watchdog);
+      ++watchdog_trips_;
       log(me + ": no command for " + std::to_string(periods_without) +
           " periods: arm stopped (zero torque)");
     }
@@ -345,6 +360,8 @@ std::string RobotServer::counters_json() const {
   j["lost"] = c.lost;
   j["gaps"] = c.gaps;
   j["ahead"] = ahead_;
+  j["late_commands"] = late_commands_;
+  j["watchdog_trips"] = watchdog_trips_;
   j["queries"] = queries_;
   j["clamps"] = clamps_;
   j["states_sent"] = states_sent_;

@@ -1,5 +1,7 @@
 #include "consensus/plant/link_robot.hpp"
 
+#include "consensus/plant/realtime.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -111,6 +113,8 @@ RobotStatus LinkRobot::read(JointMeasurement& measurement) noexcept {
   if (RobotStatus refused = lifecycle_.check_cycle("link robot: read() while not active");
       !refused.ok())
     return refused;
+  if (free_run_ && latest_.sequence < awaiting_)
+    if (RobotStatus waited = await_state(); !waited.ok()) return waited;
   measurement.sequence = std::int64_t(latest_.sequence);
   measurement.stamp = latest_.stamp;
   measurement.q = latest_.q;
@@ -132,13 +136,81 @@ RobotStatus LinkRobot::write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexc
   command_.flags = 0;
   command_.tau = tau;
   command_size_ = encode_command(command_, command_buffer_.data(), command_buffer_.size());
-  return exchange(latest_.sequence + 1);
+  if (!free_run_) return exchange(latest_.sequence + 1);
+  if (command_size_ == 0)
+    return fail(RobotStatusCode::Failed, "link robot: cannot encode the command for " + who());
+  const UdpResult sent = endpoint_->send_to(robot_, command_buffer_.data(), command_size_);
+  command_sent_ns_ = realtime::monotonic_ns();
+  if (sent.status == UdpStatus::Error)
+    return fail(RobotStatusCode::Failed,
+                "link robot: cannot send to " + who() + ": " + sent.message());
+  ++commands_sent_;
+  awaiting_ = latest_.sequence + 1;
+  return RobotStatus::success();
+}
+
+RobotStatus LinkRobot::keep_alive() noexcept {
+  if (RobotStatus refused = lifecycle_.check_cycle("link robot: keep_alive() while not active");
+      !refused.ok())
+    return refused;
+  command_.sequence = latest_.sequence;
+  command_.flags = command_flags::kQuery;
+  command_.tau.setZero();
+  command_size_ = encode_command(command_, command_buffer_.data(), command_buffer_.size());
+  return exchange(latest_.sequence);
+}
+
+LinkRobot::Taken LinkRobot::take_state(std::size_t size, std::uint64_t min_sequence) noexcept {
+  const LinkExpectation expect{std::uint32_t(robot_id_), session_id_, dof_};
+  const LinkDecodeResult decoded = decode_state(receive_buffer_.data(), size, expect, incoming_);
+  if (decoded != LinkDecodeResult::Ok) {
+    tracker_.reject(decoded);
+    return Taken::Ignored;
+  }
+  tracker_.arrive(incoming_.sequence);
+  if (incoming_.sequence < min_sequence) return Taken::Ignored;  // duplicate or late
+  std::swap(latest_, incoming_);
+  state_arrival_ns_ = realtime::monotonic_ns();
+  return latest_.flags & state_flags::kAnyFault ? Taken::Faulted : Taken::Accepted;
+}
+
+RobotStatus LinkRobot::await_state() noexcept {
+  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                           std::chrono::duration<double>(link_timeout_));
+  for (;;) {
+    const auto now = Clock::now();
+    if (now >= deadline)
+      return fail(RobotStatusCode::Timeout,
+                  who() + " sent no state for " + seconds_text(link_timeout_) + " s");
+    const UdpResult got =
+        endpoint_->receive(receive_buffer_.data(), receive_buffer_.size(), deadline - now);
+    if (got.status == UdpStatus::Timeout) continue;
+    if (got.status == UdpStatus::Truncated) {
+      tracker_.reject(LinkDecodeResult::TooLong);
+      continue;
+    }
+    if (got.status == UdpStatus::Error)
+      return fail(RobotStatusCode::Failed,
+                  "link robot: receiving from " + who() + ": " + got.message());
+    switch (take_state(got.size, awaiting_)) {
+      case Taken::Ignored:
+        continue;
+      case Taken::Faulted:
+        return fail(RobotStatusCode::Fault,
+                    who() + " stopped the arm: " + to_string(latest_.fault));
+      case Taken::Accepted:
+        if (latest_.sequence != awaiting_)
+          return fail(RobotStatusCode::Failed,
+                      who() + ": the states of steps " + std::to_string(awaiting_) + ".." +
+                          std::to_string(latest_.sequence - 1) + " never arrived");
+        return RobotStatus::success();
+    }
+  }
 }
 
 RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
   if (command_size_ == 0)
     return fail(RobotStatusCode::Failed, "link robot: cannot encode the command for " + who());
-  const LinkExpectation expect{std::uint32_t(robot_id_), session_id_, dof_};
   const auto start = Clock::now();
   const auto deadline = start + std::chrono::duration_cast<Clock::duration>(
                                     std::chrono::duration<double>(link_timeout_));
@@ -169,19 +241,10 @@ RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
     if (got.status == UdpStatus::Error)
       return fail(RobotStatusCode::Failed,
                   "link robot: receiving from " + who() + ": " + got.message());
-    const LinkDecodeResult decoded =
-        decode_state(receive_buffer_.data(), got.size, expect, incoming_);
-    if (decoded != LinkDecodeResult::Ok) {
-      tracker_.reject(decoded);
-      continue;
-    }
-    if (incoming_.sequence < min_sequence) {
-      tracker_.arrive(incoming_.sequence);  // an answer to a retransmission: duplicate or late
-      continue;
-    }
-    tracker_.arrive(incoming_.sequence);
-    std::swap(latest_, incoming_);
-    if (latest_.flags & state_flags::kAnyFault)
+    // An older State answers a retransmission: counted (duplicate or late) and ignored.
+    const Taken taken = take_state(got.size, min_sequence);
+    if (taken == Taken::Ignored) continue;
+    if (taken == Taken::Faulted)
       return fail(RobotStatusCode::Fault, who() + " stopped the arm: " + to_string(latest_.fault));
     return RobotStatus::success();
   }

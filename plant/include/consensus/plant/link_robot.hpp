@@ -47,6 +47,18 @@ class LinkRobot final : public RobotInterface {
   /// Sends Command k with tau and waits for State k + 1.
   RobotStatus write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexcept override;
 
+  /// Real time: the robot runs on its own clock (consensus-robot --free-run) and streams a
+  /// State every period. write() then only sends Command k (no wait, no retransmission: a
+  /// late torque is worse than none), and the next read() waits for State k + 1, up to
+  /// link_timeout: the robot's state stream paces the agent, as a device clock does. Set
+  /// before activate().
+  void set_free_run(bool free_run) { free_run_ = free_run; }
+  /// Free run, before the first command: a query that tells the robot the agent is alive.
+  RobotStatus keep_alive() noexcept;
+  /// CLOCK_MONOTONIC [ns] at which the newest State arrived, and the last command was sent.
+  std::int64_t state_arrival_ns() const { return state_arrival_ns_; }
+  std::int64_t command_sent_ns() const { return command_sent_ns_; }
+
   /// The states this side received (rejections by reason, duplicates, ...).
   const LinkCounters& counters() const { return tracker_.counters(); }
   /// This run's session id (random, nonzero), carried by every command.
@@ -63,6 +75,11 @@ class LinkRobot final : public RobotInterface {
   /// retransmitting every kRetransmit, up to link_timeout.
   RobotStatus exchange(std::uint64_t min_sequence) noexcept;
   RobotStatus fail(RobotStatusCode code, std::string message) noexcept;
+  /// Free run: receives States until one with sequence >= awaiting_, up to link_timeout.
+  RobotStatus await_state() noexcept;
+  /// Decodes a received datagram into latest_ if it is a State of at least min_sequence.
+  enum class Taken { Ignored, Accepted, Faulted };
+  Taken take_state(std::size_t size, std::uint64_t min_sequence) noexcept;
   std::string who() const;
 
   int robot_id_;
@@ -82,6 +99,9 @@ class LinkRobot final : public RobotInterface {
   std::array<std::uint8_t, kLinkMaxPacketSize> receive_buffer_{};
   std::uint64_t commands_sent_ = 0;
   std::uint64_t retransmissions_ = 0;
+  bool free_run_ = false;
+  std::uint64_t awaiting_ = 0;  ///< free run: the State the next read() needs
+  std::int64_t state_arrival_ns_ = 0, command_sent_ns_ = 0;
 };
 
 }  // namespace consensus::plant
