@@ -13,10 +13,13 @@ int main(int argc, char** argv) {
   std::int64_t max_steps = consensus::kDefaultMaxSteps;
   app.add_option("--max-steps", max_steps, "Most steps a run may have (horizon / step)")
       ->default_val(max_steps);
+  bool realtime = false;
+  app.add_flag("--realtime", realtime,
+               "Also check what a real-time run (consensus-launch --realtime) needs");
   CLI11_PARSE(app, argc, argv);
   try {
     const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path, max_steps);
-    const consensus::PreflightReport report = consensus::preflight(scenario);
+    const consensus::PreflightReport report = consensus::preflight(scenario, realtime);
     std::cout << consensus::format_report(report);
     return report.ok() ? 0 : 1;
   } catch (const consensus::ScenarioError& e) {

@@ -17,6 +17,9 @@ int main(int argc, char** argv) {
   consensus::runtime::add_connection_options(app, options.connection, options.window,
                                              options.timeouts);
   consensus::runtime::add_parent_option(app, options.parent_pid);
+  app.add_flag("--realtime", options.realtime,
+               "Run against the wall clock from the clock's start instant (sampled mode)");
+  app.add_option("--cpu", options.cpu, "Real time: pin this process to CPU N");
   CLI11_PARSE(app, argc, argv);
   return consensus::runtime::run_agent(options);
 }

@@ -21,6 +21,7 @@
 
 #include "consensus/agent.hpp"
 #include "consensus/plant/link_robot.hpp"
+#include "consensus/plant/realtime.hpp"
 #include "consensus/robot_backends.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/runtime.hpp"
@@ -36,7 +37,9 @@ namespace wire = dds::wire;
 
 /// The robot's Agent: continuous, or sampled-data through its backend (a link robot is the
 /// robot side at `address`, or at the scenario's hardware.address).
-Agent make_agent(const RobotSetup& robot, const std::string& address, plant::LinkRobot*& link) {
+/// In real time a link robot runs on its own clock (LinkRobot::set_free_run).
+Agent make_agent(const RobotSetup& robot, const std::string& address, plant::LinkRobot*& link,
+                 bool realtime) {
   if (robot.control.mode == ControlMode::Continuous) return Agent(robot);
   if (robot.hardware.backend != plant::PlantBackend::Link)
     return Agent(robot, make_simulated_robot(robot));
@@ -48,6 +51,7 @@ Agent make_agent(const RobotSetup& robot, const std::string& address, plant::Lin
                                 "'");
   auto robot_side =
       std::make_unique<plant::LinkRobot>(robot.id, robot.dof(), *peer, robot.hardware.link_timeout);
+  robot_side->set_free_run(realtime);
   link = robot_side.get();  // the Agent owns it; the process reads its counters at the end
   return Agent(robot, std::move(robot_side));
 }
@@ -64,7 +68,7 @@ class AgentProcess {
       : options_(options),
         scenario_(scenario),
         robot_(resolve_robot(scenario, options.robot)),
-        agent_(make_agent(robot_, options.robot_address, link_)),
+        agent_(make_agent(robot_, options.robot_address, link_, options.realtime)),
         window_(resolve_window(scenario, options.window)),
         session_(options.connection, resolve_run_id(options.connection, scenario)),
         peers_(session_.participant),
@@ -89,6 +93,10 @@ class AgentProcess {
     for (const EdgeSpec& edge : scenario.edges) out_degree_ += edge.from == options.robot;
     batch_ = sample_batch(scenario, options.robot);
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
+    if (options.realtime) {
+      agent_.hold_late_samples();  // throws for continuous control, naming the robot
+      batch_ = 1;                  // a sample is sent the moment it exists
+    }
   }
 
   // Lifecycle: the constructor configures (entities, CSV); run() then discovers the
@@ -102,7 +110,10 @@ class AgentProcess {
       announce(false);
       discover();
       activate();
-      compute();
+      if (options_.realtime)
+        compute_realtime();
+      else
+        compute();
       std::int64_t full = 0;
       {
         std::lock_guard<std::mutex> lock(mutex_);
@@ -170,9 +181,16 @@ class AgentProcess {
   void activate() {
     for (auto& in : inbound_)
       in->listener = std::make_unique<dds::DataAvailableListener>(
-          in->reader, [this, from = in.get()] { on_input(from); });
-    grant_listener_ =
-        std::make_unique<dds::DataAvailableListener>(grant_reader_, [this] { on_input(nullptr); });
+          in->reader, [this, from = in.get()] {
+            if (options_.realtime)
+              on_sample_realtime(*from);
+            else
+              on_input(from);
+          });
+    // In real time the main thread alone waits for the (single) grant: nothing steps on input.
+    if (!options_.realtime)
+      grant_listener_ = std::make_unique<dds::DataAvailableListener>(
+          grant_reader_, [this] { on_input(nullptr); });
     announce(true);
     trace("ready");
   }
@@ -204,10 +222,11 @@ class AgentProcess {
   // lock before the next attempt.
   bool try_flush() {
     if (pending_count_ == 0) return true;
-    const wire::AgentSample message = wire::make_agent_sample(
+    wire::AgentSample message = wire::make_agent_sample(
         session_.run_id, id(), pending_first_, double(pending_first_) * scenario_.step,
         pending_q_.data(), pending_vhat_.data(), pending_qdot_r_.data(), std::size_t(agent_.dof()),
         pending_count_);
+    if (options_.realtime) message.sent_ns = plant::realtime::monotonic_ns();
     try {
       sample_writer_.write(message);
     } catch (const dds::Error& e) {
@@ -240,8 +259,15 @@ class AgentProcess {
   }
 
   void report(std::int32_t status, const std::string& message = {}) {
-    progress_writer_.write(
-        make_progress(session_.run_id, id(), agent_.step_index(), status, message, last_q_));
+    wire::Progress p =
+        make_progress(session_.run_id, id(), agent_.step_index(), status, message, last_q_);
+    if (loop_) {
+      p.deadline_misses = loop_->deadline_misses();
+      p.worst_jitter_ns = loop_->jitter().max();
+      for (std::int64_t late : agent_.late_samples()) p.late_samples += late;
+      p.sent_ns = plant::realtime::monotonic_ns();
+    }
+    progress_writer_.write(p);
     last_report_ = Clock::now();
   }
 
@@ -317,7 +343,13 @@ class AgentProcess {
         malformed_control(e);
         return;
       }
+      if ((g.start_ns != 0) != options_.realtime)
+        throw Stopped{kFailure, who() + (options_.realtime
+                                             ? ": runs in real time, the clock in lockstep"
+                                             : ": runs in lockstep, the clock in real time") +
+                                    " (start both with or both without --realtime)"};
       granted_ = std::max<std::int64_t>(granted_, g.until_step);
+      start_ns_ = std::max<std::int64_t>(start_ns_, g.start_ns);
     });
   }
 
@@ -451,6 +483,167 @@ class AgentProcess {
     }
   }
 
+  // ---- Real time (docs/hardware.md, "Real-time mode") ----
+  //
+  // The receive thread only moves arrived samples into each stream's inbox, stamped; the main
+  // thread runs the periodic loop and alone touches the agent. At the start of cycle k it hands
+  // the inbox to the agent: a sample k - n that is not there by then is late (Agent holds the
+  // newest earlier one), so what a cycle computes depends only on what arrived before it began.
+
+  void on_sample_realtime(Inbound& in) noexcept {
+    std::lock_guard<std::mutex> lock(mutex_);
+    try {
+      if (finishing_ || failure_) {
+        in.reader.take([](const wire::AgentSample&) {});
+        return;
+      }
+      const std::size_t dof = std::size_t(agent_.dof());
+      in.reader.take([&](const wire::AgentSample& m, const dds::SampleInfo& info) {
+        const std::int64_t arrived = plant::realtime::monotonic_ns();
+        trusted([&] {
+          in.writer.check(in.reader, info);
+          return true;
+        });
+        const wire::SampleExpectation expected{session_.run_id, in.sender, dof, in.next_step,
+                                               scenario_.steps};
+        try {
+          wire::check_agent_sample(m, expected);
+        } catch (const wire::Malformed& e) {
+          throw Stopped{kFailure, who() + ": " + e.what()};
+        }
+        in.next_step = m.step + m.count;
+        if (m.sent_ns > 0) in.latency.add(arrived - m.sent_ns);
+        wire::for_each_sample(m, expected, [&](const wire::SampleView& sample) {
+          Sample& s = in.inbox.emplace_back();
+          s.robot = m.robot;
+          s.step = sample.step;
+          s.t = double(s.step) * scenario_.step;
+          s.q = Eigen::Map<const Eigen::VectorXd>(sample.q, Eigen::Index(dof));
+          s.vhat = Eigen::Map<const Eigen::VectorXd>(sample.vhat, Eigen::Index(dof));
+        });
+      });
+    } catch (const Stopped& stopped) {
+      fail(stopped);
+    } catch (const std::exception& e) {
+      fail(Stopped{kFailure, e.what()});
+    }
+  }
+
+  // Main thread: what arrived so far goes into the agent's delay queues.
+  void deliver_inbox() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (failure_) throw *failure_;
+    for (auto& in : inbound_) {
+      for (const Sample& sample : in->inbox) agent_.receive(sample);
+      in->inbox.clear();
+    }
+  }
+
+  // Waits for the clock's start instant (admission may take a while: a link robot hears from
+  // this agent meanwhile), publishes sample 0 (the initial history every neighbour needs
+  // before its first cycle) and waits, up to the start instant, for the neighbours' ones.
+  std::int64_t await_start() {
+    const auto deadline = Clock::now() + options_.timeouts.discovery;
+    auto last_alive = Clock::now();
+    while (start_ns_ == 0) {
+      check_stop();
+      check_clock();
+      take_grants();
+      if (start_ns_ != 0) break;
+      if (Clock::now() > deadline)
+        throw Stopped{kFailure, who() + ": no start instant from the clock within " +
+                                    seconds_text(options_.timeouts.discovery)};
+      if (Clock::now() - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
+      if (link_ && Clock::now() - last_alive > 100ms) {
+        last_alive = Clock::now();
+        const plant::RobotStatus alive = link_->keep_alive();
+        if (!alive.ok()) throw Stopped{kFailure, alive.message};
+      }
+      waitset_.wait(5ms);
+      wake_.take();
+    }
+    publish_sample();  // sample 0
+    flush_waiting(options_.timeouts.stall);
+    initial_sent_ = true;
+    while (plant::realtime::monotonic_ns() < start_ns_) {
+      deliver_inbox();
+      if (agent_.ready()) break;
+      std::this_thread::sleep_for(1ms);
+    }
+    deliver_inbox();
+    if (!agent_.ready()) {
+      std::string missing;
+      for (int sender : agent_.in_neighbours())
+        if (agent_.queue(sender).newest() < 0)
+          missing += (missing.empty() ? "" : ", ") + std::to_string(sender);
+      throw Stopped{kFailure, who() + ": no initial sample from robot(s) " + missing +
+                                  " by the start instant"};
+    }
+    return start_ns_;
+  }
+
+  // The periodic loop. Cycle k: wait for its start (the absolute deadline start + k T on the
+  // host clock, or State k of a link robot, whose own clock paces it), send sample k, take
+  // what arrived, compute tau_k. The final cycle K only records the last row.
+  void compute_realtime() {
+    using plant::realtime::monotonic_ns;
+    const std::int64_t K = scenario_.steps;
+    const std::int64_t period = std::llround(scenario_.step * 1e9);
+    const std::int64_t start = await_start();
+    loop_.emplace(period, std::size_t(K + 1));
+    auto last_check = Clock::now();
+    for (std::int64_t k = 0; k <= K; ++k) {
+      std::int64_t begin = start + k * period, wake;
+      if (link_ && k > 0) {
+        begin = wake = link_->state_arrival_ns();  // read at the end of the last cycle
+      } else {
+        plant::realtime::sleep_until_ns(begin);
+        wake = monotonic_ns();
+      }
+      if (k > 0) publish_sample();  // sample k: q_k is measured now
+      deliver_inbox();
+      if (k == K) {
+        csv_.write(agent_.record());
+        if (link_) link_->deactivate();  // the arm stops now, not at the robot's watchdog
+      } else {
+        const AgentRecord& record = agent_.step();  // a link robot: returns with State k + 1
+        if (is_output_step(scenario_, record.step)) csv_.write(record);
+      }
+      loop_->cycle(begin, wake, link_ && k < K ? link_->command_sent_ns() : monotonic_ns());
+      const auto now = Clock::now();
+      if (now - last_check > 20ms) {  // the checks cost tens of us: not every cycle
+        last_check = now;
+        check_stop();
+        check_clock();
+        if (now - last_report_ > 100ms) report(wire::kProgressRunning);
+      }
+    }
+    final_recorded_ = true;
+  }
+
+  RealtimeReport realtime_report() const {
+    RealtimeReport r;
+    auto figures = [](const plant::realtime::Distribution& d) {
+      return TimingFigures{double(d.quantile(0.5)) * 1e-9, double(d.quantile(0.99)) * 1e-9,
+                           double(d.max()) * 1e-9, std::int64_t(d.count())};
+    };
+    r.pacing = link_ ? "robot state stream" : "host clock";
+    r.host = host_.summary();
+    if (loop_) {
+      r.cycles = loop_->cycles();
+      r.deadline_misses = loop_->deadline_misses();
+      r.jitter = figures(loop_->jitter());
+      r.wake_latency = figures(loop_->wake_latency());
+    }
+    for (std::size_t j = 0; j < inbound_.size(); ++j) {
+      const int sender = agent_.in_neighbours()[j];
+      r.edges.push_back(RealtimeReport::Edge{sender, agent_.queue(sender).delay_steps(),
+                                             agent_.late_samples()[j],
+                                             figures(inbound_[j]->latency)});
+    }
+    return r;
+  }
+
   std::string stall_reason() const {
     const std::int64_t k = agent_.step_index();
     std::string reason = who() + ": no progress for " + seconds_text(options_.timeouts.stall) +
@@ -495,9 +688,11 @@ class AgentProcess {
     if (link_)
       link = LinkReport{link_->robot_address().to_string(), link_->counters(),
                         link_->commands_sent(), link_->retransmissions()};
+    std::optional<RealtimeReport> realtime;
+    if (options_.realtime) realtime = realtime_report();  // the listener only drains by now
     written([&] {
       write_robot_metrics(options_.out_dir, robot_, agent_.metrics(), agent_.step_index(), recorded,
-                          link ? &*link : nullptr);
+                          link ? &*link : nullptr, realtime ? &*realtime : nullptr);
     });
     if (!failure.empty())
       log_line("consensus-agent: " + (failure.rfind(who() + ":", 0) == 0 ? "" : who() + ": ") +
@@ -563,6 +758,8 @@ class AgentProcess {
     dds::SoleWriter writer;      ///< the writer matched at discovery, the only one accepted
     std::int64_t next_step = 0;  ///< the step its next message must start at
     std::unique_ptr<dds::DataAvailableListener> listener;  ///< set once discovery is done
+    std::vector<Sample> inbox;              ///< real time: arrived, not yet given to the agent
+    plant::realtime::Distribution latency;  ///< real time: one-way latency of its messages [ns]
   };
 
   const AgentOptions& options_;
@@ -606,6 +803,11 @@ class AgentProcess {
   bool publish_blocked_ = false;            ///< the last write found the writer's history full
   std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
+
+  std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (CLOCK_MONOTONIC)
+  std::optional<plant::realtime::LoopStats> loop_;  ///< real time: the loop's figures
+ public:
+  plant::realtime::HostGrant host_;  ///< real time: what the host granted (set by run_agent)
 };
 
 }  // namespace
@@ -626,8 +828,17 @@ int run_agent(const AgentOptions& options) {
     log_line(std::string("consensus-agent: ") + e.what());
     return kBadInput;
   }
+  plant::realtime::HostGrant host;
+  if (options.realtime) {
+    plant::realtime::HostRequest request;
+    request.cpu = options.cpu;
+    // Before any thread exists: Cyclone's threads inherit the policy. Refusals are said once
+    // per run, by the launcher.
+    host = plant::realtime::apply_host_settings(request);
+  }
   try {
     AgentProcess process(options, *scenario);
+    process.host_ = host;
     return process.run();
   } catch (const std::exception& e) {
     const std::string name = "robot " + std::to_string(options.robot);

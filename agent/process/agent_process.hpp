@@ -20,6 +20,10 @@ struct AgentOptions {
   /// scenario's hardware.address.
   std::string robot_address;
   long parent_pid = 0;  ///< consensus-launch's pid: exit when it dies (0: started by hand)
+  /// Real time (--realtime): a periodic loop against the wall clock from the clock's start
+  /// instant instead of lockstep grants (docs/hardware.md, "Real-time mode").
+  bool realtime = false;
+  int cpu = -1;  ///< real time: pin the process to this CPU (-1: no affinity)
 };
 int run_agent(const AgentOptions& options);
 

@@ -15,6 +15,12 @@ int main(int argc, char** argv) {
   consensus::runtime::add_parent_option(app, options.parent_pid);
   app.add_option("--report-fd", options.report_fd,
                  "File descriptor that gets the reason of a failed run (for consensus-launch)");
+  app.add_flag("--realtime", options.realtime,
+               "Real time: fix a common start instant and only monitor (no grants)");
+  app.add_option("--start-lead", options.start_lead,
+                 "Real time: the start instant this long after admission [s]")
+      ->check(CLI::PositiveNumber);
+  app.add_flag("--per-robot", options.per_robot, "Real time: a progress line per robot too");
   CLI11_PARSE(app, argc, argv);
   return consensus::runtime::run_clock(options);
 }

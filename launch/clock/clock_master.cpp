@@ -17,6 +17,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "consensus/plant/realtime.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/runtime.hpp"
 #include "consensus/runtime/session.hpp"
@@ -38,6 +39,10 @@ struct RobotState {
   std::int64_t completed = 0;
   Clock::time_point last_heard;
   std::vector<double> q;
+  // Real time: the agent's loop figures so far, and the least (receive - send) of its reports
+  // = the offset of its clock from this one plus the smallest latency (0 on one host).
+  std::int64_t deadline_misses = 0, late_samples = 0, worst_jitter_ns = 0;
+  std::optional<std::int64_t> offset_ns;
 };
 
 /// How the run ends: a STOP_* reason and its text (what()).
@@ -231,7 +236,14 @@ class ClockMaster {
       std::cout
           << "clock: " << robots_.size() << " robots ready after "
           << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
-          << " ms; window " << window_ << " steps" << std::endl;
+          << " ms; "
+          << (options_.realtime ? "real time, start in " + seconds_text(std::chrono::milliseconds(
+                                                               std::llround(options_.start_lead *
+                                                                            1000)))
+                                : "window " + std::to_string(window_) + " steps")
+          << std::endl;
+    if (options_.realtime)  // the wall time of the run starts at the start instant
+      started_ += std::chrono::milliseconds(std::llround(options_.start_lead * 1000));
   }
 
   void activate() {
@@ -240,6 +252,12 @@ class ClockMaster {
     progress_listener_ =
         std::make_unique<dds::DataAvailableListener>(progress_reader_, [this] { on_progress(); });
     std::lock_guard<std::mutex> lock(mutex_);
+    if (options_.realtime) {
+      // One grant for the whole run: the agents' own loops pace it from the start instant.
+      start_ns_ = plant::realtime::monotonic_ns() + std::llround(options_.start_lead * 1e9);
+      grant(scenario_.steps);
+      return;
+    }
     grant(std::min(window_, scenario_.steps));
   }
 
@@ -279,6 +297,13 @@ class ClockMaster {
       state.status = p.status;
       state.last_heard = Clock::now();
       state.q = wire::progress_q(p);
+      if (p.sent_ns > 0) {
+        state.deadline_misses = p.deadline_misses;
+        state.late_samples = p.late_samples;
+        state.worst_jitter_ns = p.worst_jitter_ns;
+        const std::int64_t seen = plant::realtime::monotonic_ns() - p.sent_ns;
+        state.offset_ns = state.offset_ns ? std::min(*state.offset_ns, seen) : seen;
+      }
       if (p.status == wire::kProgressFailed)
         throw RunEnd{wire::kStopFailure,  // the robot's words, as data
                      "robot " + std::to_string(p.robot) + " failed: " + wire::quoted(p.message)};
@@ -312,6 +337,7 @@ class ClockMaster {
     wire::Grant message{};
     message.run_id = session_.run_id;
     message.until_step = until;
+    message.start_ns = start_ns_;
     grant_writer_.write(message);
   }
 
@@ -377,7 +403,31 @@ class ClockMaster {
     std::snprintf(line, sizeof line, "clock: t = %7.2f / %.2f s  %6.1fx real time  spread %.3e%s",
                   sim, scenario_.horizon(), wall > 0 ? sim / wall : 0.0, spread,
                   final ? "  (final)" : "");
-    std::cout << line << std::endl;
+    if (!options_.realtime) {
+      std::cout << line << std::endl;
+      return;
+    }
+    std::int64_t misses = 0, late = 0, jitter = 0;
+    for (const auto& [id, state] : robots_) {
+      misses += state.deadline_misses;
+      late += state.late_samples;
+      jitter = std::max(jitter, state.worst_jitter_ns);
+    }
+    char figures[160];
+    std::snprintf(figures, sizeof figures,
+                  "  deadline misses %lld  worst jitter %.3f ms  late samples %lld",
+                  (long long)misses, double(jitter) * 1e-6, (long long)late);
+    std::cout << line << figures << std::endl;
+    if (!options_.per_robot) return;
+    for (const auto& [id, state] : robots_) {
+      std::snprintf(figures, sizeof figures,
+                    "clock:   robot %d: step %lld  misses %lld  worst jitter %.3f ms  late %lld"
+                    "  offset+latency %.3f ms",
+                    id, (long long)state.completed, (long long)state.deadline_misses,
+                    double(state.worst_jitter_ns) * 1e-6, (long long)state.late_samples,
+                    state.offset_ns ? double(*state.offset_ns) * 1e-6 : 0.0);
+      std::cout << figures << std::endl;
+    }
   }
 
   const ClockOptions& options_;
@@ -403,6 +453,7 @@ class ClockMaster {
   static constexpr int kMalformedLimit = 3;
   int malformed_unknown_ = 0;  ///< progress reports for robots not in the scenario
   std::int64_t granted_ = 0;
+  std::int64_t start_ns_ = 0;  ///< real time: the common start instant (0: lockstep)
   Clock::time_point created_ = Clock::now(), started_, last_print_;
 
   std::mutex mutex_;  ///< guards robots_ and the grant, shared with the progress listener

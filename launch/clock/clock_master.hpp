@@ -17,6 +17,11 @@ struct ClockOptions {
   bool quiet = false;   ///< no progress lines
   long parent_pid = 0;  ///< consensus-launch's pid: exit when it dies (0: started by hand)
   int report_fd = -1;   ///< the reason a run stopped early goes here too (the launcher's pipe)
+  /// Real time: grant the whole run at once with a common start instant this long after
+  /// admission, then only monitor (docs/hardware.md, "Real-time mode").
+  bool realtime = false;
+  double start_lead = 0.5;  ///< [s]
+  bool per_robot = false;   ///< real time: a progress line per robot too
 };
 int run_clock(const ClockOptions& options);
 

@@ -24,6 +24,12 @@ int main(int argc, char** argv) {
                                          "Longest wait for the processes to find each other");
   consensus::runtime::add_seconds_option(app, "--stall-timeout", options.timeouts.stall,
                                          "Longest time without progress before giving up");
+  app.add_flag("--realtime", options.realtime,
+               "Run against the wall clock: periodic agents from a common start instant, link "
+               "robots on their own clocks (sampled mode)");
+  app.add_flag("--per-robot", options.per_robot, "Real time: live progress per robot too");
+  app.add_flag("--pin-cpus", options.pin_cpus,
+               "Real time: pin each agent to one CPU (round robin)");
   CLI11_PARSE(app, argc, argv);
   options.timeout = std::chrono::seconds(timeout);
   options.command_line = consensus::join_command_line(argc, argv);

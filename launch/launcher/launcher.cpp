@@ -23,6 +23,7 @@
 
 #include "consensus/dds/config.hpp"
 #include "consensus/plant/hardware_settings.hpp"
+#include "consensus/plant/realtime.hpp"
 #include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/process.hpp"
@@ -355,10 +356,11 @@ class Launch {
         ends[1] = moved;
       }
       clock_report_ = ends[0];
-      launch("clock",
-             {find_program("consensus-clock"), options_.scenario_file, "--report-fd",
-              std::to_string(kClockReportFd)},
-             ends[1]);
+      std::vector<std::string> clock = {find_program("consensus-clock"), options_.scenario_file,
+                                        "--report-fd", std::to_string(kClockReportFd)};
+      if (options_.realtime) clock.push_back("--realtime");
+      if (options_.per_robot) clock.push_back("--per-robot");
+      launch("clock", clock, ends[1]);
       ::close(ends[1]);
     }
     // Link robots without an address get a consensus-robot each, started first: its port is
@@ -371,17 +373,24 @@ class Launch {
         continue;
       const fs::path port_file = fs::path(dir_) / ("robot_" + std::to_string(id) + ".port");
       const std::string name = "consensus-robot " + std::to_string(id);
-      children_.push_back(
-          Child{name,
-                runtime::spawn(name, {find_program("consensus-robot"), options_.scenario_file,
-                                      "--id", std::to_string(id), "--port-file", port_file.string(),
-                                      "--counters", (fs::path(dir_) / robot_link_name(id)).string(),
-                                      "--parent-pid", std::to_string(::getpid()), "--max-steps",
-                                      std::to_string(options_.max_steps)}),
-                true, 0});
+      std::vector<std::string> argv = {find_program("consensus-robot"),
+                                       options_.scenario_file,
+                                       "--id",
+                                       std::to_string(id),
+                                       "--port-file",
+                                       port_file.string(),
+                                       "--counters",
+                                       (fs::path(dir_) / robot_link_name(id)).string(),
+                                       "--parent-pid",
+                                       std::to_string(::getpid()),
+                                       "--max-steps",
+                                       std::to_string(options_.max_steps)};
+      if (options_.realtime) argv.push_back("--free-run");  // the robot's own clock
+      children_.push_back(Child{name, runtime::spawn(name, argv), true, 0});
       robot_address[id] =
           "127.0.0.1:" + await_port_file(port_file, children_.back(), kRobotBoxStartTimeout);
     }
+    long next_cpu = 0;
     for (int id : robots_) {
       std::vector<std::string> argv = {find_program("consensus-agent"),
                                        options_.scenario_file,
@@ -392,6 +401,11 @@ class Launch {
       if (robot_address.count(id)) {
         argv.push_back("--robot-address");
         argv.push_back(robot_address[id]);
+      }
+      if (options_.realtime) argv.push_back("--realtime");
+      if (options_.realtime && options_.pin_cpus) {
+        argv.push_back("--cpu");
+        argv.push_back(std::to_string(next_cpu++ % std::max(1L, sysconf(_SC_NPROCESSORS_ONLN))));
       }
       launch("robot " + std::to_string(id), argv);
     }
@@ -595,7 +609,16 @@ int run_launch(const LaunchOptions& options) {
   const std::optional<Scenario> loaded =
       load_scenario_or_log(options.scenario_file, "consensus-launch", options.max_steps);
   if (!loaded) return kBadInput;
-  if (!preflight_gate(*loaded, options.ignore_check, "consensus-launch")) return kPreflightRefused;
+  if (!preflight_gate(*loaded, options.ignore_check, "consensus-launch", options.realtime))
+    return kPreflightRefused;
+  if (options.realtime) {
+    // Each agent asks for the same; what the host refuses is said here, once for all.
+    plant::realtime::HostRequest request;
+    request.cpu = options.pin_cpus ? 0 : -1;
+    const plant::realtime::HostGrant host = plant::realtime::probe_host_settings(request);
+    for (const std::string& refused : host.refused)
+      log_line("consensus-launch: real time: " + refused + "; the run goes on without it");
+  }
   Launch launch(options, *loaded);
   if (const std::optional<int> refused = launch.plan()) return *refused;
   try {

@@ -20,6 +20,11 @@ struct LaunchOptions {
   std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
   Timeouts timeouts;
   std::string command_line;
+  /// Real time (docs/hardware.md, "Real-time mode"): agents on periodic loops from a common
+  /// start instant, link robots on their own clocks.
+  bool realtime = false;
+  bool per_robot = false;  ///< real time: the clock's progress per robot too
+  bool pin_cpus = false;   ///< real time: pin agent i to CPU i mod (number of CPUs)
 };
 int run_launch(const LaunchOptions& options);
 

@@ -99,4 +99,24 @@ HostGrant apply_host_settings(const HostRequest& request) {
   return grant;
 }
 
+HostGrant probe_host_settings(const HostRequest& request) {
+  HostRequest probe = request;
+  probe.lock_memory = false;  // mlockall cannot be undone cheaply: judged from the limits
+  HostGrant grant = apply_host_settings(probe);
+  if (grant.fifo) {
+    sched_param param{};
+    sched_setscheduler(0, SCHED_OTHER, &param);
+  }
+  if (request.lock_memory) {
+    rlimit limit{};
+    getrlimit(RLIMIT_MEMLOCK, &limit);
+    if (geteuid() != 0 && limit.rlim_cur != RLIM_INFINITY)
+      grant.refused.push_back("mlockall not permitted (memlock limit " +
+                              std::to_string(limit.rlim_cur / 1024) + " kB, see ulimit -l)");
+    else
+      grant.locked = true;
+  }
+  return grant;
+}
+
 }  // namespace consensus::plant::realtime

@@ -119,7 +119,7 @@ const Finding* PreflightReport::find(const std::string& code) const {
   return nullptr;
 }
 
-PreflightReport preflight(const Scenario& s) {
+PreflightReport preflight(const Scenario& s, bool realtime) {
   PreflightReport r;
   r.scenario = s.name;
   r.source_file = s.source_file;
@@ -128,6 +128,23 @@ PreflightReport preflight(const Scenario& s) {
   auto add = [&](Severity severity, const char* code, std::string message, int robot = 0) {
     r.findings.push_back({severity, code, std::move(message), robot});
   };
+
+  if (realtime) {
+    if (s.control.mode != ControlMode::Sampled)
+      add(Severity::Error, check_code::kRealtimeContinuous,
+          "real time needs sampled-data control (control: {mode: sampled}): a continuous "
+          "controller cannot run against the wall clock");
+    // Sample k of a neighbour exists only once its cycle k began, so with no delay it can
+    // never be there when cycle k starts: the newest earlier one stands in, every step.
+    for (const EdgeSpec& e : s.edges)
+      if (e.delay_steps == 0)
+        add(Severity::Warning, check_code::kRealtimeZeroDelay,
+            "edge " + std::to_string(e.from) + " -> " + std::to_string(e.to) +
+                " has no delay: in real time each of its samples is at least one period (" +
+                num(s.step) + " s) late and counted late; a delay of one step plus the network "
+                "latency keeps it on time",
+            e.to);
+  }
 
   // Graph and theorems.
   r.graph = graph_properties(s);
@@ -321,8 +338,9 @@ void print_line(const std::string& line) {
 }
 }  // namespace
 
-bool preflight_gate(const Scenario& scenario, bool ignore_errors, const std::string& program) {
-  const PreflightReport report = preflight(scenario);
+bool preflight_gate(const Scenario& scenario, bool ignore_errors, const std::string& program,
+                    bool realtime) {
+  const PreflightReport report = preflight(scenario, realtime);
   for (const Finding& finding : report.findings)
     if (finding.severity != Severity::Info)
       print_line(program + ": " + severity_name(finding.severity) + ": " + finding.message + " [" +

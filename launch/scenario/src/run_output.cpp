@@ -172,9 +172,15 @@ bool is_output_step(const Scenario& scenario, std::int64_t k) {
   return k % scenario.output.every == 0 || k == scenario.steps;
 }
 
+namespace {
+nlohmann::json timing_json(const TimingFigures& f) {
+  return {{"p50_s", f.p50}, {"p99_s", f.p99}, {"max_s", f.max}, {"count", f.count}};
+}
+}  // namespace
+
 void write_robot_metrics(const std::string& dir, const RobotSetup& robot, const AgentMetrics& m,
                          std::int64_t steps_done, const std::string& failure,
-                         const LinkReport* link) {
+                         const LinkReport* link, const RealtimeReport* realtime) {
   nlohmann::json j;
   j["id"] = robot.id;
   j["dof"] = robot.dof();
@@ -199,6 +205,27 @@ void write_robot_metrics(const std::string& dir, const RobotSetup& robot, const 
     l["commands_sent"] = link->commands_sent;
     l["retransmissions"] = link->retransmissions;
     j["link"] = l;
+  }
+  if (realtime) {
+    nlohmann::json r;
+    r["pacing"] = realtime->pacing;
+    r["host"] = realtime->host;
+    r["cycles"] = realtime->cycles;
+    r["deadline_misses"] = realtime->deadline_misses;
+    r["period_jitter"] = timing_json(realtime->jitter);
+    r["wake_latency"] = timing_json(realtime->wake_latency);
+    nlohmann::json edges = nlohmann::json::array();
+    std::int64_t late = 0;
+    for (const RealtimeReport::Edge& e : realtime->edges) {
+      edges.push_back({{"from", e.from},
+                       {"delay_steps", e.delay_steps},
+                       {"late_samples", e.late_samples},
+                       {"latency", timing_json(e.latency)}});
+      late += e.late_samples;
+    }
+    r["late_samples"] = late;
+    r["edges"] = edges;
+    j["realtime"] = r;
   }
   write_json(fs::path(dir) / robot_metrics_name(robot.id), j);
 }
@@ -299,6 +326,41 @@ std::string check_robot_files(const std::string& dir, const Scenario& scenario, 
   return "";
 }
 
+namespace {
+/// The run's real-time figures over all robots: sums, and the worst of each robot's figures.
+nlohmann::json realtime_totals(const nlohmann::json& robots) {
+  std::int64_t cycles = 0, misses = 0, late = 0, late_commands = 0, watchdog_trips = 0;
+  double jitter_p99 = 0, jitter_max = 0, latency_p99 = 0, latency_max = 0;
+  for (const nlohmann::json& robot : robots) {
+    if (!robot.contains("realtime")) continue;
+    const nlohmann::json& r = robot["realtime"];
+    cycles += r.value("cycles", std::int64_t(0));
+    misses += r.value("deadline_misses", std::int64_t(0));
+    late += r.value("late_samples", std::int64_t(0));
+    jitter_p99 = std::max(jitter_p99, r["period_jitter"].value("p99_s", 0.0));
+    jitter_max = std::max(jitter_max, r["period_jitter"].value("max_s", 0.0));
+    for (const nlohmann::json& e : r["edges"]) {
+      latency_p99 = std::max(latency_p99, e["latency"].value("p99_s", 0.0));
+      latency_max = std::max(latency_max, e["latency"].value("max_s", 0.0));
+    }
+    if (robot.contains("robot_side")) {
+      late_commands += robot["robot_side"].value("late_commands", std::int64_t(0));
+      watchdog_trips += robot["robot_side"].value("watchdog_trips", std::int64_t(0));
+    }
+  }
+  return {{"cycles", cycles},
+          {"deadline_misses", misses},
+          {"deadline_miss_fraction", cycles ? double(misses) / double(cycles) : 0.0},
+          {"late_samples", late},
+          {"worst_period_jitter_p99_s", jitter_p99},
+          {"worst_period_jitter_max_s", jitter_max},
+          {"worst_latency_p99_s", latency_p99},
+          {"worst_latency_max_s", latency_max},
+          {"robot_late_commands", late_commands},
+          {"robot_watchdog_trips", watchdog_trips}};
+}
+}  // namespace
+
 RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
                          const std::string& failure) {
   RunSummary s;
@@ -314,7 +376,11 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
         std::max(s.peak_torque_after_settle, m.at("peak_torque_after_0_5s").get<double>());
     s.patch_ratio = std::max(s.patch_ratio, m.at("patch_ratio").get<double>());
     s.retractions += m.at("retractions").get<std::int64_t>();
-    robots.push_back(m);
+    nlohmann::json entry = m;
+    // A consensus-robot's own figures (late commands, watchdog trips), if it ran one.
+    const fs::path robot_side = fs::path(dir) / robot_link_name(robot.id);
+    if (fs::exists(robot_side)) entry["robot_side"] = read_json(robot_side);
+    robots.push_back(entry);
   }
   // Rows common to every robot (a failed run may have stopped robots at different steps).
   std::size_t rows = std::numeric_limits<std::size_t>::max();
@@ -376,6 +442,7 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
   j["retractions"] = s.retractions;
   j["finite"] = s.finite;
   j["robots"] = robots;
+  if (robots.size() && robots[0].contains("realtime")) j["realtime"] = realtime_totals(robots);
   write_json(fs::path(dir) / "summary.json", j);
   return s;
 }

@@ -31,6 +31,8 @@ inline constexpr const char* kExactSignStep = "exact-sign-step";  ///< exact sig
 inline constexpr const char* kC1 = "c1-observer-position";        ///< xhat0 != q0
 inline constexpr const char* kC2 = "c2-velocity-error";           ///< |vhat0 - v0| >= lambda1
 inline constexpr const char* kParameters = "true-parameters-outside-p";
+inline constexpr const char* kRealtimeContinuous = "realtime-needs-sampled";  ///< real time
+inline constexpr const char* kRealtimeZeroDelay = "realtime-zero-delay";      ///< real time
 }  // namespace check_code
 
 struct Finding {
@@ -102,7 +104,10 @@ inline constexpr double kRk4RealAxisLimit = 2.785;
 /// Largest step at which the exact (discontinuous) sign still behaves (SPEC 8.3).
 inline constexpr double kExactSignMaxStep = 1e-4;
 
-PreflightReport preflight(const Scenario& scenario);
+/// With `realtime` (a run against the wall clock, docs/hardware.md "Real-time mode") the
+/// report also says what real time adds: it needs sampled-data control (an error otherwise),
+/// and a zero-delay edge is at least one period late, every sample (a warning per edge).
+PreflightReport preflight(const Scenario& scenario, bool realtime = false);
 
 /// The report as readable text (several lines, ending with the verdict).
 std::string format_report(const PreflightReport& report);
@@ -115,6 +120,7 @@ inline constexpr int kPreflightRefused = 2;
 /// warnings and errors to stderr as "program: severity: message [code]", and returns false
 /// (after saying so) if it found errors and `ignore_errors` is not set. Exit with
 /// kPreflightRefused then.
-bool preflight_gate(const Scenario& scenario, bool ignore_errors, const std::string& program);
+bool preflight_gate(const Scenario& scenario, bool ignore_errors, const std::string& program,
+                    bool realtime = false);
 
 }  // namespace consensus

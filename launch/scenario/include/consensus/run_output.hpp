@@ -101,10 +101,33 @@ struct LinkReport {
   std::uint64_t retransmissions = 0;
 };
 
-/// With `link`, the metrics also hold the agent's link counters under "link".
+/// p50 / p99 / max of a timing series [s], and how many values it has.
+struct TimingFigures {
+  double p50 = 0.0, p99 = 0.0, max = 0.0;
+  std::int64_t count = 0;
+};
+
+/// A real-time agent's loop figures (docs/hardware.md, "Real-time mode").
+struct RealtimeReport {
+  std::string pacing;  ///< "host clock" or "robot state stream"
+  std::string host;    ///< the host settings granted, e.g. "SCHED_FIFO, memory locked"
+  std::int64_t cycles = 0, deadline_misses = 0;
+  TimingFigures jitter, wake_latency;
+  struct Edge {
+    int from = 0;
+    std::int64_t delay_steps = 0;
+    std::int64_t late_samples = 0;
+    TimingFigures latency;  ///< one-way: the sender's write to this agent's receive thread
+  };
+  std::vector<Edge> edges;
+};
+
+/// With `link`, the metrics also hold the agent's link counters under "link"; with
+/// `realtime`, the loop figures under "realtime".
 void write_robot_metrics(const std::string& dir, const RobotSetup& robot,
                          const AgentMetrics& metrics, std::int64_t steps_done,
-                         const std::string& failure, const LinkReport* link = nullptr);
+                         const std::string& failure, const LinkReport* link = nullptr,
+                         const RealtimeReport* realtime = nullptr);
 
 /// Where a distributed run met: recorded in run.json as "dds": {"tag", "domain"}.
 struct TransportInfo {

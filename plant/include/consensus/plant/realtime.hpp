@@ -80,4 +80,8 @@ struct HostGrant {
 /// which threads created later inherit). Never fails: what is not permitted is listed.
 HostGrant apply_host_settings(const HostRequest& request);
 
+/// What apply_host_settings would refuse, found without keeping anything (the calling process
+/// is put back to normal scheduling): for a launcher that says so once for all its children.
+HostGrant probe_host_settings(const HostRequest& request);
+
 }  // namespace consensus::plant::realtime
