@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -514,6 +515,7 @@ class AgentProcess {
         in.next_step = m.step + m.count;
         if (m.sent_ns > 0) in.latency.add(arrived - m.sent_ns);
         wire::for_each_sample(m, expected, [&](const wire::SampleView& sample) {
+          in.inbox_arrived.push_back(arrived);
           Sample& s = in.inbox.emplace_back();
           s.robot = m.robot;
           s.step = sample.step;
@@ -529,13 +531,19 @@ class AgentProcess {
     }
   }
 
-  // Main thread: what arrived so far goes into the agent's delay queues.
-  void deliver_inbox() {
+  // Main thread: what arrived by `cutoff` (a cycle's start: its deadline, not the later
+  // moment this thread woke) goes into the agent's delay queues. So whether a sample is late
+  // does not depend on which agent the scheduler happened to run first; a zero-delay edge's
+  // sample k, sent at the sender's cycle k, is late every time.
+  void deliver_inbox(std::int64_t cutoff = std::numeric_limits<std::int64_t>::max()) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (failure_) throw *failure_;
     for (auto& in : inbound_) {
-      for (const Sample& sample : in->inbox) agent_.receive(sample);
-      in->inbox.clear();
+      std::size_t n = 0;
+      while (n < in->inbox.size() && in->inbox_arrived[n] <= cutoff) agent_.receive(in->inbox[n++]);
+      in->inbox.erase(in->inbox.begin(), in->inbox.begin() + std::ptrdiff_t(n));
+      in->inbox_arrived.erase(in->inbox_arrived.begin(),
+                              in->inbox_arrived.begin() + std::ptrdiff_t(n));
     }
   }
 
@@ -601,7 +609,7 @@ class AgentProcess {
         wake = monotonic_ns();
       }
       if (k > 0) publish_sample();  // sample k: q_k is measured now
-      deliver_inbox();
+      deliver_inbox(begin);
       if (k == K) {
         csv_.write(agent_.record());
         if (link_) link_->deactivate();  // the arm stops now, not at the robot's watchdog
@@ -759,6 +767,7 @@ class AgentProcess {
     std::int64_t next_step = 0;  ///< the step its next message must start at
     std::unique_ptr<dds::DataAvailableListener> listener;  ///< set once discovery is done
     std::vector<Sample> inbox;              ///< real time: arrived, not yet given to the agent
+    std::vector<std::int64_t> inbox_arrived;  ///< real time: when each of them arrived [ns]
     plant::realtime::Distribution latency;  ///< real time: one-way latency of its messages [ns]
   };
 

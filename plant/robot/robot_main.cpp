@@ -17,6 +17,7 @@
 
 #include "consensus/plant/hardware_settings.hpp"
 #include "consensus/plant/mujoco_arm.hpp"
+#include "consensus/plant/realtime.hpp"
 #include "consensus/plant/sampled_arm.hpp"
 #include "consensus/scenario.hpp"
 #include "robot_server.hpp"
@@ -74,6 +75,10 @@ int main(int argc, char** argv) {
       return plant::kRobotExitFailed;
     }
   }
+  // On its own clock the robot is a real-time loop: SCHED_FIFO and locked memory where the host
+  // permits (the launcher says once what it does not), before any other thread exists.
+  std::string host;
+  if (free_run) host = plant::realtime::apply_host_settings({}).summary();
   std::unique_ptr<plant::RobotServer> server;
   try {
     const Scenario scenario = load_scenario_file(scenario_path, max_steps);
@@ -111,6 +116,7 @@ int main(int argc, char** argv) {
   sigaction(SIGTERM, &action, nullptr);
 
   const int code = server->run(free_run, &g_stop);
+  if (!host.empty()) server->set_host_note(host);
   if (!counters_file.empty() && !write_atomically(counters_file, server->counters_json() + "\n"))
     std::fprintf(stderr, "%s: cannot write the counters to %s\n", me.c_str(),
                  counters_file.c_str());

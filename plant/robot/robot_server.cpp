@@ -362,6 +362,7 @@ std::string RobotServer::counters_json() const {
   j["ahead"] = ahead_;
   j["late_commands"] = late_commands_;
   j["watchdog_trips"] = watchdog_trips_;
+  if (!host_note_.empty()) j["host"] = host_note_;
   j["queries"] = queries_;
   j["clamps"] = clamps_;
   j["states_sent"] = states_sent_;

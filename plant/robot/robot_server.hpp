@@ -51,6 +51,9 @@ class RobotServer {
   const std::string& exit_message() const { return exit_message_; }
   const UdpAddress& local() const { return endpoint_.local(); }
 
+  /// Recorded in the counters as "host" (the real-time settings the host granted).
+  void set_host_note(std::string note) { host_note_ = std::move(note); }
+
  private:
   enum class Incoming { Nothing, Step, Duplicate, Query, Stop };
 
@@ -96,6 +99,7 @@ class RobotServer {
 
   std::uint64_t datagrams_ = 0;  ///< every datagram received
   std::uint64_t queries_ = 0;    ///< valid kQuery commands (not sequenced)
+  std::string host_note_;  ///< real time: the host settings granted
   std::uint64_t late_commands_ = 0;  ///< free run: commands that arrived after their period
   std::uint64_t watchdog_trips_ = 0;
   std::uint64_t ahead_ = 0;      ///< lockstep: valid commands for a step not reached yet
