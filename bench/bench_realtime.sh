@@ -6,8 +6,9 @@
 #   - paper case 2 (T = 0.02 s, 6 robots) with analytic arms inside the agents, and with link
 #     robots (6 consensus-robot processes on their own clocks),
 #   - 12, 18 and 24 generated robots (tools/make-scenario, delays 20 steps), analytic,
-#   - case 2 again, analytic and link, next to a CPU hog: one busy loop per CPU at normal
-#     priority (the agents ask for SCHED_FIFO; where granted they preempt it).
+#   - case 2 again, analytic and link (also with a 200-period robot watchdog), next to a CPU
+#     hog: one busy loop per CPU at normal priority (the agents ask for SCHED_FIFO; where
+#     granted they preempt it).
 # One line per run from its summary.json: consensus (final spread), deadline misses, period
 # jitter and one-way latency (worst robot / edge), late samples, the robots' late commands and
 # watchdog trips. Figures depend on whatever else runs on the machine: say what did.
@@ -36,6 +37,9 @@ try:
 except Exception:
     tail = open(log).read().strip().splitlines()[-1:]
     print(f"{label:<26} no summary: {tail}")
+    sys.exit(0)
+if s["status"] != "completed":
+    print(f"{label:<26} {s['status']:<9} {s.get('failure', '')[:150]}")
     sys.exit(0)
 rt = s.get("realtime", {})
 jit = max((r["realtime"]["period_jitter"]["p50_s"] for r in s["robots"] if "realtime" in r), default=0)
@@ -72,5 +76,9 @@ for ((c = 0; c < $(nproc); c++)); do
 done
 run case2-6-analytic+hog "$work/case2-analytic.yaml"
 run case2-6-link+hog "$work/case2-link.yaml"
+# The same with a robot watchdog of 200 periods: the run survives stalls below 0.2 s and shows
+# how far the figures degrade.
+sed "s/backend: link}/backend: link, watchdog_periods: 200}/" "$work/case2-link.yaml" >"$work/case2-link-wd200.yaml"
+run case2-6-link-wd200+hog "$work/case2-link-wd200.yaml"
 stop_hogs
 echo "host: load average $(cut -d' ' -f1-3 /proc/loadavg) at the end"

@@ -473,6 +473,8 @@ int run_clock(const ClockOptions& options) {
   const std::optional<Scenario> scenario =
       load_scenario_or_log(options.scenario_file, "consensus-clock", options.max_steps);
   if (!scenario) return kBadInput;
+  if (options.realtime)  // its leases and acks must not starve behind the FIFO agents
+    plant::realtime::apply_host_settings({});
   try {
     ClockMaster clock(options, *scenario);
     return clock.run();
