@@ -279,3 +279,41 @@ TEST(DelayQueue, GrowthWhenTheSenderRunsFarAheadKeepsValues) {
 }
 
 }  // namespace
+
+// Real time: lookup_held reads sample k - n when it is there, else the newest earlier one,
+// and says which; the newest sample survives release so that it can stand in.
+TEST(DelayQueue, HeldLookupUsesTheNewestEarlierSampleWhenLate) {
+  DelayQueue queue(kSender, 2, 3);
+  Eigen::Vector2d q, v, eq, ev;
+  EXPECT_THROW(queue.lookup_held(0, q, v), std::logic_error);  // not even the initial sample
+  queue.push(make_sample(0));
+  EXPECT_TRUE(queue.lookup_held(2, q, v));  // k - n < 0: the initial history
+  expected_at(-1, eq, ev);
+  EXPECT_EQ(q, eq);
+  EXPECT_EQ(v, ev);
+  for (std::int64_t s = 1; s <= 4; ++s) queue.push(make_sample(s));
+  EXPECT_TRUE(queue.lookup_held(7, q, v));  // sample 4 is there
+  expected_at(4, eq, ev);
+  EXPECT_EQ(q, eq);
+  EXPECT_EQ(v, ev);
+  queue.release_before_step(9);              // step 9 would read 6, which has not arrived
+  EXPECT_FALSE(queue.lookup_held(9, q, v));  // late: sample 4 stands in
+  EXPECT_EQ(q, eq);
+  EXPECT_EQ(v, ev);
+  queue.push(make_sample(5));  // the late ones still arrive in order and are used later
+  queue.push(make_sample(6));
+  EXPECT_TRUE(queue.lookup_held(9, q, v));
+  expected_at(6, eq, ev);
+  EXPECT_EQ(q, eq);
+}
+
+TEST(DelayQueue, HeldLookupOfAZeroDelayEdgeIsLateUntilSampleKArrives) {
+  DelayQueue queue(kSender, 2, 0);
+  Eigen::Vector2d q, v, eq, ev;
+  queue.push(make_sample(0));
+  EXPECT_TRUE(queue.lookup_held(0, q, v));
+  EXPECT_FALSE(queue.lookup_held(1, q, v));  // sample 1 is sent at the sender's cycle 1
+  expected_at(0, eq, ev);
+  EXPECT_EQ(q, eq);
+  EXPECT_EQ(v, ev);
+}

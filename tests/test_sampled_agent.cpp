@@ -86,6 +86,89 @@ double largest_position_difference(const fs::path& x, const fs::path& y, const S
 // Both backends integrate the arm with RK4 at the same physics step, so they agree to rounding;
 // measured over 1 s of case 2 (T = 0.02 s): 5.3e-16 rad. The bound leaves room for other
 // toolchains and MuJoCo builds.
+/// In-process network of sampled agents stepping together. Sample k of robot j reaches robot
+/// i before cycle arrival(j, i, k) (>= k; k: in time for everything) in stream order. Returns
+/// every record as text; adds the late samples counted to *late.
+template <class Arrival>
+std::string run_network(const Scenario& s, bool hold_late, Arrival arrival,
+                        std::int64_t* late = nullptr) {
+  std::vector<Agent> agents;
+  for (const RobotSpec& spec : s.robots) {
+    const RobotSetup setup = resolve_robot(s, spec.id);
+    agents.emplace_back(setup, make_simulated_robot(setup));
+    if (hold_late) agents.back().hold_late_samples();
+  }
+  struct InFlight {
+    std::int64_t due;
+    std::size_t to;
+    Sample sample;
+  };
+  std::vector<InFlight> flight;  // in send order, so each stream stays in order
+  std::ostringstream text;
+  text.precision(17);
+  for (std::int64_t k = 0; k < s.steps; ++k) {
+    for (Agent& a : agents)
+      for (std::size_t r = 0; r < agents.size(); ++r)
+        for (int from : agents[r].in_neighbours())
+          if (from == a.id()) flight.push_back({arrival(from, agents[r].id(), k), r, a.sample()});
+    std::vector<InFlight> later;
+    std::vector<bool> blocked(agents.size() * 64, false);  // (receiver, sender) stream held up
+    for (InFlight& f : flight) {
+      const std::size_t stream = f.to * 64 + std::size_t(f.sample.robot);
+      if (f.due > k || blocked[stream]) {
+        blocked[stream] = true;
+        later.push_back(std::move(f));
+      } else {
+        agents[f.to].receive(f.sample);
+      }
+    }
+    flight.swap(later);
+    for (Agent& a : agents) {
+      const AgentRecord& rec = a.step();
+      text << a.id() << ' ' << rec.step << ' ' << rec.q.transpose() << ' ' << rec.tau.transpose()
+           << '\n';
+    }
+  }
+  if (late)
+    for (const Agent& a : agents)
+      for (std::int64_t n : a.late_samples()) *late += n;
+  return text.str();
+}
+
+// The real-time rule changes nothing while every sample is in time: the same bits as
+// lockstep, even when samples come well after they were sent but within their delay (20
+// steps here). A stream that stalls beyond its delay gives late samples, counted, and
+// another result.
+TEST(SampledAgent, HeldLateSamplesAreLockstepWhileEverySampleIsInTime) {
+  const Scenario s = load_scenario_string(sampled("paper-case2-T0.02", "analytic", "0.3"), "case2");
+  std::int64_t late = 0;
+  const std::string lockstep = run_network(s, false, [](int, int, std::int64_t k) { return k; });
+  EXPECT_EQ(run_network(
+                s, true, [](int, int, std::int64_t k) { return k; }, &late),
+            lockstep);
+  EXPECT_EQ(late, 0);
+  late = 0;
+  // Sample 0 is sent before the start (the initial history); sample k is needed at k + 20.
+  auto within_delay = [](int, int, std::int64_t k) { return k == 0 ? k : k + 20; };
+  EXPECT_EQ(run_network(s, true, within_delay, &late), lockstep);
+  EXPECT_EQ(late, 0);
+  // Robot 2 -> 3 stalls: samples 100..129 all arrive before cycle 130. Cycles 120..129 read
+  // samples 100..109 and find only 99: 10 late samples.
+  auto stall = [](int from, int to, std::int64_t k) {
+    return from == 2 && to == 3 && k >= 100 && k < 130 ? std::int64_t(130) : k;
+  };
+  late = 0;
+  EXPECT_NE(run_network(s, true, stall, &late), lockstep);
+  EXPECT_EQ(late, 10);
+}
+
+TEST(SampledAgent, ContinuousAgentsCannotHoldLateSamples) {
+  const Scenario s = load_scenario_string(
+      read_text(std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case1.yaml"), "case1");
+  Agent agent(resolve_robot(s, 1));
+  EXPECT_THROW(agent.hold_late_samples(), std::logic_error);
+}
+
 TEST(SampledAgent, MujocoAgreesWithTheAnalyticModelOverOneSecond) {
   const Scenario analytic =
       load_scenario_string(sampled("paper-case2-T0.02", "analytic", "1.0"), "analytic");

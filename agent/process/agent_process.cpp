@@ -181,8 +181,8 @@ class AgentProcess {
   // From here on inputs are processed where they arrive; then this robot says it is ready.
   void activate() {
     for (auto& in : inbound_)
-      in->listener = std::make_unique<dds::DataAvailableListener>(
-          in->reader, [this, from = in.get()] {
+      in->listener =
+          std::make_unique<dds::DataAvailableListener>(in->reader, [this, from = in.get()] {
             if (options_.realtime)
               on_sample_realtime(*from);
             else
@@ -190,8 +190,8 @@ class AgentProcess {
           });
     // In real time the main thread alone waits for the (single) grant: nothing steps on input.
     if (!options_.realtime)
-      grant_listener_ = std::make_unique<dds::DataAvailableListener>(
-          grant_reader_, [this] { on_input(nullptr); });
+      grant_listener_ = std::make_unique<dds::DataAvailableListener>(grant_reader_,
+                                                                     [this] { on_input(nullptr); });
     announce(true);
     trace("ready");
   }
@@ -345,10 +345,11 @@ class AgentProcess {
         return;
       }
       if ((g.start_ns != 0) != options_.realtime)
-        throw Stopped{kFailure, who() + (options_.realtime
-                                             ? ": runs in real time, the clock in lockstep"
+        throw Stopped{kFailure,
+                      who() +
+                          (options_.realtime ? ": runs in real time, the clock in lockstep"
                                              : ": runs in lockstep, the clock in real time") +
-                                    " (start both with or both without --realtime)"};
+                          " (start both with or both without --realtime)"};
       granted_ = std::max<std::int64_t>(granted_, g.until_step);
       start_ns_ = std::max<std::int64_t>(start_ns_, g.start_ns);
     });
@@ -766,9 +767,9 @@ class AgentProcess {
     dds::SoleWriter writer;      ///< the writer matched at discovery, the only one accepted
     std::int64_t next_step = 0;  ///< the step its next message must start at
     std::unique_ptr<dds::DataAvailableListener> listener;  ///< set once discovery is done
-    std::vector<Sample> inbox;              ///< real time: arrived, not yet given to the agent
+    std::vector<Sample> inbox;                ///< real time: arrived, not yet given to the agent
     std::vector<std::int64_t> inbox_arrived;  ///< real time: when each of them arrived [ns]
-    plant::realtime::Distribution latency;  ///< real time: one-way latency of its messages [ns]
+    plant::realtime::Distribution latency;    ///< real time: one-way latency of its messages [ns]
   };
 
   const AgentOptions& options_;

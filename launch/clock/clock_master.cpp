@@ -237,10 +237,10 @@ class ClockMaster {
           << "clock: " << robots_.size() << " robots ready after "
           << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
           << " ms; "
-          << (options_.realtime ? "real time, start in " + seconds_text(std::chrono::milliseconds(
-                                                               std::llround(options_.start_lead *
-                                                                            1000)))
-                                : "window " + std::to_string(window_) + " steps")
+          << (options_.realtime
+                  ? "real time, start in " + seconds_text(std::chrono::milliseconds(
+                                                 std::llround(options_.start_lead * 1000)))
+                  : "window " + std::to_string(window_) + " steps")
           << std::endl;
     if (options_.realtime)  // the wall time of the run starts at the start instant
       started_ += std::chrono::milliseconds(std::llround(options_.start_lead * 1000));

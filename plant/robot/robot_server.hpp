@@ -97,14 +97,14 @@ class RobotServer {
   std::array<std::uint8_t, kLinkMaxPacketSize> receive_buffer_{};
   std::mt19937_64 rng_;
 
-  std::uint64_t datagrams_ = 0;  ///< every datagram received
-  std::uint64_t queries_ = 0;    ///< valid kQuery commands (not sequenced)
-  std::string host_note_;  ///< real time: the host settings granted
+  std::uint64_t datagrams_ = 0;      ///< every datagram received
+  std::uint64_t queries_ = 0;        ///< valid kQuery commands (not sequenced)
+  std::string host_note_;            ///< real time: the host settings granted
   std::uint64_t late_commands_ = 0;  ///< free run: commands that arrived after their period
   std::uint64_t watchdog_trips_ = 0;
-  std::uint64_t ahead_ = 0;      ///< lockstep: valid commands for a step not reached yet
-  std::uint64_t clamps_ = 0;     ///< joint torques clamped to torque_limit
-  std::uint64_t resent_ = 0;     ///< states re-sent for duplicates and queries
+  std::uint64_t ahead_ = 0;   ///< lockstep: valid commands for a step not reached yet
+  std::uint64_t clamps_ = 0;  ///< joint torques clamped to torque_limit
+  std::uint64_t resent_ = 0;  ///< states re-sent for duplicates and queries
   std::uint64_t states_sent_ = 0;
   std::string exit_message_;
 };

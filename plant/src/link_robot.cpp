@@ -1,11 +1,11 @@
 #include "consensus/plant/link_robot.hpp"
 
-#include "consensus/plant/realtime.hpp"
-
 #include <cmath>
 #include <cstdio>
 #include <random>
 #include <stdexcept>
+
+#include "consensus/plant/realtime.hpp"
 
 namespace consensus::plant {
 

@@ -141,7 +141,8 @@ PreflightReport preflight(const Scenario& s, bool realtime) {
         add(Severity::Warning, check_code::kRealtimeZeroDelay,
             "edge " + std::to_string(e.from) + " -> " + std::to_string(e.to) +
                 " has no delay: in real time each of its samples is at least one period (" +
-                num(s.step) + " s) late and counted late; a delay of one step plus the network "
+                num(s.step) +
+                " s) late and counted late; a delay of one step plus the network "
                 "latency keeps it on time",
             e.to);
   }

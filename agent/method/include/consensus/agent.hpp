@@ -134,7 +134,7 @@ class Agent {
   std::vector<int> senders_;
   std::vector<DelayQueue> queues_;
   bool hold_late_ = false;
-  std::vector<std::int64_t> late_;  ///< per in-neighbour, real time only
+  std::vector<std::int64_t> late_;                 ///< per in-neighbour, real time only
   std::unique_ptr<plant::ContinuousPlant> plant_;  ///< continuous mode
   std::unique_ptr<plant::RobotInterface> robot_;   ///< sampled mode
   int observer_substeps_ = 1;

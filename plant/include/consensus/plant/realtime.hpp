@@ -61,10 +61,10 @@ class LoopStats {
 
 /// What a real-time process asks of its host.
 struct HostRequest {
-  bool fifo = true;      ///< SCHED_FIFO at `priority`
-  int priority = 80;     ///< 1..99
+  bool fifo = true;         ///< SCHED_FIFO at `priority`
+  int priority = 80;        ///< 1..99
   bool lock_memory = true;  ///< mlockall(MCL_CURRENT | MCL_FUTURE)
-  int cpu = -1;          ///< pin to this CPU (-1: no affinity)
+  int cpu = -1;             ///< pin to this CPU (-1: no affinity)
 };
 
 /// What the host granted, and one line for each refusal ("SCHED_FIFO not permitted
