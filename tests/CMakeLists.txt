@@ -24,6 +24,8 @@ consensus_test(test_simulator)
 add_dependencies(test_simulator consensus-sim)  # it runs the built consensus-sim
 # The link backend's packets, sequence counters and loopback UDP endpoint (127.0.0.1 only).
 consensus_test(test_link_protocol)
+# The real-time loops' timing pieces (deadlines, loop figures, host settings).
+consensus_test(test_realtime)
 # LinkRobot against a spawned consensus-robot (lockstep bit-exactness, garbage, watchdog, timeouts).
 consensus_test(test_link_robot nlohmann_json::nlohmann_json)
 add_dependencies(test_link_robot consensus-robot)

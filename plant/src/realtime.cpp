@@ -87,7 +87,10 @@ HostGrant apply_host_settings(const HostRequest& request) {
     else
       refused("mlockall");
   }
-  if (request.cpu >= 0) {
+  if (request.cpu >= CPU_SETSIZE) {
+    errno = EINVAL;
+    refused("affinity to CPU " + std::to_string(request.cpu));
+  } else if (request.cpu >= 0) {
     cpu_set_t set;
     CPU_ZERO(&set);
     CPU_SET(request.cpu, &set);

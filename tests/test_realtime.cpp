@@ -1,0 +1,61 @@
+// The timing pieces of the real-time loops (plant/realtime.hpp): absolute deadlines on
+// CLOCK_MONOTONIC, the loop figures and their quantiles, host settings that never fail.
+#include <gtest/gtest.h>
+
+#include "consensus/plant/realtime.hpp"
+
+namespace {
+
+using namespace consensus::plant::realtime;
+
+TEST(Realtime, SleepUntilAnAbsoluteDeadlineNeverReturnsEarly) {
+  const std::int64_t start = monotonic_ns();
+  for (int k = 1; k <= 5; ++k) {
+    const std::int64_t deadline = start + k * 2000000;  // 2 ms periods
+    sleep_until_ns(deadline);
+    EXPECT_GE(monotonic_ns(), deadline);
+  }
+  const std::int64_t before = monotonic_ns();
+  sleep_until_ns(before - 1000000);  // a past deadline: at once
+  EXPECT_LT(monotonic_ns() - before, 50000000);
+}
+
+TEST(Realtime, QuantilesByNearestRank) {
+  Distribution d;
+  EXPECT_EQ(d.quantile(0.5), 0);
+  for (int v = 100; v >= 1; --v) d.add(v);
+  EXPECT_EQ(d.count(), 100u);
+  EXPECT_EQ(d.max(), 100);
+  EXPECT_EQ(d.quantile(0.0), 1);
+  EXPECT_EQ(d.quantile(0.5), 51);  // rank round(0.5 * 99) = 50 of 0..99
+  EXPECT_EQ(d.quantile(0.99), 99);
+  EXPECT_EQ(d.quantile(1.0), 100);
+}
+
+TEST(Realtime, LoopStatsCountMissesAndPeriodJitter) {
+  const std::int64_t T = 1000;
+  LoopStats stats(T, 8);
+  stats.cycle(0, 10, 200);        // on time
+  stats.cycle(1000, 1000, 1900);  // on time, period 990: jitter 10
+  stats.cycle(2000, 2500, 3100);  // work ends after the next start: a miss; jitter 500
+  stats.cycle(3000, 3100, 3200);  // period 600: jitter 400
+  EXPECT_EQ(stats.cycles(), 4);
+  EXPECT_EQ(stats.deadline_misses(), 1);
+  EXPECT_EQ(stats.jitter().count(), 3u);
+  EXPECT_EQ(stats.jitter().max(), 500);
+  EXPECT_EQ(stats.wake_latency().max(), 500);
+}
+
+TEST(Realtime, HostSettingsNeverFailAndSayWhatWasRefused) {
+  HostRequest request;
+  request.fifo = false;  // a test must not change its own scheduling for the other tests
+  request.lock_memory = false;
+  request.cpu = 1000;  // no such CPU here: refused, named
+  const HostGrant grant = apply_host_settings(request);
+  EXPECT_FALSE(grant.pinned);
+  ASSERT_EQ(grant.refused.size(), 1u);
+  EXPECT_NE(grant.refused[0].find("affinity to CPU"), std::string::npos) << grant.refused[0];
+  EXPECT_NE(grant.summary().find("normal priority"), std::string::npos);
+}
+
+}  // namespace
