@@ -65,6 +65,10 @@ sampled "$root/launch/scenarios/paper-case2-T0.02.yaml" "$work/case2-analytic.ya
 sampled "$root/launch/scenarios/paper-case2-T0.02.yaml" "$work/case2-link.yaml" link
 run case2-6-analytic "$work/case2-analytic.yaml"
 run case2-6-link "$work/case2-link.yaml"
+# A robot watchdog of 200 periods (0.2 s) instead of the default 20: the run survives the
+# stalls of a shared machine and shows them in the figures.
+sed "s/backend: link}/backend: link, watchdog_periods: 200}/" "$work/case2-link.yaml" >"$work/case2-link-wd200.yaml"
+run case2-6-link-wd200 "$work/case2-link-wd200.yaml"
 for n in 12 18 24; do
   "$root/tools/make-scenario" --robots "$n" --delays 20 --horizon "$horizon" --out "$work/gen$n.src.yaml"
   sampled "$work/gen$n.src.yaml" "$work/gen$n.yaml" analytic
@@ -76,9 +80,6 @@ for ((c = 0; c < $(nproc); c++)); do
 done
 run case2-6-analytic+hog "$work/case2-analytic.yaml"
 run case2-6-link+hog "$work/case2-link.yaml"
-# The same with a robot watchdog of 200 periods: the run survives stalls below 0.2 s and shows
-# how far the figures degrade.
-sed "s/backend: link}/backend: link, watchdog_periods: 200}/" "$work/case2-link.yaml" >"$work/case2-link-wd200.yaml"
 run case2-6-link-wd200+hog "$work/case2-link-wd200.yaml"
 stop_hogs
 echo "host: load average $(cut -d' ' -f1-3 /proc/loadavg) at the end"
