@@ -199,6 +199,13 @@ class Launch {
   /// Returns an exit code if the scenario has nothing to run here.
   std::optional<int> plan() {
     const HostSpec* host = nullptr;
+    if (multi_host_ && options_.realtime) {
+      // The start instant and the send stamps are CLOCK_MONOTONIC of one host.
+      log_line(
+          "consensus-launch: real time runs on one host only: several hosts need a "
+          "synchronised clock (docs/hardware.md, \"Several hosts\")");
+      return kBadInput;
+    }
     if (multi_host_) {
       host = find_host(scenario_, options_.host);
       if (!host) {
@@ -411,8 +418,9 @@ class Launch {
     }
     std::cout << "launch: run " << run_tag(run_id_) << ": " << (runs_clock_ ? "clock + " : "")
               << robots_.size() << " robot process(es)"
-              << (multi_host_ ? " on " + options_.host : "") << ", window " << window
-              << " steps, run folder " << out_ << std::endl;
+              << (multi_host_ ? " on " + options_.host : "")
+              << (options_.realtime ? ", real time" : ", window " + window + " steps")
+              << ", run folder " << out_ << std::endl;
   }
 
   /// Waits until every child exited; returns why the run failed ("" if it did not).
