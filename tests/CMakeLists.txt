@@ -112,12 +112,12 @@ if(CONSENSUS_WITH_DDS)
   endforeach()
   # Real-time mode (issue 10): byte identity with lockstep when no sample is late, a zero-delay
   # edge warned about and counted, a killed or frozen robot or a killed agent named.
-  foreach(mode identity zerodelay robotkill robotfreeze agentkill)
+  foreach(mode identity zerodelay unprivileged robotkill robotfreeze agentkill)
     add_test(NAME distributed_realtime_${mode}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_realtime.sh
               ${consensus_distributed_args} ${mode})
     set_tests_properties(distributed_realtime_${mode} PROPERTIES TIMEOUT 200
-      RESOURCE_LOCK consensus_distributed_runs)
+      SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
   # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.
   add_test(NAME distributed_multihost

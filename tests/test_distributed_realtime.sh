@@ -5,13 +5,15 @@
 #             sampled run (consensus-sim) byte for byte, and says that no sample was late
 #   zerodelay a zero-delay edge: consensus-check --realtime warns beforehand, the run completes
 #             and counts that edge's samples late
+#   unprivileged  run as nobody (root only, else skipped with 77): the launcher says once that
+#             SCHED_FIFO and mlockall are not permitted, the run goes on and records it
 #   robotkill / robotfreeze / agentkill  a consensus-robot killed or frozen, or an agent killed,
 #             ends the run within a bounded time naming it; with the agent gone, the robot
 #             stand-in stops its arm by its own watchdog
 # Thresholds are generous: this 2-core machine is shared with other builds.
 # Usage: test_distributed_realtime.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR CASE
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
-mode=${6:?case: identity, zerodelay, robotkill, robotfreeze or agentkill}
+mode=${6:?case: identity, zerodelay, unprivileged, robotkill, robotfreeze or agentkill}
 check=$(dirname "$launch")/consensus-check
 started=$(now_ms)
 
@@ -103,6 +105,27 @@ assert edge["delay_steps"] == 0 and edge["late_samples"] == 2000, edge
 assert s["realtime"]["late_samples"] >= edge["late_samples"], s["realtime"]
 print("  edge 1 -> 2: %d of 2001 samples late; the run completed (%s)" % (edge["late_samples"], s["status"]))
 PY
+  ;;
+unprivileged)
+  if ((EUID != 0)) || ! command -v setpriv >/dev/null; then
+    echo "SKIP: needs root and setpriv to run the launcher as nobody"
+    exit 77
+  fi
+  realtime_scenario "$work/s.yaml" analytic 1.0 0.02
+  sed -i -e "s/^  checkpoints: .*/  checkpoints: [1]/" "$work/s.yaml"
+  chmod 755 "$work" && chmod 644 "$work/s.yaml"
+  mkdir -m 777 "$work/out"
+  status=0
+  timeout --kill-after=5 60 setpriv --reuid=65534 --regid=65534 --clear-groups \
+    "$launch" "$work/s.yaml" --out "$work/out/rt" --realtime >"$work/rt.log" 2>&1 || status=$?
+  ((status == 0)) || fail "the unprivileged run failed ($status): $(tail -n 10 "$work/rt.log")"
+  for what in "SCHED_FIFO 80 not permitted" "mlockall not permitted"; do
+    [[ $(grep -c "consensus-launch: real time: $what.*the run goes on without it" "$work/rt.log") == 1 ]] ||
+      fail "not said exactly once that $what: $(head -n 10 "$work/rt.log")"
+  done
+  grep -q '"host": "normal priority, memory not locked"' "$work/out/rt/robot_1.json" ||
+    fail "robot 1 does not record the host settings it got"
+  echo "  $(grep -m1 'SCHED_FIFO' "$work/rt.log")"
   ;;
 robotkill | robotfreeze | agentkill)
   # Link robots on their own clocks; link_timeout 1 s bounds the agent's wait for a state,
