@@ -170,6 +170,16 @@ robotkill | robotfreeze | agentkill)
     [[ -n $counters ]] && grep -q '"watchdog_trips": 1' "$counters" ||
       fail "robot 3's counters show no watchdog trip"
     echo "  consensus-robot 3: $(grep -m1 'robot 3: no command' "$work/launch.log")"
+    # The failed run's summary keeps the figures: the survivors' loops and robot 3's trip.
+    python3 - "$(dirname "$counters")/summary.json" <<'PY' || fail "the failed run's summary lacks its real-time figures"
+import json, sys
+s = json.load(open(sys.argv[1]))
+assert s["status"] == "failed", s["status"]
+rt = s["realtime"]
+assert rt["robot_watchdog_trips"] >= 1 and rt["cycles"] > 0, rt
+print("  failed run's summary: %d cycles, %d late samples, %d watchdog trip(s)"
+      % (rt["cycles"], rt["late_samples"], rt["robot_watchdog_trips"]))
+PY
   fi
   ;;
 *) fail "unknown case $mode" ;;

@@ -332,6 +332,10 @@ nlohmann::json realtime_totals(const nlohmann::json& robots) {
   std::int64_t cycles = 0, misses = 0, late = 0, late_commands = 0, watchdog_trips = 0;
   double jitter_p99 = 0, jitter_max = 0, latency_p99 = 0, latency_max = 0;
   for (const nlohmann::json& robot : robots) {
+    if (robot.contains("robot_side")) {  // also of a robot whose agent left no metrics
+      late_commands += robot["robot_side"].value("late_commands", std::int64_t(0));
+      watchdog_trips += robot["robot_side"].value("watchdog_trips", std::int64_t(0));
+    }
     if (!robot.contains("realtime")) continue;
     const nlohmann::json& r = robot["realtime"];
     cycles += r.value("cycles", std::int64_t(0));
@@ -342,10 +346,6 @@ nlohmann::json realtime_totals(const nlohmann::json& robots) {
     for (const nlohmann::json& e : r["edges"]) {
       latency_p99 = std::max(latency_p99, e["latency"].value("p99_s", 0.0));
       latency_max = std::max(latency_max, e["latency"].value("max_s", 0.0));
-    }
-    if (robot.contains("robot_side")) {
-      late_commands += robot["robot_side"].value("late_commands", std::int64_t(0));
-      watchdog_trips += robot["robot_side"].value("watchdog_trips", std::int64_t(0));
     }
   }
   return {{"cycles", cycles},
@@ -466,15 +466,25 @@ void write_failed_run_summary(const std::string& dir, const Scenario& scenario,
       r["status"] = m.value("status", "unknown");
       r["steps_done"] = m.value("steps_done", std::int64_t(0));
       if (m.contains("failure")) r["failure"] = m["failure"];
+      if (m.contains("realtime")) r["realtime"] = m["realtime"];  // the figures up to the end
     } else if (written) {
       r["status"] =
           robot_metrics_name(robot.id) + " is incomplete or not JSON (cut while written?)";
     } else {
       r["status"] = "no metrics written (the process did not finish)";
     }
+    const fs::path robot_side = fs::path(dir) / robot_link_name(robot.id);
+    if (fs::exists(robot_side)) {  // a consensus-robot's figures: who stopped its arm, and why
+      std::ifstream side(robot_side);
+      const nlohmann::json c = nlohmann::json::parse(side, nullptr, false);
+      if (c.is_object()) r["robot_side"] = c;
+    }
     robots.push_back(r);
   }
   j["robots"] = robots;
+  if (std::any_of(robots.begin(), robots.end(),
+                  [](const nlohmann::json& r) { return r.contains("realtime"); }))
+    j["realtime"] = realtime_totals(robots);
   write_json(fs::path(dir) / "summary.json", j);
 }
 
