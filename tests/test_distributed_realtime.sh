@@ -66,7 +66,9 @@ for robot in s["robots"]:
     assert r["period_jitter"]["count"] == 3000 and r["period_jitter"]["max_s"] > 0, r
     for e in r["edges"]:
         assert e["delay_steps"] == 150 and e["late_samples"] == 0, e
-        assert e["latency"]["count"] == 3000 and 0 < e["latency"]["p50_s"] < 0.15, e
+        # One message per sample 0..3000; the last may come after the receiver finished, and a
+        # writer whose history was full sends two samples in one message.
+        assert 2990 <= e["latency"]["count"] <= 3001 and 0 < e["latency"]["p50_s"] < 0.15, e
 print("  misses %d of %d cycles, worst jitter p99 %.3f ms, worst latency p99 %.3f ms"
       % (rt["deadline_misses"], rt["cycles"], 1e3 * rt["worst_period_jitter_p99_s"],
          1e3 * rt["worst_latency_p99_s"]))
