@@ -24,6 +24,8 @@ consensus_test(test_simulator)
 add_dependencies(test_simulator consensus-sim)  # it runs the built consensus-sim
 # The link backend's packets, sequence counters and loopback UDP endpoint (127.0.0.1 only).
 consensus_test(test_link_protocol)
+# The real-time loops' timing pieces (deadlines, loop figures, host settings).
+consensus_test(test_realtime)
 # LinkRobot against a spawned consensus-robot (lockstep bit-exactness, garbage, watchdog, timeouts).
 consensus_test(test_link_robot nlohmann_json::nlohmann_json)
 add_dependencies(test_link_robot consensus-robot)
@@ -111,6 +113,15 @@ if(CONSENSUS_WITH_DDS)
               ${mode})
     set_tests_properties(distributed_faults_${mode} PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77
       RESOURCE_LOCK consensus_distributed_runs)
+  endforeach()
+  # Real-time mode (issue 10): byte identity with lockstep when no sample is late, a zero-delay
+  # edge warned about and counted, a killed or frozen robot or a killed agent named.
+  foreach(mode identity zerodelay unprivileged robotkill robotfreeze agentkill)
+    add_test(NAME distributed_realtime_${mode}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_realtime.sh
+              ${consensus_distributed_args} ${mode})
+    set_tests_properties(distributed_realtime_${mode} PROPERTIES TIMEOUT 200
+      SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
   # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.
   add_test(NAME distributed_multihost
