@@ -306,9 +306,14 @@ class AgentProcess {
 
   // Each message is checked in full before use (wire::check_agent_sample). A bad one cannot
   // just be dropped, the stream would lose a sample: it ends the run, naming what was wrong.
-  void take_samples(Inbound& in) {
+  // Every sample of every message, in order, is decoded into `into.slot()` and handed on by
+  // `into.filled(arrived_ns)`; the arrival stamp is read only when `stamp_arrival` (real time:
+  // latency and lateness). One path, so lockstep and real time check exactly the same things.
+  template <typename Into>
+  void take_checked_samples(Inbound& in, bool stamp_arrival, Into&& into) {
     const std::size_t dof = std::size_t(agent_.dof());
     in.reader.take([&](const wire::AgentSample& m, const dds::SampleInfo& info) {
+      const std::int64_t arrived = stamp_arrival ? plant::realtime::monotonic_ns() : 0;
       trusted([&] {
         in.writer.check(in.reader, info);
         return true;
@@ -321,15 +326,26 @@ class AgentProcess {
         throw Stopped{kFailure, who() + ": " + e.what()};
       }
       in.next_step = m.step + m.count;
+      if (stamp_arrival && m.sent_ns > 0) in.latency.add(arrived - m.sent_ns);
       wire::for_each_sample(m, expected, [&](const wire::SampleView& sample) {
-        incoming_.robot = m.robot;
-        incoming_.step = sample.step;
-        incoming_.t = double(incoming_.step) * scenario_.step;
-        incoming_.q = Eigen::Map<const Eigen::VectorXd>(sample.q, Eigen::Index(dof));
-        incoming_.vhat = Eigen::Map<const Eigen::VectorXd>(sample.vhat, Eigen::Index(dof));
-        agent_.receive(incoming_);
+        Sample& s = into.slot();
+        s.robot = m.robot;
+        s.step = sample.step;
+        s.t = double(s.step) * scenario_.step;
+        s.q = Eigen::Map<const Eigen::VectorXd>(sample.q, Eigen::Index(dof));
+        s.vhat = Eigen::Map<const Eigen::VectorXd>(sample.vhat, Eigen::Index(dof));
+        into.filled(arrived);
       });
     });
+  }
+
+  void take_samples(Inbound& in) {
+    struct IntoQueues {
+      AgentProcess& self;
+      Sample& slot() { return self.incoming_; }
+      void filled(std::int64_t) { self.agent_.receive(self.incoming_); }
+    };
+    take_checked_samples(in, false, IntoQueues{*this});
   }
 
   void take_grants() {
@@ -499,32 +515,12 @@ class AgentProcess {
         in.reader.take([](const wire::AgentSample&) {});
         return;
       }
-      const std::size_t dof = std::size_t(agent_.dof());
-      in.reader.take([&](const wire::AgentSample& m, const dds::SampleInfo& info) {
-        const std::int64_t arrived = plant::realtime::monotonic_ns();
-        trusted([&] {
-          in.writer.check(in.reader, info);
-          return true;
-        });
-        const wire::SampleExpectation expected{session_.run_id, in.sender, dof, in.next_step,
-                                               scenario_.steps};
-        try {
-          wire::check_agent_sample(m, expected);
-        } catch (const wire::Malformed& e) {
-          throw Stopped{kFailure, who() + ": " + e.what()};
-        }
-        in.next_step = m.step + m.count;
-        if (m.sent_ns > 0) in.latency.add(arrived - m.sent_ns);
-        wire::for_each_sample(m, expected, [&](const wire::SampleView& sample) {
-          in.inbox_arrived.push_back(arrived);
-          Sample& s = in.inbox.emplace_back();
-          s.robot = m.robot;
-          s.step = sample.step;
-          s.t = double(s.step) * scenario_.step;
-          s.q = Eigen::Map<const Eigen::VectorXd>(sample.q, Eigen::Index(dof));
-          s.vhat = Eigen::Map<const Eigen::VectorXd>(sample.vhat, Eigen::Index(dof));
-        });
-      });
+      struct IntoInbox {
+        Inbound& in;
+        Sample& slot() { return in.inbox.emplace_back(); }
+        void filled(std::int64_t arrived) { in.inbox_arrived.push_back(arrived); }
+      };
+      take_checked_samples(in, true, IntoInbox{in});
     } catch (const Stopped& stopped) {
       fail(stopped);
     } catch (const std::exception& e) {

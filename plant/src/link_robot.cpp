@@ -174,6 +174,22 @@ LinkRobot::Taken LinkRobot::take_state(std::size_t size, std::uint64_t min_seque
   return latest_.flags & state_flags::kAnyFault ? Taken::Faulted : Taken::Accepted;
 }
 
+LinkRobot::Taken LinkRobot::receive_state(Clock::duration wait, std::uint64_t min_sequence,
+                                          RobotStatus& failure) noexcept {
+  const UdpResult got = endpoint_->receive(receive_buffer_.data(), receive_buffer_.size(), wait);
+  if (got.status == UdpStatus::Timeout) return Taken::Ignored;
+  if (got.status == UdpStatus::Truncated) {
+    tracker_.reject(LinkDecodeResult::TooLong);
+    return Taken::Ignored;
+  }
+  if (got.status == UdpStatus::Error) {
+    failure =
+        fail(RobotStatusCode::Failed, "link robot: receiving from " + who() + ": " + got.message());
+    return Taken::SocketFailed;
+  }
+  return take_state(got.size, min_sequence);
+}
+
 RobotStatus LinkRobot::await_state() noexcept {
   const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double>(link_timeout_));
@@ -182,19 +198,12 @@ RobotStatus LinkRobot::await_state() noexcept {
     if (now >= deadline)
       return fail(RobotStatusCode::Timeout,
                   who() + " sent no state for " + seconds_text(link_timeout_) + " s");
-    const UdpResult got =
-        endpoint_->receive(receive_buffer_.data(), receive_buffer_.size(), deadline - now);
-    if (got.status == UdpStatus::Timeout) continue;
-    if (got.status == UdpStatus::Truncated) {
-      tracker_.reject(LinkDecodeResult::TooLong);
-      continue;
-    }
-    if (got.status == UdpStatus::Error)
-      return fail(RobotStatusCode::Failed,
-                  "link robot: receiving from " + who() + ": " + got.message());
-    switch (take_state(got.size, awaiting_)) {
+    RobotStatus failure = RobotStatus::success();
+    switch (receive_state(deadline - now, awaiting_, failure)) {
       case Taken::Ignored:
         continue;
+      case Taken::SocketFailed:
+        return failure;
       case Taken::Faulted:
         return fail(RobotStatusCode::Fault,
                     who() + " stopped the arm: " + to_string(latest_.fault));
@@ -232,18 +241,11 @@ RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
       return fail(RobotStatusCode::Timeout,
                   who() + " sent no state for " + seconds_text(link_timeout_) + " s");
     const auto wait = std::min(next_send, deadline) - now;
-    const UdpResult got = endpoint_->receive(receive_buffer_.data(), receive_buffer_.size(), wait);
-    if (got.status == UdpStatus::Timeout) continue;
-    if (got.status == UdpStatus::Truncated) {
-      tracker_.reject(LinkDecodeResult::TooLong);
-      continue;
-    }
-    if (got.status == UdpStatus::Error)
-      return fail(RobotStatusCode::Failed,
-                  "link robot: receiving from " + who() + ": " + got.message());
     // An older State answers a retransmission: counted (duplicate or late) and ignored.
-    const Taken taken = take_state(got.size, min_sequence);
+    RobotStatus failure = RobotStatus::success();
+    const Taken taken = receive_state(wait, min_sequence, failure);
     if (taken == Taken::Ignored) continue;
+    if (taken == Taken::SocketFailed) return failure;
     if (taken == Taken::Faulted)
       return fail(RobotStatusCode::Fault, who() + " stopped the arm: " + to_string(latest_.fault));
     return RobotStatus::success();

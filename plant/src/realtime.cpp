@@ -61,6 +61,20 @@ std::string HostGrant::summary() const {
   return text;
 }
 
+namespace {
+
+// With a finite RLIMIT_MEMLOCK, MCL_FUTURE would make later allocations (Cyclone's, the CSV's)
+// fail once the limit is reached: memory is locked only where it cannot run out. "" = allowed.
+std::string memlock_refusal() {
+  rlimit limit{};
+  getrlimit(RLIMIT_MEMLOCK, &limit);
+  if (geteuid() == 0 || limit.rlim_cur == RLIM_INFINITY) return "";
+  return "mlockall not permitted (memlock limit " + std::to_string(limit.rlim_cur / 1024) +
+         " kB, see ulimit -l)";
+}
+
+}  // namespace
+
 HostGrant apply_host_settings(const HostRequest& request) {
   HostGrant grant;
   auto refused = [&](const std::string& what) {
@@ -75,13 +89,8 @@ HostGrant apply_host_settings(const HostRequest& request) {
       refused("SCHED_FIFO " + std::to_string(param.sched_priority));
   }
   if (request.lock_memory) {
-    // With a finite RLIMIT_MEMLOCK, MCL_FUTURE would make later allocations (Cyclone's, the
-    // CSV's) fail once the limit is reached: only lock what cannot run out.
-    rlimit limit{};
-    getrlimit(RLIMIT_MEMLOCK, &limit);
-    if (geteuid() != 0 && limit.rlim_cur != RLIM_INFINITY)
-      grant.refused.push_back("mlockall not permitted (memlock limit " +
-                              std::to_string(limit.rlim_cur / 1024) + " kB, see ulimit -l)");
+    if (std::string why = memlock_refusal(); !why.empty())
+      grant.refused.push_back(why);
     else if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0)
       grant.locked = true;
     else
@@ -111,11 +120,8 @@ HostGrant probe_host_settings(const HostRequest& request) {
     sched_setscheduler(0, SCHED_OTHER, &param);
   }
   if (request.lock_memory) {
-    rlimit limit{};
-    getrlimit(RLIMIT_MEMLOCK, &limit);
-    if (geteuid() != 0 && limit.rlim_cur != RLIM_INFINITY)
-      grant.refused.push_back("mlockall not permitted (memlock limit " +
-                              std::to_string(limit.rlim_cur / 1024) + " kB, see ulimit -l)");
+    if (std::string why = memlock_refusal(); !why.empty())
+      grant.refused.push_back(why);
     else
       grant.locked = true;
   }

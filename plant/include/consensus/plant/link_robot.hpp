@@ -78,8 +78,12 @@ class LinkRobot final : public RobotInterface {
   /// Free run: receives States until one with sequence >= awaiting_, up to link_timeout.
   RobotStatus await_state() noexcept;
   /// Decodes a received datagram into latest_ if it is a State of at least min_sequence.
-  enum class Taken { Ignored, Accepted, Faulted };
+  enum class Taken { Ignored, Accepted, Faulted, SocketFailed };
   Taken take_state(std::size_t size, std::uint64_t min_sequence) noexcept;
+  /// Waits up to `wait` for one datagram and takes it (take_state); a timeout or a truncated
+  /// datagram is Ignored, a socket error SocketFailed with its fail() status in `failure`.
+  Taken receive_state(std::chrono::steady_clock::duration wait, std::uint64_t min_sequence,
+                      RobotStatus& failure) noexcept;
   std::string who() const;
 
   int robot_id_;
