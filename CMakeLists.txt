@@ -42,6 +42,7 @@ if(CONSENSUS_WITH_DDS)
   add_subdirectory(launch/run)       # what the processes of a distributed run share
   add_subdirectory(agent/process)    # consensus-agent
   add_subdirectory(launch/clock)     # consensus-clock
+  add_subdirectory(launch/security)  # secure runs' material, consensus-security
   add_subdirectory(launch/launcher)  # consensus-launch
 endif()
 add_subdirectory(tools)

@@ -10,7 +10,7 @@ include(CMakePackageConfigHelpers)
 # once plant/robot exists).
 set(consensus_programs)
 foreach(program consensus-sim consensus-check consensus-agent consensus-clock consensus-launch
-                consensus-robot)
+                consensus-robot consensus-security)
   if(TARGET ${program})
     list(APPEND consensus_programs ${program})
   endif()

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include "agent_process.hpp"
+#include "consensus/dds/security.hpp"
 #include "consensus/runtime/options.hpp"
 
 int main(int argc, char** argv) {
@@ -18,5 +19,6 @@ int main(int argc, char** argv) {
                                              options.timeouts);
   consensus::runtime::add_parent_option(app, options.parent_pid);
   CLI11_PARSE(app, argc, argv);
+  options.connection.security_participant = consensus::dds::robot_participant(options.robot);
   return consensus::runtime::run_agent(options);
 }

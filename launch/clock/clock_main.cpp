@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 
 #include "clock_master.hpp"
+#include "consensus/dds/security.hpp"
 #include "consensus/runtime/options.hpp"
 
 int main(int argc, char** argv) {
@@ -16,5 +17,6 @@ int main(int argc, char** argv) {
   app.add_option("--report-fd", options.report_fd,
                  "File descriptor that gets the reason of a failed run (for consensus-launch)");
   CLI11_PARSE(app, argc, argv);
+  options.connection.security_participant = consensus::dds::clock_participant();
   return consensus::runtime::run_clock(options);
 }

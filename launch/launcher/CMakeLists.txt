@@ -2,7 +2,7 @@
 # turns their files into a run folder. No DDS library: it only writes the Cyclone config.
 add_library(consensus_launcher STATIC launcher.cpp)
 target_include_directories(consensus_launcher PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(consensus_launcher PUBLIC consensus_run)
+target_link_libraries(consensus_launcher PUBLIC consensus_run consensus_security)
 
 add_executable(consensus-launch launch_main.cpp)
 target_link_libraries(consensus-launch PRIVATE consensus_launcher CLI11::CLI11)

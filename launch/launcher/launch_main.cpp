@@ -18,6 +18,11 @@ int main(int argc, char** argv) {
   app.add_option("--run-id", options.run_id,
                  "Run id (default: random locally, from the scenario with --host)");
   app.add_flag("--ignore-check", options.ignore_check, "Run even if consensus-check finds errors");
+  app.add_flag("--secure", options.secure,
+               "DDS Security: authenticated, encrypted, permissions from the graph "
+               "(docs/security.md)");
+  app.add_option("--security-dir", options.security_dir,
+                 "Secure run with this folder from consensus-security init (implies --secure)");
   long long timeout = 0;
   app.add_option("--timeout", timeout, "Wall-time limit of the whole run [s] (0: automatic)");
   consensus::runtime::add_seconds_option(app, "--discovery-timeout", options.timeouts.discovery,

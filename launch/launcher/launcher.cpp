@@ -27,6 +27,7 @@
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
+#include "security_material.hpp"
 
 namespace fs = std::filesystem;
 
@@ -242,13 +243,43 @@ class Launch {
       network_.fragment_size = dds::kLoopbackFragmentSize;
     }
     network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
+
+    secure_ = options_.secure || !options_.security_dir.empty() || scenario_.security.enabled;
+    security_dir_ = !options_.security_dir.empty() ? options_.security_dir : scenario_.security.dir;
+    if (secure_ && multi_host_ && security_dir_.empty()) {
+      log_line(
+          "consensus-launch: a secure multi-host run needs one security folder for all hosts: "
+          "make it once with consensus-security init and name it in security.dir or "
+          "--security-dir (docs/security.md)");
+      return kBadInput;
+    }
     return std::nullopt;
+  }
+
+  /// A secure run's material: the given folder, checked, or a new CA for this run, outside
+  /// the run folder. Fails closed: anything missing throws, and the run does not start.
+  void prepare_security() {
+    if (!secure_) return;
+    const auto t0 = Clock::now();
+    if (security_dir_.empty()) {
+      run_security_.emplace(scenario_);
+      security_dir_ = run_security_->path();
+    } else {
+      security_dir_ = fs::absolute(security_dir_).string();
+      std::vector<std::string> participants;
+      if (runs_clock_) participants.push_back(dds::clock_participant());
+      for (int id : robots_) participants.push_back(dds::robot_participant(id));
+      const std::string problem = security::check_security_folder(security_dir_, participants);
+      if (!problem.empty()) throw std::runtime_error("secure run refused: " + problem);
+    }
+    trace("security material ready", t0);
   }
 
   void spawn() {
     out_ = strip_trailing_slashes(options_.out_dir.empty() ? "runs/" + scenario_.name
                                                            : options_.out_dir);
     require_room_for_run(scenario_, out_);  // before anything is written or started
+    prepare_security();
     if (multi_host_) {
       // Hosts of one run share the folder name; each writes its own robots' files into it.
       fs::create_directories(out_);
@@ -290,9 +321,14 @@ class Launch {
         std::to_string(options_.max_steps),
         "--parent-pid",
         std::to_string(::getpid())};
+    std::vector<std::string> with_security = common;
+    if (secure_) {
+      with_security.push_back("--security");
+      with_security.push_back(security_dir_);
+    }
     block_child_exit_signal();
     try {
-      start_children(common, window);
+      start_children(with_security, window);
     } catch (const std::exception& e) {
       // Nothing may outlive a failed start, and nothing of the run folder may go while a
       // started process still reads its dds.xml: stop them all and wait for them first.
@@ -397,8 +433,8 @@ class Launch {
     }
     std::cout << "launch: run " << run_tag(run_id_) << ": " << (runs_clock_ ? "clock + " : "")
               << robots_.size() << " robot process(es)"
-              << (multi_host_ ? " on " + options_.host : "") << ", window " << window
-              << " steps, run folder " << out_ << std::endl;
+              << (multi_host_ ? " on " + options_.host : "") << (secure_ ? ", secure" : "")
+              << ", window " << window << " steps, run folder " << out_ << std::endl;
   }
 
   /// Waits until every child exited; returns why the run failed ("" if it did not).
@@ -580,7 +616,10 @@ class Launch {
   std::uint64_t run_id_ = 0;
   std::uint32_t domain_id_ = 0;
   dds::NetworkConfig network_;
-  std::string out_;  ///< the run folder as named
+  bool secure_ = false;
+  std::string security_dir_;                                 ///< "" = plain run
+  std::optional<security::RunSecurityFolder> run_security_;  ///< a new CA for this run only
+  std::string out_;                                          ///< the run folder as named
   std::string dir_;  ///< where the files go now: out_, or its staging folder
   std::optional<RunFolder> folder_;
   std::vector<Child> children_;

@@ -17,6 +17,8 @@ struct LaunchOptions {
   std::int64_t window = 0;
   std::uint64_t run_id = 0;  ///< 0 = random (local only: a multi-host run must be given one)
   bool ignore_check = false;
+  bool secure = false;              ///< --secure (or the scenario's security.enabled)
+  std::string security_dir;         ///< --security-dir (or security.dir); "" = a new CA per run
   std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
   Timeouts timeouts;
   std::string command_line;

@@ -1,6 +1,7 @@
 #include "consensus/runtime/session.hpp"
 
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -20,18 +21,26 @@ std::string connection_xml(const Connection& connection, std::uint64_t run_id) {
   return xml.str();
 }
 
+namespace {
+std::optional<dds::SecurityFiles> security_of(const Connection& connection) {
+  if (connection.security_dir.empty()) return std::nullopt;
+  if (connection.security_participant.empty())
+    throw std::logic_error("Connection: security_dir without security_participant");
+  return dds::security_files(connection.security_dir, connection.security_participant);
+}
+}  // namespace
+
 Session::Session(const Connection& connection, std::uint64_t run)
     : run_id(run),
+      security(security_of(connection)),
       domain(connection.domain_id, connection_xml(connection, run)),
-      participant(domain),
+      participant(domain, security ? &*security : nullptr),
       hello(participant, dds::wire::kHelloTopic),
       grant(participant, dds::wire::kGrantTopic),
       progress(participant, dds::wire::kProgressTopic),
       stop(participant, dds::wire::kStopTopic) {}
 
-std::string Session::sample_topic_name(int robot) {
-  return std::string(dds::wire::kAgentSampleTopic) + "_r" + std::to_string(robot);
-}
+std::string Session::sample_topic_name(int robot) { return dds::wire::sample_topic_name(robot); }
 
 dds::wire::Progress make_progress(std::uint64_t run_id, int robot, std::int64_t step,
                                   std::int32_t status, const std::string& message,

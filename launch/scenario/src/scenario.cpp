@@ -104,6 +104,8 @@ const std::vector<SchemaField>& scenario_schema() {
       {"(top level)", "clock_host", "string", "first host", "Host that runs the clock master."},
       {"(top level)", "control", "mapping", "continuous",
        "Continuous reference or sampled-data control, see `control`."},
+      {"(top level)", "security", "mapping", "off",
+       "DDS Security for distributed runs, see `security` and docs/security.md."},
       {"(top level)", "hardware", "mapping", "see `hardware`",
        "How every robot is driven in sampled mode; robots[].hardware overrides it."},
       {"control", "mode", choice_list(kModeChoices, false), choice_name(kModeChoices, control.mode),
@@ -207,6 +209,11 @@ const std::vector<SchemaField>& scenario_schema() {
        "Times [s] at which the summary reports the spread; each on a written row."},
       {"output", "convergence_tolerance", "number > 0", format_number(output.convergence_tolerance),
        "Spread [rad] below which the run counts as converged."},
+      {"security", "enabled", "boolean", "false",
+       "Authenticated, encrypted run whose permissions follow the graph (as "
+       "consensus-launch --secure); never falls back to a plain run."},
+      {"security", "dir", "path", "\"\" (a new CA per run)",
+       "Security folder made by `consensus-security init` (one CA per lab, multi-host runs)."},
       {"hosts[]", "name", "string", "required", "Host name, used by robots[].host and --host."},
       {"hosts[]", "address", "IPv4 address", "required",
        "Unicast address of that host for DDS discovery."},
@@ -811,6 +818,11 @@ Scenario parse(const Context& ctx, const YAML::Node& root, const std::string& te
   parse_graph(top, s);
   parse_output(top, s);
   parse_hosts(top, robot_fields, s);
+  if (top.has("security")) {
+    Fields sec(ctx, top["security"], "security", "security");
+    s.security.enabled = sec.flag("enabled", false);
+    s.security.dir = sec.text("dir", "");
+  }
   return s;
 }
 }  // namespace

@@ -52,6 +52,14 @@ struct OutputSpec {
   double convergence_tolerance = 1e-6;  ///< spread below which the run counts as converged
 };
 
+/// Secure runs (docs/security.md): DDS Security with permissions that follow the graph.
+struct SecuritySpec {
+  bool enabled = false;
+  /// A prepared security folder (consensus-security init); "" = the launcher creates one per
+  /// run. Relative paths are relative to the working directory.
+  std::string dir;
+};
+
 struct HostSpec {
   std::string name;
   std::string address;  ///< unicast address of that machine for DDS discovery
@@ -74,6 +82,7 @@ struct Scenario {
   OutputSpec output;
   std::vector<HostSpec> hosts;  ///< optional, for multi-host runs
   std::string clock_host;       ///< host that runs the clock
+  SecuritySpec security;
 
   /// Index into robots of robot `id`; throws std::out_of_range.
   int robot_index(int id) const;

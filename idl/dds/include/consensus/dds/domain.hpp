@@ -4,6 +4,7 @@
 #include <string>
 
 #include "consensus/dds/entity.hpp"
+#include "consensus/dds/security.hpp"
 
 namespace consensus::dds {
 
@@ -22,9 +23,12 @@ class Domain : public Entity {
 };
 
 /// A domain participant in an existing Domain (never an implicitly created default domain).
+/// With `security`, the participant authenticates with those files through Cyclone's built-in
+/// plugins (docs/security.md); anything missing or wrong throws: a secure participant is never
+/// created unsecured.
 class Participant : public Entity {
  public:
-  explicit Participant(const Domain& domain);
+  explicit Participant(const Domain& domain, const SecurityFiles* security = nullptr);
   std::uint32_t domain_id() const noexcept { return domain_id_; }
 
  private:

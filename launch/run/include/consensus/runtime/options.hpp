@@ -40,6 +40,9 @@ inline void add_connection_options(CLI::App& app, Connection& connection, std::i
   app.add_option("--domain", connection.domain_id, "DDS domain id");
   app.add_option("--dds-config", connection.dds_config_file,
                  "Cyclone DDS XML config (default: loopback only)");
+  app.add_option("--security", connection.security_dir,
+                 "Secure run: folder of the run's CA, identities and permissions "
+                 "(docs/security.md)");
   app.add_option("--window", window, "Grant window in steps (0: automatic)");
   add_seconds_option(app, "--discovery-timeout", timeouts.discovery,
                      "Longest wait for the other processes of the run");

@@ -48,6 +48,10 @@ struct Connection {
   std::string dds_config_file;  ///< Cyclone XML written by the launcher; "" = loopback default
   std::uint32_t domain_id = 0;
   std::uint64_t run_id = 0;  ///< 0 = derived from the scenario hash
+  /// Secure run: the security folder (dds::security_files) and this process's participant
+  /// name in it ("clock", "robot_3"); "" = a plain run.
+  std::string security_dir;
+  std::string security_participant;
 };
 /// The run id a Connection resolves to for `scenario`.
 std::uint64_t resolve_run_id(const Connection& connection, const Scenario& scenario);

@@ -21,6 +21,7 @@ struct Session {
   static std::string sample_topic_name(int robot);
 
   std::uint64_t run_id;
+  std::optional<dds::SecurityFiles> security;  ///< a secure run's files of this participant
   dds::Domain domain;
   dds::Participant participant;
   dds::Topic<dds::wire::Hello> hello;

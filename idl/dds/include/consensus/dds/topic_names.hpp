@@ -1,0 +1,21 @@
+#pragma once
+// The topic names of a run, one home for the processes (wire.hpp) and for the permissions of
+// secure runs (security.hpp), which need them without the DDS library.
+#include <string>
+
+namespace consensus::dds::wire {
+
+// One name per type. Run isolation comes from the discovery Tag, not from the names.
+inline constexpr const char* kAgentSampleTopic = "consensus_AgentSample";
+inline constexpr const char* kHelloTopic = "consensus_Hello";
+inline constexpr const char* kGrantTopic = "consensus_Grant";
+inline constexpr const char* kProgressTopic = "consensus_Progress";
+inline constexpr const char* kStopTopic = "consensus_Stop";
+
+/// One sample topic per sending robot: a sample travels only to the robots that receive from
+/// that sender, and a secure run's permissions can name who may write and read it.
+inline std::string sample_topic_name(int robot) {
+  return std::string(kAgentSampleTopic) + "_r" + std::to_string(robot);
+}
+
+}  // namespace consensus::dds::wire

@@ -1,0 +1,100 @@
+#include "consensus/dds/security.hpp"
+
+#include <sstream>
+
+#ifndef CONSENSUS_DDS_SECURITY_PLUGIN_DIR
+#error "CONSENSUS_DDS_SECURITY_PLUGIN_DIR must name the folder of libdds_security_*.so"
+#endif
+
+namespace consensus::dds {
+
+namespace {
+std::string in(const std::string& folder, const std::string& file) {
+  return folder.empty() || folder.back() == '/' ? folder + file : folder + "/" + file;
+}
+}  // namespace
+
+SecurityFiles security_files(const std::string& folder, const std::string& participant) {
+  return SecurityFiles{in(folder, "ca.pem"), in(folder, participant + ".cert.pem"),
+                       in(folder, participant + ".key.pem"), in(folder, "governance.p7s"),
+                       in(folder, participant + ".permissions.p7s")};
+}
+
+std::string security_ca_key(const std::string& folder) { return in(folder, "ca.key"); }
+
+std::string clock_participant() { return "clock"; }
+std::string robot_participant(int id) { return "robot_" + std::to_string(id); }
+
+std::string security_plugin(const std::string& name) {
+  return std::string(CONSENSUS_DDS_SECURITY_PLUGIN_DIR) + "/libdds_security_" + name + ".so";
+}
+
+std::string security_subject(const std::string& participant) {
+  return "CN=" + participant + ",O=consensus";
+}
+
+std::string governance_xml() {
+  // Metadata (heartbeats, acks) signed, payloads encrypted: an outsider can neither read a
+  // sample nor forge the reliability protocol; RTPS-level protection would add a second MAC
+  // per datagram for nothing the submessage protection does not already give.
+  return R"(<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
+     xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_governance.xsd">
+  <domain_access_rules>
+    <domain_rule>
+      <domains><id_range><min>0</min><max>230</max></id_range></domains>
+      <allow_unauthenticated_participants>false</allow_unauthenticated_participants>
+      <enable_join_access_control>true</enable_join_access_control>
+      <discovery_protection_kind>ENCRYPT</discovery_protection_kind>
+      <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
+      <rtps_protection_kind>NONE</rtps_protection_kind>
+      <topic_access_rules>
+        <topic_rule>
+          <topic_expression>*</topic_expression>
+          <enable_discovery_protection>true</enable_discovery_protection>
+          <enable_liveliness_protection>true</enable_liveliness_protection>
+          <enable_read_access_control>true</enable_read_access_control>
+          <enable_write_access_control>true</enable_write_access_control>
+          <metadata_protection_kind>SIGN</metadata_protection_kind>
+          <data_protection_kind>ENCRYPT</data_protection_kind>
+        </topic_rule>
+      </topic_access_rules>
+    </domain_rule>
+  </domain_access_rules>
+</dds>
+)";
+}
+
+std::string permissions_xml(const std::vector<Grants>& grants) {
+  std::ostringstream x;
+  x << R"(<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
+     xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd">
+  <permissions>
+)";
+  for (const Grants& g : grants) {
+    x << "    <grant name=\"" << g.subject.substr(3, g.subject.find(',') - 3) << "\">\n"
+      << "      <subject_name>" << g.subject << "</subject_name>\n"
+      << "      <validity><not_before>" << g.not_before << "</not_before><not_after>" << g.not_after
+      << "</not_after></validity>\n"
+      << "      <allow_rule>\n"
+      << "        <domains><id_range><min>0</min><max>230</max></id_range></domains>\n";
+    if (!g.publish.empty()) {
+      x << "        <publish><topics>\n";
+      for (const std::string& t : g.publish) x << "          <topic>" << t << "</topic>\n";
+      x << "        </topics></publish>\n";
+    }
+    if (!g.subscribe.empty()) {
+      x << "        <subscribe><topics>\n";
+      for (const std::string& t : g.subscribe) x << "          <topic>" << t << "</topic>\n";
+      x << "        </topics></subscribe>\n";
+    }
+    x << "      </allow_rule>\n"
+      << "      <default>DENY</default>\n"
+      << "    </grant>\n";
+  }
+  x << "  </permissions>\n</dds>\n";
+  return x.str();
+}
+
+}  // namespace consensus::dds

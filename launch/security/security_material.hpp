@@ -1,0 +1,44 @@
+#pragma once
+// The security material of a secure run (docs/security.md): a CA, one identity per robot and
+// one for the clock, the signed governance and one signed permissions document per
+// participant, derived from the scenario's graph. Made with the openssl program.
+#include <string>
+#include <vector>
+
+#include "consensus/dds/security.hpp"
+#include "consensus/dds/topic_names.hpp"
+#include "consensus/scenario.hpp"
+
+namespace consensus::security {
+
+/// Topic permissions of robot `id`: publish its own sample topic, Hello and Progress;
+/// subscribe to its in-neighbours' sample topics, Grant and Stop.
+dds::Grants robot_grants(const Scenario& scenario, int id);
+/// The clock: publish Grant and Stop; subscribe to Hello, Progress and Grant (a second clock).
+dds::Grants clock_grants();
+
+/// Creates `folder` (mode 0700; it must not exist) holding a new CA valid `days` days and the
+/// material of the clock and every robot of `scenario`. Private keys get mode 0600. Throws
+/// std::runtime_error naming the openssl step that failed and what it said.
+void create_security_folder(const Scenario& scenario, const std::string& folder, int days);
+
+/// "" if `folder` holds everything the given participants need ("clock", "robot_3"), with no
+/// private key readable by group or others; the first problem otherwise.
+std::string check_security_folder(const std::string& folder,
+                                  const std::vector<std::string>& participants);
+
+/// A fresh private folder for one run's material, outside any run folder: under
+/// $XDG_RUNTIME_DIR (else /tmp), mode 0700. Removed (with its keys) by the destructor.
+class RunSecurityFolder {
+ public:
+  explicit RunSecurityFolder(const Scenario& scenario);
+  ~RunSecurityFolder();
+  RunSecurityFolder(const RunSecurityFolder&) = delete;
+  RunSecurityFolder& operator=(const RunSecurityFolder&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+}  // namespace consensus::security
