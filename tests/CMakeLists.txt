@@ -96,6 +96,13 @@ if(CONSENSUS_WITH_DDS)
             $<TARGET_FILE:consensus-intruder>)
   set_tests_properties(distributed_intruder PROPERTIES TIMEOUT 300
     RESOURCE_LOCK consensus_distributed_runs)
+  # Secure runs (issue 11): byte-identical paper runs with DDS Security, intruders without a
+  # valid identity or permission read and inject nothing, and missing material fails closed.
+  add_test(NAME distributed_secure
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_secure.sh ${consensus_distributed_args}
+            $<TARGET_FILE:consensus-intruder> $<TARGET_FILE:consensus-security>)
+  set_tests_properties(distributed_secure PROPERTIES TIMEOUT 300
+    RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_missing
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_missing.sh ${consensus_distributed_args})
   # Faults that must lose nothing and be named right (issue 12): a file-size limit, a full

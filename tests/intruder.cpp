@@ -9,6 +9,13 @@
 //   stop             a Stop(FAILURE) as if from the clock
 //   progress-failed  a Progress(FAILED) of the victim with a newline in its message
 //   second-writer    a second writer on the victim's sample topic and a Hello claiming it
+//   secure-read      against a secure run: listen on the victim's sample topic and on Hello and
+//                    Progress for --linger seconds; prints what it received and matched.
+//   secure-write     against a secure run: write forged samples of the victim for --linger
+//                    seconds; prints how many readers matched. (Read and write are separate
+//                    processes: in one, the reader would match the intruder's own writer.)
+//                    With --security DIR --as NAME the intruder joins with that identity
+//                    (another CA's, or robot 3's own), without, as an unauthenticated one.
 // It uses only the project's DDS layer (no dds.h). Exit status 0 once the attack was sent
 // (and kept up for --linger seconds), 2 on bad usage, 1 if it could not reach the run.
 #include <chrono>
@@ -17,6 +24,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <optional>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -36,8 +44,84 @@ using consensus::runtime::Session;
 
 int usage() {
   std::cerr << "usage: consensus-intruder --dds-config FILE --domain N --attack ATTACK "
-               "[--robot ID] [--linger S]\n";
+               "[--robot ID] [--linger S] [--security DIR --as NAME]\n";
   return 2;
+}
+
+/// Every step of a secure probe that DDS Security may refuse is tried and reported; the last
+/// line "intruder: secure-read: received R samples, wrote W, matched M" is what the test reads.
+int secure_probe(const Connection& connection, std::uint64_t run_id, int victim, double linger,
+                 bool write) {
+  const auto say = [&](const std::string& what) {
+    std::cout << "intruder: secure-" << (write ? "write" : "read") << ": " << what << std::endl;
+  };
+  std::optional<Session> session;
+  try {
+    session.emplace(connection, run_id);
+  } catch (const std::exception& e) {
+    say(std::string("refused: participant: ") + e.what());
+    say("received 0 samples, wrote 0, matched 0");
+    return 0;
+  }
+  const dds::Qos control = dds::qos::control();
+  const dds::Qos sample_reader_qos = dds::qos::sample_stream_lossless(1000);
+  std::optional<dds::Topic<wire::AgentSample>> topic;
+  std::optional<dds::Reader<wire::AgentSample>> samples;
+  std::optional<dds::Reader<wire::Hello>> hellos;
+  std::optional<dds::Reader<wire::Progress>> progress;
+  std::optional<dds::Writer<wire::AgentSample>> writer;
+  auto attempt = [&](const std::string& what, auto&& make) {
+    try {
+      make();
+      say("created " + what);
+    } catch (const std::exception& e) {
+      say("refused: " + what + ": " + e.what());
+    }
+  };
+  attempt("robot " + std::to_string(victim) + "'s sample topic",
+          [&] { topic.emplace(session->participant, Session::sample_topic_name(victim)); });
+  if (topic) {
+    if (!write)
+      attempt("a reader of robot " + std::to_string(victim) + "'s samples",
+              [&] { samples.emplace(session->participant, *topic, sample_reader_qos); });
+    else
+      attempt("a writer of robot " + std::to_string(victim) + "'s samples", [&] {
+        writer.emplace(session->participant, *topic, dds::qos::sample_stream_lossless_writer());
+      });
+  }
+  if (!write) {
+    attempt("a Hello reader",
+            [&] { hellos.emplace(session->participant, session->hello, control); });
+    attempt("a Progress reader",
+            [&] { progress.emplace(session->participant, session->progress, control); });
+  }
+  std::size_t received = 0, written = 0;
+  std::uint32_t matched = 0;
+  const std::vector<double> forged(6, 0.5);
+  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                        std::chrono::duration<double>(linger));
+  for (std::int64_t k = 1; Clock::now() < until; ++k) {
+    if (samples) received += samples->take([](const wire::AgentSample&) {});
+    if (hellos) received += hellos->take([](const wire::Hello&) {});
+    if (progress) received += progress->take([](const wire::Progress&) {});
+    if (samples) matched = std::max(matched, dds::subscription_matched(*samples).current_count);
+    if (hellos) matched = std::max(matched, dds::subscription_matched(*hellos).current_count);
+    if (progress) matched = std::max(matched, dds::subscription_matched(*progress).current_count);
+    if (writer) {
+      matched = std::max(matched, dds::publication_matched(*writer).current_count);
+      try {
+        writer->write(wire::make_agent_sample(run_id, victim, k, 0.0, forged.data(), forged.data(),
+                                              forged.data(), 2, 1));
+        ++written;
+      } catch (const std::exception&) {
+        // a full history: nobody acknowledges, which is the point
+      }
+    }
+    std::this_thread::sleep_for(10ms);
+  }
+  say("received " + std::to_string(received) + " samples, wrote " + std::to_string(written) +
+      ", matched " + std::to_string(matched));
+  return 0;
 }
 
 // The run id from the config's discovery Tag "consensus-<16 hex digits>".
@@ -69,6 +153,7 @@ int main(int argc, char** argv) {
   std::uint32_t domain = 0;
   int victim = 5;
   double linger = 3.0;
+  Connection connection;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i], value = argv[i + 1];
     if (key == "--dds-config")
@@ -81,13 +166,22 @@ int main(int argc, char** argv) {
       victim = std::stoi(value);
     else if (key == "--linger")
       linger = std::stod(value);
+    else if (key == "--security")
+      connection.security_dir = value;
+    else if (key == "--as")
+      connection.security_participant = value;
     else
       return usage();
   }
   if (config.empty() || attack.empty()) return usage();
   try {
     const std::uint64_t run_id = run_id_from(config);
-    Session session(Connection{config, domain, run_id}, run_id);
+    connection.dds_config_file = config;
+    connection.domain_id = domain;
+    connection.run_id = run_id;
+    if (attack == "secure-read" || attack == "secure-write")
+      return secure_probe(connection, run_id, victim, linger, attack == "secure-write");
+    Session session(connection, run_id);
     const dds::Qos control = dds::qos::control();
     const auto say = [&](const std::string& what) {
       std::cout << "intruder: " << attack << ": " << what << std::endl;

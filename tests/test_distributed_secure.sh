@@ -1,0 +1,165 @@
+#!/bin/bash
+# Issue 11, secure runs (docs/security.md):
+# 1. the paper's three scenarios (the short copies of test_distributed_paper.sh, and case 2
+#    T = 1 s at full length through the scenario's `security: {enabled: true}`) run with DDS
+#    Security and a CA made by the launcher are byte-identical to consensus-sim: every sample
+#    arrived (one lost in the security handshake would stall the lockstep run), and no key is
+#    left in the run folder or in the private folder afterwards;
+# 2. against a secure run made with `consensus-security init`: an unauthenticated participant,
+#    one with a certificate from another CA, and robot 3's own identity can neither read
+#    (zero samples received) nor write (no reader matched) robot 5's samples (robot 3 reads
+#    robot 4's, which it does not receive from); the run completes, byte-identical to
+#    consensus-sim. The same reading probe against a plain run does receive samples;
+# 3. fail closed: a missing key, a key readable by others, and permissions signed by another
+#    CA stop the run instead of running it unsecured.
+# Usage: test_distributed_secure.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR INTRUDER SECURITY
+source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
+intruder=$6
+security=$7
+started=$(now_ms)
+
+# no_secret_in DIR: no private key or certificate in a run folder.
+no_secret_in() {
+  if grep -rlE "PRIVATE KEY|BEGIN CERTIFICATE" "$1" >/dev/null 2>&1; then
+    fail "$1 holds key material: $(grep -rlE 'PRIVATE KEY|BEGIN CERTIFICATE' "$1")"
+  fi
+}
+
+# 1. Paper scenarios, secure, a new CA per run.
+export XDG_RUNTIME_DIR=$work/runtime  # where the launcher keeps a run's material
+mkdir -m 700 "$XDG_RUNTIME_DIR"
+shorten "$scenarios/paper-case1.yaml" "$work/case1-short.yaml" 2.0 "[1, 2]"
+shorten "$scenarios/paper-case2-T0.02.yaml" "$work/case2-T0.02-short.yaml" 2.0 "[1, 2]"
+shorten "$scenarios/paper-case2-T1.yaml" "$work/case2-T1-short.yaml" 4.0 "[1, 2, 4]"
+for name in case1-short case2-T0.02-short case2-T1-short; do
+  t0=$(now_ms)
+  reference "$work/$name.yaml" "$work/$name.ref"
+  distributed "$work/$name.yaml" "$work/$name" --secure
+  grep -q "clock + 6 robot process(es), secure" "$work/$name.log" ||
+    fail "$name: not a secure run: $(head -n 3 "$work/$name.log")"
+  same_csvs "$work/$name.ref" "$work/$name" "$name secure ($(elapsed "$t0") s)"
+  no_secret_in "$work/$name"
+done
+{ cat "$scenarios/paper-case2-T1.yaml"; printf '\nsecurity:\n  enabled: true\n'; } >"$work/case2-T1-secure.yaml"
+t0=$(now_ms)
+reference "$scenarios/paper-case2-T1.yaml" "$work/case2-T1.ref"
+distributed "$work/case2-T1-secure.yaml" "$work/case2-T1"
+grep -q ", secure," "$work/case2-T1.log" || fail "security.enabled did not make a secure run"
+same_csvs "$work/case2-T1.ref" "$work/case2-T1" "paper-case2-T1 full length, security.enabled ($(elapsed "$t0") s)"
+no_secret_in "$work/case2-T1"
+leftover=$(find "$XDG_RUNTIME_DIR" -mindepth 1 | head -n 3)
+[[ -z $leftover ]] || fail "the launcher left security material behind: $leftover"
+echo "  the run's CA and keys were made in \$XDG_RUNTIME_DIR and removed after the run"
+
+# 2. Intruders against a secure run with a lab's folder.
+shorten "$scenarios/paper-case2-T1.yaml" "$work/long.yaml" 800.0 "[1, 2, 800]"
+"$security" init "$work/long.yaml" --out "$work/lab" >/dev/null
+"$security" init "$work/long.yaml" --out "$work/other-ca" >/dev/null
+[[ $(stat -c %a "$work/lab") == 700 ]] || fail "the security folder is not private"
+for key in "$work"/lab/*.key*; do
+  [[ $(stat -c %a "$key") == 600 ]] || fail "$key has mode $(stat -c %a "$key"), not 600"
+done
+reference "$work/long.yaml" "$work/long.ref"
+
+# probe_run OUT LAUNCHER-OPTIONS... -- PROBE... [--then PROBE...]: starts a run, waits until its
+# robots are ready, runs the probes "NAME ATTACK ROBOT [--security DIR --as WHO]" in parallel
+# for 3 s, then those after --then, and waits for the run. Output: $work/OUT.NAME. Readers and
+# writers run in separate groups: intruders of one kind would otherwise match each other.
+probe_run() {
+  local out=$1 i cmdline config domain
+  shift
+  local options=()
+  while [[ $1 != -- ]]; do options+=("$1"); shift; done
+  shift
+  timeout --kill-after=5 120 "$launch" "$work/long.yaml" --out "$work/$out" "${options[@]}" \
+    >"$work/$out.log" 2>&1 &
+  local launcher=$!
+  for ((i = 0; i < 1000; i++)); do
+    cmdline=$(pgrep -af -- "consensus-clock .*--dds-config $work/$out" | head -n 1 || true)
+    [[ -n $cmdline ]] && break
+    kill -0 "$launcher" 2>/dev/null || fail "$out: the launcher ended early: $(tail "$work/$out.log")"
+    sleep 0.01
+  done
+  [[ -n $cmdline ]] || fail "$out: no clock process"
+  config=$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)
+  domain=$(grep -oE -- '--domain [0-9]+' <<<"$cmdline" | cut -d' ' -f2)
+  cp "$config" "$work/$out.dds.xml"
+  for ((i = 0; i < 1500; i++)); do
+    grep -q "robots ready" "$work/$out.log" 2>/dev/null && break
+    kill -0 "$launcher" 2>/dev/null || break
+    sleep 0.02
+  done
+  local probes=() p
+  while (($#)); do
+    if [[ $1 == --then ]]; then
+      shift
+      for p in "${probes[@]}"; do wait "$p" || fail "$out: a probe failed: $(tail -n 3 "$work/$out".*)"; done
+      probes=()
+      continue
+    fi
+    local name=$1 attack=$2 robot=$3
+    shift 3
+    local identity=()
+    if [[ ${1:-} == --security ]]; then identity=("$1" "$2" "$3" "$4"); shift 4; fi
+    timeout 40 "$intruder" --dds-config "$work/$out.dds.xml" --domain "$domain" --attack "$attack" \
+      --robot "$robot" --linger 3 "${identity[@]}" >"$work/$out.$name" 2>&1 &
+    probes+=($!)
+  done
+  for p in "${probes[@]}"; do wait "$p" || fail "$out: a probe failed: $(tail -n 3 "$work/$out".*)"; done
+  local status=0
+  wait "$launcher" || status=$?
+  ((status == 0)) || fail "$out: the run failed ($status): $(tail -n 15 "$work/$out.log")"
+}
+
+# result OUT NAME: the probe's final counts "received R samples, wrote W, matched M".
+result() {
+  grep -oE "received [0-9]+ samples, wrote [0-9]+, matched [0-9]+" "$work/$1.$2" ||
+    fail "$1 $2: the probe printed no result: $(cat "$work/$1.$2")"
+}
+
+t0=$(now_ms)
+probe_run plain -- read secure-read 5
+r=$(result plain read)
+[[ $r =~ ^received\ ([0-9]+) ]] && ((BASH_REMATCH[1] > 0)) ||
+  fail "the probe reads nothing even from a plain run ($r): it could not see a refusal"
+echo "  control, plain run: the reading probe got: $r"
+
+probe_run secure --security-dir "$work/lab" -- \
+  unauth-read secure-read 5 \
+  other-ca-read secure-read 5 --security "$work/other-ca" --as robot_3 \
+  robot3-read secure-read 4 --security "$work/lab" --as robot_3 \
+  --then \
+  unauth-write secure-write 5 \
+  other-ca-write secure-write 5 --security "$work/other-ca" --as robot_3 \
+  robot3-write secure-write 5 --security "$work/lab" --as robot_3
+for name in unauth-read unauth-write other-ca-read other-ca-write robot3-read robot3-write; do
+  r=$(result secure $name)
+  [[ $r =~ ^received\ 0\ samples,\ wrote\ [0-9]+,\ matched\ 0$ ]] ||
+    fail "secure run, $name: $r: $(cat "$work/secure.$name")"
+  echo "  secure run, $name: $r$(grep -m 1 -o 'refused: [^:]*' "$work/secure.$name" | sed 's/^/; /')"
+done
+grep -q "refused: a writer of robot 5's samples: .*Not Allowed By Security" "$work/secure.robot3-write" ||
+  fail "robot 3 was allowed to create a writer of robot 5's samples: $(cat "$work/secure.robot3-write")"
+same_csvs "$work/long.ref" "$work/secure" "secure run under attack ($(elapsed "$t0") s)"
+
+# 3. Fail closed.
+refused() {
+  local name=$1 expected=$2 dir=$3 status=0
+  timeout --kill-after=5 60 "$launch" "$work/case1-short.yaml" --out "$work/$name" \
+    --security-dir "$dir" >"$work/$name.log" 2>&1 || status=$?
+  ((status != 0 && status < 124)) || fail "$name: the run did not fail closed (exit $status)"
+  grep -q "$expected" "$work/$name.log" ||
+    fail "$name: no '$expected' in: $(tail -n 8 "$work/$name.log")"
+  grep -q "run complete" "$work/$name.log" && fail "$name: a robot ran"
+  echo "  refused, $name: $(grep -m 1 -o "$expected.\{0,60\}" "$work/$name.log")"
+}
+"$security" init "$work/case1-short.yaml" --out "$work/c1lab" >/dev/null
+"$security" init "$work/case1-short.yaml" --out "$work/c1other" >/dev/null
+cp -a "$work/c1lab" "$work/nokey" && rm "$work/nokey/robot_2.key.pem"
+refused missing-key "has no private key of robot_2" "$work/nokey"
+cp -a "$work/c1lab" "$work/openkey" && chmod 644 "$work/openkey/robot_4.key.pem"
+refused readable-key "readable by others" "$work/openkey"
+cp -a "$work/c1lab" "$work/forged" && cp "$work/c1other/robot_3.permissions.p7s" "$work/forged/"
+refused foreign-permissions "secure dds_create_participant" "$work/forged"
+
+echo "PASS: test_distributed_secure ($(elapsed "$started") s)"
