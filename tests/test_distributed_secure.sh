@@ -47,6 +47,21 @@ distributed "$work/case2-T1-secure.yaml" "$work/case2-T1"
 grep -q ", secure," "$work/case2-T1.log" || fail "security.enabled did not make a secure run"
 same_csvs "$work/case2-T1.ref" "$work/case2-T1" "paper-case2-T1 full length, security.enabled ($(elapsed "$t0") s)"
 no_secret_in "$work/case2-T1"
+# The run folder and its files follow the user's umask (077: the owner's alone).
+(
+  umask 077
+  distributed "$work/case1-short.yaml" "$work/private" --secure
+)
+same_csvs "$work/case1-short.ref" "$work/private" "case1-short secure under umask 077"
+shared=$(find "$work/private" -perm /077 | head -n 3)
+[[ -z $shared ]] || fail "umask 077 not honoured: $(stat -c '%a %n' $shared)"
+(
+  umask 002
+  distributed "$work/case1-short.yaml" "$work/group" --secure
+)
+[[ $(stat -c %a "$work/group/robot_1.csv") == 664 && $(stat -c %a "$work/group") == 775 ]] ||
+  fail "umask 002 not honoured: $(stat -c '%a %n' "$work/group" "$work/group/robot_1.csv")"
+echo "  the run folder follows the umask (077: 700/600, 002: 775/664)"
 leftover=$(find "$XDG_RUNTIME_DIR" -mindepth 1 | head -n 3)
 [[ -z $leftover ]] || fail "the launcher left security material behind: $leftover"
 echo "  the run's CA and keys were made in \$XDG_RUNTIME_DIR and removed after the run"

@@ -79,7 +79,8 @@ void write_all(int fd, const char* data, std::size_t size, const std::string& pa
 }
 
 int create_file(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  // 0666: the user's umask decides (077 keeps a run to its owner, 002 shares it with a group).
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
   if (fd < 0) throw_write_error("cannot create", path, errno);
   return fd;
 }
