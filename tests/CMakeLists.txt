@@ -131,6 +131,23 @@ if(CONSENSUS_WITH_DDS)
     distributed_multihost PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
 endif()
 
+# Fuzzing (issue 11): libFuzzer targets for the sample decoder and the scenario loader, in a
+# separate clang build (tests/fuzz/CMakeLists.txt), each run for a bounded time from the seed
+# corpus in tests/fuzz/corpus. CONSENSUS_FUZZ_SECONDS sets the time per target.
+set(CONSENSUS_FUZZ_SECONDS 45 CACHE STRING "Seconds each fuzz target runs in ctest")
+if(CONSENSUS_WITH_DDS)
+  set(consensus_fuzz_build ${PROJECT_BINARY_DIR}/fuzz)
+  add_test(NAME fuzz_build
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh build ${consensus_fuzz_build})
+  set_tests_properties(fuzz_build PROPERTIES TIMEOUT 900 FIXTURES_SETUP consensus_fuzz)
+  foreach(target fuzz_agent_sample fuzz_scenario_loader)
+    add_test(NAME ${target}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh run ${consensus_fuzz_build}
+              ${target} ${CONSENSUS_FUZZ_SECONDS})
+    set_tests_properties(${target} PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED consensus_fuzz)
+  endforeach()
+endif()
+
 # Install into a temporary prefix, run the installed consensus-sim, build a find_package consumer
 # (tests/install_consumer) against it, and check the cpack -G DEB package.
 add_test(NAME install_package

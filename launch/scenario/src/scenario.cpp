@@ -264,6 +264,8 @@ class Fields {
     for (const SchemaField& f : scenario_schema())
       if (std::string(f.section) == section) known.insert(f.key);
     for (const auto& entry : node) {
+      // A key that is itself a list or mapping ("? [a]: b") has no name: refuse it by position.
+      if (!entry.first.IsScalar()) fail(ctx, entry.first, path_, "a key must be a plain name");
       const std::string key = entry.first.as<std::string>();
       if (!known.count(key)) {
         std::string allowed;
