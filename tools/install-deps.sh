@@ -9,7 +9,7 @@ packages=(
   libmujoco-dev libqhull-dev
   python3 python3-matplotlib python3-numpy
   iproute2 procps
-  openssl clang-14 libclang-rt-14-dev
+  libssl-dev openssl clang-14 libclang-rt-14-dev
 )
 missing=()
 for p in "${packages[@]}"; do

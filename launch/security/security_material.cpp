@@ -1,9 +1,12 @@
 #include "security_material.hpp"
 
-#include <fcntl.h>
-#include <spawn.h>
+#include <openssl/err.h>
+#include <openssl/evp.h>
+#include <openssl/pem.h>
+#include <openssl/pkcs7.h>
+#include <openssl/x509.h>
+#include <openssl/x509v3.h>
 #include <sys/stat.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -13,6 +16,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 
@@ -24,60 +28,104 @@ namespace consensus::security {
 
 namespace {
 
-// openssl runs as a program, not through libcrypto's C API: every step is then one line that
-// can be checked by hand (docs/security.md shows the same commands for a lab's own CA), and it
-// takes ~10 ms per step. Nothing secret is on a command line: keys are written to and read from
-// files in a folder only the user can enter, and carry no pass phrase.
-struct Job {
-  std::string what;  ///< "the certificate of robot_3"
-  std::vector<std::string> argv;
-};
+// The material is made with libcrypto's C API in this process (OpenSSL 3, as Cyclone's plugins
+// use): the same steps as the openssl commands in docs/security.md, but ~0.02 s instead of
+// ~1 s of 23 openssl processes, which was half of a secure run's start-up; and no secret can
+// appear on a command line because there is none. Keys carry no pass phrase: they are files
+// of the user alone (mode 0600 in a 0700 folder).
+std::string openssl_error(const std::string& what) {
+  const unsigned long code = ERR_get_error();
+  char text[256] = "unknown error";
+  if (code) ERR_error_string_n(code, text, sizeof text);
+  ERR_clear_error();
+  return "OpenSSL could not " + what + ": " + text;
+}
 
-/// Runs `jobs` side by side (they are independent), waits for all; throws on the first failure
-/// with what openssl said.
-void run_all(const std::vector<Job>& jobs, const fs::path& folder) {
-  struct Running {
-    pid_t pid;
-    fs::path log;
-  };
-  std::vector<Running> running;
-  std::string failure;
-  for (std::size_t i = 0; i < jobs.size(); ++i) {
-    const fs::path log = folder / (".openssl-" + std::to_string(i) + ".log");
-    posix_spawn_file_actions_t files;
-    posix_spawn_file_actions_init(&files);
-    posix_spawn_file_actions_addopen(&files, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    posix_spawn_file_actions_adddup2(&files, 1, 2);
-    posix_spawn_file_actions_addopen(&files, 0, "/dev/null", O_RDONLY, 0);
-    std::vector<char*> args;
-    for (const std::string& a : jobs[i].argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    pid_t pid = -1;
-    const int error = posix_spawnp(&pid, "openssl", &files, nullptr, args.data(), environ);
-    posix_spawn_file_actions_destroy(&files);
-    if (error != 0) {
-      failure = "cannot run openssl for " + jobs[i].what + ": " + std::strerror(error) +
-                (error == ENOENT ? " (install it: apt-get install openssl)" : "");
-      break;
-    }
-    running.push_back({pid, log});
-  }
-  for (std::size_t i = 0; i < running.size(); ++i) {
-    int status = 0;
-    while (waitpid(running[i].pid, &status, 0) < 0 && errno == EINTR) {
-    }
-    if (failure.empty() && !(WIFEXITED(status) && WEXITSTATUS(status) == 0)) {
-      std::ifstream in(running[i].log);
-      std::ostringstream said;
-      said << in.rdbuf();
-      std::string text = said.str();
-      while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
-      failure = "openssl failed to make " + jobs[i].what + ": " + text;
-    }
-    std::error_code ignored;
-    fs::remove(running[i].log, ignored);
-  }
-  if (!failure.empty()) throw std::runtime_error(failure);
+template <class T, void (*Free)(T*)>
+struct Deleter {
+  void operator()(T* p) const { Free(p); }
+};
+using Key = std::unique_ptr<EVP_PKEY, Deleter<EVP_PKEY, EVP_PKEY_free>>;
+using Cert = std::unique_ptr<X509, Deleter<X509, X509_free>>;
+using Bio = std::unique_ptr<BIO, Deleter<BIO, BIO_free_all>>;
+using Pkcs7 = std::unique_ptr<PKCS7, Deleter<PKCS7, PKCS7_free>>;
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw std::runtime_error(openssl_error(what));
+}
+
+Key new_key(const std::string& whose) {
+  Key key(EVP_EC_gen("P-256"));
+  require(key != nullptr, "make the EC P-256 key of " + whose);
+  return key;
+}
+
+void add_extension(X509* cert, X509* issuer, int nid, const char* value) {
+  X509V3_CTX ctx;
+  X509V3_set_ctx_nodb(&ctx);
+  X509V3_set_ctx(&ctx, issuer, cert, nullptr, nullptr, 0);
+  X509_EXTENSION* ext = X509V3_EXT_conf_nid(nullptr, &ctx, nid, value);
+  require(ext != nullptr && X509_add_ext(cert, ext, -1) == 1, std::string("add ") + value);
+  X509_EXTENSION_free(ext);
+}
+
+/// A certificate for `key` named O=consensus, CN=`cn`, signed by (issuer, issuer_key), or
+/// self-signed as a CA when issuer is null. Valid from an hour ago for `days` days.
+Cert make_certificate(EVP_PKEY* key, const std::string& cn, X509* issuer, EVP_PKEY* issuer_key,
+                      long serial, int days) {
+  Cert cert(X509_new());
+  require(cert != nullptr, "allocate a certificate");
+  X509* x = cert.get();
+  X509_NAME* name = X509_get_subject_name(x);
+  require(X509_set_version(x, 2) == 1 && ASN1_INTEGER_set(X509_get_serialNumber(x), serial) == 1 &&
+              X509_gmtime_adj(X509_getm_notBefore(x), -3600) != nullptr &&
+              X509_gmtime_adj(X509_getm_notAfter(x), long(days) * 86400) != nullptr &&
+              X509_set_pubkey(x, key) == 1 &&
+              X509_NAME_add_entry_by_txt(name, "O", MBSTRING_ASC,
+                                         reinterpret_cast<const unsigned char*>("consensus"), -1,
+                                         -1, 0) == 1 &&
+              X509_NAME_add_entry_by_txt(name, "CN", MBSTRING_ASC,
+                                         reinterpret_cast<const unsigned char*>(cn.c_str()), -1, -1,
+                                         0) == 1 &&
+              X509_set_issuer_name(x, issuer ? X509_get_subject_name(issuer) : name) == 1,
+          "fill in the certificate of " + cn);
+  X509* signer = issuer ? issuer : x;
+  add_extension(x, signer, NID_basic_constraints, issuer ? "CA:FALSE" : "critical,CA:TRUE");
+  add_extension(x, signer, NID_key_usage,
+                issuer ? "critical,digitalSignature,keyAgreement" : "critical,digitalSignature,keyCertSign,cRLSign");
+  add_extension(x, signer, NID_subject_key_identifier, "hash");
+  require(X509_sign(x, issuer_key ? issuer_key : key, EVP_sha256()) > 0,
+          "sign the certificate of " + cn);
+  return cert;
+}
+
+Bio open_for_writing(const std::string& path) {
+  Bio out(BIO_new_file(path.c_str(), "w"));  // fopen: 0666 & ~umask, i.e. 0600 here
+  if (!out) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
+  return out;
+}
+
+void write_key(const std::string& path, EVP_PKEY* key) {
+  Bio out = open_for_writing(path);
+  require(PEM_write_bio_PrivateKey(out.get(), key, nullptr, nullptr, 0, nullptr, nullptr) == 1,
+          "write " + path);
+}
+
+void write_certificate(const std::string& path, X509* cert) {
+  Bio out = open_for_writing(path);
+  require(PEM_write_bio_X509(out.get(), cert) == 1, "write " + path);
+}
+
+/// `text` as S/MIME signed by the CA, clear text with a text/plain header (what
+/// `openssl smime -sign -text` writes, and what Cyclone's access control plugin reads).
+void write_signed(const std::string& path, const std::string& text, X509* ca, EVP_PKEY* ca_key) {
+  const int flags = PKCS7_DETACHED | PKCS7_TEXT | PKCS7_STREAM;
+  Bio in(BIO_new_mem_buf(text.data(), int(text.size())));
+  require(in != nullptr, "buffer " + path);
+  Pkcs7 p7(PKCS7_sign(ca, ca_key, nullptr, in.get(), flags));
+  require(p7 != nullptr, "sign " + path);
+  Bio out = open_for_writing(path);
+  require(SMIME_write_PKCS7(out.get(), p7.get(), in.get(), flags) == 1, "write " + path);
 }
 
 /// ISO 8601 UTC of now + `days`.
@@ -137,59 +185,35 @@ void create_security_folder(const Scenario& scenario, const std::string& folder_
     participants.push_back(dds::robot_participant(r.id));
     grants.push_back(robot_grants(scenario, r.id));
   }
-  const std::string ca = (folder / "ca.pem").string();
-  const std::string ca_key = dds::security_ca_key(folder_name);
-  const std::string valid = std::to_string(days);
-  const std::vector<std::string> new_ec_key = {"-newkey", "ec", "-pkeyopt",
-                                               "ec_paramgen_curve:prime256v1", "-nodes"};
-  auto args = [](std::initializer_list<std::vector<std::string>> parts) {
-    std::vector<std::string> all;
-    for (const auto& p : parts) all.insert(all.end(), p.begin(), p.end());
-    return all;
-  };
+  const dds::SecurityFiles shared = dds::security_files(folder_name, "");
+  const Key ca_key = new_key("the CA");
+  const Cert ca = make_certificate(ca_key.get(), "consensus run CA", nullptr, nullptr, 1, days);
+  write_key(dds::security_ca_key(folder_name), ca_key.get());
+  write_certificate(shared.ca_certificate, ca.get());
 
-  run_all({{"the CA", args({{"openssl", "req", "-x509", "-new", "-batch"},
-                            new_ec_key,
-                            {"-keyout", ca_key, "-out", ca, "-days", valid, "-subj",
-                             "/O=consensus/CN=consensus run CA"}})}},
-          folder);
-
-  // Keys and certificate requests, then certificates signed by the CA.
-  std::vector<Job> requests, signatures;
-  int serial = 1;
+  long serial = 1;
   for (const std::string& p : participants) {
     const dds::SecurityFiles f = dds::security_files(folder_name, p);
-    const std::string request = (folder / (p + ".csr")).string();
-    requests.push_back({"the key of " + p, args({{"openssl", "req", "-new", "-batch"},
-                                                 new_ec_key,
-                                                 {"-keyout", f.private_key, "-out", request,
-                                                  "-subj", "/O=consensus/CN=" + p}})});
-    signatures.push_back(
-        {"the certificate of " + p,
-         {"openssl", "x509", "-req", "-in", request, "-CA", ca, "-CAkey", ca_key, "-set_serial",
-          std::to_string(++serial), "-days", valid, "-out", f.identity_certificate}});
+    const Key key = new_key(p);
+    const Cert cert = make_certificate(key.get(), p, ca.get(), ca_key.get(), ++serial, days);
+    write_key(f.private_key, key.get());
+    write_certificate(f.identity_certificate, cert.get());
   }
-  run_all(requests, folder);
 
-  // The documents, signed by the same CA (it is also the permissions CA).
+  // The documents, signed by the same CA (it is also the permissions CA); the unsigned .xml
+  // stay next to them for reading.
   const std::string not_before = utc_in_days(-1), not_after = utc_in_days(days);
-  write_text_file((folder / "governance.xml").string(), dds::governance_xml());
-  signatures.push_back(
-      {"the governance document",
-       {"openssl", "smime", "-sign", "-text", "-in", (folder / "governance.xml").string(), "-out",
-        dds::security_files(folder_name, "x").governance, "-signer", ca, "-inkey", ca_key}});
+  const std::string governance = dds::governance_xml();
+  write_text_file((folder / "governance.xml").string(), governance);
+  write_signed(shared.governance, governance, ca.get(), ca_key.get());
   for (std::size_t i = 0; i < participants.size(); ++i) {
     grants[i].not_before = not_before;
     grants[i].not_after = not_after;
-    const std::string xml = (folder / (participants[i] + ".permissions.xml")).string();
-    write_text_file(xml, dds::permissions_xml({grants[i]}));
-    signatures.push_back({"the permissions of " + participants[i],
-                          {"openssl", "smime", "-sign", "-text", "-in", xml, "-out",
-                           dds::security_files(folder_name, participants[i]).permissions, "-signer",
-                           ca, "-inkey", ca_key}});
+    const std::string permissions = dds::permissions_xml({grants[i]});
+    write_text_file((folder / (participants[i] + ".permissions.xml")).string(), permissions);
+    write_signed(dds::security_files(folder_name, participants[i]).permissions, permissions,
+                 ca.get(), ca_key.get());
   }
-  run_all(signatures, folder);
-  for (const std::string& p : participants) fs::remove(folder / (p + ".csr"));
 }
 
 std::string check_security_folder(const std::string& folder,

@@ -1,7 +1,7 @@
 #pragma once
 // The security material of a secure run (docs/security.md): a CA, one identity per robot and
 // one for the clock, the signed governance and one signed permissions document per
-// participant, derived from the scenario's graph. Made with the openssl program.
+// participant, derived from the scenario's graph. Made with libcrypto (OpenSSL 3).
 #include <string>
 #include <vector>
 
@@ -19,7 +19,7 @@ dds::Grants clock_grants();
 
 /// Creates `folder` (mode 0700; it must not exist) holding a new CA valid `days` days and the
 /// material of the clock and every robot of `scenario`. Private keys get mode 0600. Throws
-/// std::runtime_error naming the openssl step that failed and what it said.
+/// std::runtime_error naming the step that failed and what OpenSSL said.
 void create_security_folder(const Scenario& scenario, const std::string& folder, int days);
 
 /// "" if `folder` holds everything the given participants need ("clock", "robot_3"), with no

@@ -35,7 +35,7 @@ endforeach()
 
 add_executable(fuzz_scenario_loader fuzz_scenario_loader.cpp)
 target_link_libraries(fuzz_scenario_loader PRIVATE consensus_scenario)
-add_executable(fuzz_agent_sample ${root}/idl/dds/fuzz/fuzz_agent_sample.cpp)
+add_executable(fuzz_agent_sample ${root}/idl/dds/src/fuzz/fuzz_agent_sample.cpp)
 target_link_libraries(fuzz_agent_sample PRIVATE consensus_dds)
 foreach(target fuzz_scenario_loader fuzz_agent_sample)
   target_compile_options(${target} PRIVATE ${consensus_fuzzed_flags})

@@ -107,16 +107,22 @@ bool SoleWriter::check(const detail::ReaderBase& reader) {
   const std::vector<std::uint64_t> handles = matched_publications(reader);
   for (std::uint64_t h : handles) {
     if (pinned_ && h == pinned_->handle) continue;
-    if (!pinned_) {
-      if (std::optional<WriterIdentity> id = matched_publication(reader, h, peers_)) {
+    if (std::optional<WriterIdentity> id = matched_publication(reader, h, peers_)) {
+      if (!pinned_) {
         pinned_ = std::move(id);
+        continue;
+      }
+      if (id->guid == pinned_->guid) {  // the same writer, matched again under a new handle
+        pinned_before_.push_back(pinned_->handle);
+        pinned_->handle = h;
         continue;
       }
     }
     intruder(reader, h, "matched the same topic");
   }
-  // A writer that matched and left since: the total count counts every writer ever matched.
-  if (pinned_ && subscription_matched(reader).total_count > 1) {
+  // A writer that matched and left since: the total count counts every match, of the pinned
+  // writer's re-matches too.
+  if (pinned_ && subscription_matched(reader).total_count > 1 + pinned_before_.size()) {
     std::string text =
         "another process is publishing as " + claimed_ + ": a second writer matched this topic";
     throw Intruder(text + " besides the " + pinned_->describe() + " matched at discovery");
@@ -128,6 +134,9 @@ void SoleWriter::check(const detail::ReaderBase& reader, const SampleInfo& info)
   if (pinned_ && info.publication_handle == pinned_->handle) return;
   check(reader);
   if (pinned_ && info.publication_handle == pinned_->handle) return;
+  if (std::find(pinned_before_.begin(), pinned_before_.end(), info.publication_handle) !=
+      pinned_before_.end())
+    return;  // sent by the pinned writer before it was matched again
   intruder(reader, info.publication_handle, "sent a sample");
 }
 

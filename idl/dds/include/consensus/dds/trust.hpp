@@ -80,6 +80,10 @@ class SoleWriter {
   std::string claimed_;
   const PeerDirectory* peers_;
   std::optional<WriterIdentity> pinned_;
+  /// Earlier handles of the pinned writer: Cyclone gives a writer that was lost and found
+  /// again (its proxy re-created, e.g. after a security re-handshake on a starved host) a new
+  /// handle but the same GUID, which is the same writer, not a second one.
+  std::vector<std::uint64_t> pinned_before_;
 };
 
 /// Topics with one genuine writer per robot (Hello, Progress, on the clock): each robot id is

@@ -1,10 +1,10 @@
-// libFuzzer target (tests/fuzz): an AgentSample as it arrives on the wire, through the same
-// steps as in an agent: Cyclone's CDR validation (dds_stream_normalize, which the receive path
-// runs before anything is deserialised), deserialisation into the generated C struct, then the
-// layer's check and decode (wire::for_each_sample). Input: byte 0 picks the dof the receiver
-// expects (1..8) and how far the horizon is; the rest is the XCDR1 little-endian payload after
-// the encapsulation header. A crash, a sanitizer report or an exception other than
-// wire::Malformed is a finding.
+// libFuzzer target (built by tests/fuzz; here because only idl/dds/src includes dds.h): an
+// AgentSample as it arrives on the wire, through the same steps as in an agent: Cyclone's CDR
+// validation (dds_stream_normalize, which the receive path runs before anything is deserialised),
+// deserialisation into the generated C struct, then the layer's check and decode
+// (wire::for_each_sample). Input: byte 0 picks the dof the receiver expects (1..8) and how far the
+// horizon is; the rest is the XCDR1 little-endian payload after the encapsulation header. A crash,
+// a sanitizer report or an exception other than wire::Malformed is a finding.
 #include <dds/dds.h>
 #include <dds/ddsi/ddsi_cdrstream.h>
 
