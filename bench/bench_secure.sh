@@ -26,8 +26,14 @@ one() {
   while IFS= read -r line; do
     [[ -z $ready && $line == *"robots ready after"* ]] && ready=$(now)
     [[ $line == *"(final)"* ]] && rt=$(grep -oE '[0-9.]+x real time' <<<"$line" | cut -dx -f1)
-  done < <("$launch" "$scenario_file" --out "$dir" --overwrite "$@" 2>&1)
+  done < <("$launch" "$scenario_file" --out "$dir" --overwrite "$@" 2>&1 || echo "exit $?" >"$dir.failed")
   end=$(now)
+  if [[ -f $dir.failed ]]; then  # reported, not timed: a failed run has no steady state
+    echo "run failed ($scenario $*): $(cat "$dir.failed")" >&2
+    rm -f "$dir.failed"
+    echo "failed"
+    return
+  fi
   for csv in "$work/ref"/robot_*.csv; do
     cmp -s "$csv" "$dir/$(basename "$csv")" || { echo "MISMATCH $dir/$(basename "$csv")" >&2; exit 1; }
   done
@@ -36,6 +42,7 @@ one() {
 
 "$build/bin/consensus-security" init "$root/launch/scenarios/paper-case1.yaml" --out "$work/lab" >/dev/null
 modes=(plain secure secure-dir)
+failures=0
 printf '%-18s %-10s %11s %9s %9s %11s\n' scenario mode "start-up s" "wall s" "after s" "realtime x"
 for scenario in paper-case1 paper-case2-T0.02 paper-case2-T1; do
   scenario_file="$root/launch/scenarios/$scenario.yaml"
@@ -47,6 +54,7 @@ for scenario in paper-case1 paper-case2-T0.02 paper-case2-T1; do
       [[ $mode == secure ]] && options=(--secure)
       [[ $mode == secure-dir ]] && options=(--security-dir "$work/lab")
       read -r s w x < <(one "$work/$mode" "${options[@]}")
+      if [[ $s == failed ]]; then failures=$((failures + 1)); continue; fi
       if [[ -z ${best_start[$mode]:-} ]] || (($(calc "$s < ${best_start[$mode]}"))); then best_start[$mode]=$s; fi
       if [[ -z ${best_wall[$mode]:-} ]] || (($(calc "$w < ${best_wall[$mode]}"))); then best_wall[$mode]=$w; fi
       if [[ -z ${best_rt[$mode]:-} ]] || (($(calc "$x > ${best_rt[$mode]}"))); then best_rt[$mode]=$x; fi
@@ -67,5 +75,6 @@ for scenario in paper-case1 paper-case2-T0.02 paper-case2-T1; do
   done
   unset best_start best_wall best_rt best_after
 done
+echo "failed runs (not timed): $failures"
 echo "(/plain rows: secure, then secure-dir, over plain for times, plain over secure for the"
 echo " real-time factor; best of $repeats; 'after' = wall - start-up)"
