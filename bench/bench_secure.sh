@@ -40,13 +40,14 @@ one() {
   echo "$(calc "($ready - $start) / 1e9") $(calc "($end - $start) / 1e9") ${rt:-0}"
 }
 
-"$build/bin/consensus-security" init "$root/launch/scenarios/paper-case1.yaml" --out "$work/lab" >/dev/null
 modes=(plain secure secure-dir)
 failures=0
 printf '%-18s %-10s %11s %9s %9s %11s\n' scenario mode "start-up s" "wall s" "after s" "realtime x"
 for scenario in paper-case1 paper-case2-T0.02 paper-case2-T1; do
   scenario_file="$root/launch/scenarios/$scenario.yaml"
   "$sim" "$scenario_file" --out "$work/ref" --overwrite --quiet >/dev/null 2>&1
+  rm -rf "$work/lab"  # permissions follow the graph: one folder per scenario
+  "$build/bin/consensus-security" init "$scenario_file" --out "$work/lab" >/dev/null
   declare -A best_start=() best_wall=() best_rt=() best_after=()
   for ((r = 0; r < repeats; r++)); do
     for mode in "${modes[@]}"; do  # interleaved: all see the same background load

@@ -10,8 +10,8 @@
 #    (zero samples received) nor write (no reader matched) robot 5's samples (robot 3 reads
 #    robot 4's, which it does not receive from); the run completes, byte-identical to
 #    consensus-sim. The same reading probe against a plain run does receive samples;
-# 3. fail closed: a missing key, a key readable by others, and permissions signed by another
-#    CA stop the run instead of running it unsecured.
+# 3. fail closed: a missing key, a key readable by others, permissions signed by another CA
+#    and a folder made for another graph stop the run instead of running it unsecured.
 # Usage: test_distributed_secure.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR INTRUDER SECURITY
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 intruder=$6
@@ -176,5 +176,6 @@ cp -a "$work/c1lab" "$work/openkey" && chmod 644 "$work/openkey/robot_4.key.pem"
 refused readable-key "readable by others" "$work/openkey"
 cp -a "$work/c1lab" "$work/forged" && cp "$work/c1other/robot_3.permissions.p7s" "$work/forged/"
 refused foreign-permissions "secure dds_create_participant" "$work/forged"
+refused other-graph "were made for another graph" "$work/lab"  # case 2's folder, case 1's run
 
 echo "PASS: test_distributed_secure ($(elapsed "$started") s)"

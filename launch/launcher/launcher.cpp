@@ -269,7 +269,8 @@ class Launch {
       std::vector<std::string> participants;
       if (runs_clock_) participants.push_back(dds::clock_participant());
       for (int id : robots_) participants.push_back(dds::robot_participant(id));
-      const std::string problem = security::check_security_folder(security_dir_, participants);
+      const std::string problem =
+          security::check_security_folder(scenario_, security_dir_, participants);
       if (!problem.empty()) throw std::runtime_error("secure run refused: " + problem);
     }
     trace("security material ready", t0);

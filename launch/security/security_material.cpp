@@ -92,7 +92,8 @@ Cert make_certificate(EVP_PKEY* key, const std::string& cn, X509* issuer, EVP_PK
   X509* signer = issuer ? issuer : x;
   add_extension(x, signer, NID_basic_constraints, issuer ? "CA:FALSE" : "critical,CA:TRUE");
   add_extension(x, signer, NID_key_usage,
-                issuer ? "critical,digitalSignature,keyAgreement" : "critical,digitalSignature,keyCertSign,cRLSign");
+                issuer ? "critical,digitalSignature,keyAgreement"
+                       : "critical,digitalSignature,keyCertSign,cRLSign");
   add_extension(x, signer, NID_subject_key_identifier, "hash");
   require(X509_sign(x, issuer_key ? issuer_key : key, EVP_sha256()) > 0,
           "sign the certificate of " + cn);
@@ -216,7 +217,17 @@ void create_security_folder(const Scenario& scenario, const std::string& folder_
   }
 }
 
-std::string check_security_folder(const std::string& folder,
+namespace {
+/// The <allow_rule> of a permissions document: what it grants, without its validity.
+std::string allow_rule(const std::string& permissions) {
+  const std::size_t begin = permissions.find("<allow_rule>");
+  const std::size_t end = permissions.find("</allow_rule>");
+  if (begin == std::string::npos || end == std::string::npos || end < begin) return "";
+  return permissions.substr(begin, end - begin);
+}
+}  // namespace
+
+std::string check_security_folder(const Scenario& scenario, const std::string& folder,
                                   const std::vector<std::string>& participants) {
   std::error_code error;
   const fs::file_status dir = fs::status(folder, error);
@@ -234,6 +245,19 @@ std::string check_security_folder(const std::string& folder,
                     ? ""
                     : " of " + p) +
                " (" + file + ")";
+    }
+    const fs::path unsigned_permissions = fs::path(folder) / (p + ".permissions.xml");
+    if (fs::is_regular_file(unsigned_permissions, error)) {
+      std::ifstream in(unsigned_permissions);
+      std::ostringstream text;
+      text << in.rdbuf();
+      dds::Grants expected = clock_grants();
+      if (p != dds::clock_participant())
+        for (const RobotSpec& r : scenario.robots)
+          if (p == dds::robot_participant(r.id)) expected = robot_grants(scenario, r.id);
+      if (allow_rule(text.str()) != allow_rule(dds::permissions_xml({expected})))
+        return "the permissions of " + p + " in " + folder + " were made for another graph than '" +
+               scenario.name + "'s (make the folder for this scenario: consensus-security init)";
     }
     const fs::perms mode = fs::status(f.private_key).permissions();
     if ((mode & (fs::perms::group_all | fs::perms::others_all)) != fs::perms::none)

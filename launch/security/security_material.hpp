@@ -23,8 +23,10 @@ dds::Grants clock_grants();
 void create_security_folder(const Scenario& scenario, const std::string& folder, int days);
 
 /// "" if `folder` holds everything the given participants need ("clock", "robot_3"), with no
-/// private key readable by group or others; the first problem otherwise.
-std::string check_security_folder(const std::string& folder,
+/// private key readable by group or others, and permissions made for `scenario`'s graph (as
+/// far as the unsigned NAME.permissions.xml next to the signed one shows); the first problem
+/// otherwise. Cyclone checks the signed documents themselves when the processes start.
+std::string check_security_folder(const Scenario& scenario, const std::string& folder,
                                   const std::vector<std::string>& participants);
 
 /// A fresh private folder for one run's material, outside any run folder: under
