@@ -31,6 +31,8 @@ namespace consensus::runtime {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+/// How long a secure run's agent waits for a clock that disappeared to be matched again.
+constexpr auto kSecureClockGrace = std::chrono::seconds(3);
 using namespace std::chrono_literals;
 namespace wire = dds::wire;
 
@@ -386,10 +388,20 @@ class AgentProcess {
   }
 
   void check_clock() {
-    if (!clock_present() && clock_seen_)
-      throw Stopped{kFailure, who() + ": the clock is gone at step " +
-                                  std::to_string(agent_.step_index()) +
-                                  " (it left DDS without stopping the run)"};
+    if (clock_present() || !clock_seen_) {
+      clock_absent_since_.reset();
+      return;
+    }
+    // In a secure run Cyclone may drop a peer's endpoints and match them again when it redoes
+    // an authentication handshake (seen on a starved host): a clock missing for less than
+    // kSecureClockGrace is that, not a dead clock. Grants are transient-local, so nothing of
+    // the clock is lost meanwhile. Plain runs keep the immediate verdict.
+    const auto now = Clock::now();
+    if (!clock_absent_since_) clock_absent_since_ = now;
+    if (session_.security && now - *clock_absent_since_ < kSecureClockGrace) return;
+    throw Stopped{kFailure, who() + ": the clock is gone at step " +
+                                std::to_string(agent_.step_index()) +
+                                " (it left DDS without stopping the run)"};
   }
 
   // Steps while inputs and grant allow, then flushes: neighbours must hold everything computed
@@ -602,7 +614,8 @@ class AgentProcess {
 
   std::mutex mutex_;  ///< guards the agent, its CSV and writers, and the flags below
   bool initial_sent_ = false, final_recorded_ = false, finishing_ = false;
-  bool clock_seen_ = false;                 ///< the clock's grant writer was matched once
+  bool clock_seen_ = false;  ///< the clock's grant writer was matched once
+  std::optional<Clock::time_point> clock_absent_since_;  ///< since when it is unmatched
   bool publish_blocked_ = false;            ///< the last write found the writer's history full
   std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
