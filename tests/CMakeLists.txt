@@ -102,6 +102,13 @@ if(CONSENSUS_WITH_DDS)
             $<TARGET_FILE:consensus-intruder>)
   set_tests_properties(distributed_intruder PROPERTIES TIMEOUT 300
     RESOURCE_LOCK consensus_distributed_runs)
+  # Secure runs (issue 11): byte-identical paper runs with DDS Security, intruders without a
+  # valid identity or permission read and inject nothing, and missing material fails closed.
+  add_test(NAME distributed_secure
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_secure.sh ${consensus_distributed_args}
+            $<TARGET_FILE:consensus-intruder> $<TARGET_FILE:consensus-security>)
+  set_tests_properties(distributed_secure PROPERTIES TIMEOUT 300
+    RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_missing
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_missing.sh ${consensus_distributed_args})
   # Faults that must lose nothing and be named right (issue 12): a file-size limit, a full
@@ -140,6 +147,23 @@ if(CONSENSUS_WITH_DDS)
     distributed_multihost distributed_scale distributed_discovery_trace
     PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
   set_tests_properties(distributed_discovery_trace PROPERTIES TIMEOUT 200)
+endif()
+
+# Fuzzing (issue 11): libFuzzer targets for the sample decoder and the scenario loader, in a
+# separate clang build (tests/fuzz/CMakeLists.txt), each run for a bounded time from the seed
+# corpus in tests/fuzz/corpus. CONSENSUS_FUZZ_SECONDS sets the time per target.
+set(CONSENSUS_FUZZ_SECONDS 45 CACHE STRING "Seconds each fuzz target runs in ctest")
+if(CONSENSUS_WITH_DDS)
+  set(consensus_fuzz_build ${PROJECT_BINARY_DIR}/fuzz)
+  add_test(NAME fuzz_build
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh build ${consensus_fuzz_build})
+  set_tests_properties(fuzz_build PROPERTIES TIMEOUT 900 FIXTURES_SETUP consensus_fuzz)
+  foreach(target fuzz_agent_sample fuzz_scenario_loader)
+    add_test(NAME ${target}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh run ${consensus_fuzz_build}
+              ${target} ${CONSENSUS_FUZZ_SECONDS})
+    set_tests_properties(${target} PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED consensus_fuzz)
+  endforeach()
 endif()
 
 # Install into a temporary prefix, run the installed consensus-sim, build a find_package consumer

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include "agent_process.hpp"
+#include "consensus/dds/security.hpp"
 #include "consensus/runtime/options.hpp"
 
 int main(int argc, char** argv) {
@@ -21,5 +22,6 @@ int main(int argc, char** argv) {
                "Run against the wall clock from the clock's start instant (sampled mode)");
   app.add_option("--cpu", options.cpu, "Real time: pin this process to CPU N");
   CLI11_PARSE(app, argc, argv);
+  options.connection.security_participant = consensus::dds::robot_participant(options.robot);
   return consensus::runtime::run_agent(options);
 }

@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 
 #include "clock_master.hpp"
+#include "consensus/dds/security.hpp"
 #include "consensus/runtime/options.hpp"
 
 int main(int argc, char** argv) {
@@ -22,5 +23,6 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_flag("--per-robot", options.per_robot, "Real time: a progress line per robot too");
   CLI11_PARSE(app, argc, argv);
+  options.connection.security_participant = consensus::dds::clock_participant();
   return consensus::runtime::run_clock(options);
 }

@@ -20,6 +20,8 @@ struct LaunchOptions {
   /// --dds-trace: every process writes Cyclone's discovery trace to dds-trace-<process>.log in
   /// the run folder (to check that discovery follows the graph).
   bool dds_trace = false;
+  bool secure = false;              ///< --secure (or the scenario's security.enabled)
+  std::string security_dir;         ///< --security-dir (or security.dir); "" = a new CA per run
   std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
   Timeouts timeouts;
   /// Given on the command line; otherwise discovery and stall timeouts scale with the robots.
