@@ -96,7 +96,9 @@ probe_run() {
     sleep 0.01
   done
   [[ -n $cmdline ]] || fail "$out: no clock process"
-  config=$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)
+  # The run's dds.xml next to the clock's own config: what any tool joining the run uses
+  # (ephemeral ports, the run's processes as peers).
+  config=$(dirname "$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)")/dds.xml
   domain=$(grep -oE -- '--domain [0-9]+' <<<"$cmdline" | cut -d' ' -f2)
   cp "$config" "$work/$out.dds.xml"
   for ((i = 0; i < 1500; i++)); do
