@@ -290,7 +290,10 @@ int main(int argc, char** argv) {
     } else if (attack == "progress-failed") {
       next_step();
       dds::Writer<wire::Progress> writer(session.participant, session.progress, control);
-      dds::wait_for_publication_matched(writer, 1, 10s);
+      // Two readers: this program's own (it matches at once) and the clock's. Writing after
+      // the first only would send the report before the clock can hear it (volatile data).
+      if (!dds::wait_for_publication_matched(writer, 2, 10s))
+        throw std::runtime_error("the clock's progress reader did not match");
       const std::string text = "fake failure\nconsensus-clock: run complete: forged line";
       writer.write(
           consensus::runtime::make_progress(run_id, victim, step, wire::kProgressFailed, text, q));

@@ -15,6 +15,7 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -973,6 +974,34 @@ TEST(Wire, SampleExpectationChecksEveryField) {
     ADD_FAILURE() << "accepted samples beyond the horizon";
   } catch (const wire::Malformed& error) {
     EXPECT_NE(std::string(error.what()).find("beyond the horizon 1000"), std::string::npos);
+  }
+}
+
+// Found by fuzz_agent_sample: a forged step near 2^63 whose expectation matches must be refused
+// by its range, not by arithmetic that overflows (step + count), and a NaN at such a step must
+// name it without overflowing either.
+TEST(Wire, StepsNearTheLimitAreRefusedWithoutOverflow) {
+  const std::vector<double> v(4, 0.25);
+  const std::int64_t huge = std::numeric_limits<std::int64_t>::max();
+  const wire::AgentSample m =
+      wire::make_agent_sample(42, 5, huge, 0.0, v.data(), v.data(), v.data(), 2, 2);
+  try {
+    wire::check_agent_sample(m, wire::SampleExpectation{42, 5, 2, huge, 1000});
+    ADD_FAILURE() << "accepted a step beyond the horizon";
+  } catch (const wire::Malformed& e) {
+    EXPECT_NE(std::string(e.what()).find("outside the run's steps 0..1000"), std::string::npos)
+        << e.what();
+  }
+  std::vector<double> q(4, 0.25);
+  q[3] = std::nan("");
+  const wire::AgentSample bad =
+      wire::make_agent_sample(42, 5, huge, 0.0, q.data(), v.data(), v.data(), 2, 2);
+  try {
+    wire::check_agent_sample(bad, 2);
+    ADD_FAILURE() << "accepted NaN";
+  } catch (const wire::Malformed& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "robot 5 sent NaN positions (q) at step " + std::to_string(huge) + " + 1");
   }
 }
 

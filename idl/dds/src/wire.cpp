@@ -1,6 +1,7 @@
 #include "consensus/dds/wire.hpp"
 
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <utility>
 
@@ -16,6 +17,15 @@ std::optional<std::pair<std::size_t, const char*>> first_non_finite(const double
   for (std::size_t i = 0; i < n; ++i)
     if (!std::isfinite(data[i])) return std::pair{i, std::isnan(data[i]) ? "NaN" : "infinite"};
   return std::nullopt;
+}
+
+// step + offset as text; a forged step near 2^63 must not overflow (undefined behaviour).
+std::string step_text(std::int64_t step, std::size_t offset) {
+  std::int64_t sum = 0;
+  if (offset > std::size_t(std::numeric_limits<std::int64_t>::max()) ||
+      __builtin_add_overflow(step, std::int64_t(offset), &sum))
+    return std::to_string(step) + " + " + std::to_string(offset);
+  return std::to_string(sum);
 }
 
 void check_run(std::uint64_t got, std::uint64_t expected, const std::string& where) {
@@ -49,7 +59,7 @@ void check_agent_sample(const AgentSample& m, std::size_t dof) {
   for (const auto& [field, name, meaning] : fields)
     if (const auto bad = first_non_finite(field->_buffer, field->_length))
       throw Malformed(robot_text(m.robot) + " sent " + bad->second + " " + meaning + " at step " +
-                      std::to_string(m.step + std::int64_t(bad->first / (dof ? dof : 1))));
+                      step_text(m.step, bad->first / (dof ? dof : 1)));
 }
 
 void check_agent_sample(const AgentSample& m, const SampleExpectation& e) {
@@ -66,7 +76,10 @@ void check_agent_sample(const AgentSample& m, const SampleExpectation& e) {
     throw Malformed(where + ": the stream is at step " + std::to_string(e.next_step) +
                     (m.step < e.next_step ? " (a repeated or forged sample)"
                                           : " (samples missing, or forged ahead)"));
-  if (m.step + std::int64_t(m.count) - 1 > e.last_step)
+  // The range first, so that the arithmetic below cannot overflow for a forged step near 2^63.
+  if (m.step < 0 || m.step > e.last_step)
+    throw Malformed(where + ": outside the run's steps 0.." + std::to_string(e.last_step));
+  if (std::int64_t(m.count) - 1 > e.last_step - m.step)
     throw Malformed(where + ": " + std::to_string(m.count) + " samples reach beyond the horizon " +
                     std::to_string(e.last_step));
 }
