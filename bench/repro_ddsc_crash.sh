@@ -12,27 +12,12 @@ n=${2:-64}
 lease=${3:-1000}
 tries=${4:-3}
 work=$(mktemp -d /tmp/consensus-ddsc-crash.XXXXXX)
+source "$here/../tests/hand_started_config.sh"
 "$here/../tools/make-scenario" --robots "$n" --seed 7 --horizon 3 --out "$work/s.yaml" >/dev/null
 for ((try = 1; try <= tries; try++)); do
   run_id=$((($$ << 16) + RANDOM + 1))
   domain=$((1 + run_id % 200))
-  cat >"$work/dds.xml" <<XML
-<CycloneDDS xmlns="https://cdds.io/config">
-  <Domain id="any">
-    <General>
-      <Interfaces><NetworkInterface name="lo" multicast="false"/></Interfaces>
-      <AllowMulticast>false</AllowMulticast>
-    </General>
-    <Discovery>
-      <ParticipantIndex>auto</ParticipantIndex>
-      <MaxAutoParticipantIndex>$((n + 8))</MaxAutoParticipantIndex>
-      <Peers><Peer address="127.0.0.1"/></Peers>
-      <Tag>consensus-crash-$run_id</Tag>
-      <LeaseDuration>${lease}ms</LeaseDuration>
-    </Discovery>
-  </Domain>
-</CycloneDDS>
-XML
+  hand_started_config "$work/dds.xml" "consensus-crash-$run_id" $((n + 8)) "$lease"
   common=(--run-id "$run_id" --domain "$domain" --dds-config "$work/dds.xml"
     --discovery-timeout 150 --stall-timeout 150)
   rm -rf "$work/out" && mkdir -p "$work/out"

@@ -132,24 +132,5 @@ elapsed() {
   printf '%d.%01d' $((ms / 1000)) $((ms % 1000 / 100))
 }
 
-# hand_started_config FILE TAG: a loopback-only Cyclone config (multicast off, unicast peer
-# 127.0.0.1) for processes a test starts by hand, without the launcher.
-hand_started_config() {
-  cat >"$1" <<EOF
-<CycloneDDS xmlns="https://cdds.io/config">
-  <Domain id="any">
-    <General>
-      <Interfaces><NetworkInterface name="lo" multicast="false"/></Interfaces>
-      <AllowMulticast>false</AllowMulticast>
-    </General>
-    <Discovery>
-      <ParticipantIndex>auto</ParticipantIndex>
-      <MaxAutoParticipantIndex>16</MaxAutoParticipantIndex>
-      <Peers><Peer address="127.0.0.1"/></Peers>
-      <Tag>$2</Tag>
-      <LeaseDuration>1000ms</LeaseDuration>
-    </Discovery>
-  </Domain>
-</CycloneDDS>
-EOF
-}
+# hand_started_config FILE TAG [MAX_INDEX] [LEASE_MS]: see hand_started_config.sh.
+source "$(dirname "${BASH_SOURCE[0]}")/hand_started_config.sh"
