@@ -65,6 +65,27 @@ echo "  the run folder follows the umask (077: 700/600, 002: 775/664)"
 leftover=$(find "$XDG_RUNTIME_DIR" -mindepth 1 | head -n 3)
 [[ -z $leftover ]] || fail "the launcher left security material behind: $leftover"
 echo "  the run's CA and keys were made in \$XDG_RUNTIME_DIR and removed after the run"
+# A launcher killed by SIGKILL cannot remove its run's keys: the next secure launch does, and says so.
+"$launch" "$work/case1-short.yaml" --out "$work/killed" --secure >"$work/killed.log" 2>&1 &
+killed=$!
+for ((i = 0; i < 1500; i++)); do
+  compgen -G "$XDG_RUNTIME_DIR/consensus-security.*/owner.pid" >/dev/null && break
+  sleep 0.01
+done
+kill -KILL "$killed" 2>/dev/null || true
+wait "$killed" 2>/dev/null || true
+orphan=$(compgen -G "$XDG_RUNTIME_DIR/consensus-security.*" | head -n 1 || true)
+[[ -n $orphan ]] || fail "no security material of the killed launch to clean up"
+for ((i = 0; i < 500; i++)); do  # its children notice the launcher is gone and exit
+  pgrep -f -- "--out $work/killed" >/dev/null || break
+  sleep 0.02
+done
+distributed "$work/case1-short.yaml" "$work/after-kill" --secure
+grep -q "removed the security material of a killed launch: $orphan (launcher pid $killed is gone)" \
+  "$work/after-kill.log" || fail "the next launch did not name the killed launch's material: $(head -n 5 "$work/after-kill.log")"
+leftover=$(find "$XDG_RUNTIME_DIR" -mindepth 1 | head -n 3)
+[[ -z $leftover ]] || fail "security material left behind after a killed launch: $leftover"
+echo "  a SIGKILLed launcher's keys are removed by the next secure launch, which names them"
 
 # 2. Intruders against a secure run with a lab's folder.
 shorten "$scenarios/paper-case2-T1.yaml" "$work/long.yaml" 800.0 "[1, 2, 800]"

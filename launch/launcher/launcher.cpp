@@ -292,7 +292,10 @@ class Launch {
     if (!secure_) return;
     const auto t0 = Clock::now();
     if (security_dir_.empty()) {
-      run_security_.emplace(scenario_);
+      std::vector<std::string> orphans;
+      run_security_.emplace(scenario_, orphans);
+      for (const std::string& orphan : orphans)
+        log_line("consensus-launch: removed the security material of a killed launch: " + orphan);
       security_dir_ = run_security_->path();
     } else {
       security_dir_ = fs::absolute(security_dir_).string();

@@ -6,6 +6,7 @@
 #include <openssl/pkcs7.h>
 #include <openssl/x509.h>
 #include <openssl/x509v3.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -267,9 +268,40 @@ std::string check_security_folder(const Scenario& scenario, const std::string& f
   return "";
 }
 
-RunSecurityFolder::RunSecurityFolder(const Scenario& scenario) {
+namespace {
+
+constexpr const char* kOwnerFile = "owner.pid";
+
+// Folders consensus-security.* under `base`, of this user, whose owner pid no longer runs: a
+// launcher killed by SIGKILL (or a crash) could not remove its run's keys; the next one does.
+std::vector<std::string> remove_orphaned_folders(const fs::path& base) {
+  std::vector<std::string> removed;
+  std::error_code error;
+  for (const auto& entry : fs::directory_iterator(base, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("consensus-security.", 0) != 0) continue;
+    struct stat info {};
+    if (::lstat(entry.path().c_str(), &info) != 0 || !S_ISDIR(info.st_mode) ||
+        info.st_uid != ::geteuid())
+      continue;
+    std::ifstream owner(entry.path() / kOwnerFile);
+    long pid = 0;
+    if (!(owner >> pid) || pid <= 0) continue;  // being made right now, or not ours
+    if (::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;  // its launcher still runs
+    std::error_code ignored;
+    fs::remove_all(entry.path(), ignored);
+    removed.push_back(entry.path().string() + " (launcher pid " + std::to_string(pid) +
+                      " is gone)");
+  }
+  return removed;
+}
+
+}  // namespace
+
+RunSecurityFolder::RunSecurityFolder(const Scenario& scenario, std::vector<std::string>& removed) {
   const char* runtime = std::getenv("XDG_RUNTIME_DIR");
   const fs::path base = runtime && *runtime && fs::is_directory(runtime) ? runtime : "/tmp";
+  removed = remove_orphaned_folders(base);
   std::string pattern = (base / "consensus-security.XXXXXX").string();
   if (!::mkdtemp(pattern.data()))
     throw std::runtime_error("cannot create a private folder in " + base.string() + ": " +
@@ -277,6 +309,7 @@ RunSecurityFolder::RunSecurityFolder(const Scenario& scenario) {
   // mkdtemp made it (0700); the material goes into a subfolder created by the generator.
   path_ = pattern;
   try {
+    std::ofstream(fs::path(path_) / kOwnerFile) << ::getpid() << "\n";
     create_security_folder(scenario, path_ + "/run", 2);
   } catch (...) {
     std::error_code ignored;

@@ -33,7 +33,9 @@ std::string check_security_folder(const Scenario& scenario, const std::string& f
 /// $XDG_RUNTIME_DIR (else /tmp), mode 0700. Removed (with its keys) by the destructor.
 class RunSecurityFolder {
  public:
-  explicit RunSecurityFolder(const Scenario& scenario);
+  /// Also removes the folders of earlier launches of this user that were killed before their
+  /// destructor ran (their owner's pid, in the folder, is gone); `removed` names them.
+  RunSecurityFolder(const Scenario& scenario, std::vector<std::string>& removed);
   ~RunSecurityFolder();
   RunSecurityFolder(const RunSecurityFolder&) = delete;
   RunSecurityFolder& operator=(const RunSecurityFolder&) = delete;
