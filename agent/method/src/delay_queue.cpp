@@ -58,45 +58,46 @@ void DelayQueue::push(const Sample& sample) {
   newest_ = sample.step;
 }
 
+void DelayQueue::fetch_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
+                              Eigen::Ref<Eigen::VectorXd> vhat) const {
+  if (s < 0) {  // initial history: at rest at the first transmitted position
+    q = initial_q_;
+    vhat.setZero();
+    return;
+  }
+  if (s < oldest_)
+    throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
+                           std::to_string(s) + " was already released");
+  const double* p = slot(s);
+  q = Eigen::Map<const Eigen::VectorXd>(p, dof_);
+  vhat = Eigen::Map<const Eigen::VectorXd>(p + dof_, dof_);
+}
+
 void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd> q,
                         Eigen::Ref<Eigen::VectorXd> vhat) const {
   if (!ready_for(k))
     throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": step " +
                            std::to_string(k) + " needs sample " + std::to_string(newest_needed(k)) +
                            ", newest is " + std::to_string(newest_));
-  auto fetch = [&](std::int64_t s, Eigen::Ref<Eigen::VectorXd> q_out,
-                   Eigen::Ref<Eigen::VectorXd> v_out) {
-    if (s < 0) {  // initial history: at rest at the first transmitted position
-      q_out = initial_q_;
-      v_out.setZero();
-      return;
-    }
-    if (s < oldest_)
-      throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
-                             std::to_string(s) + " was already released");
-    const double* p = slot(s);
-    q_out = Eigen::Map<const Eigen::VectorXd>(p, dof_);
-    v_out = Eigen::Map<const Eigen::VectorXd>(p + dof_, dof_);
-  };
   if (delay_steps_ == 0) {
-    fetch(k, q, vhat);
+    fetch_sample(k, q, vhat);
     return;
   }
   const std::int64_t first = k - delay_steps_;
   switch (stage) {
     case Stage::Start:
-      fetch(first, q, vhat);
+      fetch_sample(first, q, vhat);
       break;
     case Stage::End:
-      fetch(first + 1, q, vhat);
+      fetch_sample(first + 1, q, vhat);
       break;
     case Stage::Middle: {
       // Linear interpolation at the half step: the mean of the two grid samples.
       double buffer[2][64];
       if (dof_ > 64) throw std::logic_error("delay queue: dof above 64");
       Eigen::Map<Eigen::VectorXd> q_next(buffer[0], dof_), v_next(buffer[1], dof_);
-      fetch(first, q, vhat);
-      fetch(first + 1, q_next, v_next);
+      fetch_sample(first, q, vhat);
+      fetch_sample(first + 1, q_next, v_next);
       q = 0.5 * (q + q_next);
       vhat = 0.5 * (vhat + v_next);
       break;
@@ -111,19 +112,8 @@ bool DelayQueue::lookup_held(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q,
                            ": no sample yet, not even the initial one (step " + std::to_string(k) +
                            ")");
   const std::int64_t wanted = k - delay_steps_;
-  if (wanted < 0) {  // initial history: at rest at the first transmitted position
-    q = initial_q_;
-    vhat.setZero();
-    return true;
-  }
-  const bool on_time = newest_ >= wanted;
-  const std::int64_t used = on_time ? wanted : newest_;
-  if (used < oldest_)
-    throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
-                           std::to_string(used) + " was already released");
-  const double* p = slot(used);
-  q = Eigen::Map<const Eigen::VectorXd>(p, dof_);
-  vhat = Eigen::Map<const Eigen::VectorXd>(p + dof_, dof_);
+  const bool on_time = wanted < 0 || newest_ >= wanted;
+  fetch_sample(on_time ? wanted : newest_, q, vhat);
   return on_time;
 }
 

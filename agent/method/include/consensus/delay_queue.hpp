@@ -64,6 +64,10 @@ class DelayQueue {
   std::size_t held() const { return std::size_t(newest_ - oldest_ + 1); }
 
  private:
+  /// Sample s (below 0: the initial history, at rest at the first position); throws if it was
+  /// released.
+  void fetch_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
+                    Eigen::Ref<Eigen::VectorXd> vhat) const;
   void grow();
   const double* slot(std::int64_t step) const;
 
