@@ -78,17 +78,22 @@ distributed() {
   process_configs_loopback_only "$dir"
 }
 
-# loopback_only CONFIG: the launcher's DDS config of a local run keeps every packet on lo.
-loopback_only() {
+# on_lo_with_loopback_peers CONFIG: bound to lo, multicast off, every peer 127.0.0.1:PORT.
+on_lo_with_loopback_peers() {
   [[ -f $1 ]] || fail "no DDS config $1"
   grep -q '<NetworkInterface name="lo"' "$1" || fail "$1 is not bound to lo"
   grep -q '<AllowMulticast>false</AllowMulticast>' "$1" || fail "$1 allows multicast"
-  # Tools join with ephemeral ports and the run's processes (127.0.0.1:PORT) as peers.
-  grep -q '<ParticipantIndex>none</ParticipantIndex>' "$1" || fail "$1 has a participant index"
   grep -q '<Peer address=' "$1" || fail "$1 has no peers"
   if grep -o '<Peer address="[^"]*"' "$1" | grep -vqE '^<Peer address="127\.0\.0\.1:[0-9]+"$'; then
     fail "$1 has a peer that is not 127.0.0.1:PORT"
   fi
+}
+
+# loopback_only CONFIG: the launcher's DDS config of a local run keeps every packet on lo.
+# Tools join with ephemeral ports and the run's processes (127.0.0.1:PORT) as peers.
+loopback_only() {
+  on_lo_with_loopback_peers "$1"
+  grep -q '<ParticipantIndex>none</ParticipantIndex>' "$1" || fail "$1 has a participant index"
 }
 
 # process_configs_loopback_only DIR: the per-process configs of a local run (dds-clock.xml,
@@ -97,14 +102,9 @@ loopback_only() {
 process_configs_loopback_only() {
   local f count=0
   for f in "$1"/dds-clock.xml "$1"/dds-robot-*.xml; do
-    [[ -f $f ]] || fail "no per-process DDS config $f"
-    grep -q '<NetworkInterface name="lo"' "$f" || fail "$f is not bound to lo"
-    grep -q '<AllowMulticast>false</AllowMulticast>' "$f" || fail "$f allows multicast"
+    on_lo_with_loopback_peers "$f"
     grep -q '<ParticipantIndex>0</ParticipantIndex>' "$f" || fail "$f has no fixed index"
     grep -qE '<Base>[0-9]+</Base>' "$f" || fail "$f has no port of its own"
-    if grep -o '<Peer address="[^"]*"' "$f" | grep -vqE '^<Peer address="127\.0\.0\.1:[0-9]+"$'; then
-      fail "$f has a peer that is not 127.0.0.1:PORT"
-    fi
     count=$((count + 1))
   done
   ((count >= 2)) || fail "$1 has $count per-process DDS configs"
