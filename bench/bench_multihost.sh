@@ -23,21 +23,8 @@ cleanup() {
   rm -rf "$work"
 }
 trap cleanup EXIT
-ip netns add "$prefix-br" && created+=("$prefix-br")
-ip -n "$prefix-br" link set lo up
-ip -n "$prefix-br" link add br0 type bridge
-ip -n "$prefix-br" link set br0 up
-for k in 1 2 3 4; do
-  ns=$prefix-h$k
-  ip netns add "$ns" && created+=("$ns")
-  ip -n "$ns" link add eth0 type veth peer name port$k netns "$prefix-br"
-  ip -n "$prefix-br" link set port$k master br0
-  ip -n "$prefix-br" link set port$k up
-  ip -n "$ns" addr add 10.214.0.$k/24 dev eth0
-  ip -n "$ns" link set eth0 up
-  ip -n "$ns" link set lo up
-done
-sleep 2  # bridge ports forwarding (no STP), ARP on first use
+source "$here/../tests/namespace_hosts.sh"
+make_namespace_hosts "$prefix" 10.214.0 4 || { echo "cannot make the namespace hosts"; exit 1; }
 now() { date +%s.%N; }
 printf '%5s %8s %8s %8s %6s %s\n' N ready_s sim_s dist_s ratio same
 for n in "${sizes[@]}"; do

@@ -7,6 +7,7 @@
 # Needs root and `ip netns`; otherwise skipped with status 77.
 # Usage: test_distributed_multihost.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/namespace_hosts.sh"
 
 skip() {
   echo "SKIP: $*"
@@ -34,45 +35,10 @@ for ns in $(ip netns list | grep -oE '^cns[0-9]+-(br|h[123])' || true); do
   owner=${owner%%-*}
   kill -0 "$owner" 2>/dev/null || ip netns del "$ns" 2>/dev/null || true
 done
-ip netns add "$bridge_ns" || skip "cannot create a network namespace"
-created+=("$bridge_ns")
-ip -n "$bridge_ns" link set lo up
-ip -n "$bridge_ns" link add br0 type bridge
-ip -n "$bridge_ns" link set br0 up
-for k in 1 2 3; do
-  ns=$prefix-h$k
-  ip netns add "$ns"
-  created+=("$ns")
-  # The veth is created inside the host namespace with its peer directly in the bridge's.
-  ip -n "$ns" link add eth0 type veth peer name port$k netns "$bridge_ns"
-  ip -n "$bridge_ns" link set port$k master br0
-  ip -n "$bridge_ns" link set port$k up
-  ip -n "$ns" addr add 10.213.0.$k/24 dev eth0
-  ip -n "$ns" link set eth0 up
-  ip -n "$ns" link set lo up
-done
-# The hosts must reach each other before DDS starts (bridge ports and ARP come up
-# asynchronously; lost first discovery packets would only be resent much later). No ping here:
-# a UDP datagram from h1 to each other host, with python3's standard library.
-for k in 2 3; do
-  timeout 10 ip netns exec "$prefix-h$k" python3 -c '
-import socket, sys
-s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-s.bind((sys.argv[1], 7399))
-s.settimeout(8)
-s.recvfrom(64)' "10.213.0.$k" &
-  listener=$!
-  sleep 0.2
-  for ((i = 0; i < 50; i++)); do
-    timeout 5 ip netns exec "$prefix-h1" python3 -c '
-import socket, sys
-socket.socket(socket.AF_INET, socket.SOCK_DGRAM).sendto(b"probe", (sys.argv[1], 7399))' \
-      "10.213.0.$k" 2>/dev/null || true
-    kill -0 "$listener" 2>/dev/null || break
-    sleep 0.1
-  done
-  wait "$listener" || fail "h1 cannot reach 10.213.0.$k through the bridge"
-done
+status=0
+make_namespace_hosts "$prefix" 10.213.0 3 || status=$?
+((status != 2)) || skip "cannot create a network namespace"
+((status == 0)) || fail "the stand-in hosts cannot reach each other"
 echo "  namespaces up after $(elapsed "$started") s"
 
 # Short case 2 (T = 0.02 s) with robots 1-2 and the clock on h1, 3-4 on h2, 5-6 on h3.
