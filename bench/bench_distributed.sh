@@ -21,7 +21,8 @@ wall() {  # wall seconds of a command, its output discarded
   end=$(date +%s.%N)
   calc "$end - $start"
 }
-calc() { awk "BEGIN { print $1 }"; }
+# Parenthesised: inside awk's print a bare ">" would redirect into a file named by the number.
+calc() { awk "BEGIN { print ($1) }"; }
 fmt() { printf '%.3f' "$1"; }
 
 printf '%-20s %10s %10s %8s %12s\n' scenario "sim [s]" "launch [s]" ratio "realtime x"

@@ -16,7 +16,8 @@ launch="$build/bin/consensus-launch"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 now() { date +%s%N; }
-calc() { awk "BEGIN { print $1 }"; }
+# Parenthesised: inside awk's print a bare ">" would redirect into a file named by the number.
+calc() { awk "BEGIN { print ($1) }"; }
 
 # one RUN_DIR OPTIONS...: prints "startup_s wall_s realtime_x"
 one() {
