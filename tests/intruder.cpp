@@ -14,6 +14,10 @@
 //   secure-write     against a secure run: write forged samples of the victim for --linger
 //                    seconds; prints how many readers matched. (Read and write are separate
 //                    processes: in one, the reader would match the intruder's own writer.)
+//   secure-claim     Hello and Progress claiming the victim, written in the victim's partition
+//                    for --linger seconds; prints how many readers matched (a secure run's
+//                    access control refuses them to anyone but the victim; a plain run's clock
+//                    names the second participant and fails the run).
 //                    With --security DIR --as NAME the intruder joins with that identity
 //                    (another CA's, or robot 3's own), without, as an unauthenticated one.
 // It uses only the project's DDS layer (no dds.h). Exit status 0 once the attack was sent
@@ -51,9 +55,10 @@ int usage() {
 /// Every step of a secure probe that DDS Security may refuse is tried and reported; the last
 /// line "intruder: secure-read: received R samples, wrote W, matched M" is what the test reads.
 int secure_probe(const Connection& connection, std::uint64_t run_id, int victim, double linger,
-                 bool write) {
+                 const std::string& attack) {
+  const bool write = attack == "secure-write", claim = attack == "secure-claim";
   const auto say = [&](const std::string& what) {
-    std::cout << "intruder: secure-" << (write ? "write" : "read") << ": " << what << std::endl;
+    std::cout << "intruder: " << attack << ": " << what << std::endl;
   };
   std::optional<Session> session;
   try {
@@ -70,6 +75,8 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
   std::optional<dds::Reader<wire::Hello>> hellos;
   std::optional<dds::Reader<wire::Progress>> progress;
   std::optional<dds::Writer<wire::AgentSample>> writer;
+  std::optional<dds::Writer<wire::Hello>> hello_claim;
+  std::optional<dds::Writer<wire::Progress>> progress_claim;
   auto attempt = [&](const std::string& what, auto&& make) {
     try {
       make();
@@ -78,8 +85,17 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
       say("refused: " + what + ": " + e.what());
     }
   };
-  attempt("robot " + std::to_string(victim) + "'s sample topic",
-          [&] { topic.emplace(session->participant, Session::sample_topic_name(victim)); });
+  const std::string whose = "robot " + std::to_string(victim) + "'s";
+  if (!claim)
+    attempt(whose + " sample topic",
+            [&] { topic.emplace(session->participant, Session::sample_topic_name(victim)); });
+  if (claim) {
+    const dds::Qos in_victims = Session::robot_control_writer_qos(victim);
+    attempt("a Hello writer in " + whose + " partition",
+            [&] { hello_claim.emplace(session->participant, session->hello, in_victims); });
+    attempt("a Progress writer in " + whose + " partition",
+            [&] { progress_claim.emplace(session->participant, session->progress, in_victims); });
+  }
   if (topic) {
     if (!write)
       attempt("a reader of robot " + std::to_string(victim) + "'s samples",
@@ -89,15 +105,17 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
         writer.emplace(session->participant, *topic, dds::qos::sample_stream_lossless_writer());
       });
   }
-  if (!write) {
+  if (!write && !claim) {
+    const dds::Qos in_victims = Session::robots_control_reader_qos({victim});
     attempt("a Hello reader",
-            [&] { hellos.emplace(session->participant, session->hello, control); });
+            [&] { hellos.emplace(session->participant, session->hello, in_victims); });
     attempt("a Progress reader",
-            [&] { progress.emplace(session->participant, session->progress, control); });
+            [&] { progress.emplace(session->participant, session->progress, in_victims); });
   }
   std::size_t received = 0, written = 0;
   std::uint32_t matched = 0;
   const std::vector<double> forged(6, 0.5);
+  const std::string hash = "0", text = "intruder: a claim of robot " + std::to_string(victim);
   const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(
                                         std::chrono::duration<double>(linger));
   for (std::int64_t k = 1; Clock::now() < until; ++k) {
@@ -116,6 +134,24 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
       } catch (const std::exception&) {
         // a full history: nobody acknowledges, which is the point
       }
+    }
+    if (hello_claim) {
+      matched = std::max(matched, dds::publication_matched(*hello_claim).current_count);
+      wire::Hello h{};
+      h.robot = victim;
+      h.protocol_version = wire::kProtocolVersion;
+      h.run_id = run_id;
+      h.dof = 2;
+      h.scenario_hash = wire::borrow(hash);
+      h.ready = true;
+      hello_claim->write(h);
+      ++written;
+    }
+    if (progress_claim) {
+      matched = std::max(matched, dds::publication_matched(*progress_claim).current_count);
+      progress_claim->write(consensus::runtime::make_progress(
+          run_id, victim, k, wire::kProgressFailed, text, std::vector<double>(2, 0.5)));
+      ++written;
     }
     std::this_thread::sleep_for(10ms);
   }
@@ -179,8 +215,8 @@ int main(int argc, char** argv) {
     connection.dds_config_file = config;
     connection.domain_id = domain;
     connection.run_id = run_id;
-    if (attack == "secure-read" || attack == "secure-write")
-      return secure_probe(connection, run_id, victim, linger, attack == "secure-write");
+    if (attack == "secure-read" || attack == "secure-write" || attack == "secure-claim")
+      return secure_probe(connection, run_id, victim, linger, attack);
     Session session(connection, run_id);
     const dds::Qos control = dds::qos::control();
     const auto say = [&](const std::string& what) {
@@ -189,8 +225,12 @@ int main(int argc, char** argv) {
 
     // What any participant of the run can learn: the victim's dof (its Hello) and step (its
     // progress reports).
-    dds::Reader<wire::Hello> hellos(session.participant, session.hello, control);
-    dds::Reader<wire::Progress> progress(session.participant, session.progress, control);
+    // In the victim's partition, where its Hello and Progress are written (and where the
+    // clock reads them).
+    const dds::Qos victims_reader = Session::robots_control_reader_qos({victim});
+    const dds::Qos victims_writer = Session::robot_control_writer_qos(victim);
+    dds::Reader<wire::Hello> hellos(session.participant, session.hello, victims_reader);
+    dds::Reader<wire::Progress> progress(session.participant, session.progress, victims_reader);
     std::size_t dof = 0;
     std::int64_t step = -1;
     std::vector<double> q;
@@ -265,7 +305,7 @@ int main(int argc, char** argv) {
       forge(w, next_step(), 0.0, true, 0);
     } else if (attack == "second-writer") {
       sample_writer();
-      dds::Writer<wire::Hello> hello(session.participant, session.hello, control);
+      dds::Writer<wire::Hello> hello(session.participant, session.hello, victims_writer);
       const std::string hash = "0";
       wire::Hello h{};
       h.robot = victim;
@@ -289,7 +329,7 @@ int main(int argc, char** argv) {
       say("sent a fake Stop");
     } else if (attack == "progress-failed") {
       next_step();
-      dds::Writer<wire::Progress> writer(session.participant, session.progress, control);
+      dds::Writer<wire::Progress> writer(session.participant, session.progress, victims_writer);
       // Two readers: this program's own (it matches at once) and the clock's. Writing after
       // the first only would send the report before the clock can hear it (volatile data).
       if (!dds::wait_for_publication_matched(writer, 2, 10s))

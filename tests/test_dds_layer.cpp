@@ -1135,17 +1135,23 @@ TEST(DdsLayer, HugeCountAndNaNOverTheWireAreRefusedByName) {
   EXPECT_EQ(delivered, 0);
 }
 
-// One participant per robot: a second participant speaking for the same robot is named.
+// One participant per robot, writing in that robot's partition: a second participant speaking
+// for the same robot, or a writer claiming a robot outside its partition, is named.
 TEST(DdsLayer, ParticipantPinsRefuseASecondParticipantForARobot) {
   const std::string xml = loopback_xml(unique_tag());
   Node clock(1, xml), agent(2, xml), intruder(3, xml);
   const cdds::Qos qos = cdds::qos::control();
+  auto in = [&](int robot) {
+    return cdds::qos::in_partitions(qos, {wire::robot_partition(robot)});
+  };
   cdds::Topic<wire::Progress> tc(clock.participant, wire::kProgressTopic),
       ta(agent.participant, wire::kProgressTopic), ti(intruder.participant, wire::kProgressTopic);
-  cdds::Reader<wire::Progress> r(clock.participant, tc, qos);
-  cdds::Writer<wire::Progress> genuine(agent.participant, ta, qos),
-      fake(intruder.participant, ti, qos);
-  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 2, kMatchTimeout));
+  cdds::Reader<wire::Progress> r(
+      clock.participant, tc,
+      cdds::qos::in_partitions(qos, {wire::robot_partition(5), wire::robot_partition(6)}));
+  cdds::Writer<wire::Progress> genuine(agent.participant, ta, in(5)),
+      own(intruder.participant, ti, in(6)), fake(intruder.participant, ti, in(5));
+  ASSERT_TRUE(cdds::wait_for_subscription_matched(r, 3, kMatchTimeout));
   const cdds::PeerDirectory peers(clock.participant);
   cdds::ParticipantPins pins(peers);
   const std::string empty;
@@ -1167,18 +1173,28 @@ TEST(DdsLayer, ParticipantPinsRefuseASecondParticipantForARobot) {
   };
   EXPECT_NO_THROW(drain(1));
   ASSERT_EQ(seen, 1);
-  p.robot = 6;  // another robot from the intruder is its own business here
-  fake.write(p);
+  p.robot = 6;  // another robot from the intruder, in its partition, is its own business here
+  own.write(p);
   EXPECT_NO_THROW(drain(2));
-  p.robot = 5;
-  fake.write(p);
+  p.robot = 5;  // robot 5 claimed from robot 6's partition
+  own.write(p);
   try {
     drain(3);
+    ADD_FAILURE() << "a claim of robot 5 from robot 6's partition was accepted";
+  } catch (const cdds::Intruder& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("another process is publishing as robot 5: writer ", 0), 0u) << what;
+    EXPECT_NE(what.find("writes in partition(s) 'robot_6', not 'robot_5'"), std::string::npos)
+        << what;
+  }
+  fake.write(p);  // robot 5 claimed in its partition by a second participant
+  try {
+    drain(4);
     ADD_FAILURE() << "a second participant for robot 5 was accepted";
   } catch (const cdds::Intruder& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("another process is publishing as robot 5: writer ", 0),
-              0u)
-        << e.what();
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("another process is publishing as robot 5: writer ", 0), 0u) << what;
+    EXPECT_NE(what.find("that spoke for it first"), std::string::npos) << what;
   }
 }
 

@@ -8,8 +8,11 @@
 # 2. against a secure run made with `consensus-security init`: an unauthenticated participant,
 #    one with a certificate from another CA, and robot 3's own identity can neither read
 #    (zero samples received) nor write (no reader matched) robot 5's samples (robot 3 reads
-#    robot 4's, which it does not receive from); the run completes, byte-identical to
-#    consensus-sim. The same reading probe against a plain run does receive samples;
+#    robot 4's, which it does not receive from); robot 3's identity can neither write a Hello
+#    nor a Progress claiming robot 5 (access control refuses a writer in robot 5's partition:
+#    no reader matched); the run completes, byte-identical to consensus-sim. The same reading
+#    probe against a plain run does receive samples, and the same claim against a plain run
+#    fails it, naming the second participant speaking for robot 5;
 # 3. fail closed: a missing key, a key readable by others, permissions signed by another CA
 #    and a folder made for another graph stop the run instead of running it unsecured.
 # Usage: test_distributed_secure.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR INTRUDER SECURITY
@@ -146,6 +149,10 @@ probe_run() {
   for p in "${probes[@]}"; do wait "$p" || fail "$out: a probe failed: $(tail -n 3 "$work/$out".*)"; done
   local status=0
   wait "$launcher" || status=$?
+  if [[ -n ${probe_run_expecting_failure:-} ]]; then
+    ((status != 0 && status < 124)) || fail "$out: the run did not fail (exit $status)"
+    return 0
+  fi
   ((status == 0)) || fail "$out: the run failed ($status): $(tail -n 15 "$work/$out.log")"
 }
 
@@ -169,8 +176,9 @@ probe_run secure --security-dir "$work/lab" -- \
   --then \
   unauth-write secure-write 5 \
   other-ca-write secure-write 5 --security "$work/other-ca" --as robot_3 \
-  robot3-write secure-write 5 --security "$work/lab" --as robot_3
-for name in unauth-read unauth-write other-ca-read other-ca-write robot3-read robot3-write; do
+  robot3-write secure-write 5 --security "$work/lab" --as robot_3 \
+  robot3-claim secure-claim 5 --security "$work/lab" --as robot_3
+for name in unauth-read unauth-write other-ca-read other-ca-write robot3-read robot3-write robot3-claim; do
   r=$(result secure $name)
   [[ $r =~ ^received\ 0\ samples,\ wrote\ [0-9]+,\ matched\ 0$ ]] ||
     fail "secure run, $name: $r: $(cat "$work/secure.$name")"
@@ -178,7 +186,21 @@ for name in unauth-read unauth-write other-ca-read other-ca-write robot3-read ro
 done
 grep -q "refused: a writer of robot 5's samples: .*Not Allowed By Security" "$work/secure.robot3-write" ||
   fail "robot 3 was allowed to create a writer of robot 5's samples: $(cat "$work/secure.robot3-write")"
+for what in Hello Progress; do
+  grep -q "refused: a $what writer in robot 5's partition: .*Not Allowed By Security" "$work/secure.robot3-claim" ||
+    fail "robot 3 was allowed a $what writer in robot 5's partition: $(cat "$work/secure.robot3-claim")"
+done
 same_csvs "$work/long.ref" "$work/secure" "secure run under attack ($(elapsed "$t0") s)"
+
+# The same claim against a plain run: the clock matches it and fails the run, naming it (so
+# the secure check above could fail).
+t0=$(now_ms)
+probe_run_expecting_failure=1 probe_run plain-claim -- claim secure-claim 5
+grep -q "another process is publishing as robot 5" "$work/plain-claim.log" ||
+  fail "plain run: a claim of robot 5 was not named: $(tail -n 8 "$work/plain-claim.log")"
+r=$(result plain-claim claim)
+[[ $r =~ matched\ ([1-9][0-9]*)$ ]] || fail "plain run: the claim matched no reader ($r)"
+echo "  control, plain run: the claim ($r) failed the run: $(grep -m 1 -o 'another process is publishing as robot 5: .\{0,60\}' "$work/plain-claim.log") ($(elapsed "$t0") s)"
 
 # 3. Fail closed.
 refused() {

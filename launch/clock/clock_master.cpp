@@ -32,6 +32,13 @@ using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 namespace wire = dds::wire;
 
+// Hello and Progress of every robot of the scenario, each in its own partition.
+dds::Qos robots_qos(const Scenario& scenario) {
+  std::vector<int> ids;
+  for (const RobotSpec& r : scenario.robots) ids.push_back(r.id);
+  return Session::robots_control_reader_qos(ids);
+}
+
 /// When this process started (static initialisation, before main and before DDS): the launcher
 /// starts the clock first, so "robots ready after" counts from the run's spawn.
 const Clock::time_point process_started = Clock::now();
@@ -74,8 +81,8 @@ class ClockMaster {
         stop_writer_(session_.participant, session_.stop, control_qos_),
         grant_monitor_(session_.participant, session_.grant, control_qos_),
         clocks_("the clock", peers_),
-        hello_reader_(session_.participant, session_.hello, control_qos_),
-        progress_reader_(session_.participant, session_.progress, control_qos_),
+        hello_reader_(session_.participant, session_.hello, robots_qos(scenario)),
+        progress_reader_(session_.participant, session_.progress, robots_qos(scenario)),
         hello_ready_(hello_reader_),
         wake_(session_.participant),
         waitset_(session_.participant),

@@ -156,20 +156,26 @@ dds::Grants robot_grants(const Scenario& scenario, int id) {
   namespace w = dds::wire;
   dds::Grants g;
   g.subject = dds::security_subject(dds::robot_participant(id));
-  g.publish = {w::sample_topic_name(id), w::kHelloTopic, w::kProgressTopic};
+  // Its samples in the default partition, its Hello and Progress only in its own partition.
+  g.publish = {{{w::sample_topic_name(id)}, {}},
+               {{w::kHelloTopic, w::kProgressTopic}, {w::robot_partition(id)}}};
+  dds::TopicRights receives;
   for (const EdgeSpec& e : scenario.in_edges(id))
-    g.subscribe.push_back(w::sample_topic_name(e.from));
-  g.subscribe.push_back(w::kGrantTopic);
-  g.subscribe.push_back(w::kStopTopic);
+    receives.topics.push_back(w::sample_topic_name(e.from));
+  receives.topics.push_back(w::kGrantTopic);
+  receives.topics.push_back(w::kStopTopic);
+  g.subscribe = {receives};
   return g;
 }
 
-dds::Grants clock_grants() {
+dds::Grants clock_grants(const Scenario& scenario) {
   namespace w = dds::wire;
   dds::Grants g;
   g.subject = dds::security_subject(dds::clock_participant());
-  g.publish = {w::kGrantTopic, w::kStopTopic};
-  g.subscribe = {w::kHelloTopic, w::kProgressTopic, w::kGrantTopic};
+  g.publish = {{{w::kGrantTopic, w::kStopTopic}, {}}};
+  dds::TopicRights robots{{w::kHelloTopic, w::kProgressTopic}, {}};
+  for (const RobotSpec& r : scenario.robots) robots.partitions.push_back(w::robot_partition(r.id));
+  g.subscribe = {{{w::kGrantTopic}, {}}, robots};
   return g;
 }
 
@@ -182,7 +188,7 @@ void create_security_folder(const Scenario& scenario, const std::string& folder_
   fs::permissions(folder, fs::perms::owner_all, fs::perm_options::replace);
 
   std::vector<std::string> participants = {dds::clock_participant()};
-  std::vector<dds::Grants> grants = {clock_grants()};
+  std::vector<dds::Grants> grants = {clock_grants(scenario)};
   for (const RobotSpec& r : scenario.robots) {
     participants.push_back(dds::robot_participant(r.id));
     grants.push_back(robot_grants(scenario, r.id));
@@ -252,7 +258,7 @@ std::string check_security_folder(const Scenario& scenario, const std::string& f
       std::ifstream in(unsigned_permissions);
       std::ostringstream text;
       text << in.rdbuf();
-      dds::Grants expected = clock_grants();
+      dds::Grants expected = clock_grants(scenario);
       if (p != dds::clock_participant())
         for (const RobotSpec& r : scenario.robots)
           if (p == dds::robot_participant(r.id)) expected = robot_grants(scenario, r.id);

@@ -11,11 +11,13 @@
 
 namespace consensus::security {
 
-/// Topic permissions of robot `id`: publish its own sample topic, Hello and Progress;
+/// Topic permissions of robot `id`: publish its own sample topic, and Hello and Progress in its
+/// own partition (wire::robot_partition) only;
 /// subscribe to its in-neighbours' sample topics, Grant and Stop.
 dds::Grants robot_grants(const Scenario& scenario, int id);
-/// The clock: publish Grant and Stop; subscribe to Hello, Progress and Grant (a second clock).
-dds::Grants clock_grants();
+/// The clock: publish Grant and Stop; subscribe to Grant (a second clock) and to Hello and
+/// Progress in every robot's partition.
+dds::Grants clock_grants(const Scenario& scenario);
 
 /// Creates `folder` (mode 0700; it must not exist) holding a new CA valid `days` days and the
 /// material of the clock and every robot of `scenario`. Private keys get mode 0600. Throws

@@ -97,5 +97,12 @@ Qos control(Duration liveliness_lease) {
   return q;
 }
 
+Qos in_partitions(Qos q, const std::vector<std::string>& partitions) {
+  std::vector<const char*> names;
+  for (const std::string& p : partitions) names.push_back(p.c_str());
+  dds_qset_partition(q.get(), std::uint32_t(names.size()), names.data());
+  return q;
+}
+
 }  // namespace qos
 }  // namespace consensus::dds

@@ -1,6 +1,7 @@
 #include "consensus/dds/security.hpp"
 
 #include <sstream>
+#include <utility>
 
 #ifndef CONSENSUS_DDS_SECURITY_PLUGIN_DIR
 #error "CONSENSUS_DDS_SECURITY_PLUGIN_DIR must name the folder of libdds_security_*.so"
@@ -79,16 +80,20 @@ std::string permissions_xml(const std::vector<Grants>& grants) {
       << "</not_after></validity>\n"
       << "      <allow_rule>\n"
       << "        <domains><id_range><min>0</min><max>230</max></id_range></domains>\n";
-    if (!g.publish.empty()) {
-      x << "        <publish><topics>\n";
-      for (const std::string& t : g.publish) x << "          <topic>" << t << "</topic>\n";
-      x << "        </topics></publish>\n";
-    }
-    if (!g.subscribe.empty()) {
-      x << "        <subscribe><topics>\n";
-      for (const std::string& t : g.subscribe) x << "          <topic>" << t << "</topic>\n";
-      x << "        </topics></subscribe>\n";
-    }
+    for (const auto& [kind, rights] :
+         {std::pair{"publish", &g.publish}, std::pair{"subscribe", &g.subscribe}})
+      for (const TopicRights& r : *rights) {
+        x << "        <" << kind << "><topics>\n";
+        for (const std::string& t : r.topics) x << "          <topic>" << t << "</topic>\n";
+        x << "        </topics>";
+        if (!r.partitions.empty()) {
+          x << "<partitions>\n";
+          for (const std::string& p : r.partitions)
+            x << "          <partition>" << p << "</partition>\n";
+          x << "        </partitions>";
+        }
+        x << "</" << kind << ">\n";
+      }
     x << "      </allow_rule>\n"
       << "      <default>DENY</default>\n"
       << "    </grant>\n";

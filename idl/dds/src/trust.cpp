@@ -6,6 +6,7 @@
 
 #include "check.hpp"
 #include "consensus/dds/status.hpp"
+#include "consensus/dds/topic_names.hpp"
 
 namespace consensus::dds {
 
@@ -86,6 +87,15 @@ std::optional<WriterIdentity> matched_publication(const detail::ReaderBase& read
   id.handle = handle;
   id.guid = hex(data->key);
   id.participant = hex(data->participant_key);
+  std::uint32_t n = 0;
+  char** names = nullptr;
+  if (data->qos && dds_qget_partition(data->qos, &n, &names)) {
+    for (std::uint32_t i = 0; i < n; ++i) {
+      id.partitions.emplace_back(names[i]);
+      dds_free(names[i]);
+    }
+    dds_free(names);
+  }
   dds_builtintopic_free_endpoint(data);
   if (peers) id.process = peers->process(id.participant);
   return id;
@@ -142,34 +152,45 @@ void SoleWriter::check(const detail::ReaderBase& reader, const SampleInfo& info)
 
 void ParticipantPins::check(const detail::ReaderBase& reader, const SampleInfo& info,
                             std::int32_t robot) {
-  const auto known = known_.find(info.publication_handle);
-  std::string participant;
+  auto known = known_.find(info.publication_handle);
   std::optional<WriterIdentity> identity;
-  if (known != known_.end()) {
-    participant = known->second;
-  } else {
+  if (known == known_.end()) {
     identity = matched_publication(reader, info.publication_handle, peers_);
     if (!identity)
       throw Intruder("another process may be publishing as robot " + std::to_string(robot) +
                      ": a sample came from a writer that left before it could be identified "
                      "(handle " +
                      std::to_string(info.publication_handle) + ")");
-    participant = identity->participant;
-    known_.emplace(info.publication_handle, participant);
+    known =
+        known_.emplace(info.publication_handle, Known{identity->participant, identity->partitions})
+            .first;
+  }
+  const Known& writer = known->second;
+  auto describe = [&] {
+    if (!identity) identity = matched_publication(reader, info.publication_handle, peers_);
+    WriterIdentity id = identity ? *identity : WriterIdentity{};
+    id.participant = writer.participant;
+    return id.describe();
+  };
+  // A robot's writers write in its partition only: anything else is someone else's claim
+  // (in a secure run access control refuses such a writer before it can send anything).
+  const std::string own = wire::robot_partition(robot);
+  if (writer.partitions.size() != 1 || writer.partitions[0] != own) {
+    std::string where;
+    for (const std::string& p : writer.partitions) where += (where.empty() ? "" : ", ") + p;
+    throw Intruder("another process is publishing as robot " + std::to_string(robot) + ": " +
+                   describe() + " writes in partition(s) '" + where + "', not '" + own + "'");
   }
   const auto pin = pins_.find(robot);
   if (pin == pins_.end()) {
     if (!identity) identity = matched_publication(reader, info.publication_handle, peers_);
     WriterIdentity& first = pins_[robot] = identity ? *identity : WriterIdentity{};
-    first.participant = participant;
+    first.participant = writer.participant;
     return;
   }
-  if (pin->second.participant == participant) return;
-  if (!identity) identity = matched_publication(reader, info.publication_handle, peers_);
-  WriterIdentity other = identity ? *identity : WriterIdentity{};
-  other.participant = participant;
+  if (pin->second.participant == writer.participant) return;
   throw Intruder("another process is publishing as robot " + std::to_string(robot) + ": " +
-                 other.describe() + " besides the " + pin->second.describe() +
+                 describe() + " besides the " + pin->second.describe() +
                  " that spoke for it first");
 }
 

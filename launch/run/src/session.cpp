@@ -76,6 +76,16 @@ Session::Session(const Connection& connection, std::uint64_t run)
 
 std::string Session::sample_topic_name(int robot) { return dds::wire::sample_topic_name(robot); }
 
+dds::Qos Session::robot_control_writer_qos(int robot) {
+  return dds::qos::in_partitions(dds::qos::control(), {dds::wire::robot_partition(robot)});
+}
+
+dds::Qos Session::robots_control_reader_qos(const std::vector<int>& robots) {
+  std::vector<std::string> partitions;
+  for (int r : robots) partitions.push_back(dds::wire::robot_partition(r));
+  return dds::qos::in_partitions(dds::qos::control(), partitions);
+}
+
 dds::wire::Progress make_progress(std::uint64_t run_id, int robot, std::int64_t step,
                                   std::int32_t status, const std::string& message,
                                   const std::vector<double>& q) {

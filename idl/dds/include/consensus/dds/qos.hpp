@@ -5,6 +5,8 @@
 // requested_incompatible_qos in status.hpp).
 #include <chrono>
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include "consensus/dds/entity.hpp"
 
@@ -44,7 +46,8 @@ inline constexpr Duration kDefaultMaxBlocking = std::chrono::seconds(1);
 /// Never loses a sample: a full reader history makes the writer block (up to `max_blocking`,
 /// then write throws Error kTimeout), which is the back pressure the agents need. Size the
 /// bound from the grant window plus the largest delay (in steps). Do not write from a listener
-/// callback with this profile (the writer blocks on acks that the same receive thread must process: a deadlock): use the writer profile below.
+/// callback with this profile (the writer blocks on acks that the same receive thread must process:
+/// a deadlock): use the writer profile below.
 Qos sample_stream_lossless(std::int32_t max_samples_per_instance,
                            Duration liveliness_lease = kDefaultLivelinessLease,
                            Duration max_blocking = kDefaultMaxBlocking);
@@ -64,6 +67,11 @@ Qos sample_stream_lossless_writer(Duration liveliness_lease = kDefaultLiveliness
 /// instance, so a late reader still gets the latest message of each robot (or the latest
 /// grant / stop).
 Qos control(Duration liveliness_lease = kDefaultLivelinessLease);
+
+/// `q` with the partition policy set to `partitions` (exact names, no wildcards): a writer
+/// writes into all of them, a reader reads from all of them. For a writer or reader created on
+/// the participant it becomes the policy of its implicit publisher / subscriber.
+Qos in_partitions(Qos q, const std::vector<std::string>& partitions);
 
 }  // namespace qos
 }  // namespace consensus::dds

@@ -41,12 +41,20 @@ std::string security_subject(const std::string& participant);
 /// encrypted and submessages signed, for every domain id 0..230.
 std::string governance_xml();
 
-/// What a participant may do: publish and subscribe topic names (exact names, no wildcards);
-/// everything else is denied. Valid from `not_before` to `not_after` (ISO 8601, UTC).
+/// Topics (exact names, no wildcards), in the listed partitions only, or, with none listed,
+/// in the default partition only (Cyclone's access control checks a writer's or reader's
+/// partitions at its creation and at every remote match).
+struct TopicRights {
+  std::vector<std::string> topics;
+  std::vector<std::string> partitions;
+};
+
+/// What a participant may do: publish and subscribe these topic rights; everything else is
+/// denied. Valid from `not_before` to `not_after` (ISO 8601, UTC).
 struct Grants {
   std::string subject;
-  std::vector<std::string> publish;
-  std::vector<std::string> subscribe;
+  std::vector<TopicRights> publish;
+  std::vector<TopicRights> subscribe;
   std::string not_before = "2020-01-01T00:00:00";
   std::string not_after = "2099-12-31T23:59:59";
 };

@@ -18,4 +18,10 @@ inline std::string sample_topic_name(int robot) {
   return std::string(kAgentSampleTopic) + "_r" + std::to_string(robot);
 }
 
+/// The DDS partition of robot `robot`'s Hello and Progress writers. The clock reads those
+/// topics in every robot's partition; a secure run's permissions let robot i write them only in
+/// its own, so access control refuses a robot speaking for another one, and the clock checks
+/// that a message's robot id names the partition of the writer it came from.
+inline std::string robot_partition(int robot) { return "robot_" + std::to_string(robot); }
+
 }  // namespace consensus::dds::wire

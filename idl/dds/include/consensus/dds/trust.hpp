@@ -26,6 +26,7 @@ struct WriterIdentity {
   std::string guid;          ///< the writer's GUID, 32 hex digits
   std::string participant;   ///< its participant's GUID
   std::string process;       ///< "process NAME pid N on host H" when the participant says so
+  std::vector<std::string> partitions;  ///< the writer's partition policy (empty: default)
   /// "writer GUID (participant GUID, process NAME pid N on host H)".
   std::string describe() const;
 };
@@ -89,14 +90,14 @@ class SoleWriter {
 
 /// Topics with one genuine writer per robot (Hello, Progress, on the clock): each robot id is
 /// pinned to the participant whose writer first spoke for it; a sample for that robot from a
-/// writer of any other participant throws Intruder ("another process is publishing as robot
-/// 5").
+/// writer of any other participant, or from a writer outside that robot's partition
+/// (wire::robot_partition), throws Intruder ("another process is publishing as robot 5").
 class ParticipantPins {
  public:
   explicit ParticipantPins(const PeerDirectory& peers) : peers_(&peers) {}
 
-  /// Throws Intruder unless the writer of `info` belongs to the participant pinned for `robot`
-  /// (pinning it if none is).
+  /// Throws Intruder unless the writer of `info` writes in `robot`'s partition only and
+  /// belongs to the participant pinned for `robot` (pinning it if none is).
   void check(const detail::ReaderBase& reader, const SampleInfo& info, std::int32_t robot);
 
  private:
@@ -104,7 +105,11 @@ class ParticipantPins {
   // admission and a round cost O(N), not O(N^2)).
   const PeerDirectory* peers_;
   std::unordered_map<std::int32_t, WriterIdentity> pins_;  ///< robot -> the writer that pinned it
-  std::unordered_map<std::uint64_t, std::string> known_;   ///< handle -> participant cache
+  struct Known {
+    std::string participant;
+    std::vector<std::string> partitions;
+  };
+  std::unordered_map<std::uint64_t, Known> known_;  ///< handle -> its writer, cached
 };
 
 }  // namespace consensus::dds

@@ -19,6 +19,11 @@ struct Session {
   /// One sample topic per sending robot, so each sample travels only to the robots that
   /// receive from that sender (its out-neighbours), not to every process of the run.
   static std::string sample_topic_name(int robot);
+  /// Robot `robot`'s Hello and Progress writers: the control profile in its own partition
+  /// (dds::wire::robot_partition), where a secure run's permissions let only that robot write.
+  static dds::Qos robot_control_writer_qos(int robot);
+  /// The clock's Hello and Progress readers: the control profile in every robot's partition.
+  static dds::Qos robots_control_reader_qos(const std::vector<int>& robots);
 
   std::uint64_t run_id;
   std::optional<dds::SecurityFiles> security;  ///< a secure run's files of this participant
