@@ -14,7 +14,11 @@
 #    probe against a plain run does receive samples, and the same claim against a plain run
 #    fails it, naming the second participant speaking for robot 5;
 # 3. fail closed: a missing key, a key readable by others, permissions signed by another CA
-#    and a folder made for another graph stop the run instead of running it unsecured.
+#    and a folder made for another graph stop the run instead of running it unsecured;
+# 4. nothing secret in ps or in world-readable files: while a secure run goes on, no command
+#    line and no environment of its processes and no world-readable file of its run folder
+#    holds key material (the PEM "PRIVATE KEY" text, a line of a key file, a key's DER bytes
+#    or its private scalar); the scan finds each of those in a file that does hold them.
 # Usage: test_distributed_secure.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR INTRUDER SECURITY
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 intruder=$6
@@ -222,5 +226,75 @@ refused readable-key "readable by others" "$work/openkey"
 cp -a "$work/c1lab" "$work/forged" && cp "$work/c1other/robot_3.permissions.p7s" "$work/forged/"
 refused foreign-permissions "secure dds_create_participant" "$work/forged"
 refused other-graph "were made for another graph" "$work/lab"  # case 2's folder, case 1's run
+
+# 4. Secrets. key_patterns DIR OUT: what would betray a key of DIR: OUT.text holds the PEM
+# marker and every base64 line of every private key, OUT.hex each key's DER bytes and its
+# private scalar in hex (for binary data such as an environment).
+key_patterns() {
+  local key der
+  {
+    echo "PRIVATE KEY"
+    grep -hv -- "-----" "$1"/*.key* | awk 'length >= 16'
+  } >"$2.text"
+  for key in "$1"/*.key*; do
+    der=$(grep -v -- "-----" "$key" | base64 -d | od -An -tx1 -v | tr -d ' \n')
+    echo "$der"
+    # PKCS#8 EC key: ... 02 01 01 04 20 <32-byte private scalar> ...
+    [[ $der =~ 0201010420([0-9a-f]{64}) ]] && echo "${BASH_REMATCH[1]}"
+  done >"$2.hex"
+  [[ $(wc -l <"$2.hex") -ge 2 ]] || fail "no private key in $1 to scan for"
+}
+# holds_secret FILE PATTERNS: FILE (text or binary) holds some of the key material.
+holds_secret() {
+  grep -aqF -f "$2.text" "$1" 2>/dev/null && return 0
+  od -An -tx1 -v "$1" 2>/dev/null | tr -d ' \n' | grep -qF -f "$2.hex"
+}
+shorten "$scenarios/paper-case2-T1.yaml" "$work/scan.yaml" 200.0 "[1, 2, 200]"
+timeout --kill-after=5 120 "$launch" "$work/scan.yaml" --out "$work/scan" --secure \
+  >"$work/scan.log" 2>&1 &
+scan_launcher=$!
+for ((i = 0; i < 1500; i++)); do
+  grep -q "robots ready" "$work/scan.log" 2>/dev/null && break
+  kill -0 "$scan_launcher" 2>/dev/null || fail "the secure run to scan ended early: $(tail "$work/scan.log")"
+  sleep 0.02
+done
+material=$(compgen -G "$XDG_RUNTIME_DIR/consensus-security.*" | head -n 1 || true)
+[[ -n $material ]] || fail "no security material of the running secure run"
+[[ -d $material/run ]] && material=$material/run
+key_patterns "$material" "$work/patterns"
+# The scan can fail: it finds the key file itself, its DER bytes, its scalar alone and one of
+# its lines in an environment.
+some_key=$material/robot_3.key.pem
+holds_secret "$some_key" "$work/patterns" || fail "the scan misses the key file itself"
+grep -v -- "-----" "$some_key" | base64 -d >"$work/key.der"
+holds_secret "$work/key.der" "$work/patterns" || fail "the scan misses a key's DER bytes"
+[[ $(od -An -tx1 -v "$work/key.der" | tr -d ' \n') =~ 0201010420([0-9a-f]{64}) ]] ||
+  fail "no private scalar in $some_key"
+printf '%b' "$(sed 's/../\\x&/g' <<<"${BASH_REMATCH[1]}")" >"$work/key.scalar"
+holds_secret "$work/key.scalar" "$work/patterns" || fail "the scan misses a key's private scalar"
+printf 'X=%s\0' "$(sed -n 2p "$some_key")" >"$work/fake-environ"
+holds_secret "$work/fake-environ" "$work/patterns" || fail "the scan misses a key line in an environment"
+pids=("$scan_launcher" $(pgrep -f -- "--out $work/scan" || true))
+((${#pids[@]} >= 8)) || fail "expected the launcher, the clock and 6 robots, found pids ${pids[*]}"
+# Copied at once (while every process runs), scanned afterwards.
+scanned=0
+for pid in "${pids[@]}"; do
+  for what in cmdline environ; do
+    cp "/proc/$pid/$what" "$work/proc.$pid.$what" 2>/dev/null && scanned=$((scanned + 1))
+  done
+done
+for copy in "$work"/proc.*; do
+  pid=${copy#"$work/proc."}
+  holds_secret "$copy" "$work/patterns" &&
+    fail "the ${pid#*.} of pid ${pid%%.*} ($(tr '\0' ' ' <"$work/proc.${pid%%.*}.cmdline" | cut -c1-80)) holds key material"
+done
+((scanned >= 16)) || fail "scanned only $scanned command lines and environments"
+readable=0
+while IFS= read -r -d '' file; do
+  holds_secret "$file" "$work/patterns" && fail "$file is world-readable and holds key material"
+  readable=$((readable + 1))
+done < <(find "$work"/scan* -maxdepth 2 -type f -perm -o+r -print0 2>/dev/null)
+wait "$scan_launcher" || fail "the scanned secure run failed: $(tail -n 8 "$work/scan.log")"
+echo "  no key material in $scanned command lines and environments of ${#pids[@]} processes, nor in $readable world-readable files of the run folder"
 
 echo "PASS: test_distributed_secure ($(elapsed "$started") s)"
