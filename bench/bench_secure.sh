@@ -56,11 +56,11 @@ for scenario in paper-case1 paper-case2-T0.02 paper-case2-T1; do
       [[ $mode == secure-dir ]] && options=(--security-dir "$work/lab")
       read -r s w x < <(one "$work/$mode" "${options[@]}")
       if [[ $s == failed ]]; then failures=$((failures + 1)); continue; fi
-      if [[ -z ${best_start[$mode]:-} ]] || (($(calc "$s < ${best_start[$mode]}"))); then best_start[$mode]=$s; fi
-      if [[ -z ${best_wall[$mode]:-} ]] || (($(calc "$w < ${best_wall[$mode]}"))); then best_wall[$mode]=$w; fi
-      if [[ -z ${best_rt[$mode]:-} ]] || (($(calc "$x > ${best_rt[$mode]}"))); then best_rt[$mode]=$x; fi
+      if [[ -z ${best_start[$mode]:-} ]] || (($(calc "($s < ${best_start[$mode]})"))); then best_start[$mode]=$s; fi
+      if [[ -z ${best_wall[$mode]:-} ]] || (($(calc "($w < ${best_wall[$mode]})"))); then best_wall[$mode]=$w; fi
+      if [[ -z ${best_rt[$mode]:-} ]] || (($(calc "($x > ${best_rt[$mode]})"))); then best_rt[$mode]=$x; fi
       a=$(calc "$w - $s")
-      if [[ -z ${best_after[$mode]:-} ]] || (($(calc "$a < ${best_after[$mode]}"))); then best_after[$mode]=$a; fi
+      if [[ -z ${best_after[$mode]:-} ]] || (($(calc "($a < ${best_after[$mode]})"))); then best_after[$mode]=$a; fi
     done
   done
   for mode in "${modes[@]}"; do
