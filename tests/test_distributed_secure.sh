@@ -258,13 +258,24 @@ for ((i = 0; i < 1500; i++)); do
   kill -0 "$scan_launcher" 2>/dev/null || fail "the secure run to scan ended early: $(tail "$work/scan.log")"
   sleep 0.02
 done
+# Copied at once, while every process runs (the keys are removed with the run), scanned after.
 material=$(compgen -G "$XDG_RUNTIME_DIR/consensus-security.*" | head -n 1 || true)
 [[ -n $material ]] || fail "no security material of the running secure run"
 [[ -d $material/run ]] && material=$material/run
-key_patterns "$material" "$work/patterns"
+mkdir -m 700 "$work/keys"
+cp "$material"/*.key* "$work/keys/" || fail "could not copy the keys of the running secure run"
+pids=("$scan_launcher" $(pgrep -f -- "--out $work/scan" || true))
+scanned=0
+for pid in "${pids[@]}"; do
+  for what in cmdline environ; do
+    cp "/proc/$pid/$what" "$work/proc.$pid.$what" 2>/dev/null && scanned=$((scanned + 1))
+  done
+done
+((${#pids[@]} >= 8)) || fail "expected the launcher, the clock and 6 robots, found pids ${pids[*]}"
+key_patterns "$work/keys" "$work/patterns"
 # The scan can fail: it finds the key file itself, its DER bytes, its scalar alone and one of
 # its lines in an environment.
-some_key=$material/robot_3.key.pem
+some_key=$work/keys/robot_3.key.pem
 holds_secret "$some_key" "$work/patterns" || fail "the scan misses the key file itself"
 grep -v -- "-----" "$some_key" | base64 -d >"$work/key.der"
 holds_secret "$work/key.der" "$work/patterns" || fail "the scan misses a key's DER bytes"
@@ -274,15 +285,6 @@ printf '%b' "$(sed 's/../\\x&/g' <<<"${BASH_REMATCH[1]}")" >"$work/key.scalar"
 holds_secret "$work/key.scalar" "$work/patterns" || fail "the scan misses a key's private scalar"
 printf 'X=%s\0' "$(sed -n 2p "$some_key")" >"$work/fake-environ"
 holds_secret "$work/fake-environ" "$work/patterns" || fail "the scan misses a key line in an environment"
-pids=("$scan_launcher" $(pgrep -f -- "--out $work/scan" || true))
-((${#pids[@]} >= 8)) || fail "expected the launcher, the clock and 6 robots, found pids ${pids[*]}"
-# Copied at once (while every process runs), scanned afterwards.
-scanned=0
-for pid in "${pids[@]}"; do
-  for what in cmdline environ; do
-    cp "/proc/$pid/$what" "$work/proc.$pid.$what" 2>/dev/null && scanned=$((scanned + 1))
-  done
-done
 for copy in "$work"/proc.*; do
   pid=${copy#"$work/proc."}
   holds_secret "$copy" "$work/patterns" &&
