@@ -3,6 +3,8 @@
 #include <sstream>
 #include <utility>
 
+#include "consensus/dds/topic_names.hpp"
+
 #ifndef CONSENSUS_DDS_SECURITY_PLUGIN_DIR
 #error "CONSENSUS_DDS_SECURITY_PLUGIN_DIR must name the folder of libdds_security_*.so"
 #endif
@@ -34,10 +36,35 @@ std::string security_subject(const std::string& participant) {
   return "CN=" + participant + ",O=consensus";
 }
 
+namespace {
+
+// One topic rule: discovery, liveliness and data protected, read and write access controlled.
+std::string topic_rule(const std::string& expression, const char* metadata_protection) {
+  return std::string("        <topic_rule>\n") + "          <topic_expression>" + expression +
+         "</topic_expression>\n" +
+         "          <enable_discovery_protection>true</enable_discovery_protection>\n"
+         "          <enable_liveliness_protection>true</enable_liveliness_protection>\n"
+         "          <enable_read_access_control>true</enable_read_access_control>\n"
+         "          <enable_write_access_control>true</enable_write_access_control>\n"
+         "          <metadata_protection_kind>" +
+         metadata_protection +
+         "</metadata_protection_kind>\n"
+         "          <data_protection_kind>ENCRYPT</data_protection_kind>\n"
+         "        </topic_rule>\n";
+}
+
+}  // namespace
+
 std::string governance_xml() {
-  // Metadata (heartbeats, acks) signed, payloads encrypted: an outsider can neither read a
-  // sample nor forge the reliability protocol; RTPS-level protection would add a second MAC
-  // per datagram for nothing the submessage protection does not already give.
+  // Payloads encrypted (AES-GCM, which also authenticates them) on every topic; discovery and
+  // liveliness encrypted. Submessages (heartbeats, acks, gaps) signed on the control topics, so
+  // nobody without the keys can make a grant or stop vanish. Not on the sample topics (the
+  // first rule matching a topic applies): a MAC on every submessage of the zero-delay cycle of
+  // paper case 1 made its steady state 1.7-1.9x slower than a plain run; without it 1.2-1.3x
+  // (docs/security.md, Cost). What an outsider can do there is the reliability protocol's
+  // denial of service (a forged gap or ack loses a sample: the lockstep run stalls and fails),
+  // never a changed sample: its content and step are inside the authenticated payload.
+  // RTPS-level protection (a MAC per datagram) would add nothing the rest does not give.
   return R"(<?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_governance.xsd">
@@ -50,16 +77,8 @@ std::string governance_xml() {
       <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
       <rtps_protection_kind>NONE</rtps_protection_kind>
       <topic_access_rules>
-        <topic_rule>
-          <topic_expression>*</topic_expression>
-          <enable_discovery_protection>true</enable_discovery_protection>
-          <enable_liveliness_protection>true</enable_liveliness_protection>
-          <enable_read_access_control>true</enable_read_access_control>
-          <enable_write_access_control>true</enable_write_access_control>
-          <metadata_protection_kind>SIGN</metadata_protection_kind>
-          <data_protection_kind>ENCRYPT</data_protection_kind>
-        </topic_rule>
-      </topic_access_rules>
+)" + topic_rule(std::string(wire::kAgentSampleTopic) + "_r*", "NONE") +
+         topic_rule("*", "SIGN") + R"(      </topic_access_rules>
     </domain_rule>
   </domain_access_rules>
 </dds>

@@ -38,7 +38,8 @@ std::string security_subject(const std::string& participant);
 
 /// The governance document: unauthenticated participants refused, join access control on,
 /// discovery and liveliness encrypted, every topic read- and write-access controlled, data
-/// encrypted and submessages signed, for every domain id 0..230.
+/// encrypted, submessages signed on the control topics (not on the sample topics: the cost of
+/// paper case 1, see security.cpp), for every domain id 0..230.
 std::string governance_xml();
 
 /// Topics (exact names, no wildcards), in the listed partitions only, or, with none listed,
