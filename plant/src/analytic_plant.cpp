@@ -10,27 +10,46 @@ namespace consensus::plant {
 AnalyticPlant::AnalyticPlant(PlanarArmModel model, Eigen::VectorXd parameters)
     : model_(std::move(model)),
       parameters_(std::move(parameters)),
-      data_(model_),
-      H_(model_.dof(), model_.dof()),
-      bias_(model_.dof()),
-      gravity_(model_.dof()) {
+      work_(make_sized_workspace<Workspace>(model_.dof(), model_)) {
   if (parameters_.size() != model_.num_parameters())
     throw std::invalid_argument("AnalyticPlant: " + std::to_string(parameters_.size()) +
                                 " parameters for a model with " +
                                 std::to_string(model_.num_parameters()));
 }
 
+template <int N>
+AnalyticPlant::Workspace<N>::Workspace(const PlanarArmModel& model)
+    : data(model),
+      H(Sizes::Matrix::Zero(model.dof(), model.dof())),
+      bias(Sizes::Vector::Zero(model.dof())),
+      gravity(Sizes::Vector::Zero(model.dof())) {}
+
+template <int N>
+void AnalyticPlant::Workspace<N>::acceleration(const PlanarArmModel& model,
+                                               const Eigen::VectorXd& a, const double* q,
+                                               const double* v, const double* tau, double* qdd) {
+  using Map = Eigen::Map<const typename Sizes::Vector>;
+  const int n = data.dof();
+  const Map q_n(q, n), v_n(v, n), tau_n(tau, n);
+  update_configuration(model, data, q_n);
+  inertia(model, data, a, H);
+  coriolis_product(model, data, a, v_n, v_n, bias);
+  gravity_torque(model, data, a, gravity);
+  bias = tau_n - bias - gravity;
+  if (!solve_spd_in_place<N>(H, bias, Eigen::Map<typename Sizes::Vector>(qdd, n)))
+    throw std::domain_error("AnalyticPlant: inertia matrix is not positive definite");
+}
+
 void AnalyticPlant::acceleration(const Eigen::Ref<const Eigen::VectorXd>& q,
                                  const Eigen::Ref<const Eigen::VectorXd>& v,
                                  const Eigen::Ref<const Eigen::VectorXd>& tau,
                                  Eigen::Ref<Eigen::VectorXd> qdd) {
-  update_configuration(model_, data_, q);
-  inertia(model_, data_, parameters_, H_);
-  coriolis_product(model_, data_, parameters_, v, v, bias_);
-  gravity_torque(model_, data_, parameters_, gravity_);
-  bias_ = tau - bias_ - gravity_;
-  if (!solve_spd_in_place(H_, bias_, qdd))
-    throw std::domain_error("AnalyticPlant: inertia matrix is not positive definite");
+  // Ref<VectorXd> guarantees contiguous storage, so the fixed-size path may map it.
+  std::visit(
+      [&](auto& work) {
+        work.acceleration(model_, parameters_, q.data(), v.data(), tau.data(), qdd.data());
+      },
+      work_);
 }
 
 }  // namespace consensus::plant

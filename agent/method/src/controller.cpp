@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <variant>
 
 #include "consensus/plant/spd_solve.hpp"
 #include "consensus/safeguards.hpp"
@@ -27,24 +28,27 @@ ControllerOutput::ControllerOutput(const plant::PlanarArmModel& model)
       dvhat(Eigen::VectorXd::Zero(model.dof())),
       dahat(Eigen::VectorXd::Zero(model.num_parameters())) {}
 
+namespace {
+// -alpha sum_j w_ij (own - others_j), summed in column order: the reference velocity (31) from
+// positions and its estimated derivative (33) from observed velocities.
+template <class Own, class Others, class Out>
+void weighted_disagreement(double alpha, const Own& own, const Eigen::VectorXd& weights,
+                           const Others& others, Out&& out) {
+  out.setZero();
+  for (int j = 0; j < int(weights.size()); ++j)
+    out.noalias() -= (alpha * weights[j]) * (own - others.col(j));
+}
+}  // namespace
+
 void reference_velocity(double alpha, const Eigen::Ref<const Eigen::VectorXd>& q,
                         const NeighbourInputs& in, Eigen::Ref<Eigen::VectorXd> out) {
-  out.setZero();
-  for (int j = 0; j < in.count(); ++j) out.noalias() -= (alpha * in.weights[j]) * (q - in.q.col(j));
+  weighted_disagreement(alpha, q, in.weights, in.q, out);
 }
 
 ObserverController::ObserverController(plant::PlanarArmModel model, ControllerGains gains)
     : model_(std::move(model)),
       gains_(std::move(gains)),
-      data_(model_),
-      Y_(model_.dof(), model_.num_parameters()),
-      H_hat_(model_.dof(), model_.dof()),
-      sign_(model_.dof()),
-      s_hat_(model_.dof()),
-      s_update_(model_.dof()),
-      coriolis_(model_.dof()),
-      gravity_(model_.dof()),
-      rhs_(model_.dof()) {
+      work_(plant::make_sized_workspace<Workspace>(model_.dof(), model_)) {
   const int n = model_.dof();
   if (gains_.K.size() != n)
     throw std::invalid_argument("ObserverController: K has " + std::to_string(gains_.K.size()) +
@@ -55,55 +59,86 @@ ObserverController::ObserverController(plant::PlanarArmModel model, ControllerGa
                                 std::to_string(model_.num_parameters()) + " parameters");
 }
 
+template <int N>
+ObserverController::Workspace<N>::Workspace(const plant::PlanarArmModel& model)
+    : data(model),
+      Y(Sizes::Regressor::Zero(model.dof(), model.num_parameters())),
+      H_hat(Sizes::Matrix::Zero(model.dof(), model.dof())),
+      sign(Sizes::Vector::Zero(model.dof())),
+      s_hat(Sizes::Vector::Zero(model.dof())),
+      s_update(Sizes::Vector::Zero(model.dof())),
+      coriolis(Sizes::Vector::Zero(model.dof())),
+      gravity(Sizes::Vector::Zero(model.dof())),
+      rhs(Sizes::Vector::Zero(model.dof())) {}
+
 void ObserverController::evaluate(const Eigen::Ref<const Eigen::VectorXd>& q,
                                   const Eigen::Ref<const Eigen::VectorXd>& xhat,
                                   const Eigen::Ref<const Eigen::VectorXd>& vhat,
                                   const Eigen::Ref<const Eigen::VectorXd>& ahat,
                                   const NeighbourInputs& in, ControllerOutput& out) {
-  const double alpha = gains_.alpha;
+  // Ref<const VectorXd> guarantees contiguous storage, so the fixed-size path may map it.
+  std::visit(
+      [&](auto& work) {
+        work.evaluate(model_, gains_, q.data(), xhat.data(), vhat.data(), ahat, in, out);
+      },
+      work_);
+}
+
+template <int N>
+void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& model,
+                                                const ControllerGains& gains, const double* q_data,
+                                                const double* xhat_data, const double* vhat_data,
+                                                const Eigen::Ref<const Eigen::VectorXd>& ahat,
+                                                const NeighbourInputs& in, ControllerOutput& out) {
+  using Vector = typename Sizes::Vector;
+  using Columns = Eigen::Matrix<double, N, Eigen::Dynamic>;
+  const int n = model.dof(), p = model.num_parameters();
+  const Eigen::Map<const Vector> q(q_data, n), xhat(xhat_data, n), vhat(vhat_data, n);
+  const Eigen::Map<const Columns> in_q(in.q.data(), n, in.count()),
+      in_vhat(in.vhat.data(), n, in.count());
+  Eigen::Map<Vector> tau(out.tau.data(), n), qdot_r(out.qdot_r.data(), n),
+      qddot_r_hat(out.qddot_r_hat.data(), n), dxhat(out.dxhat.data(), n),
+      dvhat(out.dvhat.data(), n);
+  const double alpha = gains.alpha;
   // (31) reference velocity from positions only; (33) its estimated derivative from observed
   // velocities (own vhat undelayed, neighbours' delayed).
-  reference_velocity(alpha, q, in, out.qdot_r);
-  out.qddot_r_hat.setZero();
-  for (int j = 0; j < in.count(); ++j)
-    out.qddot_r_hat.noalias() -= (alpha * in.weights[j]) * (vhat - in.vhat.col(j));
+  weighted_disagreement(alpha, q, in.weights, in_q, qdot_r);
+  weighted_disagreement(alpha, vhat, in.weights, in_vhat, qddot_r_hat);
 
   // (9) sliding term sigma = Lambda1 sgn_a(xhat - q).
-  for (int k = 0; k < model_.dof(); ++k)
-    sign_[k] = sign_function(gains_.sign, gains_.sign_slope, xhat[k] - q[k]);
-  s_hat_ = vhat - out.qdot_r;  // (8)
-  if (gains_.update_law == UpdateLaw::SlidingCorrected)
-    s_update_ = s_hat_ - gains_.lambda1 * sign_;  // s_bar of (9)
+  for (int k = 0; k < n; ++k) sign[k] = sign_function(gains.sign, gains.sign_slope, xhat[k] - q[k]);
+  s_hat = vhat - qdot_r;  // (8)
+  if (gains.update_law == UpdateLaw::SlidingCorrected)
+    s_update = s_hat - gains.lambda1 * sign;  // s_bar of (9)
   else
-    s_update_ = s_hat_;
+    s_update = s_hat;
 
   // (13) Y_di = Y(q, vhat, qdot_r, qddot_r_hat); (14) tau = Y_di ahat - K s_hat.
-  plant::update_configuration(model_, data_, q);
-  plant::regressor(model_, data_, vhat, out.qdot_r, out.qddot_r_hat, Y_);
+  plant::update_configuration(model, data, q);
+  plant::regressor(model, data, vhat, qdot_r, qddot_r_hat, Y);
   // Plain loops: Eigen's dynamic-size matrix-vector kernels cost more than the arithmetic here.
-  const int n = model_.dof(), p = model_.num_parameters();
   for (int i = 0; i < n; ++i) {
     double sum = 0.0;
-    for (int c = 0; c < p; ++c) sum += Y_(i, c) * ahat[c];
-    out.tau[i] = sum - gains_.K[i] * s_hat_[i];
+    for (int c = 0; c < p; ++c) sum += Y(i, c) * ahat[c];
+    tau[i] = sum - gains.K[i] * s_hat[i];
   }
   // (15) update law; the retraction is applied by the caller after each full step.
   for (int c = 0; c < p; ++c) {
     double sum = 0.0;
-    for (int i = 0; i < n; ++i) sum += Y_(i, c) * s_update_[i];
-    out.dahat[c] = -gains_.Gamma[c] * sum;
+    for (int i = 0; i < n; ++i) sum += Y(i, c) * s_update[i];
+    out.dahat[c] = -gains.Gamma[c] * sum;
   }
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.
-  out.dxhat = vhat - gains_.lambda1 * sign_;
-  plant::inertia(model_, data_, ahat, H_hat_);
-  out.floor_active = apply_eigenvalue_floor(H_hat_, gains_.eigen_floor);
-  plant::coriolis_product(model_, data_, ahat, vhat, vhat, coriolis_);
-  plant::gravity_torque(model_, data_, ahat, gravity_);
-  rhs_ = out.tau - coriolis_ - gravity_;
-  if (!plant::solve_spd_in_place(H_hat_, rhs_, out.dvhat))  // positive definite after the floor
+  dxhat = vhat - gains.lambda1 * sign;
+  plant::inertia(model, data, ahat, H_hat);
+  out.floor_active = apply_eigenvalue_floor<N>(H_hat, gains.eigen_floor);
+  plant::coriolis_product(model, data, ahat, vhat, vhat, coriolis);
+  plant::gravity_torque(model, data, ahat, gravity);
+  rhs = tau - coriolis - gravity;
+  if (!plant::solve_spd_in_place<N>(H_hat, rhs, dvhat))  // positive definite after the floor
     throw std::domain_error("observer: estimated inertia is not positive definite");
-  out.dvhat -= gains_.lambda2 * sign_;
+  dvhat -= gains.lambda2 * sign;
 }
 
 }  // namespace consensus

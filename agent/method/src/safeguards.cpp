@@ -1,31 +1,11 @@
 #include "consensus/safeguards.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 
 namespace consensus {
-
-namespace {
-void symmetric_extreme_eigenvalues(const Eigen::Ref<const Eigen::MatrixXd>& H, double& lo,
-                                   double& hi) {
-  if (H.rows() == 1) {
-    lo = hi = H(0, 0);
-  } else if (H.rows() == 2) {
-    const double mean = 0.5 * (H(0, 0) + H(1, 1));
-    const double half_diff = 0.5 * (H(0, 0) - H(1, 1));
-    const double radius = std::sqrt(half_diff * half_diff + H(0, 1) * H(0, 1));
-    lo = mean - radius;
-    hi = mean + radius;
-  } else {
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(H, Eigen::EigenvaluesOnly);
-    lo = solver.eigenvalues()[0];
-    hi = solver.eigenvalues()[H.rows() - 1];
-  }
-}
-}  // namespace
 
 double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H) {
   double lo, hi;
@@ -37,13 +17,6 @@ double symmetric_max_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H) {
   double lo, hi;
   symmetric_extreme_eigenvalues(H, lo, hi);
   return hi;
-}
-
-bool apply_eigenvalue_floor(Eigen::Ref<Eigen::MatrixXd> H, double floor) {
-  const double lo = symmetric_min_eigenvalue(H);
-  if (!(lo < floor)) return false;
-  H.diagonal().array() += floor - lo;
-  return true;
 }
 
 Property1Set::Property1Set(const plant::PlanarArmModel& model, double lambda_lo, double lambda_hi)

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 
 #include "consensus/plant/planar_arm.hpp"
+#include "consensus/plant/sizes.hpp"
 
 namespace consensus {
 
@@ -77,11 +78,24 @@ class ObserverController {
                 ControllerOutput& out);
 
  private:
+  /// The method for N joints (plant/sizes.hpp) with its preallocated workspace.
+  template <int N>
+  struct Workspace {
+    using Sizes = plant::ArmSizes<N>;
+    explicit Workspace(const plant::PlanarArmModel& model);
+    void evaluate(const plant::PlanarArmModel& model, const ControllerGains& gains, const double* q,
+                  const double* xhat, const double* vhat,
+                  const Eigen::Ref<const Eigen::VectorXd>& ahat, const NeighbourInputs& in,
+                  ControllerOutput& out);
+    plant::PlanarArmDataT<N> data;
+    typename Sizes::Regressor Y;
+    typename Sizes::Matrix H_hat;
+    typename Sizes::Vector sign, s_hat, s_update, coriolis, gravity, rhs;
+  };
+
   plant::PlanarArmModel model_;
   ControllerGains gains_;
-  plant::PlanarArmData data_;
-  Eigen::MatrixXd Y_, H_hat_;
-  Eigen::VectorXd sign_, s_hat_, s_update_, coriolis_, gravity_, rhs_;
+  plant::SizedWorkspace<Workspace> work_;
 };
 
 }  // namespace consensus

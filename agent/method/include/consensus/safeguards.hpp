@@ -3,11 +3,33 @@
 // estimated inertia before the observer inverts it, and the retraction of the parameter
 // estimate onto the Property-1 set after every step.
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <cmath>
 #include <vector>
 
 #include "consensus/plant/planar_arm.hpp"
+#include "consensus/plant/sizes.hpp"
 
 namespace consensus {
+
+/// Smallest and largest eigenvalue of a symmetric matrix (closed form for 2x2, as SPEC 6.1).
+template <int N = Eigen::Dynamic>
+void symmetric_extreme_eigenvalues(const typename plant::ArmSizes<N>::MatrixIn& H, double& lo,
+                                   double& hi) {
+  if (H.rows() == 1) {
+    lo = hi = H(0, 0);
+  } else if (H.rows() == 2) {
+    const double mean = 0.5 * (H(0, 0) + H(1, 1));
+    const double half_diff = 0.5 * (H(0, 0) - H(1, 1));
+    const double radius = std::sqrt(half_diff * half_diff + H(0, 1) * H(0, 1));
+    lo = mean - radius;
+    hi = mean + radius;
+  } else if constexpr (N == Eigen::Dynamic || N > 2) {
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(H, Eigen::EigenvaluesOnly);
+    lo = solver.eigenvalues()[0];
+    hi = solver.eigenvalues()[H.rows() - 1];
+  }
+}
 
 /// Smallest eigenvalue of a symmetric matrix (closed form for 2x2, as SPEC 6.1).
 double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
@@ -16,7 +38,14 @@ double symmetric_max_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
 
 /// SPEC 6.1: if lambda_min(H) < floor, shift H by (floor - lambda_min) I. Returns whether the
 /// floor was active.
-bool apply_eigenvalue_floor(Eigen::Ref<Eigen::MatrixXd> H, double floor);
+template <int N = Eigen::Dynamic>
+bool apply_eigenvalue_floor(typename plant::ArmSizes<N>::MatrixOut H, double floor) {
+  double lo, hi;
+  symmetric_extreme_eigenvalues<N>(H, lo, hi);
+  if (!(lo < floor)) return false;
+  H.diagonal().array() += floor - lo;
+  return true;
+}
 
 struct RetractionSettings {
   bool enabled = true;

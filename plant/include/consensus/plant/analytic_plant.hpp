@@ -2,6 +2,7 @@
 // Simulated robot: the planar arm's true dynamics H(q) qdd + C(q,qd) qd + g(q) = tau.
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/plant.hpp"
+#include "consensus/plant/sizes.hpp"
 
 namespace consensus::plant {
 
@@ -20,11 +21,21 @@ class AnalyticPlant final : public ContinuousPlant {
                     Eigen::Ref<Eigen::VectorXd> qdd) override;
 
  private:
+  /// The dynamics for N joints (sizes.hpp), with its preallocated workspace.
+  template <int N>
+  struct Workspace {
+    using Sizes = ArmSizes<N>;
+    explicit Workspace(const PlanarArmModel& model);
+    void acceleration(const PlanarArmModel& model, const Eigen::VectorXd& a, const double* q,
+                      const double* v, const double* tau, double* qdd);
+    PlanarArmDataT<N> data;
+    typename Sizes::Matrix H;
+    typename Sizes::Vector bias, gravity;
+  };
+
   PlanarArmModel model_;
   Eigen::VectorXd parameters_;
-  PlanarArmData data_;
-  Eigen::MatrixXd H_;
-  Eigen::VectorXd bias_, gravity_;
+  SizedWorkspace<Workspace> work_;
 };
 
 }  // namespace consensus::plant

@@ -1,13 +1,48 @@
 #pragma once
 // Solves H x = b for a small symmetric positive definite H (the inertia matrices): a plain
 // in-place Cholesky, faster than Eigen's dynamic-size LLT at n = 2..6 and allocation-free.
+// A template over the joint count (consensus/plant/sizes.hpp); for a fixed N, the loops unroll
+// into the closed-form 2x2 solve with the very same operations.
 #include <Eigen/Core>
+#include <cmath>
+
+#include "consensus/plant/sizes.hpp"
 
 namespace consensus::plant {
 
 /// Factorises `H` in place (its lower triangle becomes L with H = L L') and writes x.
 /// Returns false, leaving x unspecified, when H is not positive definite.
-bool solve_spd_in_place(Eigen::Ref<Eigen::MatrixXd> H, const Eigen::Ref<const Eigen::VectorXd>& b,
-                        Eigen::Ref<Eigen::VectorXd> x);
+template <int N = Eigen::Dynamic>
+bool solve_spd_in_place(typename ArmSizes<N>::MatrixOut H, const typename ArmSizes<N>::VectorIn& b,
+                        typename ArmSizes<N>::VectorOut x) {
+  const Eigen::Index n = H.rows();
+  for (Eigen::Index j = 0; j < n; ++j) {
+    double diagonal = H(j, j);
+    for (Eigen::Index k = 0; k < j; ++k) diagonal -= H(j, k) * H(j, k);
+    if (!(diagonal > 0.0)) return false;
+    const double pivot = std::sqrt(diagonal);
+    H(j, j) = pivot;
+    for (Eigen::Index i = j + 1; i < n; ++i) {
+      double value = H(i, j);
+      for (Eigen::Index k = 0; k < j; ++k) value -= H(i, k) * H(j, k);
+      H(i, j) = value / pivot;
+    }
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {  // L y = b
+    double value = b[i];
+    for (Eigen::Index k = 0; k < i; ++k) value -= H(i, k) * x[k];
+    x[i] = value / H(i, i);
+  }
+  for (Eigen::Index i = n - 1; i >= 0; --i) {  // L' x = y
+    double value = x[i];
+    for (Eigen::Index k = i + 1; k < n; ++k) value -= H(k, i) * x[k];
+    x[i] = value / H(i, i);
+  }
+  return true;
+}
+
+extern template bool solve_spd_in_place<Eigen::Dynamic>(ArmSizes<Eigen::Dynamic>::MatrixOut,
+                                                        const ArmSizes<Eigen::Dynamic>::VectorIn&,
+                                                        ArmSizes<Eigen::Dynamic>::VectorOut);
 
 }  // namespace consensus::plant
