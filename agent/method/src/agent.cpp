@@ -33,6 +33,9 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
       out_(setup.model),
       out_start_(setup.model) {
   for (const InEdge& edge : setup.in_edges) {
+    if (!senders_.empty() && edge.from <= senders_.back())  // receive() searches them
+      throw std::invalid_argument("robot " + std::to_string(id_) +
+                                  ": in-edges must be in ascending sender order without repeats");
     senders_.push_back(edge.from);
     queues_.emplace_back(edge.from, dof_, edge.delay_steps);
   }
@@ -111,8 +114,11 @@ void Agent::sample_into(Sample& s) const {
 }
 
 void Agent::receive(const Sample& sample) {
-  for (std::size_t j = 0; j < senders_.size(); ++j)
-    if (senders_[j] == sample.robot) return queues_[j].push(sample);
+  // senders_ is ascending: a binary search keeps a hub's cost per sample logarithmic in its
+  // in-degree instead of linear.
+  const auto found = std::lower_bound(senders_.begin(), senders_.end(), sample.robot);
+  if (found != senders_.end() && *found == sample.robot)
+    return queues_[std::size_t(found - senders_.begin())].push(sample);
   throw std::runtime_error("robot " + std::to_string(id_) + " got a sample from robot " +
                            std::to_string(sample.robot) + ", which is not an in-neighbour");
 }

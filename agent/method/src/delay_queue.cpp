@@ -38,17 +38,18 @@ const double* DelayQueue::slot(std::int64_t step) const {
 }
 
 void DelayQueue::push(const Sample& sample) {
-  const std::string who = "delay queue for robot " + std::to_string(sender_);
+  // Built only on an error: a heap string per sample was a tenth of the simulator's step cost.
+  const auto who = [this] { return "delay queue for robot " + std::to_string(sender_); };
   if (sample.robot != sender_)
-    throw std::runtime_error(who + ": got a sample from robot " + std::to_string(sample.robot));
+    throw std::runtime_error(who() + ": got a sample from robot " + std::to_string(sample.robot));
   if (sample.q.size() != dof_ || sample.vhat.size() != dof_)
-    throw std::runtime_error(who + ": sample of step " + std::to_string(sample.step) +
+    throw std::runtime_error(who() + ": sample of step " + std::to_string(sample.step) +
                              " has dimension " + std::to_string(sample.q.size()) + "/" +
                              std::to_string(sample.vhat.size()) + ", expected " +
                              std::to_string(dof_));
   if (sample.step == newest_) return;  // a retransmission of the last sample
   if (sample.step != newest_ + 1)
-    throw std::runtime_error(who + ": expected step " + std::to_string(newest_ + 1) + ", got " +
+    throw std::runtime_error(who() + ": expected step " + std::to_string(newest_ + 1) + ", got " +
                              std::to_string(sample.step));
   if (std::size_t(sample.step - oldest_ + 1) > capacity_) grow();
   double* target = ring_.data() + (std::size_t(sample.step) % capacity_) * 2 * std::size_t(dof_);
