@@ -12,6 +12,8 @@ function(consensus_test name)
 endfunction()
 
 consensus_test(test_planar_arm)
+# The fixed-size kernels of two-joint arms against the general ones, bit for bit.
+consensus_test(test_sized_kernels)
 consensus_test(test_mujoco_crosscheck mujoco::mujoco)
 consensus_test(test_sampled_arm mujoco::mujoco)
 consensus_test(test_sampled_agent)

@@ -258,9 +258,9 @@ const AgentRecord& Agent::record() {
 const AgentRecord& Agent::step() {
   if (robot_) return sampled_step();
   require_ready("compute");
-  fill_inputs(Stage::Start, in_start_);
-  fill_inputs(Stage::Middle, in_middle_);
-  fill_inputs(Stage::End, in_end_);
+  for (std::size_t j = 0; j < queues_.size(); ++j)
+    queues_[j].lookup_stages(k_, in_start_.q.col(j), in_start_.vhat.col(j), in_middle_.q.col(j),
+                             in_middle_.vhat.col(j), in_end_.q.col(j), in_end_.vhat.col(j));
 
   // Classic RK4 over this agent's own states; tau is re-evaluated at every stage (SPEC 7.1).
   derivative(x_, in_start_, k1_);

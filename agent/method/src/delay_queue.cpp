@@ -106,6 +106,25 @@ void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd>
   }
 }
 
+void DelayQueue::lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_start,
+                               Eigen::Ref<Eigen::VectorXd> vhat_start,
+                               Eigen::Ref<Eigen::VectorXd> q_middle,
+                               Eigen::Ref<Eigen::VectorXd> vhat_middle,
+                               Eigen::Ref<Eigen::VectorXd> q_end,
+                               Eigen::Ref<Eigen::VectorXd> vhat_end) const {
+  if (delay_steps_ == 0) {  // zero-order hold: one sample for every stage
+    lookup(k, Stage::Start, q_start, vhat_start);
+    q_middle = q_end = q_start;
+    vhat_middle = vhat_end = vhat_start;
+    return;
+  }
+  lookup(k, Stage::Start, q_start, vhat_start);
+  lookup(k, Stage::End, q_end, vhat_end);
+  // The same expression as lookup(Middle): the mean of the two grid samples.
+  q_middle = 0.5 * (q_start + q_end);
+  vhat_middle = 0.5 * (vhat_start + vhat_end);
+}
+
 bool DelayQueue::lookup_held(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q,
                              Eigen::Ref<Eigen::VectorXd> vhat) const {
   if (newest_ < 0)

@@ -49,6 +49,13 @@ class DelayQueue {
   void lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd> q,
               Eigen::Ref<Eigen::VectorXd> vhat) const;
 
+  /// The inputs of all three stages of step k at once, each exactly what lookup() gives
+  /// for it (the two grid samples are fetched once). Requires ready_for(k).
+  void lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_start,
+                     Eigen::Ref<Eigen::VectorXd> vhat_start, Eigen::Ref<Eigen::VectorXd> q_middle,
+                     Eigen::Ref<Eigen::VectorXd> vhat_middle, Eigen::Ref<Eigen::VectorXd> q_end,
+                     Eigen::Ref<Eigen::VectorXd> vhat_end) const;
+
   /// Real time, sampled mode (docs/hardware.md, "Real-time mode"): the one input of step k is
   /// sample k - n (k for n = 0), as in lockstep. If it has not arrived, the newest earlier one
   /// stands in for it and the call returns false (the sample is late). An index below 0 gives

@@ -69,10 +69,20 @@ class Property1Set {
   double lambda_hi() const { return lambda_hi_; }
 
  private:
+  /// The check configurations for N joints (plant/sizes.hpp) and a workspace.
+  template <int N>
+  struct Checks {
+    using Sizes = plant::ArmSizes<N>;
+    explicit Checks(const plant::PlanarArmModel& model);
+    double margin(const plant::PlanarArmModel& model, const Eigen::Ref<const Eigen::VectorXd>& a,
+                  double lambda_lo, double lambda_hi) const;
+    std::vector<plant::PlanarArmDataT<N>> configurations;
+    mutable typename Sizes::Matrix H;
+  };
+
   plant::PlanarArmModel model_;  // a copy: the set must not depend on its creator's lifetime
   double lambda_lo_, lambda_hi_;
-  std::vector<plant::PlanarArmData> configurations_;
-  mutable Eigen::MatrixXd H_;
+  plant::SizedWorkspace<Checks> checks_;
 };
 
 /// SPEC 6.2: if a is outside P, replace it by center + theta (a - center) with the largest

@@ -1,0 +1,116 @@
+// The fixed-size path of two-joint arms (plant/sizes.hpp) must give the very bits of the
+// general path: the paper runs' CSVs may not change by one byte when a robot's kernels are
+// chosen by its joint count. Random configurations, parameters and right-hand sides, with and
+// without gravity; every double is compared by its bit pattern (so -0 differs from +0).
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <cstring>
+#include <random>
+
+#include "consensus/plant/planar_arm.hpp"
+#include "consensus/plant/spd_solve.hpp"
+#include "consensus/safeguards.hpp"
+
+namespace {
+
+using consensus::plant::PlanarArmData;
+using consensus::plant::PlanarArmDataT;
+using consensus::plant::PlanarArmModel;
+
+::testing::AssertionResult SameBits(const Eigen::Ref<const Eigen::MatrixXd>& general,
+                                    const Eigen::Ref<const Eigen::MatrixXd>& fixed) {
+  if (general.rows() != fixed.rows() || general.cols() != fixed.cols())
+    return ::testing::AssertionFailure() << "sizes differ";
+  for (Eigen::Index j = 0; j < general.cols(); ++j)
+    for (Eigen::Index i = 0; i < general.rows(); ++i) {
+      const double x = general(i, j), y = fixed(i, j);
+      std::uint64_t a, b;
+      std::memcpy(&a, &x, sizeof a);
+      std::memcpy(&b, &y, sizeof b);
+      if (a != b)
+        return ::testing::AssertionFailure()
+               << "(" << i << "," << j << "): general " << general(i, j) << ", fixed "
+               << fixed(i, j) << " (bits differ)";
+    }
+  return ::testing::AssertionSuccess();
+}
+
+class SizedKernels : public ::testing::TestWithParam<double> {
+ protected:
+  std::mt19937 rng_{2026u + (GetParam() != 0.0 ? 1u : 0u)};
+  double uniform(double lo, double hi) { return std::uniform_real_distribution<>(lo, hi)(rng_); }
+  Eigen::VectorXd random_vector(int n, double scale) {
+    Eigen::VectorXd v(n);
+    for (int i = 0; i < n; ++i) v[i] = uniform(-scale, scale);
+    return v;
+  }
+};
+
+TEST_P(SizedKernels, ArmKernelsGiveTheBitsOfTheGeneralPath) {
+  const PlanarArmModel model(2, GetParam());
+  PlanarArmData general(model);
+  PlanarArmDataT<2> fixed(model);
+  for (int trial = 0; trial < 500; ++trial) {
+    const Eigen::VectorXd q = random_vector(2, 4.0), x = random_vector(2, 3.0),
+                          zeta = random_vector(2, 3.0), psi = random_vector(2, 30.0);
+    const Eigen::VectorXd a = random_vector(model.num_parameters(), 2.0);
+    const Eigen::Vector2d q2 = q, x2 = x, zeta2 = zeta, psi2 = psi;
+    update_configuration(model, general, q);
+    update_configuration(model, fixed, q2);
+
+    Eigen::MatrixXd H(2, 2);
+    Eigen::Matrix2d H2;
+    inertia(model, general, a, H);
+    inertia(model, fixed, a, H2);
+    ASSERT_TRUE(SameBits(H, H2)) << "inertia, trial " << trial;
+
+    Eigen::VectorXd c(2);
+    Eigen::Vector2d c2;
+    coriolis_product(model, general, a, x, zeta, c);
+    coriolis_product(model, fixed, a, x2, zeta2, c2);
+    ASSERT_TRUE(SameBits(c, c2)) << "coriolis_product, trial " << trial;
+
+    Eigen::VectorXd g(2);
+    Eigen::Vector2d g2;
+    gravity_torque(model, general, a, g);
+    gravity_torque(model, fixed, a, g2);
+    ASSERT_TRUE(SameBits(g, g2)) << "gravity_torque, trial " << trial;
+
+    Eigen::MatrixXd Y(2, model.num_parameters());
+    Eigen::Matrix<double, 2, Eigen::Dynamic> Y2(2, model.num_parameters());
+    regressor(model, general, x, zeta, psi, Y);
+    regressor(model, fixed, x2, zeta2, psi2, Y2);
+    ASSERT_TRUE(SameBits(Y, Y2)) << "regressor, trial " << trial;
+  }
+}
+
+TEST_P(SizedKernels, FloorAndSolveGiveTheBitsOfTheGeneralPath) {
+  for (int trial = 0; trial < 500; ++trial) {
+    // Symmetric, sometimes with an eigenvalue below the floor (so the floor is exercised).
+    Eigen::MatrixXd H(2, 2);
+    H(0, 0) = uniform(0.001, 3.0);
+    H(1, 1) = uniform(0.001, 3.0);
+    H(0, 1) = H(1, 0) = uniform(-1.0, 1.0) * std::sqrt(H(0, 0) * H(1, 1));
+    Eigen::Matrix2d H2 = H;
+    const double floor = uniform(0.001, 0.5);
+    const bool floored = consensus::apply_eigenvalue_floor(H, floor);
+    ASSERT_EQ(floored, consensus::apply_eigenvalue_floor<2>(H2, floor)) << "trial " << trial;
+    ASSERT_TRUE(SameBits(H, H2)) << "floor, trial " << trial;
+
+    const Eigen::VectorXd b = random_vector(2, 50.0);
+    const Eigen::Vector2d b2 = b;
+    Eigen::VectorXd x(2);
+    Eigen::Vector2d x2;
+    const bool solved = consensus::plant::solve_spd_in_place(H, b, x);
+    ASSERT_EQ(solved, consensus::plant::solve_spd_in_place<2>(H2, b2, x2)) << "trial " << trial;
+    if (!solved) continue;
+    ASSERT_TRUE(SameBits(H, H2)) << "factor, trial " << trial;
+    ASSERT_TRUE(SameBits(x, x2)) << "solution, trial " << trial;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Gravity, SizedKernels, ::testing::Values(0.0, 9.81));
+
+}  // namespace
