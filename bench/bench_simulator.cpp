@@ -1,10 +1,15 @@
 // Real-time factor of the reference simulator (sim-seconds per wall-second, one core) on the
-// paper's 6-robot scenarios, including CSV output. Target (issue "Method core"): >= 100x.
-//   ./build/bin/bench_simulator
+// paper's 6-robot scenarios, including CSV output. Target (issue 13, "the reference simulator
+// stays the yardstick"): >= 250x. BM_SimulateGenerated shows the cost is linear in the number
+// of edges up to 1000 robots (ns per agent step and per edge step stay flat).
+//   ./build/bin/bench_simulator --benchmark_repetitions=5
+// Figures and how they were taken: docs/scaling.md, "The reference simulator".
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
 
 #include "consensus/agent.hpp"
@@ -55,6 +60,46 @@ void BM_AgentStep(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_AgentStep);
+
+// Generated networks (tools/make-scenario: two-joint arms, a ring plus random chords, delays of
+// 0/5/13/40 steps): robots N = range(0), edges about range(1)/2 * N (3: ~1.5N, 6: ~3N), a
+// 0.2 s horizon (200 steps), CSV rows every 10 steps into a temporary folder. Each iteration is
+// a whole simulate(): set-up, per-robot files and metrics included.
+void BM_SimulateGenerated(benchmark::State& state) {
+  const int robots = int(state.range(0));
+  const int chords = int(state.range(1)) * robots / 2 - robots;  // besides the ring's N edges
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("consensus-bench-gen-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string yaml = (dir / "scenario.yaml").string();
+  const std::string command = "python3 " + std::string(CONSENSUS_SOURCE_DIR) +
+                              "/tools/make-scenario --robots " + std::to_string(robots) +
+                              " --chords " + std::to_string(chords) +
+                              " --seed 1 --horizon 0.2 --out " + yaml;
+  if (std::system(command.c_str()) != 0) {
+    state.SkipWithError(("failed: " + command).c_str());
+    return;
+  }
+  const consensus::Scenario scenario = consensus::load_scenario_file(yaml);
+  const std::string out = (dir / "run").string();
+  std::filesystem::create_directories(out);
+  for (auto _ : state) {
+    const auto outcome = consensus::simulate(scenario, out);
+    if (!outcome.failure.empty()) state.SkipWithError(outcome.failure.c_str());
+  }
+  std::filesystem::remove_all(dir);
+  const double runs = double(state.iterations()), steps = double(scenario.steps);
+  const double edges = double(scenario.edges.size());
+  state.counters["edges"] = edges;
+  // Inverted rates: seconds per agent step and per edge step (one sample over one edge).
+  state.counters["per_agent_step"] = benchmark::Counter(
+      runs * steps * robots, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["per_edge_step"] = benchmark::Counter(
+      runs * steps * edges, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_SimulateGenerated)
+    ->ArgsProduct({{10, 100, 300, 1000}, {3, 6}})
+    ->Unit(benchmark::kMillisecond);  // rates over CPU time: one thread, less noise from others
 
 }  // namespace
 
