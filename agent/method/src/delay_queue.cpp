@@ -38,17 +38,18 @@ const double* DelayQueue::slot(std::int64_t step) const {
 }
 
 void DelayQueue::push(const Sample& sample) {
-  const std::string who = "delay queue for robot " + std::to_string(sender_);
+  // Built only on an error: a heap string per sample was a tenth of the simulator's step cost.
+  const auto who = [this] { return "delay queue for robot " + std::to_string(sender_); };
   if (sample.robot != sender_)
-    throw std::runtime_error(who + ": got a sample from robot " + std::to_string(sample.robot));
+    throw std::runtime_error(who() + ": got a sample from robot " + std::to_string(sample.robot));
   if (sample.q.size() != dof_ || sample.vhat.size() != dof_)
-    throw std::runtime_error(who + ": sample of step " + std::to_string(sample.step) +
+    throw std::runtime_error(who() + ": sample of step " + std::to_string(sample.step) +
                              " has dimension " + std::to_string(sample.q.size()) + "/" +
                              std::to_string(sample.vhat.size()) + ", expected " +
                              std::to_string(dof_));
   if (sample.step == newest_) return;  // a retransmission of the last sample
   if (sample.step != newest_ + 1)
-    throw std::runtime_error(who + ": expected step " + std::to_string(newest_ + 1) + ", got " +
+    throw std::runtime_error(who() + ": expected step " + std::to_string(newest_ + 1) + ", got " +
                              std::to_string(sample.step));
   if (std::size_t(sample.step - oldest_ + 1) > capacity_) grow();
   double* target = ring_.data() + (std::size_t(sample.step) % capacity_) * 2 * std::size_t(dof_);
@@ -103,6 +104,25 @@ void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd>
       break;
     }
   }
+}
+
+void DelayQueue::lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_start,
+                               Eigen::Ref<Eigen::VectorXd> vhat_start,
+                               Eigen::Ref<Eigen::VectorXd> q_middle,
+                               Eigen::Ref<Eigen::VectorXd> vhat_middle,
+                               Eigen::Ref<Eigen::VectorXd> q_end,
+                               Eigen::Ref<Eigen::VectorXd> vhat_end) const {
+  if (delay_steps_ == 0) {  // zero-order hold: one sample for every stage
+    lookup(k, Stage::Start, q_start, vhat_start);
+    q_middle = q_end = q_start;
+    vhat_middle = vhat_end = vhat_start;
+    return;
+  }
+  lookup(k, Stage::Start, q_start, vhat_start);
+  lookup(k, Stage::End, q_end, vhat_end);
+  // The same expression as lookup(Middle): the mean of the two grid samples.
+  q_middle = 0.5 * (q_start + q_end);
+  vhat_middle = 0.5 * (vhat_start + vhat_end);
 }
 
 bool DelayQueue::lookup_held(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q,
