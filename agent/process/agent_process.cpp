@@ -454,8 +454,18 @@ class AgentProcess {
                                 " (it left DDS without stopping the run)"};
   }
 
-  // Steps while inputs and grant allow, then flushes: neighbours must hold everything computed
-  // before this robot waits. Callers hold mutex_.
+  // Steps while inputs and grant allow. Callers hold mutex_.
+  //
+  // A batch is sent when full, not whenever stepping pauses for an input (in a tightly coupled
+  // lockstep that is after nearly every step, and it made every batch one sample long). That
+  // cannot deadlock: let p be a robot's newest sample index. Robot i, paused computing step p_i,
+  // waits for sample p_i - d of an in-neighbour l. Either l has not computed it, p_l < p_i - d,
+  // or l holds it in a batch of fewer than b_l samples, p_l - b_l < p_i - d. Inside a strongly
+  // connected component d >= b_l (sample_batch), so both give p_l < p_i: a chain of robots
+  // waiting for each other descends in p, and leaves a component only upstream, so it cannot
+  // close into a cycle. It ends at a robot that can step, or at one paused by the grant, which
+  // flushes below (its downstream readers, and a one-step window, need that). The last sample
+  // (the horizon) is flushed too.
   void advance() {
     if (publish_blocked_ && !try_flush()) return;
     if (!initial_sent_) {
@@ -483,7 +493,7 @@ class AgentProcess {
       last_step_ = Clock::now();
       if (last_step_ - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
     }
-    try_flush();
+    if (agent_.step_index() >= std::min(granted_, K)) try_flush();
   }
 
   void compute() {
@@ -507,8 +517,9 @@ class AgentProcess {
       }
       if (blocked)  // the receive thread, free of the lock, processes the acks meanwhile
         dds::wait_for_acks(sample_writer_, 20ms);
-      else
-        waitset_.wait(20ms, triggered);
+      else  // the stop and the listener's news wake it; the timeout only paces heartbeats and
+            // checks (64 agents polling every 20 ms cost 3 000 context switches a second)
+        waitset_.wait(options_.timeouts.heartbeat / 2, triggered);
       wake_.take();
     }
   }
