@@ -160,6 +160,8 @@ TEST(DdsConfig, FieldsAreRendered) {
   EXPECT_NE(xml.find("<LeaseDuration>250ms</LeaseDuration>"), std::string::npos);
   EXPECT_NE(xml.find("<ExternalDomainId>7</ExternalDomainId>"), std::string::npos);
   EXPECT_EQ(xml.find("<Tag>"), std::string::npos);  // empty tag: element omitted
+  // Fewer heartbeat/ack rounds than Cyclone's 100 ms (docs/scaling.md).
+  EXPECT_NE(xml.find("<HeartbeatInterval>500ms</HeartbeatInterval>"), std::string::npos);
 }
 
 TEST(DdsConfig, WriterHistoryWatermarkIsFixedNotAdaptive) {
