@@ -117,12 +117,15 @@ class AgentProcess {
         compute_realtime();
       else
         compute();
-      std::int64_t full = 0;
+      std::int64_t full = 0, messages = 0;
       {
         std::lock_guard<std::mutex> lock(mutex_);
         full = publish_blocked_count_;
+        messages = messages_sent_;
       }
-      trace("computed (writer history full " + std::to_string(full) + " times)");
+      trace("computed (writer history full " + std::to_string(full) + " times, " +
+            std::to_string(messages) + " sample messages to " + std::to_string(out_degree_) +
+            " readers)");
     } catch (const Stopped& stopped) {
       failure = stopped.what();
       code = stopped.exit_code;
@@ -242,6 +245,7 @@ class AgentProcess {
       return false;
     }
     publish_blocked_ = false;
+    ++messages_sent_;
     pending_count_ = 0;
     pending_q_.clear();
     pending_vhat_.clear();
@@ -832,6 +836,7 @@ class AgentProcess {
   std::optional<Clock::time_point> clock_absent_since_;  ///< since when it is unmatched
   bool publish_blocked_ = false;            ///< the last write found the writer's history full
   std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
+  std::int64_t messages_sent_ = 0;          ///< sample messages written (CONSENSUS_TRACE)
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
 
   std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (CLOCK_MONOTONIC)
