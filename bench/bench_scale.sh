@@ -62,7 +62,7 @@ for n in "${sizes[@]}"; do
     same="FAILED($status): $(tail -n 2 "$work/run$n.log" | tr '\n' ' ')"
   fi
   read -r user sys < <(tail -n 1 "$work/cpu$n") || true  # after "Command exited ..." if any
-  read -r written delivered < <(sed -nE 's/.* ([0-9]+) sample messages to ([0-9]+) readers.*/\1 \2/p' \
+  read -r written delivered < <(sed -nE 's/.* ([0-9]+) sample messages of .* to ([0-9]+) readers.*/\1 \2/p' \
     "$work/run$n.log" | awk '{w += $1; d += $1 * $2} END {print w + 0, d + 0}')
   awk -v n="$n" -v ready="$ready" -v sim="$(echo "$t1 - $t0" | bc)" -v dist="$(echo "$t2 - $t1" | bc)" \
     -v h="$horizon" -v cpu="$(echo "${user:-0} + ${sys:-0}" | bc)" -v rss="${rss:--}" -v crss="${clock_rss:--}" \

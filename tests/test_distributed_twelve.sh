@@ -2,7 +2,8 @@
 # Scaling beyond the paper: a 12-robot scenario from tools/make-scenario (ring plus chords,
 # per-edge delays of 0, 5, 13 and 40 steps) runs as 1 clock + 12 agent processes, i.e. more
 # processes than Cyclone's default MaxAutoParticipantIndex (9) admits, and matches
-# consensus-sim byte for byte with the automatic window and with --window 1.
+# consensus-sim byte for byte with the automatic window and with --window 1; its robots send
+# their samples in batches as long as their delays allow.
 # Usage: test_distributed_twelve.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 
@@ -31,6 +32,25 @@ distributed "$scenario" "$work/auto"
 grep -q "clock + 12 robot process(es)" "$work/auto.log" ||
   fail "not run as clock + 12 agent processes: $(head -n 3 "$work/auto.log")"
 same_csvs "$work/ref" "$work/auto" "12 robots, automatic window ($(elapsed "$t0") s)"
+
+# A robot sends a batch when it is full (and when the grant stops it, and at the horizon), not
+# whenever it pauses for an input: that made every batch one sample long in this tightly coupled
+# graph. Each robot counts its messages (CONSENSUS_TRACE); the bound leaves room for grant and
+# heartbeat pauses but not for one message per step of a robot whose batch is 5 or more.
+t0=$(now_ms)
+export CONSENSUS_TRACE=1
+distributed "$scenario" "$work/traced"
+unset CONSENSUS_TRACE
+same_csvs "$work/ref" "$work/traced" "12 robots, traced ($(elapsed "$t0") s)"
+counted=0
+while read -r robot messages batch; do
+  limit=$(((3000 / batch + 1) * 6 / 5 + 50))
+  ((messages <= limit)) ||
+    fail "robot $robot sent $messages sample messages in 3000 steps, batches of up to $batch steps allow $limit"
+  counted=$((counted + 1))
+done < <(sed -nE 's/.*robot ([0-9]+) computed .* ([0-9]+) sample messages of up to ([0-9]+) steps.*/\1 \2 \3/p' \
+  "$work/traced.log")
+((counted == 12)) || fail "$counted of 12 robots reported their sample messages: $(grep -m3 computed "$work/traced.log")"
 
 t0=$(now_ms)
 distributed "$scenario" "$work/w1" --window 1

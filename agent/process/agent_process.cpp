@@ -124,8 +124,8 @@ class AgentProcess {
         messages = messages_sent_;
       }
       trace("computed (writer history full " + std::to_string(full) + " times, " +
-            std::to_string(messages) + " sample messages to " + std::to_string(out_degree_) +
-            " readers)");
+            std::to_string(messages) + " sample messages of up to " + std::to_string(batch_) +
+            " steps to " + std::to_string(out_degree_) + " readers)");
     } catch (const Stopped& stopped) {
       failure = stopped.what();
       code = stopped.exit_code;
