@@ -1,14 +1,17 @@
 // The distributed runtime's transport-free decisions: grant windows, history bounds, run ids.
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "consensus/runtime/discovery.hpp"
+#include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
 #include "consensus/runtime/session.hpp"
 #include "consensus/scenario.hpp"
@@ -103,6 +106,22 @@ TEST(Runtime, DefaultConnectionStaysOnLoopbackAndIsTaggedByRun) {
 TEST(Runtime, SampleTopicsArePerSender) {
   EXPECT_NE(Session::sample_topic_name(1), Session::sample_topic_name(2));
   EXPECT_EQ(Session::sample_topic_name(12), "consensus_AgentSample_r12");
+}
+
+// Called on a thread of its own, so that the test process keeps its policy. Cyclone's threads
+// are created after the call and must inherit it.
+TEST(Runtime, BatchSchedulingIsInheritedByLaterThreads) {
+  int caller = -1, created = -1;
+  bool granted = false;
+  std::thread([&] {
+    granted = consensus::runtime::use_batch_scheduling();
+    caller = sched_getscheduler(0);
+    std::thread([&] { created = sched_getscheduler(0); }).join();
+  }).join();
+  ASSERT_TRUE(granted);
+  EXPECT_EQ(caller, SCHED_BATCH);
+  EXPECT_EQ(created, SCHED_BATCH);
+  EXPECT_EQ(sched_getscheduler(0), SCHED_OTHER);  // the test's own thread is untouched
 }
 
 TEST(Runtime, MissingScenarioIsReportedNotThrown) {

@@ -870,6 +870,8 @@ int run_agent(const AgentOptions& options) {
     // Before any thread exists: Cyclone's threads inherit the policy. Refusals are said once
     // per run, by the launcher.
     host = plant::realtime::apply_host_settings(request);
+  } else {
+    use_batch_scheduling();  // before Cyclone's threads exist, so that they inherit it
   }
   try {
     AgentProcess process(options, *scenario);

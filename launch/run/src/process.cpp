@@ -1,5 +1,6 @@
 #include "consensus/runtime/process.hpp"
 
+#include <sched.h>
 #include <sys/prctl.h>
 #include <unistd.h>
 
@@ -32,6 +33,12 @@ bool follow_parent(long parent) {
   // this line: then this process is already someone else's child.
   prctl(PR_SET_PDEATHSIG, SIGTERM);
   return long(getppid()) == parent;
+}
+
+bool use_batch_scheduling() {
+  sched_param param{};
+  param.sched_priority = 0;
+  return sched_setscheduler(0, SCHED_BATCH, &param) == 0;
 }
 
 bool parent_alive(long parent) { return parent <= 0 || long(getppid()) == parent; }

@@ -37,6 +37,14 @@ extern std::atomic<bool> stop_requested;
 /// Also ignores SIGXFSZ, so that a file over the size limit fails with EFBIG and a message.
 void install_stop_signals();
 
+/// A lockstep agent is throughput work, not latency work: asks for SCHED_BATCH (no privilege
+/// needed, not a real-time class) for the calling thread and the threads it creates from now
+/// on, so Cyclone's threads inherit it. A woken batch thread does not preempt the running one:
+/// a sender finishes its step and its writes before a receiver runs, instead of being switched
+/// out after each datagram (64 robots: 30 % fewer context switches, 15 % less CPU,
+/// docs/scaling.md). False if the kernel refused; the run is then merely slower.
+bool use_batch_scheduling();
+
 /// For a process started by consensus-launch with --parent-pid `parent` (> 0): asks for
 /// SIGTERM when the launcher dies (prctl PR_SET_PDEATHSIG), so that no process of a run
 /// outlives it. False if the launcher is already gone; true for parent <= 0 (started by hand).
