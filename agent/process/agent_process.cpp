@@ -119,12 +119,15 @@ class AgentProcess {
         compute_realtime();
       else
         compute();
-      std::int64_t full = 0;
+      std::int64_t full = 0, messages = 0;
       {
         std::lock_guard<std::mutex> lock(mutex_);
         full = publish_blocked_count_;
+        messages = messages_sent_;
       }
-      trace("computed (writer history full " + std::to_string(full) + " times)");
+      trace("computed (writer history full " + std::to_string(full) + " times, " +
+            std::to_string(messages) + " sample messages of up to " + std::to_string(batch_) +
+            " steps to " + std::to_string(out_degree_) + " readers)");
     } catch (const Stopped& stopped) {
       failure = stopped.what();
       code = stopped.exit_code;
@@ -244,6 +247,7 @@ class AgentProcess {
       return false;
     }
     publish_blocked_ = false;
+    ++messages_sent_;
     pending_count_ = 0;
     pending_q_.clear();
     pending_vhat_.clear();
@@ -456,8 +460,18 @@ class AgentProcess {
                                 " (it left DDS without stopping the run)"};
   }
 
-  // Steps while inputs and grant allow, then flushes: neighbours must hold everything computed
-  // before this robot waits. Callers hold mutex_.
+  // Steps while inputs and grant allow. Callers hold mutex_.
+  //
+  // A batch is sent when full, not whenever stepping pauses for an input (in a tightly coupled
+  // lockstep that is after nearly every step, and it made every batch one sample long). That
+  // cannot deadlock: let p be a robot's newest sample index. Robot i, paused computing step p_i,
+  // waits for sample p_i - d of an in-neighbour l. Either l has not computed it, p_l < p_i - d,
+  // or l holds it in a batch of fewer than b_l samples, p_l - b_l < p_i - d. Inside a strongly
+  // connected component d >= b_l (sample_batch), so both give p_l < p_i: a chain of robots
+  // waiting for each other descends in p, and leaves a component only upstream, so it cannot
+  // close into a cycle. It ends at a robot that can step, or at one paused by the grant, which
+  // flushes below (its downstream readers, and a one-step window, need that). The last sample
+  // (the horizon) is flushed too.
   void advance() {
     if (publish_blocked_ && !try_flush()) return;
     if (!initial_sent_) {
@@ -485,7 +499,7 @@ class AgentProcess {
       last_step_ = Clock::now();
       if (last_step_ - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
     }
-    try_flush();
+    if (agent_.step_index() >= std::min(granted_, K)) try_flush();
   }
 
   void compute() {
@@ -509,8 +523,9 @@ class AgentProcess {
       }
       if (blocked)  // the receive thread, free of the lock, processes the acks meanwhile
         dds::wait_for_acks(sample_writer_, 20ms);
-      else
-        waitset_.wait(20ms, triggered);
+      else  // the stop and the listener's news wake it; the timeout only paces heartbeats and
+            // checks (64 agents polling every 20 ms cost 3 000 context switches a second)
+        waitset_.wait(options_.timeouts.heartbeat / 2, triggered);
       wake_.take();
     }
   }
@@ -823,6 +838,7 @@ class AgentProcess {
   std::optional<Clock::time_point> clock_absent_since_;  ///< since when it is unmatched
   bool publish_blocked_ = false;            ///< the last write found the writer's history full
   std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
+  std::int64_t messages_sent_ = 0;          ///< sample messages written (CONSENSUS_TRACE)
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
 
   std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (CLOCK_MONOTONIC)
@@ -856,6 +872,8 @@ int run_agent(const AgentOptions& options) {
     // Before any thread exists: Cyclone's threads inherit the policy. Refusals are said once
     // per run, by the launcher.
     host = plant::realtime::apply_host_settings(request);
+  } else {
+    use_batch_scheduling();  // before Cyclone's threads exist, so that they inherit it
   }
   try {
     AgentProcess process(options, *scenario);
