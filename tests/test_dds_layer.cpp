@@ -160,8 +160,11 @@ TEST(DdsConfig, FieldsAreRendered) {
   EXPECT_NE(xml.find("<LeaseDuration>250ms</LeaseDuration>"), std::string::npos);
   EXPECT_NE(xml.find("<ExternalDomainId>7</ExternalDomainId>"), std::string::npos);
   EXPECT_EQ(xml.find("<Tag>"), std::string::npos);  // empty tag: element omitted
-  // Fewer heartbeat/ack rounds than Cyclone's 100 ms (docs/scaling.md).
-  EXPECT_NE(xml.find("<HeartbeatInterval>500ms</HeartbeatInterval>"), std::string::npos);
+  // Cyclone's own heartbeat interval unless a run asks for another one.
+  EXPECT_NE(xml.find("<HeartbeatInterval>100ms</HeartbeatInterval>"), std::string::npos);
+  c.heartbeat_interval = cdds::kLocalLockstepHeartbeat;
+  EXPECT_NE(cdds::cyclone_xml(c).find("<HeartbeatInterval>500ms</HeartbeatInterval>"),
+            std::string::npos);
 }
 
 TEST(DdsConfig, WriterHistoryWatermarkIsFixedNotAdaptive) {

@@ -52,6 +52,9 @@ identity)
   for attempt in 1 2 3; do
     distributed "$work/s.yaml" "$work/rt$attempt" --realtime
     grep -q "deadline misses" "$work/rt$attempt.log" || fail "no real-time progress line: $(tail -n 5 "$work/rt$attempt.log")"
+    # Real time keeps Cyclone's 100 ms heartbeat: it is what repairs a lost last sample.
+    grep -q '<HeartbeatInterval>100ms</HeartbeatInterval>' "$work/rt$attempt/dds-robot-1.xml" ||
+      fail "dds-robot-1.xml of a real-time run lacks the 100 ms heartbeat interval"
     late=$(late_samples "$work/rt$attempt")
     if ((late == 0)); then
       same_csvs "$work/ref" "$work/rt$attempt" "real time, attempt $attempt, no late sample"

@@ -26,6 +26,9 @@ ready=$(grep -m1 -oE "$robots robots ready after [0-9.]+ s" "$work/run.log" || t
   fail "dds-clock.xml does not list the $robots agents"
 peers=$(grep -c '<Peer address=' "$work/run/dds-robot-1.xml")
 ((peers >= 3 && peers < 10)) || fail "dds-robot-1.xml lists $peers peers, not its neighbours"
+# Local lockstep runs use the longer heartbeat interval (real-time runs keep Cyclone's 100 ms).
+grep -q '<HeartbeatInterval>500ms</HeartbeatInterval>' "$work/run/dds-robot-1.xml" ||
+  fail "dds-robot-1.xml of a local lockstep run lacks the 500 ms heartbeat interval"
 same_csvs "$work/ref" "$work/run" "$robots robots, $ready ($(elapsed "$t0") s)"
 
 echo "PASS: test_distributed_scale ($(elapsed "$started") s)"

@@ -273,6 +273,8 @@ class Launch {
     // the hosts; local: ephemeral ports and the run's processes as peers (tool_config).
     network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
     network_.lease_duration = scaled_lease_duration(int(scenario_.robots.size()));
+    if (!multi_host_ && !options_.realtime)
+      network_.heartbeat_interval = dds::kLocalLockstepHeartbeat;
 
     secure_ = options_.secure || !options_.security_dir.empty() || scenario_.security.enabled;
     security_dir_ = !options_.security_dir.empty() ? options_.security_dir : scenario_.security.dir;

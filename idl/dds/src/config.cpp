@@ -202,12 +202,8 @@ std::string cyclone_xml(const NetworkConfig& c) {
   x << "      <LeaseDuration>" << c.lease_duration.count() << "ms</LeaseDuration>\n"
     << "    </Discovery>\n"
     << "    <Internal>\n"
-    // A reliable writer with unacknowledged data sends a heartbeat every interval and each
-    // reader answers it, two datagrams and wake-ups per writer-reader pair. Locally nothing is
-    // lost that a heartbeat must recover (data carry piggybacked heartbeats, and a full
-    // history asks for acks at once), so 500 ms instead of Cyclone's 100 ms: a 64-robot run
-    // made 18 % fewer context switches and used 9 % less CPU (docs/scaling.md).
-    << "      <HeartbeatInterval>500ms</HeartbeatInterval>\n"
+    // Why the interval is a field and not Cyclone's 100 ms everywhere: see heartbeat_interval.
+    << "      <HeartbeatInterval>" << c.heartbeat_interval.count() << "ms</HeartbeatInterval>\n"
     << "      <Watermarks>\n"
     << "        <WhcHigh>" << c.writer_history_watermark << "B</WhcHigh>\n"
     << "        <WhcHighInit>" << c.writer_history_watermark << "B</WhcHighInit>\n"

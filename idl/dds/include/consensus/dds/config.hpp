@@ -33,6 +33,9 @@ inline constexpr int kMaxUdpPayload = 65000;
 inline constexpr int kLoopbackMaxMessageSize = kMaxUdpPayload;
 inline constexpr int kLoopbackFragmentSize = 16000;
 
+/// Heartbeat interval of local lockstep runs (see NetworkConfig::heartbeat_interval).
+inline constexpr std::chrono::milliseconds kLocalLockstepHeartbeat{500};
+
 struct NetworkConfig {
   /// Interface name ("lo") or its IPv4 address. Only non-loopback for test namespaces.
   std::string network_interface = "lo";
@@ -78,6 +81,14 @@ struct NetworkConfig {
   /// 64 kB, 1.3 s at 1 MB, 2.0 s at 64 MB); Cyclone's adaptive default starts at 30 kB, which
   /// batches of 256 samples overrun.
   std::uint32_t writer_history_watermark = 256u << 10;
+  /// Internal/HeartbeatInterval: a reliable writer with unacknowledged data sends a heartbeat
+  /// this often and each reader answers it (two datagrams and wake-ups per writer-reader pair).
+  /// The heartbeat is also what recovers a lost last sample of a burst. Cyclone's 100 ms is
+  /// kept where losses happen or latency counts (real time, several hosts); local lockstep
+  /// runs use kLocalLockstepHeartbeat: on loopback data carry piggybacked heartbeats and a
+  /// full history asks for acks at once, and a 64-robot run made 18 % fewer context switches
+  /// and used 9 % less CPU with it (docs/scaling.md); a rare loss costs a stall, not a result.
+  std::chrono::milliseconds heartbeat_interval{100};
 };
 
 /// MaxAutoParticipantIndex for `processes` DDS processes on one host plus headroom for tools.
