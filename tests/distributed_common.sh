@@ -126,6 +126,18 @@ same_csvs() {
   echo "  $what: $count CSVs identical to consensus-sim's"
 }
 
+# wait_until_ready LOG PID: until the launcher PID logs "robots ready" (at most 30 s); returns
+# 1 if the launcher ended first (callers that expect it alive fail with its log).
+wait_until_ready() {
+  local i
+  for ((i = 0; i < 1500; i++)); do
+    grep -q "robots ready" "$1" 2>/dev/null && return 0
+    kill -0 "$2" 2>/dev/null || return 1
+    sleep 0.02
+  done
+  return 0
+}
+
 # elapsed START_MS: seconds since START_MS, one decimal.
 elapsed() {
   local ms=$(($(now_ms) - $1))

@@ -11,11 +11,8 @@ out=$work/run
 # No `timeout` wrapper here: SIGINT must reach the launcher itself, as from a terminal.
 "$launch" "$work/case2-T1-long.yaml" --out "$out" >"$work/launch.out" 2>"$work/launch.err" &
 launcher=$!
-for ((i = 0; i < 1500; i++)); do
-  grep -q "robots ready" "$work/launch.out" 2>/dev/null && break
-  kill -0 "$launcher" 2>/dev/null || fail "the launcher ended early: $(cat "$work/launch.err")"
-  sleep 0.02
-done
+wait_until_ready "$work/launch.out" "$launcher" ||
+  fail "the launcher ended early: $(cat "$work/launch.err")"
 sleep 0.5
 kill -INT "$launcher"
 interrupted=$(now_ms)

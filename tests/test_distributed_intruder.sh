@@ -33,11 +33,7 @@ attack() {
   domain=$(grep -oE -- '--domain [0-9]+' <<<"$cmdline" | cut -d' ' -f2)
   loopback_only "$config"
   if [[ $when != early ]]; then
-    for ((i = 0; i < 1500; i++)); do
-      grep -q "robots ready" "$out.out" 2>/dev/null && break
-      kill -0 "$launcher" 2>/dev/null || break
-      sleep 0.02
-    done
+    wait_until_ready "$out.out" "$launcher" || true
   fi
   local intruder_status=0
   timeout 40 "$intruder" --dds-config "$config" --domain "$domain" --attack "$name" --robot 5 \

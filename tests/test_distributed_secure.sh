@@ -129,11 +129,7 @@ probe_run() {
   config=$(dirname "$(grep -oE -- '--dds-config [^ ]+' <<<"$cmdline" | cut -d' ' -f2)")/dds.xml
   domain=$(grep -oE -- '--domain [0-9]+' <<<"$cmdline" | cut -d' ' -f2)
   cp "$config" "$work/$out.dds.xml"
-  for ((i = 0; i < 1500; i++)); do
-    grep -q "robots ready" "$work/$out.log" 2>/dev/null && break
-    kill -0 "$launcher" 2>/dev/null || break
-    sleep 0.02
-  done
+  wait_until_ready "$work/$out.log" "$launcher" || true
   local probes=() p
   while (($#)); do
     if [[ $1 == --then ]]; then
@@ -253,11 +249,8 @@ shorten "$scenarios/paper-case2-T1.yaml" "$work/scan.yaml" 200.0 "[1, 2, 200]"
 timeout --kill-after=5 120 "$launch" "$work/scan.yaml" --out "$work/scan" --secure \
   >"$work/scan.log" 2>&1 &
 scan_launcher=$!
-for ((i = 0; i < 1500; i++)); do
-  grep -q "robots ready" "$work/scan.log" 2>/dev/null && break
-  kill -0 "$scan_launcher" 2>/dev/null || fail "the secure run to scan ended early: $(tail "$work/scan.log")"
-  sleep 0.02
-done
+wait_until_ready "$work/scan.log" "$scan_launcher" ||
+  fail "the secure run to scan ended early: $(tail "$work/scan.log")"
 # Copied at once, while every process runs (the keys are removed with the run), scanned after.
 material=$(compgen -G "$XDG_RUNTIME_DIR/consensus-security.*" | head -n 1 || true)
 [[ -n $material ]] || fail "no security material of the running secure run"
