@@ -46,6 +46,10 @@ for name in case1-short case2-T0.02-short case2-T1-short; do
     fail "$name: not a secure run: $(head -n 3 "$work/$name.log")"
   same_csvs "$work/$name.ref" "$work/$name" "$name secure ($(elapsed "$t0") s)"
   no_secret_in "$work/$name"
+  # Secure runs keep Cyclone's 100 ms heartbeat: with 500 ms the key exchange's repairs made
+  # secure start-up three times longer.
+  grep -q '<HeartbeatInterval>100ms</HeartbeatInterval>' "$work/$name/dds-robot-1.xml" ||
+    fail "$name: dds-robot-1.xml of a secure run lacks the 100 ms heartbeat interval"
 done
 { cat "$scenarios/paper-case2-T1.yaml"; printf '\nsecurity:\n  enabled: true\n'; } >"$work/case2-T1-secure.yaml"
 t0=$(now_ms)

@@ -273,11 +273,14 @@ class Launch {
     // the hosts; local: ephemeral ports and the run's processes as peers (tool_config).
     network_.max_participant_index = participant_index_limit(int(robots_.size()) + 1);
     network_.lease_duration = scaled_lease_duration(int(scenario_.robots.size()));
-    if (!multi_host_ && !options_.realtime)
-      network_.heartbeat_interval = dds::kLocalLockstepHeartbeat;
 
     secure_ = options_.secure || !options_.security_dir.empty() || scenario_.security.enabled;
     security_dir_ = !options_.security_dir.empty() ? options_.security_dir : scenario_.security.dir;
+    // Secure runs keep 100 ms: the key exchange after each handshake goes over reliable
+    // volatile writers whose first message can precede the peer's match, and each such repair
+    // waits a heartbeat (500 ms made secure start-up 2.8 s instead of 0.9 s).
+    if (!multi_host_ && !options_.realtime && !secure_)
+      network_.heartbeat_interval = dds::kLocalLockstepHeartbeat;
     if (secure_ && multi_host_ && security_dir_.empty()) {
       log_line(
           "consensus-launch: a secure multi-host run needs one security folder for all hosts: "

@@ -84,10 +84,11 @@ struct NetworkConfig {
   /// Internal/HeartbeatInterval: a reliable writer with unacknowledged data sends a heartbeat
   /// this often and each reader answers it (two datagrams and wake-ups per writer-reader pair).
   /// The heartbeat is also what recovers a lost last sample of a burst. Cyclone's 100 ms is
-  /// kept where losses happen or latency counts (real time, several hosts); local lockstep
-  /// runs use kLocalLockstepHeartbeat: on loopback data carry piggybacked heartbeats and a
-  /// full history asks for acks at once, and a 64-robot run made 18 % fewer context switches
-  /// and used 9 % less CPU with it (docs/scaling.md); a rare loss costs a stall, not a result.
+  /// kept where losses happen or latency counts (real time, several hosts) and in secure runs
+  /// (the key exchange's repairs wait on it). Local plain lockstep runs use
+  /// kLocalLockstepHeartbeat: on loopback data carry piggybacked heartbeats and a full history
+  /// asks for acks at once, and a 64-robot run made 18 % fewer context switches and used 9 %
+  /// less CPU with it (docs/scaling.md); a rare loss costs a stall, not a result.
   std::chrono::milliseconds heartbeat_interval{100};
 };
 
