@@ -64,6 +64,18 @@ reference() {
     fail "consensus-sim $1 failed: $(tail -n 5 "$2.log")"
 }
 
+# reference_completes SCENARIO DIR HORIZON: reference, which must reach t = HORIZON s.
+reference_completes() {
+  reference "$1" "$2"
+  grep -q "completed at t = $3 s" "$2.log" || fail "reference run incomplete: $(cat "$2.log")"
+}
+
+# ran_as_processes DIR N: the run of DIR was the clock + N agent processes.
+ran_as_processes() {
+  grep -q "clock + $2 robot process(es)" "$1.log" ||
+    fail "$(basename "$1"): not run as clock + $2 agent processes: $(head -n 3 "$1.log")"
+}
+
 # distributed SCENARIO DIR [launcher options...]: one run of consensus-launch, which must succeed.
 # `timeout` bounds it; SIGTERM makes the launcher stop its children, the cleanup trap gets the
 # rest.

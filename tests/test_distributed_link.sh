@@ -19,7 +19,7 @@ sampled "$work/short.yaml" "$work/link.yaml" link
 reference "$work/analytic.yaml" "$work/analytic.ref"
 t0=$(now_ms)
 distributed "$work/link.yaml" "$work/link"
-grep -q "clock + 6 robot process(es)" "$work/link.log" || fail "not 1 clock + 6 agents: $(head -n 3 "$work/link.log")"
+ran_as_processes "$work/link" 6
 same_csvs "$work/analytic.ref" "$work/link" "link robots, analytic physics, no noise ($(elapsed "$t0") s)"
 for id in 1 2 3 4 5 6; do
   counters=$work/link/robot_${id}_link.json

@@ -33,8 +33,7 @@ for name in paper-case1 paper-case2-T0.02 paper-case2-T1; do
   t0=$(now_ms)
   reference "$scenarios/$name.yaml" "$work/$name.ref"
   distributed "$scenarios/$name.yaml" "$work/$name"
-  grep -q "clock + 6 robot process(es)" "$work/$name.log" ||
-    fail "$name: not run as clock + 6 agent processes: $(head -n 3 "$work/$name.log")"
+  ran_as_processes "$work/$name" 6
   same_csvs "$work/$name.ref" "$work/$name" "$name full length, automatic window ($(elapsed "$t0") s)"
 done
 

@@ -12,13 +12,11 @@ scenario=$work/scale.yaml
 "$src/tools/make-scenario" --robots "$robots" --seed 7 --horizon 3 --out "$scenario" ||
   fail "make-scenario failed"
 
-reference "$scenario" "$work/ref"
-grep -q "completed at t = 3 s" "$work/ref.log" || fail "reference run incomplete: $(cat "$work/ref.log")"
+reference_completes "$scenario" "$work/ref" 3
 
 t0=$(now_ms)
 distributed "$scenario" "$work/run"
-grep -q "clock + $robots robot process(es)" "$work/run.log" ||
-  fail "not run as clock + $robots agent processes: $(head -n 3 "$work/run.log")"
+ran_as_processes "$work/run" "$robots"
 ready=$(grep -m1 -oE "$robots robots ready after [0-9.]+ s" "$work/run.log" || true)
 [[ -n $ready ]] || fail "no 'robots ready after' line: $(head -n 5 "$work/run.log")"
 # An agent's config lists only its neighbours and the clock, the clock's every agent.

@@ -24,13 +24,11 @@ for d in 0.0 0.005 0.013 0.04; do
 done
 "$make_scenario" --robots 1 --out "$work/bad.yaml" 2>/dev/null && fail "make-scenario accepted 1 robot"
 
-reference "$scenario" "$work/ref"
-grep -q "completed at t = 3 s" "$work/ref.log" || fail "reference run incomplete: $(cat "$work/ref.log")"
+reference_completes "$scenario" "$work/ref" 3
 
 t0=$(now_ms)
 distributed "$scenario" "$work/auto"
-grep -q "clock + 12 robot process(es)" "$work/auto.log" ||
-  fail "not run as clock + 12 agent processes: $(head -n 3 "$work/auto.log")"
+ran_as_processes "$work/auto" 12
 same_csvs "$work/ref" "$work/auto" "12 robots, automatic window ($(elapsed "$t0") s)"
 
 # A robot sends a batch when it is full (and when the grant stops it, and at the horizon), not
