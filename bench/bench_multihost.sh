@@ -8,11 +8,8 @@
 # wall of both, and whether the CSVs are byte-identical.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-build=$(cd "${1:-$here/../build}" && pwd)
-horizon=${2:-3}
-shift $(($# >= 2 ? 2 : $#)) || true
-sizes=("$@")
-((${#sizes[@]})) || sizes=(24 64 128)
+default_sizes=(24 64 128)
+source "$here/sizes_args.sh"
 ((EUID == 0)) || { echo "needs root (ip netns)"; exit 77; }
 bin=$build/bin
 work=$(mktemp -d /tmp/consensus-bench-mh.XXXXXX)

@@ -13,11 +13,8 @@
 # machine changes the figures: say so when quoting them.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-build=$(cd "${1:-$here/../build}" && pwd)
-horizon=${2:-3}
-shift $(($# >= 2 ? 2 : $#)) || true
-sizes=("$@")
-((${#sizes[@]})) || sizes=(6 12 24 48 64 96 128)
+default_sizes=(6 12 24 48 64 96 128)
+source "$here/sizes_args.sh"
 bin=$build/bin
 work=$(mktemp -d /tmp/consensus-bench-scale.XXXXXX)
 trap 'rm -rf "$work"' EXIT
