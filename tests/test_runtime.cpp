@@ -1,14 +1,18 @@
 // The distributed runtime's transport-free decisions: grant windows, history bounds, run ids.
 #include <gtest/gtest.h>
+#include <malloc.h>
 #include <netinet/in.h>
 #include <sched.h>
 #include <sys/socket.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstring>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/process.hpp"
@@ -122,6 +126,48 @@ TEST(Runtime, BatchSchedulingIsInheritedByLaterThreads) {
   EXPECT_EQ(caller, SCHED_BATCH);
   EXPECT_EQ(created, SCHED_BATCH);
   EXPECT_EQ(sched_getscheduler(0), SCHED_OTHER);  // the test's own thread is untouched
+}
+
+// In a child process (the setting is process-wide): 10 MB in 100 kB blocks, then an 8 MB
+// buffer, each allocated, written and freed again. With glibc's defaults the heap is trimmed
+// after the blocks and the buffer is an mmap of its own (the control); after keep_freed_memory
+// both stay in the process's free lists. Returns the free heap bytes left.
+std::size_t free_heap_after_bursts(bool keep) {
+  int pipe_fds[2];
+  EXPECT_EQ(pipe(pipe_fds), 0);
+  const pid_t child = fork();
+  if (child == 0) {
+    if (keep) consensus::runtime::keep_freed_memory();
+    auto touch = [](char* block, std::size_t size) {
+      std::memset(block, 1, size);
+      asm volatile("" : : "g"(block) : "memory");  // the allocation may not be optimised away
+    };
+    char* blocks[100];  // on the stack: nothing else allocated between the blocks
+    for (char*& block : blocks) {
+      block = static_cast<char*>(std::malloc(100 << 10));
+      touch(block, 100 << 10);
+    }
+    for (int i = 99; i >= 0; --i) std::free(blocks[i]);
+    // After the blocks: freeing an mmap'd chunk raises glibc's thresholds (its own heuristic).
+    char* large = static_cast<char*>(std::malloc(8 << 20));
+    touch(large, 8 << 20);
+    std::free(large);
+    const std::size_t left = mallinfo2().fordblks;
+    _exit(write(pipe_fds[1], &left, sizeof left) == sizeof left ? 0 : 1);
+  }
+  close(pipe_fds[1]);
+  std::size_t left = 0;
+  EXPECT_EQ(read(pipe_fds[0], &left, sizeof left), ssize_t(sizeof left));
+  close(pipe_fds[0]);
+  int status = 0;
+  waitpid(child, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  return left;
+}
+
+TEST(Runtime, FreedMemoryStaysInTheProcess) {
+  EXPECT_LT(free_heap_after_bursts(false), std::size_t(1) << 20);  // trimmed: the default
+  EXPECT_GE(free_heap_after_bursts(true), std::size_t(9) << 20);
 }
 
 TEST(Runtime, MissingScenarioIsReportedNotThrown) {

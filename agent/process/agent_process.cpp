@@ -851,6 +851,7 @@ class AgentProcess {
 
 int run_agent(const AgentOptions& options) {
   install_stop_signals();
+  keep_freed_memory();
   if (!follow_parent(options.parent_pid)) {
     log_line("consensus-agent: robot " + std::to_string(options.robot) + ": the launcher (pid " +
              std::to_string(options.parent_pid) + ") is gone");

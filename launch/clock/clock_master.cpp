@@ -478,6 +478,7 @@ class ClockMaster {
 
 int run_clock(const ClockOptions& options) {
   install_stop_signals();
+  keep_freed_memory();
   if (!follow_parent(options.parent_pid)) {
     log_line("consensus-clock: the launcher (pid " + std::to_string(options.parent_pid) +
              ") is gone");

@@ -1,5 +1,6 @@
 #include "consensus/runtime/process.hpp"
 
+#include <malloc.h>
 #include <sched.h>
 #include <sys/prctl.h>
 #include <unistd.h>
@@ -39,6 +40,11 @@ bool use_batch_scheduling() {
   sched_param param{};
   param.sched_priority = 0;
   return sched_setscheduler(0, SCHED_BATCH, &param) == 0;
+}
+
+void keep_freed_memory() {
+  mallopt(M_TRIM_THRESHOLD, kKeptFreeMemory);
+  mallopt(M_MMAP_THRESHOLD, kLargestHeapAllocation);
 }
 
 bool parent_alive(long parent) { return parent <= 0 || long(getppid()) == parent; }

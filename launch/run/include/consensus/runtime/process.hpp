@@ -45,6 +45,19 @@ void install_stop_signals();
 /// docs/scaling.md). False if the kernel refused; the run is then merely slower.
 bool use_batch_scheduling();
 
+/// Freed heap memory up to this much stays with the process (M_TRIM_THRESHOLD).
+inline constexpr int kKeptFreeMemory = 256 << 20;
+/// Allocations up to this size come from the heap, not from their own mmap (M_MMAP_THRESHOLD).
+inline constexpr int kLargestHeapAllocation = 16 << 20;
+
+/// Keeps freed memory in the process instead of giving it back to the kernel at once. glibc
+/// trims the heap whenever more than 128 kB is free at its top, and Cyclone's receive thread
+/// frees and allocates buffers at each burst: every trim is a brk(2) that unmaps pages (a TLB
+/// shootdown, an inter-processor interrupt, which traps to the hypervisor on this kind of VM)
+/// and every regrowth page-faults them back in (measured: 5-7 % of a lockstep run's CPU,
+/// docs/scaling.md). Real-time code does the same for determinism: no page fault in the loop.
+void keep_freed_memory();
+
 /// For a process started by consensus-launch with --parent-pid `parent` (> 0): asks for
 /// SIGTERM when the launcher dies (prctl PR_SET_PDEATHSIG), so that no process of a run
 /// outlives it. False if the launcher is already gone; true for parent <= 0 (started by hand).
