@@ -2,8 +2,8 @@
 # Scaling beyond the paper: a 12-robot scenario from tools/make-scenario (ring plus chords,
 # per-edge delays of 0, 5, 13 and 40 steps) runs as 1 clock + 12 agent processes, i.e. more
 # processes than Cyclone's default MaxAutoParticipantIndex (9) admits, and matches
-# consensus-sim byte for byte with the automatic window and with --window 1; its robots send
-# their samples in batches as long as their delays allow.
+# consensus-sim byte for byte with the automatic window and with --window 1; each edge sends its
+# samples in batches as long as its delay allows.
 # Usage: test_distributed_twelve.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 
@@ -31,24 +31,40 @@ distributed "$scenario" "$work/auto"
 ran_as_processes "$work/auto" 12
 same_csvs "$work/ref" "$work/auto" "12 robots, automatic window ($(elapsed "$t0") s)"
 
-# A robot sends a batch when it is full (and when the grant stops it, and at the horizon), not
-# whenever it pauses for an input: that made every batch one sample long in this tightly coupled
-# graph. Each robot counts its messages (CONSENSUS_TRACE); the bound leaves room for grant and
-# heartbeat pauses but not for one message per step of a robot whose batch is 5 or more.
+# Each edge sends a batch when it is full (and when the grant stops its robot, and at the
+# horizon), not whenever the robot pauses for an input: that made every batch one sample long in
+# this tightly coupled graph. Each robot counts the messages of each out-edge (CONSENSUS_TRACE;
+# one reader per edge topic, so a message written is one delivery). An edge's 3001 samples need
+# at least ceil(3001 / batch) messages; the upper bound leaves room for grant pauses but not for
+# one message per step on an edge whose batch is 5 or more, which the old per-robot stream sent
+# to every out-neighbour of a robot with one zero-delay edge.
 t0=$(now_ms)
 export CONSENSUS_TRACE=1
 distributed "$scenario" "$work/traced"
 unset CONSENSUS_TRACE
 same_csvs "$work/ref" "$work/traced" "12 robots, traced ($(elapsed "$t0") s)"
-counted=0
-while read -r robot messages batch; do
-  limit=$(((3000 / batch + 1) * 6 / 5 + 50))
-  ((messages <= limit)) ||
-    fail "robot $robot sent $messages sample messages in 3000 steps, batches of up to $batch steps allow $limit"
-  counted=$((counted + 1))
-done < <(sed -nE 's/.*robot ([0-9]+) computed .* ([0-9]+) sample messages of up to ([0-9]+) steps.*/\1 \2 \3/p' \
-  "$work/traced.log")
-((counted == 12)) || fail "$counted of 12 robots reported their sample messages: $(grep -m3 computed "$work/traced.log")"
+edges=$(grep -c 'delay: ' "$scenario")
+python3 - "$work/traced.log" "$edges" <<'PY' || fail "per-edge sample messages: see above"
+import math, re, sys
+log, edges = open(sys.argv[1]).read(), int(sys.argv[2])
+robots = re.findall(r"robot (\d+) computed \(writer history full \d+ times, (\d+) sample messages, "
+                    r"one reader each: ([^)]*)\)", log)
+assert len(robots) == 12, f"{len(robots)} of 12 robots reported their sample messages"
+seen, batches = 0, set()
+for robot, total, per_edge in robots:
+    counts = re.findall(r"to robot (\d+) (\d+) of up to (\d+) steps", per_edge)
+    assert sum(int(m) for _, m, _ in counts) == int(total), f"robot {robot}: {per_edge} != {total}"
+    for to, m, b in counts:
+        m, b = int(m), int(b)
+        low, high = math.ceil(3001 / b), (3000 // b + 1) * 6 // 5 + 50
+        assert low <= m <= high, f"edge {robot} -> {to}: {m} messages, batch {b} allows {low}..{high}"
+        batches.add(b)
+    seen += len(counts)
+    print(f"  robot {robot}: {total} messages: {per_edge}")
+assert seen == edges, f"{seen} edges reported, the scenario has {edges}"
+assert len(batches) >= 3, f"expected edges of several batch sizes, got {sorted(batches)}"
+PY
+echo "  every edge sent between ceil(3001 / batch) and the bound of its own batch"
 
 t0=$(now_ms)
 distributed "$scenario" "$work/w1" --window 1

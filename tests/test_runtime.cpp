@@ -1,4 +1,5 @@
 // The distributed runtime's transport-free decisions: grant windows, history bounds, run ids.
+#include <fnmatch.h>
 #include <gtest/gtest.h>
 #include <malloc.h>
 #include <netinet/in.h>
@@ -14,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "consensus/dds/security.hpp"
 #include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
@@ -54,21 +56,28 @@ TEST(Runtime, SampleHistoryCoversTwoWindowsAndTheLargestDelay) {
   EXPECT_LT(sample_history_limit(s, 1000), 2 * 1000 + 1000 + 1000);  // bounded, not "all"
 }
 
-TEST(Runtime, SampleBatchIsBoundedByDelaysInsideTheSendersCycle) {
-  // Case 1: 2 -> 3 -> 6 -> 2 is a zero-delay cycle (one message per step); 5, 1 and 4 are on
-  // no cycle, so nothing they hold back can hold themselves up.
+TEST(Runtime, SampleBatchOfAnEdgeIsItsDelayInsideTheSendersCycle) {
+  // Case 1: 2 -> 3 -> 6 -> 2 is a zero-delay cycle (one message per step); the edges of 5, 1
+  // and 4 leave their components, so nothing they hold back can hold the sender up.
   const auto case1 = paper("paper-case1");
-  for (int id : {2, 3, 6}) EXPECT_EQ(sample_batch(case1, id), 1) << "robot " << id;
-  for (int id : {1, 4, 5}) EXPECT_EQ(sample_batch(case1, id), kMaxSampleBatch) << "robot " << id;
-  // Case 2 is strongly connected: every robot batches its (uniform) delay, capped.
-  for (int id = 1; id <= 6; ++id) {
-    EXPECT_EQ(sample_batch(paper("paper-case2-T0.02"), id), 20) << "robot " << id;
-    EXPECT_EQ(sample_batch(paper("paper-case2-T1"), id), kMaxSampleBatch) << "robot " << id;
+  for (auto [from, to] : {std::pair{2, 3}, {3, 6}, {6, 2}})
+    EXPECT_EQ(sample_batch(case1, from, to), 1) << from << " -> " << to;
+  for (auto [from, to] : {std::pair{5, 1}, {5, 4}, {1, 2}, {4, 3}})
+    EXPECT_EQ(sample_batch(case1, from, to), kMaxSampleBatch) << from << " -> " << to;
+  // Case 2 is strongly connected: every edge batches its (uniform) delay, capped.
+  for (const auto& name : {"paper-case2-T0.02", "paper-case2-T1"}) {
+    const auto s = paper(name);
+    for (const consensus::EdgeSpec& e : s.edges)
+      EXPECT_EQ(sample_batch(s, e.from, e.to),
+                std::string(name) == "paper-case2-T1" ? kMaxSampleBatch : 20)
+          << name << ": " << e.from << " -> " << e.to;
   }
 }
 
-TEST(Runtime, SampleBatchIgnoresEdgesLeavingTheComponent) {
-  // {1 <-> 2} feeds 3 over a zero-delay edge; inside the cycle the delays are 5 and 8 steps.
+TEST(Runtime, SampleBatchIsPerEdgeAndIgnoresEdgesLeavingTheComponent) {
+  // {1, 2, 3} is a cycle (delays 5, 8, 0, 2 steps) feeding 4 over a zero-delay edge. Robot 2's
+  // three out-edges get three batches: its zero-delay edge to 3 no longer makes it send every
+  // step to 1 and 4.
   const auto s = consensus::load_scenario_string(R"(
 name: batch
 time: {step: 0.001, horizon: 0.1}
@@ -77,15 +86,22 @@ robots:
   - {id: 1, links: [{mass: 1, length: 1}], q0: [0.1], ahat0: [0.5]}
   - {id: 2, links: [{mass: 1, length: 1}], q0: [0.2], ahat0: [0.5]}
   - {id: 3, links: [{mass: 1, length: 1}], q0: [0.3], ahat0: [0.5]}
+  - {id: 4, links: [{mass: 1, length: 1}], q0: [0.4], ahat0: [0.5]}
 graph:
   edges:
     - {from: 1, to: 2, delay: 0.005}
     - {from: 2, to: 1, delay: 0.008}
     - {from: 2, to: 3, delay: 0.0}
+    - {from: 3, to: 1, delay: 0.002}
+    - {from: 2, to: 4, delay: 0.0}
 )");
-  EXPECT_EQ(sample_batch(s, 1), 5);
-  EXPECT_EQ(sample_batch(s, 2), 8);
-  EXPECT_EQ(sample_batch(s, 3), kMaxSampleBatch);
+  EXPECT_EQ(sample_batch(s, 1, 2), 5);
+  EXPECT_EQ(sample_batch(s, 2, 1), 8);
+  EXPECT_EQ(sample_batch(s, 2, 3), 1);
+  EXPECT_EQ(sample_batch(s, 3, 1), 2);
+  EXPECT_EQ(sample_batch(s, 2, 4), kMaxSampleBatch);
+  EXPECT_THROW(sample_batch(s, 4, 2), std::invalid_argument);  // no such edge
+  EXPECT_THROW(sample_batch(s, 1, 9), std::invalid_argument);
 }
 
 TEST(Runtime, RunIdFromTheScenarioUnlessGiven) {
@@ -107,9 +123,21 @@ TEST(Runtime, DefaultConnectionStaysOnLoopbackAndIsTaggedByRun) {
   EXPECT_EQ(run_tag(0xabcdef), "consensus-0000000000abcdef");
 }
 
-TEST(Runtime, SampleTopicsArePerSender) {
-  EXPECT_NE(Session::sample_topic_name(1), Session::sample_topic_name(2));
-  EXPECT_EQ(Session::sample_topic_name(12), "consensus_AgentSample_r12");
+TEST(Runtime, SampleTopicsArePerEdgeAndSecuredAsSampleTopics) {
+  EXPECT_EQ(Session::sample_topic_name(5, 6), "consensus_AgentSample_r5_to_r6");
+  EXPECT_NE(Session::sample_topic_name(1, 2), Session::sample_topic_name(2, 1));
+  EXPECT_NE(Session::sample_topic_name(1, 23), Session::sample_topic_name(12, 3));
+  // A secure run's governance gives the sample topics their own rule (no submessage MAC); it
+  // must still match them, or they would fall under the control topics' "*" rule.
+  const std::string governance = consensus::dds::governance_xml();
+  const std::string open = "<topic_expression>", close = "</topic_expression>";
+  const std::size_t at = governance.find(open);
+  ASSERT_NE(at, std::string::npos) << governance;
+  const std::string first_rule =
+      governance.substr(at + open.size(), governance.find(close, at) - at - open.size());
+  EXPECT_EQ(fnmatch(first_rule.c_str(), Session::sample_topic_name(12, 3).c_str(), 0), 0)
+      << first_rule;
+  EXPECT_NE(fnmatch(first_rule.c_str(), consensus::dds::wire::kGrantTopic, 0), 0) << first_rule;
 }
 
 // Called on a thread of its own, so that the test process keeps its policy. Cyclone's threads

@@ -2,7 +2,7 @@
 // this file only moves its samples over DDS and obeys the clock's grants.
 //
 // Threads: inputs are processed where they arrive. Listeners on the grants and on each
-// in-neighbour's stream run in Cyclone's receive thread, move the samples into the delay queues
+// in-edge's stream run in Cyclone's receive thread, move the samples into the delay queues
 // and step the agent as far as its inputs and the grant allow, publishing as it goes. The main
 // thread handles the stop, heartbeats and timeouts (and catches up on anything left over).
 // One mutex guards the agent and everything it writes. Waking a thread blocked in a waitset for
@@ -78,8 +78,6 @@ class AgentProcess {
         sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window_))),
         sample_writer_qos_(dds::qos::sample_stream_lossless_writer()),
         control_qos_(dds::qos::control()),
-        own_topic_(session_.participant, Session::sample_topic_name(options.robot)),
-        sample_writer_(session_.participant, own_topic_, sample_writer_qos_),
         hello_writer_(session_.participant, session_.hello,
                       Session::robot_control_writer_qos(options.robot)),
         progress_writer_(session_.participant, session_.progress,
@@ -94,14 +92,16 @@ class AgentProcess {
     waitset_.attach(stop_ready_, 2);
     waitset_.attach(wake_, 3);
     for (int sender : agent_.in_neighbours())
-      inbound_.push_back(std::make_unique<Inbound>(session_, sender, sample_qos_, peers_));
-    for (const EdgeSpec& edge : scenario.edges) out_degree_ += edge.from == options.robot;
-    batch_ = sample_batch(scenario, options.robot);
+      inbound_.push_back(std::make_unique<Inbound>(session_, sender, id(), sample_qos_, peers_));
+    if (options.realtime) agent_.hold_late_samples();  // throws for continuous control, naming it
+    for (const EdgeSpec& edge : scenario.edges)
+      if (edge.from == id())
+        outbound_.push_back(std::make_unique<Outbound>(
+            session_, id(), edge.to,
+            options.realtime ? 1  // a sample is sent the moment it exists
+                             : sample_batch(scenario, id(), edge.to),
+            sample_writer_qos_));
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
-    if (options.realtime) {
-      agent_.hold_late_samples();  // throws for continuous control, naming the robot
-      batch_ = 1;                  // a sample is sent the moment it exists
-    }
   }
 
   // Lifecycle: the constructor configures (entities, CSV); run() then discovers the
@@ -119,15 +119,7 @@ class AgentProcess {
         compute_realtime();
       else
         compute();
-      std::int64_t full = 0, messages = 0;
-      {
-        std::lock_guard<std::mutex> lock(mutex_);
-        full = publish_blocked_count_;
-        messages = messages_sent_;
-      }
-      trace("computed (writer history full " + std::to_string(full) + " times, " +
-            std::to_string(messages) + " sample messages of up to " + std::to_string(batch_) +
-            " steps to " + std::to_string(out_degree_) + " readers)");
+      trace("computed (" + sample_counts() + ")");
     } catch (const Stopped& stopped) {
       failure = stopped.what();
       code = stopped.exit_code;
@@ -141,7 +133,8 @@ class AgentProcess {
   }
 
  private:
-  struct Inbound;  // one in-neighbour's sample stream, defined below
+  struct Inbound;   // one in-edge's sample stream, defined below
+  struct Outbound;  // one out-edge's sample stream, defined below
   int id() const { return options_.robot; }
   void trace(const std::string& what) const { runtime::trace(who() + " " + what); }
   std::string who() const { return "robot " + std::to_string(id()); }
@@ -166,10 +159,10 @@ class AgentProcess {
     const auto deadline = Clock::now() + options_.timeouts.discovery;
     auto missing = [&] {
       std::string text;
-      const auto readers = dds::publication_matched(sample_writer_).current_count;
-      if (readers < out_degree_)
-        text = std::to_string(readers) + " of " + std::to_string(out_degree_) +
-               " out-neighbours subscribed";
+      for (const auto& out : outbound_)
+        if (dds::publication_matched(out->writer).current_count < 1)
+          text += std::string(text.empty() ? "" : "; ") + "no sample reader of robot " +
+                  std::to_string(out->receiver);
       for (const auto& in : inbound_)
         if (!trusted([&] { return in->writer.check(in->reader); }))
           text += std::string(text.empty() ? "" : "; ") + "no sample writer of robot " +
@@ -208,63 +201,98 @@ class AgentProcess {
     for (auto& in : inbound_) in->listener.reset();
   }
 
-  // Samples are sent in batches of batch_ steps (see sample_batch); everything pending is
-  // flushed before this agent waits for anything, so no neighbour waits on it forever.
+  // Each out-edge sends its samples in batches of its own size (sample_batch); everything
+  // pending is flushed before this agent waits for a grant, so no neighbour waits on it forever.
   void publish_sample() {
     agent_.sample_into(outgoing_);
     const Sample& s = outgoing_;
-    if (pending_count_ == 0) pending_first_ = s.step;
-    pending_q_.insert(pending_q_.end(), s.q.data(), s.q.data() + s.q.size());
-    pending_vhat_.insert(pending_vhat_.end(), s.vhat.data(), s.vhat.data() + s.vhat.size());
-    pending_qdot_r_.insert(pending_qdot_r_.end(), s.qdot_r.data(),
-                           s.qdot_r.data() + s.qdot_r.size());
-    ++pending_count_;
+    for (auto& out : outbound_) {
+      if (out->pending_count == 0) out->pending_first = s.step;
+      out->pending_q.insert(out->pending_q.end(), s.q.data(), s.q.data() + s.q.size());
+      out->pending_vhat.insert(out->pending_vhat.end(), s.vhat.data(),
+                               s.vhat.data() + s.vhat.size());
+      out->pending_qdot_r.insert(out->pending_qdot_r.end(), s.qdot_r.data(),
+                                 s.qdot_r.data() + s.qdot_r.size());
+      ++out->pending_count;
+      if (out->pending_count >= out->batch) try_flush(*out);
+    }
     last_q_.assign(s.q.data(), s.q.data() + s.q.size());
-    if (pending_count_ >= batch_) try_flush();
   }
 
-  // Sends the pending batch; false if the writer's history is full of unacknowledged samples.
-  // The write then fails at once (the writer profile never blocks: in the receive thread, a
-  // wait for acks could never end, that thread processes them), the batch stays pending,
-  // publish_blocked_ stops the stepping, and the main thread waits for the acks without the
-  // lock before the next attempt.
-  bool try_flush() {
-    if (pending_count_ == 0) return true;
+  // Sends the edge's pending batch; false if its writer's history is full of unacknowledged
+  // samples. The write then fails at once (the writer profile never blocks: in the receive
+  // thread, a wait for acks could never end, that thread processes them), the batch stays
+  // pending, the edge's `blocked` stops the stepping, and the main thread waits for that
+  // writer's acks without the lock before the next attempt.
+  bool try_flush(Outbound& out) {
+    if (out.pending_count == 0) return true;
     wire::AgentSample message = wire::make_agent_sample(
-        session_.run_id, id(), pending_first_, double(pending_first_) * scenario_.step,
-        pending_q_.data(), pending_vhat_.data(), pending_qdot_r_.data(), std::size_t(agent_.dof()),
-        pending_count_);
+        session_.run_id, id(), out.pending_first, double(out.pending_first) * scenario_.step,
+        out.pending_q.data(), out.pending_vhat.data(), out.pending_qdot_r.data(),
+        std::size_t(agent_.dof()), out.pending_count);
     if (options_.realtime) message.sent_ns = plant::realtime::monotonic_ns();
     try {
-      sample_writer_.write(message);
+      out.writer.write(message);
     } catch (const dds::Error& e) {
       if (e.code() != dds::retcode::kTimeout) throw;
-      if (!publish_blocked_) {
+      if (!out.blocked) {
         wake_.set();
         ++publish_blocked_count_;
       }
-      publish_blocked_ = true;
+      out.blocked = true;
       return false;
     }
-    publish_blocked_ = false;
-    ++messages_sent_;
-    pending_count_ = 0;
-    pending_q_.clear();
-    pending_vhat_.clear();
-    pending_qdot_r_.clear();
+    out.blocked = false;
+    ++out.messages;
+    out.pending_count = 0;
+    out.pending_q.clear();
+    out.pending_vhat.clear();
+    out.pending_qdot_r.clear();
     return true;
   }
 
-  // Main thread, when only it uses the writer (finishing): sends what is pending, waiting for
-  // acks as long as the history is full.
+  // Every edge's pending batch; false if some writer's history is full.
+  bool try_flush_all() {
+    bool all = true;
+    for (auto& out : outbound_) all = try_flush(*out) && all;
+    return all;
+  }
+
+  // The out-edge whose last write found its writer's history full, if any.
+  Outbound* blocked_edge() const {
+    for (const auto& out : outbound_)
+      if (out->blocked) return out.get();
+    return nullptr;
+  }
+
+  // Main thread, when only it uses the writers (finishing): sends what is pending, waiting for
+  // each edge's acks as long as its history is full.
   void flush_waiting(std::chrono::milliseconds limit) {
     const auto deadline = Clock::now() + limit;
-    while (!try_flush()) {
-      if (Clock::now() > deadline)
-        throw std::runtime_error("out-neighbours acknowledged no samples for " +
-                                 seconds_text(limit));
-      dds::wait_for_acks(sample_writer_, 20ms);
+    for (auto& out : outbound_)
+      while (!try_flush(*out)) {
+        if (Clock::now() > deadline)
+          throw std::runtime_error("out-neighbour robot " + std::to_string(out->receiver) +
+                                   " acknowledged no samples for " + seconds_text(limit));
+        dds::wait_for_acks(out->writer, 20ms);
+      }
+  }
+
+  // For CONSENSUS_TRACE: how often a writer's history was full, and the messages of each
+  // out-edge (each has one reader, so a message written is a message delivered).
+  std::string sample_counts() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::int64_t messages = 0;
+    std::string edges;
+    for (const auto& out : outbound_) {
+      messages += out->messages;
+      edges += (edges.empty() ? "" : ", ") + std::string("to robot ") +
+               std::to_string(out->receiver) + " " + std::to_string(out->messages) + " of up to " +
+               std::to_string(out->batch) + " steps";
     }
+    return "writer history full " + std::to_string(publish_blocked_count_) + " times, " +
+           std::to_string(messages) + " sample messages, one reader each" +
+           (edges.empty() ? "" : ": " + edges);
   }
 
   void report(std::int32_t status, const std::string& message = {}) {
@@ -462,27 +490,35 @@ class AgentProcess {
 
   // Steps while inputs and grant allow. Callers hold mutex_.
   //
-  // A batch is sent when full, not whenever stepping pauses for an input (in a tightly coupled
-  // lockstep that is after nearly every step, and it made every batch one sample long). That
-  // cannot deadlock: let p be a robot's newest sample index. Robot i, paused computing step p_i,
-  // waits for sample p_i - d of an in-neighbour l. Either l has not computed it, p_l < p_i - d,
-  // or l holds it in a batch of fewer than b_l samples, p_l - b_l < p_i - d. Inside a strongly
-  // connected component d >= b_l (sample_batch), so both give p_l < p_i: a chain of robots
+  // An edge's batch is sent when full, not whenever stepping pauses for an input (in a tightly
+  // coupled lockstep that is after nearly every step, and it made every batch one sample long).
+  // That cannot deadlock: let p be a robot's newest sample index. Robot i, paused computing
+  // step p_i, waits for sample p_i - d of l over the edge l -> i (delay d, batch b). Either l
+  // has not computed it, p_l < p_i - d, or l holds it unsent on that edge. A full batch is sent
+  // at once, so l holds at most b - 1 unsent samples there, p_l - (b - 1) <= p_i - d; inside a
+  // strongly connected component b <= max(d, 1) (sample_batch), so p_l <= p_i - 1 for d >= 1,
+  // and for d = 0 (b = 1) l holds nothing, p_l < p_i. Either way p_l < p_i: a chain of robots
   // waiting for each other descends in p, and leaves a component only upstream, so it cannot
-  // close into a cycle. It ends at a robot that can step, or at one paused by the grant, which
-  // flushes below (its downstream readers, and a one-step window, need that). The last sample
-  // (the horizon) is flushed too.
+  // close into a cycle. It ends at a robot that can step; or at one whose writer's history is
+  // full (b samples held on that edge), which waits only for acks, given by the reader's
+  // listener whatever its robot waits for; or at one paused by the grant, which flushes every
+  // edge below (its downstream readers, and a one-step window, need that). The last sample (the
+  // horizon) is flushed too.
   void advance() {
-    if (publish_blocked_ && !try_flush()) return;
+    if (blocked_edge()) {
+      for (auto& out : outbound_)
+        if (out->blocked) try_flush(*out);
+      if (blocked_edge()) return;
+    }
     if (!initial_sent_) {
       if (granted_ == 0) return;
       publish_sample();  // sample 0: every robot of the run has matched every other
       initial_sent_ = true;
       last_step_ = Clock::now();
-      if (!try_flush()) return;
+      if (!try_flush_all()) return;
     }
     const std::int64_t K = scenario_.steps;
-    while (!publish_blocked_ && !final_recorded_ && agent_.ready() &&
+    while (!blocked_edge() && !final_recorded_ && agent_.ready() &&
            (agent_.step_index() == K || agent_.step_index() < granted_)) {
       if (agent_.step_index() == K) {
         csv_.write(agent_.record());
@@ -499,14 +535,14 @@ class AgentProcess {
       last_step_ = Clock::now();
       if (last_step_ - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
     }
-    if (agent_.step_index() >= std::min(granted_, K)) try_flush();
+    if (agent_.step_index() >= std::min(granted_, K)) try_flush_all();
   }
 
   void compute() {
     std::vector<std::intptr_t> triggered;
     last_step_ = Clock::now();
     while (true) {
-      bool blocked = false;
+      Outbound* blocked = nullptr;
       {
         std::lock_guard<std::mutex> lock(mutex_);
         if (failure_) throw *failure_;
@@ -519,10 +555,10 @@ class AgentProcess {
         const auto now = Clock::now();
         if (now - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
         if (now - last_step_ > options_.timeouts.stall) throw Stopped{kFailure, stall_reason()};
-        blocked = publish_blocked_;
+        blocked = blocked_edge();
       }
       if (blocked)  // the receive thread, free of the lock, processes the acks meanwhile
-        dds::wait_for_acks(sample_writer_, 20ms);
+        dds::wait_for_acks(blocked->writer, 20ms);
       else  // the stop and the listener's news wake it; the timeout only paces heartbeats and
             // checks (64 agents polling every 20 ms cost 3 000 context switches a second)
         waitset_.wait(options_.timeouts.heartbeat / 2, triggered);
@@ -682,8 +718,9 @@ class AgentProcess {
     const std::int64_t k = agent_.step_index();
     std::string reason = who() + ": no progress for " + seconds_text(options_.timeouts.stall) +
                          " at step " + std::to_string(k) + ": ";
-    if (publish_blocked_)
-      return reason + "out-neighbours acknowledge no samples (the writer's history is full)";
+    if (const Outbound* out = blocked_edge())
+      return reason + "out-neighbour robot " + std::to_string(out->receiver) +
+             " acknowledges no samples (the writer's history of that edge is full)";
     if (k < scenario_.steps && k >= granted_)
       return reason + "waiting for a grant beyond step " + std::to_string(granted_) +
              (clock_seen_ ? "" : " (no clock has appeared)");
@@ -779,11 +816,12 @@ class AgentProcess {
     }
   }
 
-  /// The sample stream of one in-neighbour.
+  /// The sample stream of one in-edge `from` -> this robot.
   struct Inbound {
-    Inbound(Session& session, int from, const dds::Qos& qos, const dds::PeerDirectory& peers)
+    Inbound(Session& session, int from, int self, const dds::Qos& qos,
+            const dds::PeerDirectory& peers)
         : sender(from),
-          topic(session.participant, Session::sample_topic_name(from)),
+          topic(session.participant, Session::sample_topic_name(from, self)),
           reader(session.participant, topic, qos),
           writer("robot " + std::to_string(from), peers) {}
     int sender;
@@ -797,6 +835,25 @@ class AgentProcess {
     plant::realtime::Distribution latency;    ///< real time: one-way latency of its messages [ns]
   };
 
+  /// The sample stream of one out-edge this robot -> `to`: its writer (one reader, robot `to`)
+  /// and the samples it still holds back.
+  struct Outbound {
+    Outbound(Session& session, int self, int to, std::int32_t steps, const dds::Qos& qos)
+        : receiver(to),
+          batch(steps),
+          topic(session.participant, Session::sample_topic_name(self, to)),
+          writer(session.participant, topic, qos) {}
+    int receiver;
+    std::int32_t batch;  ///< steps per message (sample_batch; 1 in real time)
+    dds::Topic<wire::AgentSample> topic;
+    dds::Writer<wire::AgentSample> writer;
+    std::int32_t pending_count = 0;  ///< samples held back, from step pending_first on
+    std::int64_t pending_first = 0;
+    std::vector<double> pending_q, pending_vhat, pending_qdot_r;
+    bool blocked = false;       ///< the last write found the writer's history full
+    std::int64_t messages = 0;  ///< sample messages written (CONSENSUS_TRACE)
+  };
+
   const AgentOptions& options_;
   const Scenario& scenario_;
   const RobotSetup robot_;
@@ -806,12 +863,10 @@ class AgentProcess {
   Session session_;
   dds::PeerDirectory peers_;  ///< names intruders; created here, read by the listeners too
   dds::Qos sample_qos_, sample_writer_qos_, control_qos_;
-  dds::Topic<wire::AgentSample> own_topic_;
-  dds::Writer<wire::AgentSample> sample_writer_;
   dds::Writer<wire::Hello> hello_writer_;
   dds::Writer<wire::Progress> progress_writer_;
   std::vector<std::unique_ptr<Inbound>> inbound_;
-  std::uint32_t out_degree_ = 0;
+  std::vector<std::unique_ptr<Outbound>> outbound_;  ///< in the scenario's order of edges
   dds::Reader<wire::Grant> grant_reader_;
   dds::Reader<wire::Stop> stop_reader_;
   dds::SoleWriter clock_grants_{"the clock", peers_}, clock_stops_{"the clock", peers_};
@@ -825,10 +880,6 @@ class AgentProcess {
   std::int64_t granted_ = 0;
   std::int64_t report_every_ = 1;
   std::vector<double> last_q_;
-  std::int32_t batch_ = 1;
-  std::int32_t pending_count_ = 0;
-  std::int64_t pending_first_ = 0;
-  std::vector<double> pending_q_, pending_vhat_, pending_qdot_r_;
   Sample incoming_, outgoing_;
   Clock::time_point last_report_ = Clock::now(), last_step_ = Clock::now();
 
@@ -836,9 +887,7 @@ class AgentProcess {
   bool initial_sent_ = false, final_recorded_ = false, finishing_ = false;
   bool clock_seen_ = false;  ///< the clock's grant writer was matched once
   std::optional<Clock::time_point> clock_absent_since_;  ///< since when it is unmatched
-  bool publish_blocked_ = false;            ///< the last write found the writer's history full
-  std::int64_t publish_blocked_count_ = 0;  ///< how often (shown by CONSENSUS_TRACE)
-  std::int64_t messages_sent_ = 0;          ///< sample messages written (CONSENSUS_TRACE)
+  std::int64_t publish_blocked_count_ = 0;  ///< writes that found a history full (CONSENSUS_TRACE)
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
 
   std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (CLOCK_MONOTONIC)

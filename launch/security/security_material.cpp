@@ -156,12 +156,16 @@ dds::Grants robot_grants(const Scenario& scenario, int id) {
   namespace w = dds::wire;
   dds::Grants g;
   g.subject = dds::security_subject(dds::robot_participant(id));
-  // Its samples in the default partition, its Hello and Progress only in its own partition.
-  g.publish = {{{w::sample_topic_name(id)}, {}},
-               {{w::kHelloTopic, w::kProgressTopic}, {w::robot_partition(id)}}};
+  // The sample topics of its out-edges in the default partition, its Hello and Progress only
+  // in its own partition; it reads the sample topics of its in-edges.
+  dds::TopicRights sends;
+  for (const EdgeSpec& e : scenario.edges)
+    if (e.from == id) sends.topics.push_back(w::sample_topic_name(id, e.to));
+  g.publish = {{{w::kHelloTopic, w::kProgressTopic}, {w::robot_partition(id)}}};
+  if (!sends.topics.empty()) g.publish.insert(g.publish.begin(), sends);
   dds::TopicRights receives;
   for (const EdgeSpec& e : scenario.in_edges(id))
-    receives.topics.push_back(w::sample_topic_name(e.from));
+    receives.topics.push_back(w::sample_topic_name(e.from, id));
   receives.topics.push_back(w::kGrantTopic);
   receives.topics.push_back(w::kStopTopic);
   g.subscribe = {receives};

@@ -74,7 +74,9 @@ Session::Session(const Connection& connection, std::uint64_t run)
       progress(participant, dds::wire::kProgressTopic),
       stop(participant, dds::wire::kStopTopic) {}
 
-std::string Session::sample_topic_name(int robot) { return dds::wire::sample_topic_name(robot); }
+std::string Session::sample_topic_name(int from, int to) {
+  return dds::wire::sample_topic_name(from, to);
+}
 
 dds::Qos Session::robot_control_writer_qos(int robot) {
   return dds::qos::in_partitions(dds::qos::control(), {dds::wire::robot_partition(robot)});

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <limits>
+#include <stdexcept>
 
 #include "consensus/runtime/runtime.hpp"
 
@@ -26,14 +27,17 @@ std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window)
   return std::int32_t(std::min<std::int64_t>(limit, 1 << 20));
 }
 
-std::int32_t sample_batch(const Scenario& scenario, int id) {
+std::int32_t sample_batch(const Scenario& scenario, int from, int to) {
+  const auto edge = std::find_if(scenario.edges.begin(), scenario.edges.end(),
+                                 [&](const EdgeSpec& e) { return e.from == from && e.to == to; });
+  if (edge == scenario.edges.end())
+    throw std::invalid_argument("sample_batch: scenario '" + scenario.name + "' has no edge " +
+                                std::to_string(from) + " -> " + std::to_string(to));
   const std::vector<int> component = scenario.graph().strong_components();
-  const int self = component[std::size_t(scenario.robot_index(id))];
-  std::int64_t batch = kMaxSampleBatch;
-  for (const EdgeSpec& edge : scenario.edges)
-    if (edge.from == id && component[std::size_t(scenario.robot_index(edge.to))] == self)
-      batch = std::min(batch, edge.delay_steps);
-  return std::int32_t(std::max<std::int64_t>(batch, 1));
+  if (component[std::size_t(scenario.robot_index(from))] !=
+      component[std::size_t(scenario.robot_index(to))])
+    return kMaxSampleBatch;
+  return std::int32_t(std::clamp<std::int64_t>(edge->delay_steps, 1, kMaxSampleBatch));
 }
 
 std::uint64_t resolve_run_id(const Connection& connection, const Scenario& scenario) {

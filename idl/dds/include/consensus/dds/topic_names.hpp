@@ -12,10 +12,12 @@ inline constexpr const char* kGrantTopic = "consensus_Grant";
 inline constexpr const char* kProgressTopic = "consensus_Progress";
 inline constexpr const char* kStopTopic = "consensus_Stop";
 
-/// One sample topic per sending robot: a sample travels only to the robots that receive from
-/// that sender, and a secure run's permissions can name who may write and read it.
-inline std::string sample_topic_name(int robot) {
-  return std::string(kAgentSampleTopic) + "_r" + std::to_string(robot);
+/// One sample topic per directed edge `from` -> `to`: a sample message travels only to the one
+/// robot that receives it over that edge, each edge is batched by its own delay, and a secure
+/// run's permissions name the one robot that may write it and the one that may read it.
+inline std::string sample_topic_name(int from, int to) {
+  return std::string(kAgentSampleTopic) + "_r" + std::to_string(from) + "_to_r" +
+         std::to_string(to);
 }
 
 /// The DDS partition of robot `robot`'s Hello and Progress writers. The clock reads those

@@ -33,15 +33,16 @@ std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window)
 /// Most steps one sample message carries: 256 steps of a 2-joint arm are 12 kB, inside one
 /// 16 kB loopback fragment.
 inline constexpr std::int32_t kMaxSampleBatch = 256;
-/// Steps robot `id` collects into one sample message. A robot on a directed cycle holds back at
-/// most the smallest delay of its out-edges into its own strong component (at least 1): its
-/// neighbours there need those samples before they can send what it needs itself, and with
-/// such batches no robot waits for a sample still held by a sender. Out-edges leaving the
-/// component lead to robots that can never hold this one up, so they do not limit the batch;
-/// a robot on no cycle sends kMaxSampleBatch steps per message. Everything held is flushed
-/// before the robot waits, so no batch size can deadlock; it only decides how many messages
-/// flow (a zero-delay edge inside a cycle costs one message per step).
-std::int32_t sample_batch(const Scenario& scenario, int id);
+/// Steps robot `from` collects into one sample message on its edge `from` -> `to` (each edge
+/// has its own stream). Inside the sender's strong component max(1, min(delay, kMaxSampleBatch)):
+/// the receiver needs sample p - d at step p, so a sender holding back fewer than the edge's
+/// delay never holds up a robot that its own inputs wait for (see AgentProcess::advance). An
+/// edge leaving the component leads to a robot that can never hold the sender up, so it
+/// carries kMaxSampleBatch steps per message. Everything held is flushed before the robot waits
+/// for a grant and at the horizon; the batches only decide how many messages flow (a zero-delay
+/// edge inside a cycle costs one message per step, on that edge alone). Throws
+/// std::invalid_argument if the scenario has no such edge.
+std::int32_t sample_batch(const Scenario& scenario, int from, int to);
 
 /// How a process reaches the others of its run.
 struct Connection {

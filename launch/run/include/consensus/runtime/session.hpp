@@ -16,9 +16,9 @@ namespace consensus::runtime {
 struct Session {
   Session(const Connection& connection, std::uint64_t run_id);
 
-  /// One sample topic per sending robot, so each sample travels only to the robots that
-  /// receive from that sender (its out-neighbours), not to every process of the run.
-  static std::string sample_topic_name(int robot);
+  /// One sample topic per directed edge `from` -> `to` (dds::wire::sample_topic_name): one
+  /// writer (robot `from`), one reader (robot `to`).
+  static std::string sample_topic_name(int from, int to);
   /// Robot `robot`'s Hello and Progress writers: the control profile in its own partition
   /// (dds::wire::robot_partition), where a secure run's permissions let only that robot write.
   static dds::Qos robot_control_writer_qos(int robot);
