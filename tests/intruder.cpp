@@ -1,7 +1,8 @@
 // consensus-intruder: a hostile local program built from the project's IDL, for
 // tests/test_distributed_intruder.sh (issue 11, "Trust on the wire"). It joins a running
 // distributed run with the run's own DDS config (the Tag there gives the run id, the domain is
-// on every process's command line) and plays one attack:
+// on every process's command line) and plays one attack. The victim's samples are those of its
+// edge --robot ID -> --to ID (one sample topic per directed edge):
 //   sample-next      a forged AgentSample of the victim robot at its next step, q + 0.001
 //   sample-zero      a forged step 0 of the victim, as soon as it matches (before the first grant)
 //   huge-count       count = 1431655766 with two values (count x 3 wraps to 2 in 32 bits)
@@ -9,6 +10,8 @@
 //   stop             a Stop(FAILURE) as if from the clock
 //   progress-failed  a Progress(FAILED) of the victim with a newline in its message
 //   second-writer    a second writer on the victim's sample topic and a Hello claiming it
+//   old-hello        a Hello of the victim in protocol kProtocolVersion - 1, as an agent built
+//                    before the last protocol change would send it, and nothing else
 //   secure-read      against a secure run: listen on the victim's sample topic and on Hello and
 //                    Progress for --linger seconds; prints what it received and matched.
 //   secure-write     against a secure run: write forged samples of the victim for --linger
@@ -48,14 +51,14 @@ using consensus::runtime::Session;
 
 int usage() {
   std::cerr << "usage: consensus-intruder --dds-config FILE --domain N --attack ATTACK "
-               "[--robot ID] [--linger S] [--security DIR --as NAME]\n";
+               "[--robot ID --to ID] [--linger S] [--security DIR --as NAME]\n";
   return 2;
 }
 
 /// Every step of a secure probe that DDS Security may refuse is tried and reported; the last
 /// line "intruder: secure-read: received R samples, wrote W, matched M" is what the test reads.
-int secure_probe(const Connection& connection, std::uint64_t run_id, int victim, double linger,
-                 const std::string& attack) {
+int secure_probe(const Connection& connection, std::uint64_t run_id, int victim, int receiver,
+                 double linger, const std::string& attack) {
   const bool write = attack == "secure-write", claim = attack == "secure-claim";
   const auto say = [&](const std::string& what) {
     std::cout << "intruder: " << attack << ": " << what << std::endl;
@@ -86,9 +89,11 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
     }
   };
   const std::string whose = "robot " + std::to_string(victim) + "'s";
+  const std::string edge = std::to_string(victim) + " -> " + std::to_string(receiver);
   if (!claim)
-    attempt(whose + " sample topic",
-            [&] { topic.emplace(session->participant, Session::sample_topic_name(victim)); });
+    attempt("the sample topic of edge " + edge, [&] {
+      topic.emplace(session->participant, Session::sample_topic_name(victim, receiver));
+    });
   if (claim) {
     const dds::Qos in_victims = Session::robot_control_writer_qos(victim);
     attempt("a Hello writer in " + whose + " partition",
@@ -98,12 +103,13 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
   }
   if (topic) {
     if (!write)
-      attempt("a reader of robot " + std::to_string(victim) + "'s samples",
+      attempt("a reader of robot " + std::to_string(victim) + "'s samples (edge " + edge + ")",
               [&] { samples.emplace(session->participant, *topic, sample_reader_qos); });
     else
-      attempt("a writer of robot " + std::to_string(victim) + "'s samples", [&] {
-        writer.emplace(session->participant, *topic, dds::qos::sample_stream_lossless_writer());
-      });
+      attempt(
+          "a writer of robot " + std::to_string(victim) + "'s samples (edge " + edge + ")", [&] {
+            writer.emplace(session->participant, *topic, dds::qos::sample_stream_lossless_writer());
+          });
   }
   if (!write && !claim) {
     const dds::Qos in_victims = Session::robots_control_reader_qos({victim});
@@ -187,7 +193,7 @@ bool wait_until(Pred done, std::chrono::milliseconds limit) {
 int main(int argc, char** argv) {
   std::string config, attack;
   std::uint32_t domain = 0;
-  int victim = 5;
+  int victim = 5, receiver = 0;
   double linger = 3.0;
   Connection connection;
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -200,6 +206,8 @@ int main(int argc, char** argv) {
       attack = value;
     else if (key == "--robot")
       victim = std::stoi(value);
+    else if (key == "--to")
+      receiver = std::stoi(value);
     else if (key == "--linger")
       linger = std::stod(value);
     else if (key == "--security")
@@ -210,13 +218,19 @@ int main(int argc, char** argv) {
       return usage();
   }
   if (config.empty() || attack.empty()) return usage();
+  const bool on_samples = attack != "stop" && attack != "progress-failed" &&
+                          attack != "secure-claim" && attack != "old-hello";
+  if (on_samples && receiver == 0) {
+    std::cerr << "intruder: " << attack << " needs --to: the receiver of the victim's edge\n";
+    return usage();
+  }
   try {
     const std::uint64_t run_id = run_id_from(config);
     connection.dds_config_file = config;
     connection.domain_id = domain;
     connection.run_id = run_id;
     if (attack == "secure-read" || attack == "secure-write" || attack == "secure-claim")
-      return secure_probe(connection, run_id, victim, linger, attack);
+      return secure_probe(connection, run_id, victim, receiver, linger, attack);
     Session session(connection, run_id);
     const dds::Qos control = dds::qos::control();
     const auto say = [&](const std::string& what) {
@@ -230,6 +244,25 @@ int main(int argc, char** argv) {
     const dds::Qos victims_reader = Session::robots_control_reader_qos({victim});
     const dds::Qos victims_writer = Session::robot_control_writer_qos(victim);
     dds::Reader<wire::Hello> hellos(session.participant, session.hello, victims_reader);
+    if (attack == "old-hello") {  // before any Hello of the victim: the clock pins this one
+      dds::Writer<wire::Hello> hello(session.participant, session.hello, victims_writer);
+      if (!dds::wait_for_publication_matched(hello, 2,
+                                             10s))  // this program's reader and the clock's
+        throw std::runtime_error("the clock's Hello reader did not match");
+      const std::string hash = "0";
+      wire::Hello h{};
+      h.robot = victim;
+      h.protocol_version = wire::kProtocolVersion - 1;
+      h.run_id = run_id;
+      h.dof = 2;
+      h.scenario_hash = wire::borrow(hash);
+      h.ready = false;
+      hello.write(h);
+      say("sent a Hello of robot " + std::to_string(victim) + " in protocol " +
+          std::to_string(h.protocol_version));
+      std::this_thread::sleep_for(std::chrono::duration<double>(linger));
+      return 0;
+    }
     dds::Reader<wire::Progress> progress(session.participant, session.progress, victims_reader);
     std::size_t dof = 0;
     std::int64_t step = -1;
@@ -254,14 +287,15 @@ int main(int argc, char** argv) {
     say("robot " + std::to_string(victim) + " has " + std::to_string(dof) + " joints");
 
     const dds::Topic<wire::AgentSample> topic(session.participant,
-                                              Session::sample_topic_name(victim));
+                                              Session::sample_topic_name(victim, receiver));
     const dds::Qos sample_qos = dds::qos::sample_stream_lossless_writer();
     std::vector<dds::Writer<wire::AgentSample>> writers;
     writers.reserve(4);  // sample_writer() hands out references
     auto sample_writer = [&]() -> dds::Writer<wire::AgentSample>& {
       writers.emplace_back(session.participant, topic, sample_qos);
       if (!dds::wait_for_publication_matched(writers.back(), 1, 10s))
-        throw std::runtime_error("no reader of robot " + std::to_string(victim) + "'s samples");
+        throw std::runtime_error("no reader of robot " + std::to_string(victim) +
+                                 "'s samples to robot " + std::to_string(receiver));
       return writers.back();
     };
     auto next_step = [&] {

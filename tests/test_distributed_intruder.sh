@@ -1,7 +1,8 @@
 #!/bin/bash
 # Issue 11, trust on the wire: a hostile local program (tests/intruder.cpp, built from the
 # project's IDL) joins a running distributed run with the run's own DDS config and domain, as
-# any local user can read them from ps and dds.xml, and replays each reported attack. Every
+# any local user can read them from ps and dds.xml, and replays each reported attack on robot
+# 5's samples to robot 6 (its first out-edge in paper case 2; one sample topic per edge). Every
 # attack must fail the run with a message naming it ("another process is publishing as ..."),
 # no process may crash, no run may report success, and text from the intruder must never
 # appear in a log as a line of its own.
@@ -37,7 +38,7 @@ attack() {
   fi
   local intruder_status=0
   timeout 40 "$intruder" --dds-config "$config" --domain "$domain" --attack "$name" --robot 5 \
-    --linger 3 >"$out.intruder" 2>&1 || intruder_status=$?
+    --to 6 --linger 3 >"$out.intruder" 2>&1 || intruder_status=$?
   ((intruder_status < 124)) || fail "$name: the intruder itself crashed or hung ($intruder_status)"
   for ((i = 0; i < 3000; i++)); do kill -0 "$launcher" 2>/dev/null || break; sleep 0.02; done
   kill -0 "$launcher" 2>/dev/null && { kill -TERM "$launcher"; fail "$name: the run did not end"; }
@@ -65,4 +66,25 @@ attack nan "another process is publishing as robot 5"
 attack second-writer "another process is publishing as robot 5"
 attack stop "another process is publishing as the clock"
 attack progress-failed "another process is publishing as robot 5"
+# An agent built before the last protocol change (topic names changed with it): the clock
+# refuses its Hello, naming both versions. The clock runs alone, started by hand on a loopback
+# config tagged with its run id; the intruder's Hello of robot 4 in the previous protocol is the
+# first it hears for robot 4.
+t0=$(now_ms)
+version=$(sed -nE 's/^const unsigned long PROTOCOL_VERSION = ([0-9]+);.*/\1/p' "$src/idl/consensus.idl")
+[[ -n $version ]] || fail "no PROTOCOL_VERSION in idl/consensus.idl"
+run_id=$((($$ << 16) + RANDOM + 1))
+domain=$((1 + run_id % 200))
+hand_started_config "$work/old.xml" "$(printf 'consensus-%016x' "$run_id")"
+timeout --kill-after=5 60 "$clock" "$work/long.yaml" --quiet --run-id "$run_id" --domain "$domain" \
+  --dds-config "$work/old.xml" --discovery-timeout 30 >"$work/old.out" 2>"$work/old.err" &
+clock_pid=$!
+timeout 40 "$intruder" --dds-config "$work/old.xml" --domain "$domain" --attack old-hello --robot 4 \
+  --linger 3 >"$work/old.intruder" 2>&1 || fail "old-hello: the intruder failed: $(cat "$work/old.intruder")"
+status=0
+wait "$clock_pid" || status=$?
+((status == 1)) || fail "old-hello: the clock exited with $status, expected 1: $(cat "$work/old.err")"
+grep -q "robot 4 speaks protocol $((version - 1)), the clock $version: refused" "$work/old.err" ||
+  fail "old-hello: the clock did not name the old protocol: $(cat "$work/old.err" "$work/old.intruder")"
+echo "  old-hello: $(grep -m 1 -o "robot 4 speaks protocol.*refused" "$work/old.err") ($(elapsed "$t0") s)"
 echo "PASS: test_distributed_intruder ($(elapsed "$started") s)"

@@ -7,8 +7,10 @@
 #    left in the run folder or in the private folder afterwards;
 # 2. against a secure run made with `consensus-security init`: an unauthenticated participant,
 #    one with a certificate from another CA, and robot 3's own identity can neither read
-#    (zero samples received) nor write (no reader matched) robot 5's samples (robot 3 reads
-#    robot 4's, which it does not receive from); robot 3's identity can neither write a Hello
+#    (zero samples received) nor write (no reader matched) robot 5's samples to robot 6 (its
+#    edge 5 -> 6: robot 3's identity may not even create that topic); robot 3 receives from
+#    robot 5 over 5 -> 3, which its identity may read (and does receive on) but not write:
+#    permissions are per edge; robot 3's identity can neither write a Hello
 #    nor a Progress claiming robot 5 (access control refuses a writer in robot 5's partition:
 #    no reader matched); the run completes, byte-identical to consensus-sim. The same reading
 #    probe against a plain run does receive samples, and the same claim against a plain run
@@ -109,7 +111,8 @@ done
 reference "$work/long.yaml" "$work/long.ref"
 
 # probe_run OUT LAUNCHER-OPTIONS... -- PROBE... [--then PROBE...]: starts a run, waits until its
-# robots are ready, runs the probes "NAME ATTACK ROBOT [--security DIR --as WHO]" in parallel
+# robots are ready, runs the probes "NAME ATTACK FROM TO [--security DIR --as WHO]" (robot FROM's
+# samples on its edge FROM -> TO) in parallel
 # for 3 s, then those after --then, and waits for the run. Output: $work/OUT.NAME. Readers and
 # writers run in separate groups: intruders of one kind would otherwise match each other.
 probe_run() {
@@ -142,12 +145,12 @@ probe_run() {
       probes=()
       continue
     fi
-    local name=$1 attack=$2 robot=$3
-    shift 3
+    local name=$1 attack=$2 robot=$3 to=$4
+    shift 4
     local identity=()
     if [[ ${1:-} == --security ]]; then identity=("$1" "$2" "$3" "$4"); shift 4; fi
     timeout 40 "$intruder" --dds-config "$work/$out.dds.xml" --domain "$domain" --attack "$attack" \
-      --robot "$robot" --linger 3 "${identity[@]}" >"$work/$out.$name" 2>&1 &
+      --robot "$robot" --to "$to" --linger 3 "${identity[@]}" >"$work/$out.$name" 2>&1 &
     probes+=($!)
   done
   for p in "${probes[@]}"; do wait "$p" || fail "$out: a probe failed: $(tail -n 3 "$work/$out".*)"; done
@@ -167,29 +170,45 @@ result() {
 }
 
 t0=$(now_ms)
-probe_run plain -- read secure-read 5
+probe_run plain -- read secure-read 5 6
 r=$(result plain read)
 [[ $r =~ ^received\ ([0-9]+) ]] && ((BASH_REMATCH[1] > 0)) ||
   fail "the probe reads nothing even from a plain run ($r): it could not see a refusal"
 echo "  control, plain run: the reading probe got: $r"
 
 probe_run secure --security-dir "$work/lab" -- \
-  unauth-read secure-read 5 \
-  other-ca-read secure-read 5 --security "$work/other-ca" --as robot_3 \
-  robot3-read secure-read 4 --security "$work/lab" --as robot_3 \
+  unauth-read secure-read 5 6 \
+  other-ca-read secure-read 5 6 --security "$work/other-ca" --as robot_3 \
+  robot3-read secure-read 5 6 --security "$work/lab" --as robot_3 \
+  robot3-own-edge secure-read 5 3 --security "$work/lab" --as robot_3 \
   --then \
-  unauth-write secure-write 5 \
-  other-ca-write secure-write 5 --security "$work/other-ca" --as robot_3 \
-  robot3-write secure-write 5 --security "$work/lab" --as robot_3 \
-  robot3-claim secure-claim 5 --security "$work/lab" --as robot_3
-for name in unauth-read unauth-write other-ca-read other-ca-write robot3-read robot3-write robot3-claim; do
+  unauth-write secure-write 5 6 \
+  other-ca-write secure-write 5 6 --security "$work/other-ca" --as robot_3 \
+  robot3-write secure-write 5 3 --security "$work/lab" --as robot_3 \
+  robot3-write-other secure-write 5 6 --security "$work/lab" --as robot_3 \
+  robot3-claim secure-claim 5 6 --security "$work/lab" --as robot_3
+for name in unauth-read unauth-write other-ca-read other-ca-write robot3-read robot3-write \
+  robot3-write-other robot3-claim; do
   r=$(result secure $name)
   [[ $r =~ ^received\ 0\ samples,\ wrote\ [0-9]+,\ matched\ 0$ ]] ||
     fail "secure run, $name: $r: $(cat "$work/secure.$name")"
   echo "  secure run, $name: $r$(grep -m 1 -o 'refused: [^:]*' "$work/secure.$name" | sed 's/^/; /')"
 done
-grep -q "refused: a writer of robot 5's samples: .*Not Allowed By Security" "$work/secure.robot3-write" ||
+# Robot 3 may read its in-edge 5 -> 3 (so the topic is created), but not write it.
+grep -q "refused: a writer of robot 5's samples (edge 5 -> 3): .*Not Allowed By Security" "$work/secure.robot3-write" ||
   fail "robot 3 was allowed to create a writer of robot 5's samples: $(cat "$work/secure.robot3-write")"
+# Edge 5 -> 6 is none of robot 3's: access control refuses it the topic itself.
+for name in robot3-read robot3-write-other; do
+  grep -q "refused: the sample topic of edge 5 -> 6: .*Not Allowed By Security" "$work/secure.$name" ||
+    fail "robot 3 was allowed the topic of edge 5 -> 6 ($name): $(cat "$work/secure.$name")"
+done
+# The control: robot 3's identity may read its own in-edge 5 -> 3, and does receive there.
+grep -q "created a reader of robot 5's samples (edge 5 -> 3)" "$work/secure.robot3-own-edge" ||
+  fail "robot 3 may not read its own in-edge 5 -> 3: $(cat "$work/secure.robot3-own-edge")"
+r=$(result secure robot3-own-edge)
+[[ $r =~ ^received\ ([0-9]+) ]] && ((BASH_REMATCH[1] > 0)) ||
+  fail "robot 3's identity received nothing on its own in-edge 5 -> 3 ($r)"
+echo "  secure run, robot3-own-edge (control: its in-edge 5 -> 3): $r"
 for what in Hello Progress; do
   grep -q "refused: a $what writer in robot 5's partition: .*Not Allowed By Security" "$work/secure.robot3-claim" ||
     fail "robot 3 was allowed a $what writer in robot 5's partition: $(cat "$work/secure.robot3-claim")"
@@ -199,7 +218,7 @@ same_csvs "$work/long.ref" "$work/secure" "secure run under attack ($(elapsed "$
 # The same claim against a plain run: the clock matches it and fails the run, naming it (so
 # the secure check above could fail).
 t0=$(now_ms)
-probe_run_expecting_failure=1 probe_run plain-claim -- claim secure-claim 5
+probe_run_expecting_failure=1 probe_run plain-claim -- claim secure-claim 5 6
 grep -q "another process is publishing as robot 5" "$work/plain-claim.log" ||
   fail "plain run: a claim of robot 5 was not named: $(tail -n 8 "$work/plain-claim.log")"
 r=$(result plain-claim claim)
