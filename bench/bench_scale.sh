@@ -8,8 +8,9 @@
 # Prints per N: robots ready after spawn (the clock's line), wall of both and their ratio, wall
 # per simulated second, CPU seconds (user+sys of the launcher and all its children), mean RSS of
 # an agent process (sampled mid-run), DDS messages per step as the agents counted them (sample
-# messages written, each batching one or more steps, and their deliveries: one per reader; +
-# progress/grant per window), and whether the CSVs match byte for byte. Other work on the
+# messages written, each batching one or more steps, and their deliveries: one sample topic per
+# edge with one reader, so each write is one delivery; + progress/grant per window), and whether
+# the CSVs match byte for byte. Other work on the
 # machine changes the figures: say so when quoting them.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -28,7 +29,7 @@ for n in "${sizes[@]}"; do
   t0=$(now)
   "$bin/consensus-sim" "$scenario" --out "$work/ref$n" >"$work/ref$n.log" 2>&1
   t1=$(now)
-  # CONSENSUS_TRACE: each agent logs how many sample messages it wrote, to how many readers.
+  # CONSENSUS_TRACE: each agent logs how many sample messages it wrote (each to one reader).
   CONSENSUS_TRACE=1 /usr/bin/time -f '%U %S' -o "$work/cpu$n" "$bin/consensus-launch" "$scenario" --out "$work/run$n" \
     >"$work/run$n.log" 2>&1 &
   pid=$!
@@ -59,8 +60,8 @@ for n in "${sizes[@]}"; do
     same="FAILED($status): $(tail -n 2 "$work/run$n.log" | tr '\n' ' ')"
   fi
   read -r user sys < <(tail -n 1 "$work/cpu$n") || true  # after "Command exited ..." if any
-  read -r written delivered < <(sed -nE 's/.* ([0-9]+) sample messages of .* to ([0-9]+) readers.*/\1 \2/p' \
-    "$work/run$n.log" | awk '{w += $1; d += $1 * $2} END {print w + 0, d + 0}')
+  read -r written delivered < <(sed -nE 's/.* ([0-9]+) sample messages, one reader each.*/\1/p' \
+    "$work/run$n.log" | awk '{w += $1} END {print w + 0, w + 0}')
   awk -v n="$n" -v ready="$ready" -v sim="$(echo "$t1 - $t0" | bc)" -v dist="$(echo "$t2 - $t1" | bc)" \
     -v h="$horizon" -v cpu="$(echo "${user:-0} + ${sys:-0}" | bc)" -v rss="${rss:--}" -v crss="${clock_rss:--}" \
     -v w="$window" -v same="$same" -v written="$written" -v delivered="$delivered" 'BEGIN {
