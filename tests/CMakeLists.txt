@@ -113,6 +113,10 @@ if(CONSENSUS_WITH_DDS)
     RESOURCE_LOCK consensus_distributed_runs)
   add_test(NAME distributed_missing
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_missing.sh ${consensus_distributed_args})
+  # Writer histories of 1 kB: nearly every sample write finds its edge's history full and is
+  # retried after the acks; results byte-identical, batches per edge kept.
+  add_test(NAME distributed_backpressure
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_backpressure.sh ${consensus_distributed_args})
   # Faults that must lose nothing and be named right (issue 12): a file-size limit, a full
   # tmpfs (root only, else skipped with 77), the launcher, the clock or a robot killed/frozen,
   # a --timeout beyond steady_clock's range.
@@ -143,9 +147,11 @@ if(CONSENSUS_WITH_DDS)
   set_tests_properties(distributed_concurrent distributed_concurrent_same_domain
     PROPERTIES TIMEOUT 300)
   set_tests_properties(distributed_missing PROPERTIES TIMEOUT 120)
+  set_tests_properties(distributed_backpressure PROPERTIES TIMEOUT 200)
   set_tests_properties(distributed_multihost PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
   set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
+    distributed_backpressure
     distributed_multihost distributed_scale distributed_discovery_trace
     PROPERTIES RESOURCE_LOCK consensus_distributed_runs)
   set_tests_properties(distributed_discovery_trace PROPERTIES TIMEOUT 200)

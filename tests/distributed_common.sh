@@ -158,3 +158,33 @@ elapsed() {
 
 # hand_started_config FILE TAG [MAX_INDEX] [LEASE_MS]: see hand_started_config.sh.
 source "$(dirname "${BASH_SOURCE[0]}")/hand_started_config.sh"
+
+# edge_messages LOG STEPS ROBOTS EDGES: the agents' CONSENSUS_TRACE lines in LOG ("robot R
+# computed (writer history full F times, M sample messages, one reader each: to robot K m of up
+# to b steps, ...)") name ROBOTS robots and EDGES out-edges in all, each robot's per-edge counts
+# add up to its M, and every edge sent between ceil((STEPS + 1) / b) messages (its samples 0..STEPS
+# in batches of at most b) and a bound that leaves room for grant pauses but not for one message
+# per step on an edge of batch 5 or more. Prints each robot's line, then the sum of the writer
+# history full counts as "history full: N".
+edge_messages() {
+  python3 - "$@" <<'PY' || fail "per-edge sample messages in $1: see above"
+import math, re, sys
+log, steps, robots, edges = open(sys.argv[1]).read(), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+lines = re.findall(r"robot (\d+) computed \(writer history full (\d+) times, (\d+) sample messages, "
+                   r"one reader each: ([^)]*)\)", log)
+assert len(lines) == robots, f"{len(lines)} of {robots} robots reported their sample messages"
+seen, full = 0, 0
+for robot, blocked, total, per_edge in lines:
+    counts = re.findall(r"to robot (\d+) (\d+) of up to (\d+) steps", per_edge)
+    assert sum(int(m) for _, m, _ in counts) == int(total), f"robot {robot}: {per_edge} != {total}"
+    for to, m, b in counts:
+        m, b = int(m), int(b)
+        low, high = math.ceil((steps + 1) / b), (steps // b + 1) * 6 // 5 + 50
+        assert low <= m <= high, f"edge {robot} -> {to}: {m} messages, batch {b} allows {low}..{high}"
+    seen += len(counts)
+    full += int(blocked)
+    print(f"  robot {robot}: history full {blocked} times, {total} messages: {per_edge}")
+assert seen == edges, f"{seen} edges reported, the scenario has {edges}"
+print(f"history full: {full}")
+PY
+}

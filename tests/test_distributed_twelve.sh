@@ -43,27 +43,10 @@ export CONSENSUS_TRACE=1
 distributed "$scenario" "$work/traced"
 unset CONSENSUS_TRACE
 same_csvs "$work/ref" "$work/traced" "12 robots, traced ($(elapsed "$t0") s)"
-edges=$(grep -c 'delay: ' "$scenario")
-python3 - "$work/traced.log" "$edges" <<'PY' || fail "per-edge sample messages: see above"
-import math, re, sys
-log, edges = open(sys.argv[1]).read(), int(sys.argv[2])
-robots = re.findall(r"robot (\d+) computed \(writer history full \d+ times, (\d+) sample messages, "
-                    r"one reader each: ([^)]*)\)", log)
-assert len(robots) == 12, f"{len(robots)} of 12 robots reported their sample messages"
-seen, batches = 0, set()
-for robot, total, per_edge in robots:
-    counts = re.findall(r"to robot (\d+) (\d+) of up to (\d+) steps", per_edge)
-    assert sum(int(m) for _, m, _ in counts) == int(total), f"robot {robot}: {per_edge} != {total}"
-    for to, m, b in counts:
-        m, b = int(m), int(b)
-        low, high = math.ceil(3001 / b), (3000 // b + 1) * 6 // 5 + 50
-        assert low <= m <= high, f"edge {robot} -> {to}: {m} messages, batch {b} allows {low}..{high}"
-        batches.add(b)
-    seen += len(counts)
-    print(f"  robot {robot}: {total} messages: {per_edge}")
-assert seen == edges, f"{seen} edges reported, the scenario has {edges}"
-assert len(batches) >= 3, f"expected edges of several batch sizes, got {sorted(batches)}"
-PY
+messages=$(edge_messages "$work/traced.log" 3000 12 "$(grep -c 'delay: ' "$scenario")")
+echo "$messages" | grep -v "^history full"
+batches=$(grep -oE 'of up to [0-9]+ steps' <<<"$messages" | sort -u | wc -l)
+((batches >= 3)) || fail "expected edges of several batch sizes: $(grep -oE 'of up to [0-9]+ steps' <<<"$messages" | sort -u)"
 echo "  every edge sent between ceil(3001 / batch) and the bound of its own batch"
 
 t0=$(now_ms)
