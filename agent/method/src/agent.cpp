@@ -158,10 +158,10 @@ void Agent::fill_inputs(Stage stage, NeighbourInputs& inputs) {
 void Agent::derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                        Eigen::VectorXd& dx) {
   const int n = dof_;
+  plant_->prepare(x.segment(0, n));      // its q-only work overlaps the controller's
   controller_derivative(x, inputs, dx);  // the controller's states, and tau in out_
-  plant_->acceleration(x.segment(0, n), x.segment(n, n), out_.tau, qdd_);
-  dx.segment(0, n) = x.segment(n, n);
-  dx.segment(n, n) = qdd_;
+  plant_->acceleration(x.segment(0, n), x.segment(n, n), out_.tau, dx.segment(n, n));
+  std::copy_n(x.data() + n, n, dx.data());  // dq = v
 }
 
 void Agent::make_record(const ControllerOutput& at_tk) {
@@ -196,10 +196,11 @@ void Agent::controller_derivative(const Eigen::VectorXd& x, const NeighbourInput
   if (out_.floor_active) ++metrics_.floor_activations;
   // Sampled mode: q is held at the measurement, v is the robot's business; the continuous
   // derivative() overwrites both with the plant's.
-  dx.segment(0, 2 * n).setZero();
-  dx.segment(2 * n, n) = out_.dxhat;
-  dx.segment(3 * n, n) = out_.dvhat;
-  dx.tail(num_parameters_) = out_.dahat;
+  double* d = dx.data();
+  std::fill_n(d, 2 * n, 0.0);
+  std::copy_n(out_.dxhat.data(), n, d + 2 * n);
+  std::copy_n(out_.dvhat.data(), n, d + 3 * n);
+  std::copy_n(out_.dahat.data(), num_parameters_, d + 4 * n);
 }
 
 const AgentRecord& Agent::sampled_step() {
@@ -223,13 +224,22 @@ const AgentRecord& Agent::sampled_step() {
 
 void Agent::rk4_stages(Derivative f, double dt, const NeighbourInputs& middle,
                        const NeighbourInputs& end) {
-  stage_x_ = x_ + (0.5 * dt) * k1_;
+  // Plain loops over the raw state: the elementwise operations Eigen's expressions
+  // x + c k and x += dt/6 (k1 + 2 k2 + 2 k3 + k4) perform, without their dynamic-size set-up.
+  const Eigen::Index size = x_.size();
+  double* x = x_.data();
+  double* stage = stage_x_.data();
+  const double *k1 = k1_.data(), *k2 = k2_.data(), *k3 = k3_.data(), *k4 = k4_.data();
+  const double half = 0.5 * dt;
+  for (Eigen::Index i = 0; i < size; ++i) stage[i] = x[i] + half * k1[i];
   (this->*f)(stage_x_, middle, k2_);
-  stage_x_ = x_ + (0.5 * dt) * k2_;
+  for (Eigen::Index i = 0; i < size; ++i) stage[i] = x[i] + half * k2[i];
   (this->*f)(stage_x_, middle, k3_);
-  stage_x_ = x_ + dt * k3_;
+  for (Eigen::Index i = 0; i < size; ++i) stage[i] = x[i] + dt * k3[i];
   (this->*f)(stage_x_, end, k4_);
-  x_ += (dt / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_);
+  const double sixth = dt / 6.0;
+  for (Eigen::Index i = 0; i < size; ++i)
+    x[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
 void Agent::finish_step() {

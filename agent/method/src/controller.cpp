@@ -99,6 +99,14 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
   Eigen::Map<Vector> tau(out.tau.data(), n), qdot_r(out.qdot_r.data(), n),
       qddot_r_hat(out.qddot_r_hat.data(), n), dxhat(out.dxhat.data(), n),
       dvhat(out.dvhat.data(), n);
+  plant::update_configuration(model, data, q);
+  // The observer's estimated inertia depends on q and ahat only: floored and factorised first,
+  // its sqrt/divide chain runs while the regressor and tau are computed.
+  plant::inertia(model, data, ahat, H_hat);
+  out.floor_active = apply_eigenvalue_floor<N>(H_hat, gains.eigen_floor);
+  if (!plant::factor_spd_in_place<N>(H_hat))  // positive definite after the floor
+    throw std::domain_error("observer: estimated inertia is not positive definite");
+
   const double alpha = gains.alpha;
   // (31) reference velocity from positions only; (33) its estimated derivative from observed
   // velocities (own vhat undelayed, neighbours' delayed).
@@ -114,7 +122,6 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
     s_update = s_hat;
 
   // (13) Y_di = Y(q, vhat, qdot_r, qddot_r_hat); (14) tau = Y_di ahat - K s_hat.
-  plant::update_configuration(model, data, q);
   plant::regressor(model, data, vhat, qdot_r, qddot_r_hat, Y);
   // Plain loops: Eigen's dynamic-size matrix-vector kernels cost more than the arithmetic here.
   for (int i = 0; i < n; ++i) {
@@ -131,13 +138,10 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.
   dxhat = vhat - gains.lambda1 * sign;
-  plant::inertia(model, data, ahat, H_hat);
-  out.floor_active = apply_eigenvalue_floor<N>(H_hat, gains.eigen_floor);
   plant::coriolis_product(model, data, ahat, vhat, vhat, coriolis);
   plant::gravity_torque(model, data, ahat, gravity);
   rhs = tau - coriolis - gravity;
-  if (!plant::solve_spd_in_place<N>(H_hat, rhs, dvhat))  // positive definite after the floor
-    throw std::domain_error("observer: estimated inertia is not positive definite");
+  plant::solve_factored<N>(H_hat, rhs, dvhat);
   dvhat -= gains.lambda2 * sign;
 }
 

@@ -66,10 +66,7 @@ void DelayQueue::fetch_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
     vhat.setZero();
     return;
   }
-  if (s < oldest_)
-    throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
-                           std::to_string(s) + " was already released");
-  const double* p = slot(s);
+  const double* p = grid_sample(s);
   q = Eigen::Map<const Eigen::VectorXd>(p, dof_);
   vhat = Eigen::Map<const Eigen::VectorXd>(p + dof_, dof_);
 }
@@ -112,17 +109,40 @@ void DelayQueue::lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_sta
                                Eigen::Ref<Eigen::VectorXd> vhat_middle,
                                Eigen::Ref<Eigen::VectorXd> q_end,
                                Eigen::Ref<Eigen::VectorXd> vhat_end) const {
+  // Called for every edge at every step: plain loops over the two grid samples, read once.
+  // The values are exactly lookup()'s for each stage.
+  if (!ready_for(k)) {
+    lookup(k, Stage::Start, q_start, vhat_start);  // throws, naming the missing sample
+    return;
+  }
+  const std::int64_t first = delay_steps_ == 0 ? k : k - delay_steps_;
+  const double* initial = initial_q_.data();
+  const double* a = first < 0 ? nullptr : grid_sample(first);
+  const int n = dof_;
+  for (int i = 0; i < n; ++i) {
+    q_start[i] = a ? a[i] : initial[i];
+    vhat_start[i] = a ? a[n + i] : 0.0;
+  }
   if (delay_steps_ == 0) {  // zero-order hold: one sample for every stage
-    lookup(k, Stage::Start, q_start, vhat_start);
     q_middle = q_end = q_start;
     vhat_middle = vhat_end = vhat_start;
     return;
   }
-  lookup(k, Stage::Start, q_start, vhat_start);
-  lookup(k, Stage::End, q_end, vhat_end);
-  // The same expression as lookup(Middle): the mean of the two grid samples.
-  q_middle = 0.5 * (q_start + q_end);
-  vhat_middle = 0.5 * (vhat_start + vhat_end);
+  const double* b = first + 1 < 0 ? nullptr : grid_sample(first + 1);
+  for (int i = 0; i < n; ++i) {
+    q_end[i] = b ? b[i] : initial[i];
+    vhat_end[i] = b ? b[n + i] : 0.0;
+    // The same expression as lookup(Middle): the mean of the two grid samples.
+    q_middle[i] = 0.5 * (q_start[i] + q_end[i]);
+    vhat_middle[i] = 0.5 * (vhat_start[i] + vhat_end[i]);
+  }
+}
+
+const double* DelayQueue::grid_sample(std::int64_t s) const {
+  if (s < oldest_)
+    throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
+                           std::to_string(s) + " was already released");
+  return slot(s);
 }
 
 bool DelayQueue::lookup_held(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q,

@@ -75,6 +75,8 @@ class DelayQueue {
   /// released.
   void fetch_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
                     Eigen::Ref<Eigen::VectorXd> vhat) const;
+  /// [q, vhat] of stored sample s >= 0; throws if it was released.
+  const double* grid_sample(std::int64_t s) const;
   void grow();
   const double* slot(std::int64_t step) const;
 

@@ -19,6 +19,8 @@ class AnalyticPlant final : public ContinuousPlant {
                     const Eigen::Ref<const Eigen::VectorXd>& v,
                     const Eigen::Ref<const Eigen::VectorXd>& tau,
                     Eigen::Ref<Eigen::VectorXd> qdd) override;
+  /// Configures and factorises H at q; an acceleration() at the same q (same bits) reuses it.
+  void prepare(const Eigen::Ref<const Eigen::VectorXd>& q) override;
 
  private:
   /// The dynamics for N joints (sizes.hpp), with its preallocated workspace.
@@ -26,11 +28,14 @@ class AnalyticPlant final : public ContinuousPlant {
   struct Workspace {
     using Sizes = ArmSizes<N>;
     explicit Workspace(const PlanarArmModel& model);
+    /// Trigonometry and the factor L of H at q, unless they are of q already.
+    void prepare(const PlanarArmModel& model, const Eigen::VectorXd& a, const double* q);
     void acceleration(const PlanarArmModel& model, const Eigen::VectorXd& a, const double* q,
                       const double* v, const double* tau, double* qdd);
     PlanarArmDataT<N> data;
-    typename Sizes::Matrix H;
-    typename Sizes::Vector bias, gravity;
+    typename Sizes::Matrix H;  ///< L of H = L L' at prepared_q
+    typename Sizes::Vector bias, gravity, prepared_q;
+    bool prepared = false;
   };
 
   PlanarArmModel model_;

@@ -20,6 +20,10 @@ class ContinuousPlant {
                             const Eigen::Ref<const Eigen::VectorXd>& v,
                             const Eigen::Ref<const Eigen::VectorXd>& tau,
                             Eigen::Ref<Eigen::VectorXd> qdd) = 0;
+  /// A hint that acceleration() is called next at position q: a backend may start the work
+  /// that depends on q alone (trigonometry, factorising the inertia) so that it overlaps the
+  /// caller's computation of tau. Results never depend on whether or when it was called.
+  virtual void prepare(const Eigen::Ref<const Eigen::VectorXd>& q) { (void)q; }
 };
 
 }  // namespace consensus::plant

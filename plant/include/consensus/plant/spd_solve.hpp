@@ -10,11 +10,12 @@
 
 namespace consensus::plant {
 
-/// Factorises `H` in place (its lower triangle becomes L with H = L L') and writes x.
-/// Returns false, leaving x unspecified, when H is not positive definite.
+/// Factorises `H` in place: its lower triangle becomes L with H = L L'. Returns false, leaving
+/// H unspecified, when H is not positive definite. Split from the solve so that a caller can
+/// start the factorisation's long sqrt/divide chain as soon as H is known, before the
+/// right-hand side (the same operations either way).
 template <int N = Eigen::Dynamic>
-bool solve_spd_in_place(typename ArmSizes<N>::MatrixOut H, const typename ArmSizes<N>::VectorIn& b,
-                        typename ArmSizes<N>::VectorOut x) {
+bool factor_spd_in_place(typename ArmSizes<N>::MatrixOut H) {
   const Eigen::Index n = H.rows();
   for (Eigen::Index j = 0; j < n; ++j) {
     double diagonal = H(j, j);
@@ -28,16 +29,33 @@ bool solve_spd_in_place(typename ArmSizes<N>::MatrixOut H, const typename ArmSiz
       H(i, j) = value / pivot;
     }
   }
+  return true;
+}
+
+/// Writes x with L L' x = b, L the lower triangle left by factor_spd_in_place.
+template <int N = Eigen::Dynamic>
+void solve_factored(const typename ArmSizes<N>::MatrixIn& L,
+                    const typename ArmSizes<N>::VectorIn& b, typename ArmSizes<N>::VectorOut x) {
+  const Eigen::Index n = L.rows();
   for (Eigen::Index i = 0; i < n; ++i) {  // L y = b
     double value = b[i];
-    for (Eigen::Index k = 0; k < i; ++k) value -= H(i, k) * x[k];
-    x[i] = value / H(i, i);
+    for (Eigen::Index k = 0; k < i; ++k) value -= L(i, k) * x[k];
+    x[i] = value / L(i, i);
   }
   for (Eigen::Index i = n - 1; i >= 0; --i) {  // L' x = y
     double value = x[i];
-    for (Eigen::Index k = i + 1; k < n; ++k) value -= H(k, i) * x[k];
-    x[i] = value / H(i, i);
+    for (Eigen::Index k = i + 1; k < n; ++k) value -= L(k, i) * x[k];
+    x[i] = value / L(i, i);
   }
+}
+
+/// Factorises `H` in place (its lower triangle becomes L with H = L L') and writes x.
+/// Returns false, leaving x unspecified, when H is not positive definite.
+template <int N = Eigen::Dynamic>
+bool solve_spd_in_place(typename ArmSizes<N>::MatrixOut H, const typename ArmSizes<N>::VectorIn& b,
+                        typename ArmSizes<N>::VectorOut x) {
+  if (!factor_spd_in_place<N>(H)) return false;
+  solve_factored<N>(H, b, x);
   return true;
 }
 
