@@ -16,6 +16,9 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
   if (!plant_ || plant_->dof() != dof_)
     throw std::invalid_argument("Agent " + std::to_string(id_) +
                                 ": plant does not match the robot");
+  // Plant and observer evaluate the same q at every RK4 stage: one trigonometry for both.
+  if (const auto* analytic = dynamic_cast<const plant::AnalyticPlant*>(plant_.get()))
+    controller_.share_configuration(*analytic);
 }
 
 Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
@@ -191,8 +194,8 @@ void Agent::make_record(const ControllerOutput& at_tk) {
 void Agent::controller_derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                                   Eigen::VectorXd& dx) {
   const int n = dof_;
-  controller_.evaluate(x.segment(0, n), x.segment(2 * n, n), x.segment(3 * n, n),
-                       x.tail(num_parameters_), inputs, out_);
+  const double* state = x.data();
+  controller_.evaluate(state, state + 2 * n, state + 3 * n, state + 4 * n, inputs, out_);
   if (out_.floor_active) ++metrics_.floor_activations;
   // Sampled mode: q is held at the measurement, v is the robot's business; the continuous
   // derivative() overwrites both with the plant's.

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <variant>
 
 #include "consensus/plant/spd_solve.hpp"
@@ -48,7 +49,9 @@ void reference_velocity(double alpha, const Eigen::Ref<const Eigen::VectorXd>& q
 ObserverController::ObserverController(plant::PlanarArmModel model, ControllerGains gains)
     : model_(std::move(model)),
       gains_(std::move(gains)),
-      work_(plant::make_sized_workspace<Workspace>(model_.dof(), model_)) {
+      configuration_(std::make_shared<plant::ArmConfiguration>(
+          plant::make_sized_workspace<plant::PlanarArmDataT>(model_.dof(), model_))),
+      work_(plant::make_sized_workspace<Workspace>(model_.dof(), model_, *configuration_)) {
   const int n = model_.dof();
   if (gains_.K.size() != n)
     throw std::invalid_argument("ObserverController: K has " + std::to_string(gains_.K.size()) +
@@ -60,8 +63,9 @@ ObserverController::ObserverController(plant::PlanarArmModel model, ControllerGa
 }
 
 template <int N>
-ObserverController::Workspace<N>::Workspace(const plant::PlanarArmModel& model)
-    : data(model),
+ObserverController::Workspace<N>::Workspace(const plant::PlanarArmModel& model,
+                                            plant::ArmConfiguration& configuration)
+    : data(&std::get<plant::PlanarArmDataT<N>>(configuration)),
       Y(Sizes::Regressor::Zero(model.dof(), model.num_parameters())),
       H_hat(Sizes::Matrix::Zero(model.dof(), model.dof())),
       sign(Sizes::Vector::Zero(model.dof())),
@@ -76,33 +80,51 @@ void ObserverController::evaluate(const Eigen::Ref<const Eigen::VectorXd>& q,
                                   const Eigen::Ref<const Eigen::VectorXd>& vhat,
                                   const Eigen::Ref<const Eigen::VectorXd>& ahat,
                                   const NeighbourInputs& in, ControllerOutput& out) {
-  // Ref<const VectorXd> guarantees contiguous storage, so the fixed-size path may map it.
+  // Ref<const VectorXd> guarantees contiguous storage.
+  evaluate(q.data(), xhat.data(), vhat.data(), ahat.data(), in, out);
+}
+
+bool ObserverController::share_configuration(const plant::AnalyticPlant& plant) {
+  // The trigonometry depends on q, the joint count and whether gravity is on (link angles).
+  if (plant.model().dof() != model_.dof() || plant.model().has_gravity() != model_.has_gravity())
+    return false;
+  configuration_ = plant.configuration();
   std::visit(
       [&](auto& work) {
-        work.evaluate(model_, gains_, q.data(), xhat.data(), vhat.data(), ahat, in, out);
+        using Data = std::remove_pointer_t<decltype(work.data)>;
+        work.data = &std::get<Data>(*configuration_);
       },
       work_);
+  return true;
+}
+
+void ObserverController::evaluate(const double* q, const double* xhat, const double* vhat,
+                                  const double* ahat, const NeighbourInputs& in,
+                                  ControllerOutput& out) {
+  std::visit([&](auto& work) { work.evaluate(model_, gains_, q, xhat, vhat, ahat, in, out); },
+             work_);
 }
 
 template <int N>
 void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& model,
                                                 const ControllerGains& gains, const double* q_data,
                                                 const double* xhat_data, const double* vhat_data,
-                                                const Eigen::Ref<const Eigen::VectorXd>& ahat,
-                                                const NeighbourInputs& in, ControllerOutput& out) {
+                                                const double* ahat_data, const NeighbourInputs& in,
+                                                ControllerOutput& out) {
   using Vector = typename Sizes::Vector;
   using Columns = Eigen::Matrix<double, N, Eigen::Dynamic>;
   const int n = model.dof(), p = model.num_parameters();
   const Eigen::Map<const Vector> q(q_data, n), xhat(xhat_data, n), vhat(vhat_data, n);
+  const Eigen::Ref<const Eigen::VectorXd> ahat(Eigen::Map<const Eigen::VectorXd>(ahat_data, p));
   const Eigen::Map<const Columns> in_q(in.q.data(), n, in.count()),
       in_vhat(in.vhat.data(), n, in.count());
   Eigen::Map<Vector> tau(out.tau.data(), n), qdot_r(out.qdot_r.data(), n),
       qddot_r_hat(out.qddot_r_hat.data(), n), dxhat(out.dxhat.data(), n),
       dvhat(out.dvhat.data(), n);
-  plant::update_configuration(model, data, q);
+  plant::update_configuration(model, *data, q);
   // The observer's estimated inertia depends on q and ahat only: floored and factorised first,
   // its sqrt/divide chain runs while the regressor and tau are computed.
-  plant::inertia(model, data, ahat, H_hat);
+  plant::inertia(model, *data, ahat, H_hat);
   out.floor_active = apply_eigenvalue_floor<N>(H_hat, gains.eigen_floor);
   if (!plant::factor_spd_in_place<N>(H_hat))  // positive definite after the floor
     throw std::domain_error("observer: estimated inertia is not positive definite");
@@ -122,13 +144,14 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
     s_update = s_hat;
 
   // (13) Y_di = Y(q, vhat, qdot_r, qddot_r_hat); (14) tau = Y_di ahat - K s_hat.
-  plant::regressor(model, data, vhat, qdot_r, qddot_r_hat, Y);
+  plant::regressor(model, *data, vhat, qdot_r, qddot_r_hat, Y);
   // Plain loops: Eigen's dynamic-size matrix-vector kernels cost more than the arithmetic here.
-  for (int i = 0; i < n; ++i) {
-    double sum = 0.0;
-    for (int c = 0; c < p; ++c) sum += Y(i, c) * ahat[c];
-    tau[i] = sum - gains.K[i] * s_hat[i];
-  }
+  // Y ahat accumulated column by column (each row's sum still in the order c = 0, 1, ..): for
+  // a fixed N the inner loop unrolls.
+  tau.setZero();
+  for (int c = 0; c < p; ++c)
+    for (int i = 0; i < n; ++i) tau[i] += Y(i, c) * ahat[c];
+  for (int i = 0; i < n; ++i) tau[i] -= gains.K[i] * s_hat[i];
   // (15) update law; the retraction is applied by the caller after each full step.
   for (int c = 0; c < p; ++c) {
     double sum = 0.0;
@@ -138,8 +161,8 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.
   dxhat = vhat - gains.lambda1 * sign;
-  plant::coriolis_product(model, data, ahat, vhat, vhat, coriolis);
-  plant::gravity_torque(model, data, ahat, gravity);
+  plant::coriolis_product(model, *data, ahat, vhat, vhat, coriolis);
+  plant::gravity_torque(model, *data, ahat, gravity);
   rhs = tau - coriolis - gravity;
   plant::solve_factored<N>(H_hat, rhs, dvhat);
   dvhat -= gains.lambda2 * sign;

@@ -4,7 +4,9 @@
 // measured positions of its own robot and its in-neighbours' transmitted (q_j, vhat_j); it
 // knows nothing about transport, delays or the plant backend.
 #include <Eigen/Core>
+#include <memory>
 
+#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/sizes.hpp"
 
@@ -76,18 +78,25 @@ class ObserverController {
                 const Eigen::Ref<const Eigen::VectorXd>& vhat,
                 const Eigen::Ref<const Eigen::VectorXd>& ahat, const NeighbourInputs& in,
                 ControllerOutput& out);
+  /// From now on evaluates with the trigonometry of `plant`, if its model has the same
+  /// structure (joint count, gravity): in an RK4 stage the two then compute each configuration
+  /// once. Returns whether they share it. Results are the same bits either way.
+  bool share_configuration(const plant::AnalyticPlant& plant);
+  /// The same from raw contiguous vectors of dof, dof, dof and num_parameters entries: the
+  /// agent's per-stage call, without building four Eigen::Ref objects each time.
+  void evaluate(const double* q, const double* xhat, const double* vhat, const double* ahat,
+                const NeighbourInputs& in, ControllerOutput& out);
 
  private:
   /// The method for N joints (plant/sizes.hpp) with its preallocated workspace.
   template <int N>
   struct Workspace {
     using Sizes = plant::ArmSizes<N>;
-    explicit Workspace(const plant::PlanarArmModel& model);
+    Workspace(const plant::PlanarArmModel& model, plant::ArmConfiguration& configuration);
     void evaluate(const plant::PlanarArmModel& model, const ControllerGains& gains, const double* q,
-                  const double* xhat, const double* vhat,
-                  const Eigen::Ref<const Eigen::VectorXd>& ahat, const NeighbourInputs& in,
-                  ControllerOutput& out);
-    plant::PlanarArmDataT<N> data;
+                  const double* xhat, const double* vhat, const double* ahat,
+                  const NeighbourInputs& in, ControllerOutput& out);
+    plant::PlanarArmDataT<N>* data;  ///< in configuration_
     typename Sizes::Regressor Y;
     typename Sizes::Matrix H_hat;
     typename Sizes::Vector sign, s_hat, s_update, coriolis, gravity, rhs;
@@ -95,6 +104,7 @@ class ObserverController {
 
   plant::PlanarArmModel model_;
   ControllerGains gains_;
+  std::shared_ptr<plant::ArmConfiguration> configuration_;
   plant::SizedWorkspace<Workspace> work_;
 };
 

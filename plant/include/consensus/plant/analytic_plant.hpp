@@ -1,5 +1,7 @@
 #pragma once
 // Simulated robot: the planar arm's true dynamics H(q) qdd + C(q,qd) qd + g(q) = tau.
+#include <memory>
+
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/plant.hpp"
 #include "consensus/plant/sizes.hpp"
@@ -21,18 +23,21 @@ class AnalyticPlant final : public ContinuousPlant {
                     Eigen::Ref<Eigen::VectorXd> qdd) override;
   /// Configures and factorises H at q; an acceleration() at the same q (same bits) reuses it.
   void prepare(const Eigen::Ref<const Eigen::VectorXd>& q) override;
+  /// The arm's trigonometry, which an observer of the same model may share
+  /// (ObserverController::share_configuration).
+  const std::shared_ptr<ArmConfiguration>& configuration() const { return configuration_; }
 
  private:
   /// The dynamics for N joints (sizes.hpp), with its preallocated workspace.
   template <int N>
   struct Workspace {
     using Sizes = ArmSizes<N>;
-    explicit Workspace(const PlanarArmModel& model);
+    Workspace(const PlanarArmModel& model, ArmConfiguration& configuration);
     /// Trigonometry and the factor L of H at q, unless they are of q already.
     void prepare(const PlanarArmModel& model, const Eigen::VectorXd& a, const double* q);
     void acceleration(const PlanarArmModel& model, const Eigen::VectorXd& a, const double* q,
                       const double* v, const double* tau, double* qdd);
-    PlanarArmDataT<N> data;
+    PlanarArmDataT<N>* data;   ///< in configuration_
     typename Sizes::Matrix H;  ///< L of H = L L' at prepared_q
     typename Sizes::Vector bias, gravity, prepared_q;
     bool prepared = false;
@@ -40,6 +45,7 @@ class AnalyticPlant final : public ContinuousPlant {
 
   PlanarArmModel model_;
   Eigen::VectorXd parameters_;
+  std::shared_ptr<ArmConfiguration> configuration_;
   SizedWorkspace<Workspace> work_;
 };
 

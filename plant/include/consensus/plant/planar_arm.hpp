@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "consensus/plant/sizes.hpp"
@@ -90,20 +91,33 @@ struct PlanarArmDataT {
         pair_sin(Sizes::PairVector::Zero(model.dof() * (model.dof() - 1) / 2)),
         link_cos(Sizes::Vector::Zero(model.dof())),
         scratch_a(Sizes::Vector::Zero(model.dof())),
-        scratch_b(Sizes::Vector::Zero(model.dof())) {}
+        scratch_b(Sizes::Vector::Zero(model.dof())),
+        configured_q(Sizes::Vector::Zero(model.dof())) {}
   /// Joint count: N, or the model's for the general workspace.
   int dof() const { return int(link_cos.size()); }
   typename Sizes::PairVector pair_cos, pair_sin;  ///< cos/sin of the relative angle of each pair
   typename Sizes::Vector link_cos;                ///< cos of the absolute angle of each link
   typename Sizes::Vector scratch_a, scratch_b;
+  typename Sizes::Vector configured_q;  ///< the q of the trigonometry above, once configured
+  bool configured = false;
 };
 using PlanarArmData = PlanarArmDataT<Eigen::Dynamic>;
 
+/// The workspaces of all joint counts with a fixed path, for one arm's trigonometry shared by
+/// several evaluators of the same model: within an RK4 stage the plant and the observer both
+/// configure the same q, and update_configuration computes it only once.
+using ArmConfiguration = SizedWorkspace<PlanarArmDataT>;
+
 /// Fills `data` for configuration q. Every function below uses the q given here last.
+/// Nothing is recomputed when q has the very bits of the last call.
 template <int N>
 void update_configuration(const PlanarArmModel& model, PlanarArmDataT<N>& data,
                           const typename ArmSizes<N>::VectorIn& q) {
   const int n = data.dof();
+  // Bitwise (== would take -0.0 for 0.0, whose sine differs in sign).
+  if (data.configured &&
+      std::memcmp(data.configured_q.data(), q.data(), sizeof(double) * std::size_t(n)) == 0)
+    return;
   int p = 0;
   for (int k = 0; k < n; ++k)
     for (int l = k + 1; l < n; ++l, ++p) {
@@ -119,6 +133,8 @@ void update_configuration(const PlanarArmModel& model, PlanarArmDataT<N>& data,
       data.link_cos[m] = std::cos(absolute);
     }
   }
+  data.configured_q = q;
+  data.configured = true;
 }
 
 /// H(a, q): symmetric, positive definite for physical a.
