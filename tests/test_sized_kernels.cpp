@@ -8,7 +8,10 @@
 #include <cstdint>
 #include <cstring>
 #include <random>
+#include <vector>
 
+#include "consensus/controller.hpp"
+#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/spd_solve.hpp"
 #include "consensus/safeguards.hpp"
@@ -108,6 +111,72 @@ TEST_P(SizedKernels, FloorAndSolveGiveTheBitsOfTheGeneralPath) {
     if (!solved) continue;
     ASSERT_TRUE(SameBits(H, H2)) << "factor, trial " << trial;
     ASSERT_TRUE(SameBits(x, x2)) << "solution, trial " << trial;
+  }
+}
+
+// update_configuration skips a q it configured last: a reused workspace must still give the
+// trigonometry of a fresh one for every q, repeats and signed zeros included.
+template <int N>
+void expect_fresh_configuration(const PlanarArmModel& model,
+                                const std::vector<Eigen::Vector2d>& qs) {
+  PlanarArmDataT<N> reused(model);
+  for (std::size_t i = 0; i < qs.size(); ++i) {
+    PlanarArmDataT<N> fresh(model);
+    update_configuration(model, reused, qs[i]);
+    update_configuration(model, fresh, qs[i]);
+    EXPECT_TRUE(SameBits(reused.pair_cos, fresh.pair_cos)) << "q " << i;
+    EXPECT_TRUE(SameBits(reused.pair_sin, fresh.pair_sin)) << "q " << i;
+    EXPECT_TRUE(SameBits(reused.link_cos, fresh.link_cos)) << "q " << i;
+  }
+}
+
+TEST_P(SizedKernels, ReusedConfigurationIsThatOfEveryNewQ) {
+  const PlanarArmModel model(2, GetParam());
+  std::vector<Eigen::Vector2d> qs = {{0.3, 0.0}, {0.3, -0.0}, {0.3, -0.0}, {0.3, 0.0}};
+  for (int trial = 0; trial < 50; ++trial) {
+    qs.push_back(random_vector(2, 4.0));
+    qs.push_back(qs.back());  // a repeat: skipped, and must stay right
+  }
+  expect_fresh_configuration<2>(model, qs);
+  expect_fresh_configuration<Eigen::Dynamic>(model, qs);
+}
+
+// The observer sharing the plant's trigonometry (as in an Agent) must evaluate exactly as one
+// with its own, whatever q the plant configured last.
+TEST_P(SizedKernels, SharedConfigurationGivesTheBitsOfAnOwnOne) {
+  using consensus::plant::LinkParameters;
+  const std::vector<LinkParameters> links = {LinkParameters::uniform_rod(1.0, 1.0),
+                                             LinkParameters::uniform_rod(0.8, 0.8)};
+  const PlanarArmModel model(2, GetParam());
+  const int p = model.num_parameters();
+  consensus::plant::AnalyticPlant plant(model, physical_parameters(model, links));
+  const PlanarArmModel other(2, GetParam() == 0.0 ? 9.81 : 0.0);  // gravity differs
+  const consensus::plant::AnalyticPlant other_plant(other, physical_parameters(other, links));
+  consensus::ControllerGains gains;
+  gains.K = Eigen::Vector2d::Constant(8.0);
+  gains.Gamma = Eigen::VectorXd::Constant(p, 0.01);
+  consensus::ObserverController own(model, gains), shared(model, gains);
+  ASSERT_TRUE(shared.share_configuration(plant));
+  EXPECT_FALSE(own.share_configuration(other_plant));
+  consensus::NeighbourInputs in(2, 2);
+  in.weights << 1.0, 0.5;
+  consensus::ControllerOutput out_own(model), out_shared(model);
+  Eigen::VectorXd ahat = Eigen::VectorXd::Constant(p, 0.3);
+  ahat[0] = 1.0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::VectorXd q = random_vector(2, 4.0), xhat = q + random_vector(2, 0.01),
+                          vhat = random_vector(2, 2.0);
+    in.q = Eigen::MatrixXd::Random(2, 2);
+    in.vhat = Eigen::MatrixXd::Random(2, 2);
+    Eigen::VectorXd qdd(2);
+    if (trial % 3 != 0)
+      plant.acceleration(trial % 3 == 1 ? q : random_vector(2, 4.0), vhat, random_vector(2, 5.0),
+                         qdd);
+    own.evaluate(q, xhat, vhat, ahat, in, out_own);
+    shared.evaluate(q, xhat, vhat, ahat, in, out_shared);
+    ASSERT_TRUE(SameBits(out_own.tau, out_shared.tau)) << "trial " << trial;
+    ASSERT_TRUE(SameBits(out_own.dvhat, out_shared.dvhat)) << "trial " << trial;
+    ASSERT_TRUE(SameBits(out_own.dahat, out_shared.dahat)) << "trial " << trial;
   }
 }
 
