@@ -165,6 +165,8 @@ TEST(DdsConfig, FieldsAreRendered) {
   c.heartbeat_interval = cdds::kLocalLockstepHeartbeat;
   EXPECT_NE(cdds::cyclone_xml(c).find("<HeartbeatInterval>500ms</HeartbeatInterval>"),
             std::string::npos);
+  // Exits do not wait Cyclone's second for acks nobody needs.
+  EXPECT_NE(xml.find("<WriterLingerDuration>50ms</WriterLingerDuration>"), std::string::npos);
 }
 
 TEST(DdsConfig, WriterHistoryWatermarkIsFixedNotAdaptive) {

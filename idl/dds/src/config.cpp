@@ -204,6 +204,7 @@ std::string cyclone_xml(const NetworkConfig& c) {
     << "    <Internal>\n"
     // Why the interval is a field and not Cyclone's 100 ms everywhere: see heartbeat_interval.
     << "      <HeartbeatInterval>" << c.heartbeat_interval.count() << "ms</HeartbeatInterval>\n"
+    << "      <WriterLingerDuration>" << c.writer_linger.count() << "ms</WriterLingerDuration>\n"
     << "      <Watermarks>\n"
     << "        <WhcHigh>" << c.writer_history_watermark << "B</WhcHigh>\n"
     << "        <WhcHighInit>" << c.writer_history_watermark << "B</WhcHighInit>\n"

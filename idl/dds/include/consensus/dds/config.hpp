@@ -90,6 +90,13 @@ struct NetworkConfig {
   /// asks for acks at once, and a 64-robot run made 18 % fewer context switches and used 9 %
   /// less CPU with it (docs/scaling.md); a rare loss costs a stall, not a result.
   std::chrono::milliseconds heartbeat_interval{100};
+  /// Internal/WriterLingerDuration: how long deleting a reliable writer waits for acks of what
+  /// it still holds (Cyclone's default 1 s). Nothing of a run depends on that wait: what must
+  /// arrive is waited for explicitly (the clock's stop, a failed robot's report) or proven
+  /// arrived (the clock stops a run only when every robot reached the horizon). With the
+  /// default, every agent's exit waited ~0.8 s for the acks of its last batches, which
+  /// heartbeats request only every kLocalLockstepHeartbeat (docs/scaling.md).
+  std::chrono::milliseconds writer_linger{50};
 };
 
 /// MaxAutoParticipantIndex for `processes` DDS processes on one host plus headroom for tools.
