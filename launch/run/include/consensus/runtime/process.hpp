@@ -54,8 +54,9 @@ inline constexpr int kLargestHeapAllocation = 16 << 20;
 /// trims the heap whenever more than 128 kB is free at its top, and Cyclone's receive thread
 /// frees and allocates buffers at each burst: every trim is a brk(2) that unmaps pages (a TLB
 /// shootdown, an inter-processor interrupt, which traps to the hypervisor on this kind of VM)
-/// and every regrowth page-faults them back in (measured: 5-7 % of a lockstep run's CPU,
-/// docs/scaling.md). Real-time code does the same for determinism: no page fault in the loop.
+/// and every regrowth page-faults them back in: 5-7 % of the CPU in a profile of paper case 2,
+/// and secure runs, whose crypto plugin allocates per message, used 15 % less CPU with this
+/// (docs/security.md). Real-time code does the same for determinism: no page fault in a cycle.
 void keep_freed_memory();
 
 /// For a process started by consensus-launch with --parent-pid `parent` (> 0): asks for
