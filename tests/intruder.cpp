@@ -369,9 +369,20 @@ int main(int argc, char** argv) {
       if (!dds::wait_for_publication_matched(writer, 2, 10s))
         throw std::runtime_error("the clock's progress reader did not match");
       const std::string text = "fake failure\nconsensus-clock: run complete: forged line";
-      writer.write(
-          consensus::runtime::make_progress(run_id, victim, step, wire::kProgressFailed, text, q));
-      say("sent a fake Progress(FAILED) of robot " + std::to_string(victim));
+      // Progress is volatile, and the clock's reader may match this writer a little after this
+      // writer matched it: a report sent in between reaches nobody. So, like an attacker who
+      // means it, the report is sent again every 50 ms while the run reacts.
+      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(linger);
+      int sent = 0;
+      do {
+        writer.write(consensus::runtime::make_progress(run_id, victim, step, wire::kProgressFailed,
+                                                       text, q));
+        ++sent;
+        std::this_thread::sleep_for(50ms);
+      } while (std::chrono::steady_clock::now() < until);
+      say("sent a fake Progress(FAILED) of robot " + std::to_string(victim) + " " +
+          std::to_string(sent) + " times");
+      return 0;
     } else {
       return usage();
     }
