@@ -12,6 +12,8 @@
 //   second-writer    a second writer on the victim's sample topic and a Hello claiming it
 //   old-hello        a Hello of the victim in protocol kProtocolVersion - 1, as an agent built
 //                    before the last protocol change would send it, and nothing else
+//   pre-partition-hello  a Hello of the victim in protocol 3 in the default partition, as an
+//                    agent built before Hello moved into the robot's partition sent it
 //   secure-read      against a secure run: listen on the victim's sample topic and on Hello and
 //                    Progress for --linger seconds; prints what it received and matched.
 //   secure-write     against a secure run: write forged samples of the victim for --linger
@@ -219,7 +221,8 @@ int main(int argc, char** argv) {
   }
   if (config.empty() || attack.empty()) return usage();
   const bool on_samples = attack != "stop" && attack != "progress-failed" &&
-                          attack != "secure-claim" && attack != "old-hello";
+                          attack != "secure-claim" && attack != "old-hello" &&
+                          attack != "pre-partition-hello";
   if (on_samples && receiver == 0) {
     std::cerr << "intruder: " << attack << " needs --to: the receiver of the victim's edge\n";
     return usage();
@@ -244,23 +247,32 @@ int main(int argc, char** argv) {
     const dds::Qos victims_reader = Session::robots_control_reader_qos({victim});
     const dds::Qos victims_writer = Session::robot_control_writer_qos(victim);
     dds::Reader<wire::Hello> hellos(session.participant, session.hello, victims_reader);
-    if (attack == "old-hello") {  // before any Hello of the victim: the clock pins this one
-      dds::Writer<wire::Hello> hello(session.participant, session.hello, victims_writer);
-      if (!dds::wait_for_publication_matched(hello, 2,
-                                             10s))  // this program's reader and the clock's
+    // Before any Hello of the victim: the clock pins this one. Protocol 4 put Hello into the
+    // robot's partition; an agent before it said Hello in protocol 3, in the default partition.
+    if (attack == "old-hello" || attack == "pre-partition-hello") {
+      const bool in_partition = attack == "old-hello";
+      dds::Writer<wire::Hello> hello(session.participant, session.hello,
+                                     in_partition ? victims_writer : control);
+      // In the partition this program's own reader matches too.
+      if (!dds::wait_for_publication_matched(hello, in_partition ? 2 : 1, 10s))
         throw std::runtime_error("the clock's Hello reader did not match");
       const std::string hash = "0";
       wire::Hello h{};
       h.robot = victim;
-      h.protocol_version = wire::kProtocolVersion - 1;
+      h.protocol_version = in_partition ? wire::kProtocolVersion - 1 : 3;
       h.run_id = run_id;
       h.dof = 2;
       h.scenario_hash = wire::borrow(hash);
       h.ready = false;
-      hello.write(h);
+      // Volatile, like the Progress attack below: sent again while the clock reacts.
+      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(linger);
+      do {
+        hello.write(h);
+        std::this_thread::sleep_for(50ms);
+      } while (std::chrono::steady_clock::now() < until);
       say("sent a Hello of robot " + std::to_string(victim) + " in protocol " +
-          std::to_string(h.protocol_version));
-      std::this_thread::sleep_for(std::chrono::duration<double>(linger));
+          std::to_string(h.protocol_version) +
+          (in_partition ? " in its partition" : " in the default partition"));
       return 0;
     }
     dds::Reader<wire::Progress> progress(session.participant, session.progress, victims_reader);

@@ -66,25 +66,31 @@ attack nan "another process is publishing as robot 5"
 attack second-writer "another process is publishing as robot 5"
 attack stop "another process is publishing as the clock"
 attack progress-failed "another process is publishing as robot 5"
-# An agent built before the last protocol change (topic names changed with it): the clock
-# refuses its Hello, naming both versions. The clock runs alone, started by hand on a loopback
-# config tagged with its run id; the intruder's Hello of robot 4 in the previous protocol is the
-# first it hears for robot 4.
-t0=$(now_ms)
+# Agents built before the last protocol change (topic names changed with it), and before
+# protocol 4 (Hello in the default partition, not the robot's): the clock refuses their Hello,
+# naming both versions. The clock runs alone, started by hand on a loopback config tagged with
+# its run id; the intruder's Hello of robot 4 is the first it hears for robot 4.
 version=$(sed -nE 's/^const unsigned long PROTOCOL_VERSION = ([0-9]+);.*/\1/p' "$src/idl/consensus.idl")
 [[ -n $version ]] || fail "no PROTOCOL_VERSION in idl/consensus.idl"
-run_id=$((($$ << 16) + RANDOM + 1))
-domain=$((1 + run_id % 200))
-hand_started_config "$work/old.xml" "$(printf 'consensus-%016x' "$run_id")"
-timeout --kill-after=5 60 "$clock" "$work/long.yaml" --quiet --run-id "$run_id" --domain "$domain" \
-  --dds-config "$work/old.xml" --discovery-timeout 30 >"$work/old.out" 2>"$work/old.err" &
-clock_pid=$!
-timeout 40 "$intruder" --dds-config "$work/old.xml" --domain "$domain" --attack old-hello --robot 4 \
-  --linger 3 >"$work/old.intruder" 2>&1 || fail "old-hello: the intruder failed: $(cat "$work/old.intruder")"
-status=0
-wait "$clock_pid" || status=$?
-((status == 1)) || fail "old-hello: the clock exited with $status, expected 1: $(cat "$work/old.err")"
-grep -q "robot 4 speaks protocol $((version - 1)), the clock $version: refused" "$work/old.err" ||
-  fail "old-hello: the clock did not name the old protocol: $(cat "$work/old.err" "$work/old.intruder")"
-echo "  old-hello: $(grep -m 1 -o "robot 4 speaks protocol.*refused" "$work/old.err") ($(elapsed "$t0") s)"
+# old_agent ATTACK PROTOCOL
+old_agent() {
+  local attack=$1 protocol=$2 run_id domain clock_pid status=0 t0
+  t0=$(now_ms)
+  run_id=$((($$ << 16) + RANDOM + 1))
+  domain=$((1 + run_id % 200))
+  hand_started_config "$work/$attack.xml" "$(printf 'consensus-%016x' "$run_id")"
+  timeout --kill-after=5 60 "$clock" "$work/long.yaml" --quiet --run-id "$run_id" --domain "$domain" \
+    --dds-config "$work/$attack.xml" --discovery-timeout 30 >"$work/$attack.out" 2>"$work/$attack.err" &
+  clock_pid=$!
+  timeout 40 "$intruder" --dds-config "$work/$attack.xml" --domain "$domain" --attack "$attack" \
+    --robot 4 --linger 3 >"$work/$attack.intruder" 2>&1 ||
+    fail "$attack: the intruder failed: $(cat "$work/$attack.intruder")"
+  wait "$clock_pid" || status=$?
+  ((status == 1)) || fail "$attack: the clock exited with $status, expected 1: $(cat "$work/$attack.err")"
+  grep -q "robot 4 speaks protocol $protocol, the clock $version: refused" "$work/$attack.err" ||
+    fail "$attack: the clock did not name protocol $protocol: $(cat "$work/$attack.err" "$work/$attack.intruder")"
+  echo "  $attack: $(grep -m 1 -o "robot 4 speaks protocol.*refused" "$work/$attack.err") ($(elapsed "$t0") s)"
+}
+old_agent old-hello $((version - 1))
+old_agent pre-partition-hello 3
 echo "PASS: test_distributed_intruder ($(elapsed "$started") s)"

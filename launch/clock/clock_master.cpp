@@ -90,6 +90,12 @@ class ClockMaster {
     waitset_.attach(hello_ready_, 1);
     waitset_.attach(wake_, 2);
     for (const RobotSpec& robot : scenario.robots) robots_[robot.id].dof = std::size_t(robot.dof());
+    // Agents before protocol 4 said Hello in the default partition, which the reader above
+    // does not hear: without this one an old agent would end in a discovery timeout instead of
+    // a refusal that names its protocol. Secure runs' permissions allow no such reader (and an
+    // old agent there fails its own access control).
+    if (!session_.security)
+      unpartitioned_hellos_.emplace(session_.participant, session_.hello, control_qos_);
   }
 
   // Lifecycle: the constructor configures (entities); run() admits the robots, activates (the
@@ -195,7 +201,20 @@ class ClockMaster {
            ", i.e. the same --run-id)";
   }
 
+  void refuse_other_protocol(const wire::Hello& h) const {
+    if (h.protocol_version != wire::kProtocolVersion)
+      throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) + " speaks protocol " +
+                                           std::to_string(h.protocol_version) + ", the clock " +
+                                           std::to_string(wire::kProtocolVersion) + ": refused"};
+  }
+
   void take_hellos() {
+    if (unpartitioned_hellos_)
+      unpartitioned_hellos_->take([&](const wire::Hello& h, const dds::SampleInfo& info) {
+        if (h.run_id != session_.run_id) return;  // a stray process of another run
+        refuse_other_protocol(h);
+        check_sender(*unpartitioned_hellos_, info, h.robot);  // names the writer: not robot_N's
+      });
     hello_reader_.take([&](const wire::Hello& h, const dds::SampleInfo& info) {
       if (h.run_id != session_.run_id) return;  // a stray process of another run
       const auto it = robots_.find(h.robot);
@@ -204,10 +223,7 @@ class ClockMaster {
                                              " joined but is not in scenario '" + scenario_.name +
                                              "'"};
       check_sender(hello_reader_, info, h.robot);
-      if (h.protocol_version != wire::kProtocolVersion)
-        throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) + " speaks protocol " +
-                                             std::to_string(h.protocol_version) + ", the clock " +
-                                             std::to_string(wire::kProtocolVersion) + ": refused"};
+      refuse_other_protocol(h);
       const std::string hash = h.scenario_hash ? h.scenario_hash : "";
       if (hash != hash_)
         throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) +
@@ -456,6 +472,8 @@ class ClockMaster {
   dds::Reader<wire::Grant> grant_monitor_;
   dds::SoleWriter clocks_;
   dds::Reader<wire::Hello> hello_reader_;
+  /// Plain runs: Hellos in the default partition, i.e. from agents before protocol 4.
+  std::optional<dds::Reader<wire::Hello>> unpartitioned_hellos_;
   std::size_t ready_count_ = 0;  ///< robots whose Hello(ready) arrived
   dds::Reader<wire::Progress> progress_reader_;
   dds::ReadCondition hello_ready_;
