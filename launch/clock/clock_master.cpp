@@ -201,11 +201,12 @@ class ClockMaster {
            ", i.e. the same --run-id)";
   }
 
-  void refuse_other_protocol(const wire::Hello& h) const {
-    if (h.protocol_version != wire::kProtocolVersion)
-      throw RunEnd{wire::kStopFailure, "robot " + std::to_string(h.robot) + " speaks protocol " +
-                                           std::to_string(h.protocol_version) + ", the clock " +
-                                           std::to_string(wire::kProtocolVersion) + ": refused"};
+  static void refuse_other_protocol(const wire::Hello& h) {
+    try {
+      wire::check_protocol(h.robot, h.protocol_version, "the clock");
+    } catch (const wire::Malformed& e) {
+      throw RunEnd{wire::kStopFailure, std::string(e.what()) + ": refused"};
+    }
   }
 
   void take_hellos() {

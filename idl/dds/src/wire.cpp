@@ -62,14 +62,18 @@ void check_agent_sample(const AgentSample& m, std::size_t dof) {
                       step_text(m.step, bad->first / (dof ? dof : 1)));
 }
 
+void check_protocol(std::int32_t robot, std::uint32_t version, const std::string& self) {
+  if (version != kProtocolVersion)
+    throw Malformed(robot_text(robot) + " speaks protocol " + std::to_string(version) + ", " +
+                    self + " " + std::to_string(kProtocolVersion));
+}
+
 void check_agent_sample(const AgentSample& m, const SampleExpectation& e) {
   const std::string where = "malformed sample message from robot " + std::to_string(m.robot) +
                             " at step " + std::to_string(m.step);
   if (m.robot != e.robot)
     throw Malformed(where + " on the stream of robot " + std::to_string(e.robot));
-  if (m.protocol_version != kProtocolVersion)
-    throw Malformed(robot_text(m.robot) + " speaks protocol " + std::to_string(m.protocol_version) +
-                    ", this agent " + std::to_string(kProtocolVersion));
+  check_protocol(m.robot, m.protocol_version, "this agent");
   check_run(m.run_id, e.run_id, where);
   check_agent_sample(m, e.dof);
   if (m.step != e.next_step)
@@ -87,9 +91,7 @@ void check_agent_sample(const AgentSample& m, const SampleExpectation& e) {
 void check_hello(const Hello& h, std::uint64_t run_id, std::size_t dof) {
   const std::string where = "malformed hello from " + robot_text(h.robot);
   check_run(h.run_id, run_id, where);
-  if (h.protocol_version != kProtocolVersion)
-    throw Malformed(robot_text(h.robot) + " speaks protocol " + std::to_string(h.protocol_version) +
-                    ", this process " + std::to_string(kProtocolVersion));
+  check_protocol(h.robot, h.protocol_version, "this process");
   if (h.dof < 0 || std::size_t(h.dof) != dof)
     throw Malformed(where + ": dof " + std::to_string(h.dof) + ", the scenario has " +
                     std::to_string(dof));

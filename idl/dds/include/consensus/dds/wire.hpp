@@ -126,6 +126,9 @@ void for_each_sample(const AgentSample& m, const Expectation& expected, Each&& e
 // Control messages. Each check throws Malformed naming the sender and the field. Text fields
 // are only checked for presence: print them through quoted(), never as a log's own words.
 
+/// Throws Malformed ("robot 4 speaks protocol 3, `self` 5") unless `version` is this build's
+/// kProtocolVersion: the one test of a peer's protocol, for every message that carries it.
+void check_protocol(std::int32_t robot, std::uint32_t version, const std::string& self);
 /// Run id, protocol version, dof (`dof` values per sample in that robot's scenario) and hash.
 void check_hello(const Hello& h, std::uint64_t run_id, std::size_t dof);
 /// Run id and until_step within 0..last_step.
