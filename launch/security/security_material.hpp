@@ -11,9 +11,9 @@
 
 namespace consensus::security {
 
-/// Topic permissions of robot `id`: publish its own sample topic, and Hello and Progress in its
-/// own partition (wire::robot_partition) only;
-/// subscribe to its in-neighbours' sample topics, Grant and Stop.
+/// Topic permissions of robot `id`: publish the sample topics of its out-edges, and Hello and
+/// Progress in its own partition (wire::robot_partition) only; subscribe to the sample topics
+/// of its in-edges, Grant and Stop.
 dds::Grants robot_grants(const Scenario& scenario, int id);
 /// The clock: publish Grant and Stop; subscribe to Grant (a second clock) and to Hello and
 /// Progress in every robot's partition.

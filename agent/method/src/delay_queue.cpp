@@ -61,14 +61,17 @@ void DelayQueue::push(const Sample& sample) {
 
 void DelayQueue::fetch_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
                               Eigen::Ref<Eigen::VectorXd> vhat) const {
+  // Plain loops: this runs for every edge at every step (lookup_stages), where Eigen's
+  // dynamic-size assignments cost more than the copy.
+  const int n = dof_;
   if (s < 0) {  // initial history: at rest at the first transmitted position
-    q = initial_q_;
-    vhat.setZero();
+    std::copy_n(initial_q_.data(), n, q.data());
+    std::fill_n(vhat.data(), n, 0.0);
     return;
   }
   const double* p = grid_sample(s);
-  q = Eigen::Map<const Eigen::VectorXd>(p, dof_);
-  vhat = Eigen::Map<const Eigen::VectorXd>(p + dof_, dof_);
+  std::copy_n(p, n, q.data());
+  std::copy_n(p + n, n, vhat.data());
 }
 
 void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd> q,
@@ -109,30 +112,24 @@ void DelayQueue::lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_sta
                                Eigen::Ref<Eigen::VectorXd> vhat_middle,
                                Eigen::Ref<Eigen::VectorXd> q_end,
                                Eigen::Ref<Eigen::VectorXd> vhat_end) const {
-  // Called for every edge at every step: plain loops over the two grid samples, read once.
-  // The values are exactly lookup()'s for each stage.
+  // Called for every edge at every step: the two grid samples fetched once for the three
+  // stages. The values are exactly lookup()'s for each stage.
   if (!ready_for(k)) {
     lookup(k, Stage::Start, q_start, vhat_start);  // throws, naming the missing sample
     return;
   }
   const std::int64_t first = delay_steps_ == 0 ? k : k - delay_steps_;
-  const double* initial = initial_q_.data();
-  const double* a = first < 0 ? nullptr : grid_sample(first);
+  fetch_sample(first, q_start, vhat_start);
   const int n = dof_;
-  for (int i = 0; i < n; ++i) {
-    q_start[i] = a ? a[i] : initial[i];
-    vhat_start[i] = a ? a[n + i] : 0.0;
-  }
   if (delay_steps_ == 0) {  // zero-order hold: one sample for every stage
-    q_middle = q_end = q_start;
-    vhat_middle = vhat_end = vhat_start;
+    for (int i = 0; i < n; ++i) {
+      q_middle[i] = q_end[i] = q_start[i];
+      vhat_middle[i] = vhat_end[i] = vhat_start[i];
+    }
     return;
   }
-  const double* b = first + 1 < 0 ? nullptr : grid_sample(first + 1);
-  for (int i = 0; i < n; ++i) {
-    q_end[i] = b ? b[i] : initial[i];
-    vhat_end[i] = b ? b[n + i] : 0.0;
-    // The same expression as lookup(Middle): the mean of the two grid samples.
+  fetch_sample(first + 1, q_end, vhat_end);
+  for (int i = 0; i < n; ++i) {  // the same expression as lookup(Middle): the mean
     q_middle[i] = 0.5 * (q_start[i] + q_end[i]);
     vhat_middle[i] = 0.5 * (vhat_start[i] + vhat_end[i]);
   }
