@@ -91,6 +91,7 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
             same-domain)
   consensus_test(test_runtime consensus_session)
+  consensus_test(test_sample_batches consensus_session)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
   set_tests_properties(distributed_interrupt PROPERTIES TIMEOUT 120

@@ -56,54 +56,6 @@ TEST(Runtime, SampleHistoryCoversTwoWindowsAndTheLargestDelay) {
   EXPECT_LT(sample_history_limit(s, 1000), 2 * 1000 + 1000 + 1000);  // bounded, not "all"
 }
 
-TEST(Runtime, SampleBatchOfAnEdgeIsItsDelayInsideTheSendersCycle) {
-  // Case 1: 2 -> 3 -> 6 -> 2 is a zero-delay cycle (one message per step); the edges of 5, 1
-  // and 4 leave their components, so nothing they hold back can hold the sender up.
-  const auto case1 = paper("paper-case1");
-  for (auto [from, to] : {std::pair{2, 3}, {3, 6}, {6, 2}})
-    EXPECT_EQ(sample_batch(case1, from, to), 1) << from << " -> " << to;
-  for (auto [from, to] : {std::pair{5, 1}, {5, 4}, {1, 2}, {4, 3}})
-    EXPECT_EQ(sample_batch(case1, from, to), kMaxSampleBatch) << from << " -> " << to;
-  // Case 2 is strongly connected: every edge batches its (uniform) delay, capped.
-  for (const auto& name : {"paper-case2-T0.02", "paper-case2-T1"}) {
-    const auto s = paper(name);
-    for (const consensus::EdgeSpec& e : s.edges)
-      EXPECT_EQ(sample_batch(s, e.from, e.to),
-                std::string(name) == "paper-case2-T1" ? kMaxSampleBatch : 20)
-          << name << ": " << e.from << " -> " << e.to;
-  }
-}
-
-TEST(Runtime, SampleBatchIsPerEdgeAndIgnoresEdgesLeavingTheComponent) {
-  // {1, 2, 3} is a cycle (delays 5, 8, 0, 2 steps) feeding 4 over a zero-delay edge. Robot 2's
-  // three out-edges get three batches: its zero-delay edge to 3 no longer makes it send every
-  // step to 1 and 4.
-  const auto s = consensus::load_scenario_string(R"(
-name: batch
-time: {step: 0.001, horizon: 0.1}
-controller: {alpha: 1, K: 1, Gamma: 0, lambda1: 1, lambda2: 10}
-robots:
-  - {id: 1, links: [{mass: 1, length: 1}], q0: [0.1], ahat0: [0.5]}
-  - {id: 2, links: [{mass: 1, length: 1}], q0: [0.2], ahat0: [0.5]}
-  - {id: 3, links: [{mass: 1, length: 1}], q0: [0.3], ahat0: [0.5]}
-  - {id: 4, links: [{mass: 1, length: 1}], q0: [0.4], ahat0: [0.5]}
-graph:
-  edges:
-    - {from: 1, to: 2, delay: 0.005}
-    - {from: 2, to: 1, delay: 0.008}
-    - {from: 2, to: 3, delay: 0.0}
-    - {from: 3, to: 1, delay: 0.002}
-    - {from: 2, to: 4, delay: 0.0}
-)");
-  EXPECT_EQ(sample_batch(s, 1, 2), 5);
-  EXPECT_EQ(sample_batch(s, 2, 1), 8);
-  EXPECT_EQ(sample_batch(s, 2, 3), 1);
-  EXPECT_EQ(sample_batch(s, 3, 1), 2);
-  EXPECT_EQ(sample_batch(s, 2, 4), kMaxSampleBatch);
-  EXPECT_THROW(sample_batch(s, 4, 2), std::invalid_argument);  // no such edge
-  EXPECT_THROW(sample_batch(s, 1, 9), std::invalid_argument);
-}
-
 TEST(Runtime, RunIdFromTheScenarioUnlessGiven) {
   const auto a = paper("paper-case1"), b = paper("paper-case2-T1");
   EXPECT_EQ(resolve_run_id(Connection{}, a), resolve_run_id(Connection{}, a));

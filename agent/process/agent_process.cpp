@@ -94,12 +94,13 @@ class AgentProcess {
     for (int sender : agent_.in_neighbours())
       inbound_.push_back(std::make_unique<Inbound>(session_, sender, id(), sample_qos_, peers_));
     if (options.realtime) agent_.hold_late_samples();  // throws for continuous control, naming it
-    for (const EdgeSpec& edge : scenario.edges)
-      if (edge.from == id())
+    const std::vector<std::int32_t> batches = sample_batches(scenario);
+    for (std::size_t e = 0; e < scenario.edges.size(); ++e)
+      if (scenario.edges[e].from == id())
         outbound_.push_back(std::make_unique<Outbound>(
-            session_, id(), edge.to,
+            session_, id(), scenario.edges[e].to,
             options.realtime ? 1  // a sample is sent the moment it exists
-                             : sample_batch(scenario, id(), edge.to),
+                             : batches[e],
             sample_writer_qos_));
     report_every_ = std::max<std::int64_t>(1, window_ / 4);
   }
@@ -201,7 +202,7 @@ class AgentProcess {
     for (auto& in : inbound_) in->listener.reset();
   }
 
-  // Each out-edge sends its samples in batches of its own size (sample_batch); everything
+  // Each out-edge sends its samples in batches of its own size (sample_batches); everything
   // pending is flushed before this agent waits for a grant, so no neighbour waits on it forever.
   void publish_sample() {
     agent_.sample_into(outgoing_);
@@ -492,18 +493,20 @@ class AgentProcess {
   //
   // An edge's batch is sent when full, not whenever stepping pauses for an input (in a tightly
   // coupled lockstep that is after nearly every step, and it made every batch one sample long).
-  // That cannot deadlock: let p be a robot's newest sample index. Robot i, paused computing
-  // step p_i, waits for sample p_i - d of l over the edge l -> i (delay d, batch b). Either l
-  // has not computed it, p_l < p_i - d, or l holds it unsent on that edge. A full batch is sent
-  // at once, so l holds at most b - 1 unsent samples there, p_l - (b - 1) <= p_i - d; inside a
-  // strongly connected component b <= max(d, 1) (sample_batch), so p_l <= p_i - 1 for d >= 1,
-  // and for d = 0 (b = 1) l holds nothing, p_l < p_i. Either way p_l < p_i: a chain of robots
-  // waiting for each other descends in p, and leaves a component only upstream, so it cannot
-  // close into a cycle. It ends at a robot that can step; or at one whose writer's history is
+  // That cannot deadlock. Let p be a robot's newest sample index (it computes step p next).
+  // Robot i, paused computing step p_i, waits over the edge l -> i (delay d, batch b) for sample
+  // p_i - d + 1 (p_i for d = 0, the zero-order hold). Either l has not computed it, or l holds
+  // it unsent on that edge among at most b - 1 samples (a full batch is sent at once); both give
+  // p_l <= p_i - (L + 1 - b), L = max(d, 1). Inside a strongly connected component
+  // sample_batches chooses b <= L + phi_i - phi_l for a potential phi per robot, so
+  //   p_l + phi_l <= p_i + phi_i - 1:
+  // along a chain of robots waiting for each other p + phi descends, and the chain leaves a
+  // component only upstream, so it cannot close into a cycle (phi = 0, b = L is the plain case:
+  // p itself descends). It ends at a robot that can step; or at one whose writer's history is
   // full (b samples held on that edge), which waits only for acks, given by the reader's
   // listener whatever its robot waits for; or at one paused by the grant, which flushes every
   // edge below (its downstream readers, and a one-step window, need that). The last sample (the
-  // horizon) is flushed too.
+  // horizon) is flushed too. test_runtime replays these rules step by step on random graphs.
   void advance() {
     if (blocked_edge()) {
       for (auto& out : outbound_)

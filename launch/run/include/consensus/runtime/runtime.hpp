@@ -33,15 +33,18 @@ std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window)
 /// Most steps one sample message carries: 256 steps of a 2-joint arm are 12 kB, inside one
 /// 16 kB loopback fragment.
 inline constexpr std::int32_t kMaxSampleBatch = 256;
-/// Steps robot `from` collects into one sample message on its edge `from` -> `to` (each edge
-/// has its own stream). Inside the sender's strong component max(1, min(delay, kMaxSampleBatch)):
-/// the receiver needs sample p - d at step p, so a sender holding back fewer than the edge's
-/// delay never holds up a robot that its own inputs wait for (see AgentProcess::advance). An
-/// edge leaving the component leads to a robot that can never hold the sender up, so it
-/// carries kMaxSampleBatch steps per message. Everything held is flushed before the robot waits
-/// for a grant and at the horizon; the batches only decide how many messages flow (a zero-delay
-/// edge inside a cycle costs one message per step, on that edge alone). Throws
-/// std::invalid_argument if the scenario has no such edge.
+/// Steps each edge's sender collects into one sample message (each edge has its own stream),
+/// in the order of `scenario.edges`. An edge leaving the sender's strong component leads to a
+/// robot that can never hold the sender up: kMaxSampleBatch. Inside a component the batches
+/// share out each cycle's lookahead: b = clamp(L + phi(to) - phi(from), 1, kMaxSampleBatch)
+/// with L = max(delay, 1) steps and a potential phi per robot, so the batches around any cycle
+/// add up to at most its lookahead and no robot waits, through a cycle, for a sample it holds
+/// back itself (proof at AgentProcess::advance). phi = 0 gives b = L; the potentials are chosen
+/// to lower the messages per step, sum 1/b, which lets a zero-delay edge on a cycle with long
+/// delays batch several steps. Integer arithmetic only: every process of a run computes the same
+/// batches. Everything held is flushed before a robot waits for a grant and at the horizon.
+std::vector<std::int32_t> sample_batches(const Scenario& scenario);
+/// The batch of the edge `from` -> `to`; throws std::invalid_argument if there is none.
 std::int32_t sample_batch(const Scenario& scenario, int from, int to);
 
 /// How a process reaches the others of its run.
