@@ -38,9 +38,10 @@ for n in "${sizes[@]}"; do
   while kill -0 "$pid" 2>/dev/null; do
     if grep -q "robots ready after" "$work/run$n.log"; then
       agents=$(pgrep -d, -f "consensus-agent .*$work/run$n" || true)
-      [[ -n $agents ]] && rss=$(ps -o rss= -p "$agents" | awk '{s += $1; k++} END {if (k) printf "%.1f", s / k / 1024}')
+      # || true: with a short horizon the agents may be gone before ps looks (set -e, pipefail)
+      [[ -n $agents ]] && rss=$(ps -o rss= -p "$agents" | awk '{s += $1; k++} END {if (k) printf "%.1f", s / k / 1024}' || true)
       clock_pid=$(pgrep -f "consensus-clock .*$work/run$n" | head -n 1 || true)
-      [[ -n $clock_pid ]] && clock_rss=$(ps -o rss= -p "$clock_pid" | awk '{printf "%.1f", $1 / 1024}')
+      [[ -n $clock_pid ]] && clock_rss=$(ps -o rss= -p "$clock_pid" | awk '{printf "%.1f", $1 / 1024}' || true)
       break
     fi
     sleep 0.05
