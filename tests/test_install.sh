@@ -63,7 +63,10 @@ deb=$(ls "$work"/deb/consensus_*.deb)
 info=$(dpkg-deb -I "$deb")
 depends=$(sed -n 's/^ Depends: //p' <<<"$info")
 [[ -n $depends ]] || fail "the .deb declares no Depends"
-for pkg in libddsc0debian libyaml-cpp libmujoco libeigen3-dev; do
+required=(libyaml-cpp libmujoco libeigen3-dev)
+# A build with -DCONSENSUS_WITH_DDS=OFF has no DDS programs and needs no libddsc.
+[[ -x $build/bin/consensus-agent ]] && required+=(libddsc0debian)
+for pkg in "${required[@]}"; do
   grep -q "$pkg" <<<"$depends" || fail "Depends lacks $pkg: $depends"
 done
 contents=$(dpkg-deb -c "$deb")

@@ -4,6 +4,7 @@
 # The config generator alone, without the C library: the launcher needs only this.
 add_library(consensus_dds_config STATIC src/config.cpp src/security.cpp)
 target_include_directories(consensus_dds_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(consensus_dds_config PUBLIC consensus_ipv4)
 
 # Cyclone's DDS Security plugins, loaded by full path (secure runs, docs/security.md). Debian
 # ships them in libddsc's private folder, which dlopen does not search.

@@ -1,6 +1,10 @@
 # Scenario I/O: the YAML loader and its schema table, the per-robot setup resolved from a
 # scenario, the pre-flight check and the run folder (CSV, metrics, summary). Shared by
 # consensus-sim, consensus-agent, consensus-clock, consensus-launch and consensus-check.
+# IPv4 addresses, strictly parsed: the scenario's hosts and the DDS config's interface and peers.
+add_library(consensus_ipv4 STATIC src/ipv4.cpp)
+target_include_directories(consensus_ipv4 PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
 add_library(consensus_scenario
   src/scenario.cpp
   src/preflight.cpp
@@ -8,5 +12,5 @@ add_library(consensus_scenario
 )
 target_include_directories(consensus_scenario PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_scenario PUBLIC consensus_core
-  PRIVATE consensus_dds_config yaml-cpp nlohmann_json::nlohmann_json)
+  PRIVATE consensus_ipv4 yaml-cpp nlohmann_json::nlohmann_json)
 target_compile_definitions(consensus_scenario PRIVATE CONSENSUS_VERSION="${PROJECT_VERSION}")

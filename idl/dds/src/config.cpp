@@ -17,8 +17,6 @@ constexpr std::size_t kMaxTagLength = 64;
   throw std::invalid_argument("consensus::dds::NetworkConfig: " + what);
 }
 
-bool is_multicast(const std::array<int, 4>& o) { return o[0] >= 224 && o[0] <= 239; }
-
 bool valid_interface_name(const std::string& s) {
   // Linux interface names: at most 15 bytes, no '/', no whitespace. Restrict further to
   // characters that need no XML escaping.
@@ -32,32 +30,6 @@ bool valid_interface_name(const std::string& s) {
 }
 
 }  // namespace
-
-std::optional<std::array<int, 4>> parse_ipv4(const std::string& s) {
-  std::array<int, 4> octets{};
-  std::size_t pos = 0;
-  for (int k = 0; k < 4; ++k) {
-    if (k > 0) {
-      if (pos >= s.size() || s[pos] != '.') return std::nullopt;
-      ++pos;
-    }
-    const std::size_t start = pos;
-    int value = 0;
-    while (pos < s.size() && std::isdigit(static_cast<unsigned char>(s[pos])) && pos - start < 3) {
-      value = value * 10 + (s[pos] - '0');
-      ++pos;
-    }
-    if (pos == start || value > 255) return std::nullopt;
-    octets[k] = value;
-  }
-  if (pos != s.size()) return std::nullopt;
-  return octets;
-}
-
-bool is_ipv4_multicast(const std::string& address) {
-  const auto o = parse_ipv4(address);
-  return o && is_multicast(*o);
-}
 
 int participant_index_for(int processes, int headroom) {
   if (processes < 1 || headroom < 0) {

@@ -15,8 +15,8 @@
 #include <set>
 #include <sstream>
 
-#include "consensus/dds/config.hpp"
 #include "consensus/graph.hpp"
+#include "consensus/ipv4.hpp"
 #include "consensus/plant/udp_link.hpp"
 #include "consensus/scenario_schema.hpp"
 
@@ -778,9 +778,9 @@ void parse_hosts(const Fields& top, const std::vector<Fields>& robot_fields, Sce
       Fields h(ctx, hosts[i], "hosts[" + std::to_string(i) + "]", "hosts[]");
       HostSpec host{h.to_text(h.required("name"), h.field("name")),
                     h.to_text(h.required("address"), h.field("address"))};
-      if (!dds::parse_ipv4(host.address))
+      if (!parse_ipv4(host.address))
         fail(ctx, h["address"], h.field("address"), "expected an IPv4 address");
-      if (dds::is_ipv4_multicast(host.address))
+      if (is_ipv4_multicast(host.address))
         fail(ctx, h["address"], h.field("address"), "multicast addresses are not allowed");
       if (!names.insert(host.name).second)
         fail(ctx, h["name"], h.field("name"), "duplicate host '" + host.name + "'");

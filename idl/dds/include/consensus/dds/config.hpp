@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "consensus/ipv4.hpp"
+
 namespace consensus::dds {
 
 /// Largest MaxAutoParticipantIndex: Cyclone's unicast port mapping (7400 + 250 d + 11 + 2 i)
@@ -126,11 +128,9 @@ void validate(const NetworkConfig& config);
 /// The CycloneDDS XML for dds_create_domain (Domain id="any"). Validates first.
 std::string cyclone_xml(const NetworkConfig& config);
 
-/// Strict IPv4 dotted quad: four decimal octets 0..255 (at most three digits each), nothing
-/// else (no sign, spaces or port). Used for the config and for the scenario's host addresses.
-std::optional<std::array<int, 4>> parse_ipv4(const std::string& address);
-
-/// True for a syntactically valid IPv4 dotted quad in 224.0.0.0/4.
-bool is_ipv4_multicast(const std::string& address);
+// Address parsing lives with the scenario's addresses (consensus/ipv4.hpp); the config and its
+// tests use it from here too.
+using consensus::is_ipv4_multicast;
+using consensus::parse_ipv4;
 
 }  // namespace consensus::dds
