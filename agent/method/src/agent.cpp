@@ -17,8 +17,8 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
     throw std::invalid_argument("Agent " + std::to_string(id_) +
                                 ": plant does not match the robot");
   // Plant and observer evaluate the same q at every RK4 stage: one trigonometry for both.
-  if (const auto* analytic = dynamic_cast<const plant::AnalyticPlant*>(plant_.get()))
-    controller_.share_configuration(*analytic);
+  analytic_ = dynamic_cast<plant::AnalyticPlant*>(plant_.get());
+  if (analytic_) controller_.share_configuration(*analytic_);
 }
 
 Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
@@ -160,6 +160,11 @@ void Agent::fill_inputs(Stage stage, NeighbourInputs& inputs) {
 
 void Agent::derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                        Eigen::VectorXd& dx) {
+  if (analytic_) {  // the same operations as below, in one function
+    controller_.evaluate_stage(*analytic_, x.data(), inputs, out_, dx.data());
+    if (out_.floor_active) ++metrics_.floor_activations;
+    return;
+  }
   const int n = dof_;
   plant_->prepare(x.segment(0, n));      // its q-only work overlaps the controller's
   controller_derivative(x, inputs, dx);  // the controller's states, and tau in out_

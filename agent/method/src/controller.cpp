@@ -1,5 +1,6 @@
 #include "consensus/controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -101,8 +102,38 @@ bool ObserverController::share_configuration(const plant::AnalyticPlant& plant) 
 void ObserverController::evaluate(const double* q, const double* xhat, const double* vhat,
                                   const double* ahat, const NeighbourInputs& in,
                                   ControllerOutput& out) {
-  std::visit([&](auto& work) { work.evaluate(model_, gains_, q, xhat, vhat, ahat, in, out); },
-             work_);
+  std::visit(
+      [&](auto& work) {
+        work.evaluate(model_, gains_, q, xhat, vhat, ahat, in, out, out.dxhat.data(),
+                      out.dvhat.data(), out.dahat.data());
+      },
+      work_);
+}
+
+void ObserverController::evaluate_stage(plant::AnalyticPlant& plant, const double* x,
+                                        const NeighbourInputs& in, ControllerOutput& out,
+                                        double* dx) {
+  std::visit(
+      [&](auto& work) {
+        using Work = std::decay_t<decltype(work)>;
+        auto& plant_work = std::get<plant::AnalyticPlant::Workspace<Work::size>>(plant.workspace());
+        work.stage(model_, gains_, plant, plant_work, x, in, out, dx);
+      },
+      work_);
+}
+
+template <int N>
+void ObserverController::Workspace<N>::stage(
+    const plant::PlanarArmModel& model, const ControllerGains& gains, plant::AnalyticPlant& plant,
+    typename plant::AnalyticPlant::Workspace<N>& plant_work, const double* x,
+    const NeighbourInputs& in, ControllerOutput& out, double* dx) {
+  const int n = N == Eigen::Dynamic ? model.dof() : N;
+  const double *q = x, *v = x + n;
+  plant_work.prepare(plant.model(), plant.parameters(), q);  // overlaps the controller's work
+  evaluate(model, gains, q, x + 2 * n, x + 3 * n, x + 4 * n, in, out, dx + 2 * n, dx + 3 * n,
+           dx + 4 * n);
+  plant_work.acceleration(plant.model(), plant.parameters(), q, v, out.tau.data(), dx + n);
+  std::copy_n(v, n, dx);  // dq = v
 }
 
 template <int N>
@@ -110,17 +141,18 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
                                                 const ControllerGains& gains, const double* q_data,
                                                 const double* xhat_data, const double* vhat_data,
                                                 const double* ahat_data, const NeighbourInputs& in,
-                                                ControllerOutput& out) {
+                                                ControllerOutput& out, double* dxhat_data,
+                                                double* dvhat_data, double* dahat_data) {
   using Vector = typename Sizes::Vector;
   using Columns = Eigen::Matrix<double, N, Eigen::Dynamic>;
-  const int n = model.dof(), p = model.num_parameters();
+  // A compile-time joint count where there is one: the loops below then unroll.
+  const int n = N == Eigen::Dynamic ? model.dof() : N, p = model.num_parameters();
   const Eigen::Map<const Vector> q(q_data, n), xhat(xhat_data, n), vhat(vhat_data, n);
   const Eigen::Ref<const Eigen::VectorXd> ahat(Eigen::Map<const Eigen::VectorXd>(ahat_data, p));
   const Eigen::Map<const Columns> in_q(in.q.data(), n, in.count()),
       in_vhat(in.vhat.data(), n, in.count());
   Eigen::Map<Vector> tau(out.tau.data(), n), qdot_r(out.qdot_r.data(), n),
-      qddot_r_hat(out.qddot_r_hat.data(), n), dxhat(out.dxhat.data(), n),
-      dvhat(out.dvhat.data(), n);
+      qddot_r_hat(out.qddot_r_hat.data(), n), dxhat(dxhat_data, n), dvhat(dvhat_data, n);
   plant::update_configuration(model, *data, q);
   // The observer's estimated inertia depends on q and ahat only: floored and factorised first,
   // its sqrt/divide chain runs while the regressor and tau are computed.
@@ -156,7 +188,7 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
   for (int c = 0; c < p; ++c) {
     double sum = 0.0;
     for (int i = 0; i < n; ++i) sum += Y(i, c) * s_update[i];
-    out.dahat[c] = -gains.Gamma[c] * sum;
+    dahat_data[c] = -gains.Gamma[c] * sum;
   }
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.

@@ -11,6 +11,7 @@
 
 #include "consensus/controller.hpp"
 #include "consensus/delay_queue.hpp"
+#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/plant.hpp"
 #include "consensus/plant/robot_interface.hpp"
 #include "consensus/robot_setup.hpp"
@@ -136,6 +137,7 @@ class Agent {
   bool hold_late_ = false;
   std::vector<std::int64_t> late_;                 ///< per in-neighbour, real time only
   std::unique_ptr<plant::ContinuousPlant> plant_;  ///< continuous mode
+  plant::AnalyticPlant* analytic_ = nullptr;       ///< plant_, when it is the analytic plant
   std::unique_ptr<plant::RobotInterface> robot_;   ///< sampled mode
   int observer_substeps_ = 1;
   plant::JointMeasurement measurement_;

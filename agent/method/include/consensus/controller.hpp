@@ -87,15 +87,33 @@ class ObserverController {
   void evaluate(const double* q, const double* xhat, const double* vhat, const double* ahat,
                 const NeighbourInputs& in, ControllerOutput& out);
 
+  /// One continuous RK4 stage of an agent driving `plant` (a model with this controller's joint
+  /// count): from the stage state x = [q, v, xhat, vhat, ahat] writes its derivative dx (which
+  /// must not alias x) and, in out, tau, qdot_r, qddot_r_hat and floor_active (not out's
+  /// derivatives). The same operations as plant.prepare(q), evaluate() and
+  /// plant.acceleration(q, v, tau), so the same bits, but in one function over the sized
+  /// workspaces of both: no dispatch, calls or copies between them.
+  void evaluate_stage(plant::AnalyticPlant& plant, const double* x, const NeighbourInputs& in,
+                      ControllerOutput& out, double* dx);
+
  private:
   /// The method for N joints (plant/sizes.hpp) with its preallocated workspace.
   template <int N>
   struct Workspace {
     using Sizes = plant::ArmSizes<N>;
+    static constexpr int size = N;
     Workspace(const plant::PlanarArmModel& model, plant::ArmConfiguration& configuration);
+    /// The method; writes the derivatives of xhat, vhat and ahat to dxhat, dvhat, dahat.
     void evaluate(const plant::PlanarArmModel& model, const ControllerGains& gains, const double* q,
                   const double* xhat, const double* vhat, const double* ahat,
-                  const NeighbourInputs& in, ControllerOutput& out);
+                  const NeighbourInputs& in, ControllerOutput& out, double* dxhat, double* dvhat,
+                  double* dahat);
+    /// evaluate_stage for N joints, everything inlined into one function.
+    [[gnu::flatten]] void stage(const plant::PlanarArmModel& model, const ControllerGains& gains,
+                                plant::AnalyticPlant& plant,
+                                typename plant::AnalyticPlant::Workspace<N>& plant_work,
+                                const double* x, const NeighbourInputs& in, ControllerOutput& out,
+                                double* dx);
     plant::PlanarArmDataT<N>* data;  ///< in configuration_
     typename Sizes::Regressor Y;
     typename Sizes::Matrix H_hat;

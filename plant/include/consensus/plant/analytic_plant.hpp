@@ -1,10 +1,13 @@
 #pragma once
 // Simulated robot: the planar arm's true dynamics H(q) qdd + C(q,qd) qd + g(q) = tau.
+#include <cstring>
 #include <memory>
+#include <stdexcept>
 
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/plant.hpp"
 #include "consensus/plant/sizes.hpp"
+#include "consensus/plant/spd_solve.hpp"
 
 namespace consensus::plant {
 
@@ -27,8 +30,9 @@ class AnalyticPlant final : public ContinuousPlant {
   /// (ObserverController::share_configuration).
   const std::shared_ptr<ArmConfiguration>& configuration() const { return configuration_; }
 
- private:
-  /// The dynamics for N joints (sizes.hpp), with its preallocated workspace.
+  /// The dynamics for N joints (sizes.hpp), with its preallocated workspace. Public, with
+  /// workspace(), for a caller that evaluates a whole RK4 stage with a fixed N in one function
+  /// (ObserverController::evaluate_stage); defined here so that such a caller can inline it.
   template <int N>
   struct Workspace {
     using Sizes = ArmSizes<N>;
@@ -42,11 +46,53 @@ class AnalyticPlant final : public ContinuousPlant {
     typename Sizes::Vector bias, gravity, prepared_q;
     bool prepared = false;
   };
+  SizedWorkspace<Workspace>& workspace() { return work_; }
 
+ private:
   PlanarArmModel model_;
   Eigen::VectorXd parameters_;
   std::shared_ptr<ArmConfiguration> configuration_;
   SizedWorkspace<Workspace> work_;
 };
+
+template <int N>
+inline AnalyticPlant::Workspace<N>::Workspace(const PlanarArmModel& model,
+                                              ArmConfiguration& configuration)
+    : data(&std::get<PlanarArmDataT<N>>(configuration)),
+      H(Sizes::Matrix::Zero(model.dof(), model.dof())),
+      bias(Sizes::Vector::Zero(model.dof())),
+      gravity(Sizes::Vector::Zero(model.dof())),
+      prepared_q(Sizes::Vector::Zero(model.dof())) {}
+
+template <int N>
+inline void AnalyticPlant::Workspace<N>::prepare(const PlanarArmModel& model,
+                                                 const Eigen::VectorXd& a, const double* q) {
+  const int n = data->dof();
+  const Eigen::Map<const typename Sizes::Vector> q_n(q, n);
+  // Bitwise equality (not ==, which would take -0.0 for 0.0): only the very same input.
+  if (prepared && std::memcmp(prepared_q.data(), q, sizeof(double) * std::size_t(n)) == 0) return;
+  prepared = false;
+  update_configuration(model, *data, q_n);
+  inertia(model, *data, a, H);
+  if (!factor_spd_in_place<N>(H))
+    throw std::domain_error("AnalyticPlant: inertia matrix is not positive definite");
+  prepared_q = q_n;
+  prepared = true;
+}
+
+template <int N>
+inline void AnalyticPlant::Workspace<N>::acceleration(const PlanarArmModel& model,
+                                                      const Eigen::VectorXd& a, const double* q,
+                                                      const double* v, const double* tau,
+                                                      double* qdd) {
+  using Map = Eigen::Map<const typename Sizes::Vector>;
+  const int n = data->dof();
+  const Map v_n(v, n), tau_n(tau, n);
+  prepare(model, a, q);
+  coriolis_product(model, *data, a, v_n, v_n, bias);
+  gravity_torque(model, *data, a, gravity);
+  bias = tau_n - bias - gravity;
+  solve_factored<N>(H, bias, Eigen::Map<typename Sizes::Vector>(qdd, n));
+}
 
 }  // namespace consensus::plant
