@@ -55,6 +55,9 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
     ++metrics_.retractions;  // SPEC 6.2: an initial estimate outside P is moved in at t = 0
   k1_ = k2_ = k3_ = k4_ = stage_x_ = Eigen::VectorXd::Zero(x_.size());
   qdd_ = Eigen::VectorXd::Zero(n);
+  record_.q = record_.qdot = record_.vhat = record_.tau = velocity_error_ =
+      Eigen::VectorXd::Zero(n);
+  record_.ahat = Eigen::VectorXd::Zero(num_parameters_);
 }
 
 Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> robot)
@@ -177,11 +180,13 @@ void Agent::make_record(const ControllerOutput& at_tk) {
   AgentRecord& r = record_;
   r.step = k_;
   r.t = double(k_) * h_;
-  r.q = x_.segment(0, n);
-  r.qdot = x_.segment(n, n);
-  r.vhat = x_.segment(3 * n, n);
-  r.tau = at_tk.tau;
-  r.ahat = x_.tail(num_parameters_);
+  // Plain copies into the vectors sized at construction: this runs at every step.
+  const double* x = x_.data();
+  std::copy_n(x, n, r.q.data());
+  std::copy_n(x + n, n, r.qdot.data());
+  std::copy_n(x + 3 * n, n, r.vhat.data());
+  std::copy_n(at_tk.tau.data(), n, r.tau.data());
+  std::copy_n(x + 4 * n, num_parameters_, r.ahat.data());
 
   const double torque = r.tau.lpNorm<Eigen::Infinity>();
   metrics_.peak_torque = std::max(metrics_.peak_torque, torque);
@@ -223,14 +228,17 @@ const AgentRecord& Agent::sampled_step() {
   const double dt = h_ / double(observer_substeps_);
   for (int s = 0; s < observer_substeps_; ++s) {
     if (s > 0) controller_derivative(x_, in_start_, k1_);
-    rk4_stages(&Agent::controller_derivative, dt, in_start_, in_start_);
+    rk4_stages([this](const Eigen::VectorXd& x, const NeighbourInputs& in,
+                      Eigen::VectorXd& dx) { controller_derivative(x, in, dx); },
+               dt, in_start_, in_start_);
   }
   in_end_ = in_start_;  // what the transmitted qdot_r of t_k+1 is computed with
   finish_step();
   return record_;
 }
 
-void Agent::rk4_stages(Derivative f, double dt, const NeighbourInputs& middle,
+template <class Derivative>
+void Agent::rk4_stages(const Derivative& derivative, double dt, const NeighbourInputs& middle,
                        const NeighbourInputs& end) {
   // Plain loops over the raw state: the elementwise operations Eigen's expressions
   // x + c k and x += dt/6 (k1 + 2 k2 + 2 k3 + k4) perform, without their dynamic-size set-up.
@@ -240,11 +248,11 @@ void Agent::rk4_stages(Derivative f, double dt, const NeighbourInputs& middle,
   const double *k1 = k1_.data(), *k2 = k2_.data(), *k3 = k3_.data(), *k4 = k4_.data();
   const double half = 0.5 * dt;
   for (Eigen::Index i = 0; i < size; ++i) stage[i] = x[i] + half * k1[i];
-  (this->*f)(stage_x_, middle, k2_);
+  derivative(stage_x_, middle, k2_);
   for (Eigen::Index i = 0; i < size; ++i) stage[i] = x[i] + half * k2[i];
-  (this->*f)(stage_x_, middle, k3_);
+  derivative(stage_x_, middle, k3_);
   for (Eigen::Index i = 0; i < size; ++i) stage[i] = x[i] + dt * k3[i];
-  (this->*f)(stage_x_, end, k4_);
+  derivative(stage_x_, end, k4_);
   const double sixth = dt / 6.0;
   for (Eigen::Index i = 0; i < size; ++i)
     x[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -283,7 +291,9 @@ const AgentRecord& Agent::step() {
   // Classic RK4 over this agent's own states; tau is re-evaluated at every stage (SPEC 7.1).
   derivative(x_, in_start_, k1_);
   make_record(out_);
-  rk4_stages(&Agent::derivative, h_, in_middle_, in_end_);
+  rk4_stages([this](const Eigen::VectorXd& x, const NeighbourInputs& in,
+                    Eigen::VectorXd& dx) { derivative(x, in, dx); },
+             h_, in_middle_, in_end_);
   finish_step();
   return record_;
 }

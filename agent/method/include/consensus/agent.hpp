@@ -110,10 +110,10 @@ class Agent {
   Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
         std::unique_ptr<plant::RobotInterface> robot);
   const AgentRecord& sampled_step();
-  using Derivative = void (Agent::*)(const Eigen::VectorXd&, const NeighbourInputs&,
-                                     Eigen::VectorXd&);
   /// Classic RK4 stages 2-4 over dt and the update of x_; k1_ holds stage 1 already.
-  void rk4_stages(Derivative f, double dt, const NeighbourInputs& middle,
+  /// `derivative(x, inputs, dx)` evaluates one stage (a template: the call inlines).
+  template <class Derivative>
+  void rk4_stages(const Derivative& derivative, double dt, const NeighbourInputs& middle,
                   const NeighbourInputs& end);
   /// Retraction, the next step index (and its measurement), finiteness, released samples.
   void finish_step();
