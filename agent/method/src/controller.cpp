@@ -137,6 +137,27 @@ void ObserverController::Workspace<N>::stage(
 }
 
 template <int N>
+template <int P>
+void ObserverController::Workspace<N>::torque_and_update(const ControllerGains& gains, int n, int p,
+                                                         const double* ahat, double* tau,
+                                                         double* dahat) const {
+  if constexpr (P != Eigen::Dynamic) p = P;
+  if constexpr (N != Eigen::Dynamic) n = N;
+  // Plain loops: Eigen's dynamic-size matrix-vector kernels cost more than the arithmetic here.
+  // Y ahat accumulated column by column (each row's sum still in the order c = 0, 1, ..); with
+  // fixed sizes both loops unroll.
+  for (int i = 0; i < n; ++i) tau[i] = 0.0;
+  for (int c = 0; c < p; ++c)
+    for (int i = 0; i < n; ++i) tau[i] += Y(i, c) * ahat[c];
+  for (int i = 0; i < n; ++i) tau[i] -= gains.K[i] * s_hat[i];
+  for (int c = 0; c < p; ++c) {
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) sum += Y(i, c) * s_update[i];
+    dahat[c] = -gains.Gamma[c] * sum;
+  }
+}
+
+template <int N>
 void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& model,
                                                 const ControllerGains& gains, const double* q_data,
                                                 const double* xhat_data, const double* vhat_data,
@@ -177,18 +198,16 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
 
   // (13) Y_di = Y(q, vhat, qdot_r, qddot_r_hat); (14) tau = Y_di ahat - K s_hat.
   plant::regressor(model, *data, vhat, qdot_r, qddot_r_hat, Y);
-  // Plain loops: Eigen's dynamic-size matrix-vector kernels cost more than the arithmetic here.
-  // Y ahat accumulated column by column (each row's sum still in the order c = 0, 1, ..): for
-  // a fixed N the inner loop unrolls.
-  tau.setZero();
-  for (int c = 0; c < p; ++c)
-    for (int i = 0; i < n; ++i) tau[i] += Y(i, c) * ahat[c];
-  for (int i = 0; i < n; ++i) tau[i] -= gains.K[i] * s_hat[i];
-  // (15) update law; the retraction is applied by the caller after each full step.
-  for (int c = 0; c < p; ++c) {
-    double sum = 0.0;
-    for (int i = 0; i < n; ++i) sum += Y(i, c) * s_update[i];
-    dahat_data[c] = -gains.Gamma[c] * sum;
+  // (14) tau and (15) the update law; the retraction is applied by the caller after each full
+  // step. For a fixed N the parameter count is one of two, known at compile time here too.
+  if constexpr (N != Eigen::Dynamic) {
+    constexpr int inertial = N * (N + 1) / 2;
+    if (p == inertial)
+      torque_and_update<inertial>(gains, n, p, ahat.data(), out.tau.data(), dahat_data);
+    else
+      torque_and_update<inertial + N>(gains, n, p, ahat.data(), out.tau.data(), dahat_data);
+  } else {
+    torque_and_update<Eigen::Dynamic>(gains, n, p, ahat.data(), out.tau.data(), dahat_data);
   }
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.

@@ -108,6 +108,10 @@ class ObserverController {
                   const double* xhat, const double* vhat, const double* ahat,
                   const NeighbourInputs& in, ControllerOutput& out, double* dxhat, double* dvhat,
                   double* dahat);
+    /// tau = Y ahat - K s_hat and dahat = -Gamma Y' s_update for P parameters (or p, P dynamic).
+    template <int P>
+    void torque_and_update(const ControllerGains& gains, int n, int p, const double* ahat,
+                           double* tau, double* dahat) const;
     /// evaluate_stage for N joints, everything inlined into one function.
     [[gnu::flatten]] void stage(const plant::PlanarArmModel& model, const ControllerGains& gains,
                                 plant::AnalyticPlant& plant,
