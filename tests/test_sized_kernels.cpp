@@ -180,6 +180,54 @@ TEST_P(SizedKernels, SharedConfigurationGivesTheBitsOfAnOwnOne) {
   }
 }
 
+// The agent's fused RK4 stage (ObserverController::evaluate_stage: plant and observer in one
+// function over their sized workspaces) must give the bits of the separate calls it replaces,
+// for the fixed two-joint path and the general one (1 and 3 joints), floor active or not.
+TEST_P(SizedKernels, FusedStageGivesTheBitsOfTheSeparateCalls) {
+  using consensus::plant::LinkParameters;
+  for (int n : {1, 2, 3}) {
+    std::vector<LinkParameters> links;
+    for (int k = 0; k < n; ++k) links.push_back(LinkParameters::uniform_rod(1.0 - 0.2 * k, 0.9));
+    const PlanarArmModel model(n, GetParam());
+    const int p = model.num_parameters(), size = 4 * n + p;
+    consensus::plant::AnalyticPlant fused_plant(model, physical_parameters(model, links)),
+        plain_plant(model, physical_parameters(model, links));
+    consensus::ControllerGains gains;
+    gains.K = Eigen::VectorXd::Constant(n, 8.0);
+    gains.Gamma = Eigen::VectorXd::Constant(p, 0.01);
+    gains.eigen_floor = 0.05;
+    consensus::ObserverController fused(model, gains), plain(model, gains);
+    ASSERT_TRUE(fused.share_configuration(fused_plant));
+    ASSERT_TRUE(plain.share_configuration(plain_plant));
+    consensus::NeighbourInputs in(n, 2);
+    in.weights << 1.0, 0.5;
+    consensus::ControllerOutput out_fused(model), out_plain(model);
+    int floored = 0;
+    for (int trial = 0; trial < 300; ++trial) {
+      Eigen::VectorXd x = random_vector(size, 2.0);
+      x.segment(2 * n, n) = x.head(n) + random_vector(n, 0.01);  // xhat near q
+      // A physical estimate, sometimes scaled down so far that the floor is needed.
+      x.tail(p) = physical_parameters(model, links) * (trial % 4 == 0 ? 0.01 : uniform(0.5, 1.5));
+      in.q = Eigen::MatrixXd::Random(n, 2);
+      in.vhat = Eigen::MatrixXd::Random(n, 2);
+      Eigen::VectorXd dx_fused = Eigen::VectorXd::Constant(size, -1.0), dx_plain(size);
+      fused.evaluate_stage(fused_plant, x.data(), in, out_fused, dx_fused.data());
+
+      plain_plant.prepare(x.head(n));
+      plain.evaluate(x.head(n), x.segment(2 * n, n), x.segment(3 * n, n), x.tail(p), in, out_plain);
+      Eigen::VectorXd qdd(n);
+      plain_plant.acceleration(x.head(n), x.segment(n, n), out_plain.tau, qdd);
+      dx_plain << x.segment(n, n), qdd, out_plain.dxhat, out_plain.dvhat, out_plain.dahat;
+
+      ASSERT_TRUE(SameBits(dx_plain, dx_fused)) << n << " joints, trial " << trial;
+      ASSERT_TRUE(SameBits(out_plain.tau, out_fused.tau)) << n << " joints, trial " << trial;
+      ASSERT_EQ(out_plain.floor_active, out_fused.floor_active) << n << " joints, trial " << trial;
+      floored += out_fused.floor_active;
+    }
+    EXPECT_GT(floored, 0) << n << " joints: the floor was never exercised";
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Gravity, SizedKernels, ::testing::Values(0.0, 9.81));
 
 }  // namespace
