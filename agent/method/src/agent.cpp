@@ -228,21 +228,21 @@ const AgentRecord& Agent::sampled_step() {
   const double dt = h_ / double(observer_substeps_);
   for (int s = 0; s < observer_substeps_; ++s) {
     if (s > 0) controller_derivative(x_, in_start_, k1_);
-    rk4_stages([this](const Eigen::VectorXd& x, const NeighbourInputs& in,
-                      Eigen::VectorXd& dx) { controller_derivative(x, in, dx); },
-               dt, in_start_, in_start_);
+    rk4_stages<Eigen::Dynamic>([this](const Eigen::VectorXd& x, const NeighbourInputs& in,
+                                      Eigen::VectorXd& dx) { controller_derivative(x, in, dx); },
+                               dt, in_start_, in_start_);
   }
   in_end_ = in_start_;  // what the transmitted qdot_r of t_k+1 is computed with
   finish_step();
   return record_;
 }
 
-template <class Derivative>
+template <int Size, class Derivative>
 void Agent::rk4_stages(const Derivative& derivative, double dt, const NeighbourInputs& middle,
                        const NeighbourInputs& end) {
   // Plain loops over the raw state: the elementwise operations Eigen's expressions
   // x + c k and x += dt/6 (k1 + 2 k2 + 2 k3 + k4) perform, without their dynamic-size set-up.
-  const Eigen::Index size = x_.size();
+  const Eigen::Index size = Size == Eigen::Dynamic ? x_.size() : Size;
   double* x = x_.data();
   double* stage = stage_x_.data();
   const double *k1 = k1_.data(), *k2 = k2_.data(), *k3 = k3_.data(), *k4 = k4_.data();
@@ -291,9 +291,19 @@ const AgentRecord& Agent::step() {
   // Classic RK4 over this agent's own states; tau is re-evaluated at every stage (SPEC 7.1).
   derivative(x_, in_start_, k1_);
   make_record(out_);
-  rk4_stages([this](const Eigen::VectorXd& x, const NeighbourInputs& in,
-                    Eigen::VectorXd& dx) { derivative(x, in, dx); },
-             h_, in_middle_, in_end_);
+  const auto stage = [this](const Eigen::VectorXd& x, const NeighbourInputs& in,
+                            Eigen::VectorXd& dx) { derivative(x, in, dx); };
+  // Two-joint arms, without and with gravity: the state's size is a constant of the loops.
+  switch (x_.size()) {
+    case 4 * 2 + 3:
+      rk4_stages<4 * 2 + 3>(stage, h_, in_middle_, in_end_);
+      break;
+    case 4 * 2 + 5:
+      rk4_stages<4 * 2 + 5>(stage, h_, in_middle_, in_end_);
+      break;
+    default:
+      rk4_stages<Eigen::Dynamic>(stage, h_, in_middle_, in_end_);
+  }
   finish_step();
   return record_;
 }

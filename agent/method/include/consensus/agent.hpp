@@ -111,8 +111,9 @@ class Agent {
         std::unique_ptr<plant::RobotInterface> robot);
   const AgentRecord& sampled_step();
   /// Classic RK4 stages 2-4 over dt and the update of x_; k1_ holds stage 1 already.
-  /// `derivative(x, inputs, dx)` evaluates one stage (a template: the call inlines).
-  template <class Derivative>
+  /// `derivative(x, inputs, dx)` evaluates one stage (a template: the call inlines). Size is
+  /// x_'s size when known at compile time (the loops unroll), else Eigen::Dynamic.
+  template <int Size, class Derivative>
   void rk4_stages(const Derivative& derivative, double dt, const NeighbourInputs& middle,
                   const NeighbourInputs& end);
   /// Retraction, the next step index (and its measurement), finiteness, released samples.
