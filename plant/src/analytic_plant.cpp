@@ -1,10 +1,7 @@
 #include "consensus/plant/analytic_plant.hpp"
 
-#include <cstring>
 #include <stdexcept>
 #include <string>
-
-#include "consensus/plant/spd_solve.hpp"
 
 namespace consensus::plant {
 
