@@ -11,6 +11,7 @@
 
 #include "consensus/controller.hpp"
 #include "consensus/delay_queue.hpp"
+#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/plant.hpp"
 #include "consensus/plant/robot_interface.hpp"
 #include "consensus/robot_setup.hpp"
@@ -109,10 +110,11 @@ class Agent {
   Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
         std::unique_ptr<plant::RobotInterface> robot);
   const AgentRecord& sampled_step();
-  using Derivative = void (Agent::*)(const Eigen::VectorXd&, const NeighbourInputs&,
-                                     Eigen::VectorXd&);
   /// Classic RK4 stages 2-4 over dt and the update of x_; k1_ holds stage 1 already.
-  void rk4_stages(Derivative f, double dt, const NeighbourInputs& middle,
+  /// `derivative(x, inputs, dx)` evaluates one stage (a template: the call inlines). Size is
+  /// x_'s size when known at compile time (the loops unroll), else Eigen::Dynamic.
+  template <int Size, class Derivative>
+  void rk4_stages(const Derivative& derivative, double dt, const NeighbourInputs& middle,
                   const NeighbourInputs& end);
   /// Retraction, the next step index (and its measurement), finiteness, released samples.
   void finish_step();
@@ -136,6 +138,7 @@ class Agent {
   bool hold_late_ = false;
   std::vector<std::int64_t> late_;                 ///< per in-neighbour, real time only
   std::unique_ptr<plant::ContinuousPlant> plant_;  ///< continuous mode
+  plant::AnalyticPlant* analytic_ = nullptr;       ///< plant_, when it is the analytic plant
   std::unique_ptr<plant::RobotInterface> robot_;   ///< sampled mode
   int observer_substeps_ = 1;
   plant::JointMeasurement measurement_;
