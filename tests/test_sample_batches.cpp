@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cstdint>
 #include <limits>
-#include <map>
 #include <random>
 #include <set>
 #include <string>
@@ -104,30 +103,43 @@ bool finishes(const Scenario& s, const std::vector<std::int32_t>& batches, std::
   return std::all_of(p.begin(), p.end(), [&](std::int64_t k) { return k == steps; });
 }
 
-// A random strongly connected-ish graph: a directed ring, chords, some edges leaving into a tail.
-Scenario random_graph(std::mt19937& rng, int robots) {
-  const std::int64_t delays[] = {0, 0, 0, 1, 2, 3, 5, 13, 40, 300};
+struct Edge {
+  int from, to;
+  std::int64_t delay_steps;
+};
+
+// Robots 1..n, one-joint arms (only the graph matters here), 1 ms steps.
+Scenario one_joint_robots(int robots, const std::vector<Edge>& edges) {
   std::string yaml =
-      "name: random\ntime: {step: 0.001, horizon: 1}\n"
+      "name: batches\ntime: {step: 0.001, horizon: 1}\n"
       "controller: {alpha: 1, K: 1, Gamma: 0, lambda1: 1, lambda2: 10}\nrobots:\n";
   for (int r = 1; r <= robots; ++r)
     yaml += "  - {id: " + std::to_string(r) + ", links: [{mass: 1, length: 1}], q0: [0.1], " +
             "ahat0: [0.5]}\n";
   yaml += "graph:\n  edges:\n";
-  std::set<std::pair<int, int>> edges;
-  const int ring = robots - robots / 4;  // the last quarter only receives, off the ring
-  for (int r = 1; r <= ring; ++r) edges.insert({r, r % ring + 1});
+  for (const Edge& e : edges)
+    yaml += "    - {from: " + std::to_string(e.from) + ", to: " + std::to_string(e.to) +
+            ", delay: " + std::to_string(double(e.delay_steps) / 1000.0) + "}\n";
+  return consensus::load_scenario_string(yaml);
+}
+
+// A random graph: a directed ring over three quarters of the robots, random chords, and the
+// last quarter fed from the ring (edges that leave the ring's component).
+Scenario random_graph(std::mt19937& rng, int robots) {
+  const std::int64_t delays[] = {0, 0, 0, 1, 2, 3, 5, 13, 40, 300};
+  std::set<std::pair<int, int>> pairs;
+  const int ring = robots - robots / 4;
+  for (int r = 1; r <= ring; ++r) pairs.insert({r, r % ring + 1});
   std::uniform_int_distribution<int> any(1, robots), on_ring(1, ring);
   for (int c = 0; c < robots; ++c) {
     const int from = c % 3 == 0 ? on_ring(rng) : any(rng), to = any(rng);
-    if (from != to) edges.insert({from, to});
+    if (from != to) pairs.insert({from, to});
   }
-  for (int r = ring + 1; r <= robots; ++r) edges.insert({on_ring(rng), r});
+  for (int r = ring + 1; r <= robots; ++r) pairs.insert({on_ring(rng), r});
   std::uniform_int_distribution<std::size_t> pick(0, std::size(delays) - 1);
-  for (auto [from, to] : edges)
-    yaml += "    - {from: " + std::to_string(from) + ", to: " + std::to_string(to) +
-            ", delay: " + std::to_string(double(delays[pick(rng)]) / 1000.0) + "}\n";
-  return consensus::load_scenario_string(yaml);
+  std::vector<Edge> edges;
+  for (auto [from, to] : pairs) edges.push_back({from, to, delays[pick(rng)]});
+  return one_joint_robots(robots, edges);
 }
 
 TEST(SampleBatches, PaperCases) {
@@ -152,23 +164,7 @@ TEST(SampleBatches, AZeroDelayEdgeOnACycleWithLookaheadBatchesSeveralSteps) {
   // {1, 2, 3} is strongly connected (delays 5, 8, 0, 2 steps) and feeds 4 over a zero-delay
   // edge. With b = max(delay, 1) the zero-delay edge 2 -> 3 would need a message per step;
   // the cycle 1 -> 2 -> 3 -> 1 has 8 steps of lookahead to share.
-  const auto s = consensus::load_scenario_string(R"(
-name: batch
-time: {step: 0.001, horizon: 0.1}
-controller: {alpha: 1, K: 1, Gamma: 0, lambda1: 1, lambda2: 10}
-robots:
-  - {id: 1, links: [{mass: 1, length: 1}], q0: [0.1], ahat0: [0.5]}
-  - {id: 2, links: [{mass: 1, length: 1}], q0: [0.2], ahat0: [0.5]}
-  - {id: 3, links: [{mass: 1, length: 1}], q0: [0.3], ahat0: [0.5]}
-  - {id: 4, links: [{mass: 1, length: 1}], q0: [0.4], ahat0: [0.5]}
-graph:
-  edges:
-    - {from: 1, to: 2, delay: 0.005}
-    - {from: 2, to: 1, delay: 0.008}
-    - {from: 2, to: 3, delay: 0.0}
-    - {from: 3, to: 1, delay: 0.002}
-    - {from: 2, to: 4, delay: 0.0}
-)");
+  const auto s = one_joint_robots(4, {{1, 2, 5}, {2, 1, 8}, {2, 3, 0}, {3, 1, 2}, {2, 4, 0}});
   const auto batches = sample_batches(s);
   EXPECT_GE(sample_batch(s, 2, 3), 2);
   EXPECT_EQ(sample_batch(s, 2, 4), kMaxSampleBatch);  // leaves the component
@@ -185,18 +181,7 @@ TEST(SampleBatches, TheReplayCatchesADeadlock) {
   // Two robots on a zero-delay cycle, each holding back two samples: each waits for the
   // sample the other holds (the cycle's L + 1 - b add up to 0). The replay must see it, or the
   // test below proves nothing.
-  const auto s = consensus::load_scenario_string(R"(
-name: tight
-time: {step: 0.001, horizon: 0.1}
-controller: {alpha: 1, K: 1, Gamma: 0, lambda1: 1, lambda2: 10}
-robots:
-  - {id: 1, links: [{mass: 1, length: 1}], q0: [0.1], ahat0: [0.5]}
-  - {id: 2, links: [{mass: 1, length: 1}], q0: [0.2], ahat0: [0.5]}
-graph:
-  edges:
-    - {from: 1, to: 2, delay: 0.0}
-    - {from: 2, to: 1, delay: 0.0}
-)");
+  const auto s = one_joint_robots(2, {{1, 2, 0}, {2, 1, 0}});
   EXPECT_EQ(sample_batches(s), (std::vector<std::int32_t>{1, 1}));
   EXPECT_TRUE(finishes(s, {1, 1}, 100, 1000));
   EXPECT_TRUE(finishes(s, {2, 1}, 100, 1000));  // sum of L + 1 - b is 1: still fine
