@@ -37,10 +37,11 @@ void require_positive(std::int64_t value, const char* what) {
 // Common to every profile.
 // - RELIABLE: the method needs every sample and every control message; best effort would
 //   turn a dropped UDP datagram into a wrong result or a stall.
-// - Liveliness AUTOMATIC with a finite lease: Cyclone asserts it for us while the process
-//   lives, so a crashed (kill -9) or hung peer is reported by LIVELINESS_CHANGED after about
-//   one lease instead of after the participant lease. Lease is request/offer matched: all
-//   endpoints of a topic must use the same value (offered <= requested).
+// - Liveliness AUTOMATIC: Cyclone asserts it for us while the process lives. With a finite
+//   lease a crashed (kill -9) or hung peer is reported by LIVELINESS_CHANGED after about one
+//   lease instead of after the participant lease; the default is infinite (kDefaultLivelinessLease
+//   says why). Lease is request/offer matched: all endpoints of a topic must use the same value
+//   (offered <= requested).
 Qos base(Duration liveliness_lease, Duration max_blocking) {
   require_positive(liveliness_lease.count(), "liveliness lease");
   if (max_blocking.count() < 0) throw std::invalid_argument("qos: max blocking time must be >= 0");

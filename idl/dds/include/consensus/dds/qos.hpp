@@ -33,9 +33,14 @@ namespace qos {
 
 using Duration = std::chrono::nanoseconds;
 
-/// Writer liveliness lease: a crashed writer is reported (LIVELINESS_CHANGED) after about this
-/// long, well before the participant lease of the config (1 s by default) expires.
-inline constexpr Duration kDefaultLivelinessLease = std::chrono::milliseconds(500);
+/// Writer liveliness lease of the profiles: infinite (Cyclone's own default). The processes do
+/// not read LIVELINESS_CHANGED: a peer that dies is seen when its participant lease (the
+/// config's) expires and its endpoints unmatch. A finite lease makes every participant send
+/// liveliness messages (Cyclone's participant messages) to each peer several times a second:
+/// with 500 ms, a 64-robot run made 17 % more context switches and used about 12 % more CPU
+/// (docs/scaling.md). Pass a finite lease to a profile to get LIVELINESS_CHANGED after about
+/// that long.
+inline constexpr Duration kDefaultLivelinessLease = Duration::max();
 /// How long a reliable write may block on a full history before it fails with kTimeout.
 inline constexpr Duration kDefaultMaxBlocking = std::chrono::seconds(1);
 
