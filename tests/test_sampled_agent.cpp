@@ -190,10 +190,12 @@ TEST(SampledAgent, ConvergesAtTwoKilohertzLikeTheContinuousReference) {
   EXPECT_LT(summary.final_spread, 1e-6);
 }
 
-/// A robot that answers the first reads and then falls silent.
+/// A robot that answers the first reads and then falls silent. Its deactivation is recorded in
+/// a flag the test owns: the agent destroys the robot, so the flag must outlive it.
 class SilentAfter final : public plant::RobotInterface {
  public:
-  SilentAfter(int dof, int good_writes) : dof_(dof), good_writes_(good_writes) {}
+  SilentAfter(int dof, int good_writes, bool& deactivated)
+      : deactivated(deactivated), dof_(dof), good_writes_(good_writes) {}
   int dof() const override { return dof_; }
   const char* backend() const override { return "test"; }
   plant::RobotStatus configure(double) override { return {}; }
@@ -215,7 +217,7 @@ class SilentAfter final : public plant::RobotInterface {
     ++step_;
     return {};
   }
-  bool deactivated = false;
+  bool& deactivated;
 
  private:
   int dof_, good_writes_;
@@ -224,10 +226,10 @@ class SilentAfter final : public plant::RobotInterface {
 
 TEST(SampledAgent, ASilentRobotFailsTheStepWithItsName) {
   const Scenario s = load_scenario_string(sampled("paper-case1", "analytic", "1.0"), "case1");
-  auto robot = std::make_unique<SilentAfter>(2, 3);
-  SilentAfter* watched = robot.get();
+  bool deactivated = false;
   {
-    Agent agent(resolve_robot(s, 5), std::move(robot));  // robot 5 has no in-neighbours
+    Agent agent(resolve_robot(s, 5), std::make_unique<SilentAfter>(2, 3, deactivated));
+    // robot 5 has no in-neighbours
     for (int k = 0; k < 3; ++k) agent.step();
     try {
       agent.step();
@@ -235,9 +237,9 @@ TEST(SampledAgent, ASilentRobotFailsTheStepWithItsName) {
     } catch (const RobotFailure& e) {
       EXPECT_EQ(std::string(e.what()), "robot 5 (test): sent no state for 5 s");
     }
-    EXPECT_FALSE(watched->deactivated);
+    EXPECT_FALSE(deactivated);
   }
-  EXPECT_TRUE(watched->deactivated);  // the agent leaves the arm at zero torque
+  EXPECT_TRUE(deactivated);  // the agent leaves the arm at zero torque
 }
 
 void expect_error(const std::string& yaml, const std::string& fragment) {
