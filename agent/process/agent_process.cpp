@@ -506,7 +506,7 @@ class AgentProcess {
   // full (b samples held on that edge), which waits only for acks, given by the reader's
   // listener whatever its robot waits for; or at one paused by the grant, which flushes every
   // edge below (its downstream readers, and a one-step window, need that). The last sample (the
-  // horizon) is flushed too. test_runtime replays these rules step by step on random graphs.
+  // horizon) is flushed too. test_sample_batches replays these rules step by step on random graphs.
   void advance() {
     if (blocked_edge()) {
       for (auto& out : outbound_)

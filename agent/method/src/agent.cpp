@@ -54,7 +54,6 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
   if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
     ++metrics_.retractions;  // SPEC 6.2: an initial estimate outside P is moved in at t = 0
   k1_ = k2_ = k3_ = k4_ = stage_x_ = Eigen::VectorXd::Zero(x_.size());
-  qdd_ = Eigen::VectorXd::Zero(n);
   record_.q = record_.qdot = record_.vhat = record_.tau = velocity_error_ =
       Eigen::VectorXd::Zero(n);
   record_.ahat = Eigen::VectorXd::Zero(num_parameters_);

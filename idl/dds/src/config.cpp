@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "consensus/ipv4.hpp"
+
 namespace consensus::dds {
 
 namespace {

@@ -1,7 +1,6 @@
 #include <algorithm>
 #include <limits>
 #include <stdexcept>
-#include <unordered_map>
 #include <vector>
 
 #include "consensus/runtime/runtime.hpp"
@@ -37,8 +36,6 @@ std::vector<std::int32_t> sample_batches(const Scenario& scenario) {
   // into a cycle. The phi are chosen by a local search that lowers the messages per step,
   // sum 1/b, in integers only: every process computes the same batches, on any host.
   const std::size_t robots = scenario.robots.size();
-  std::unordered_map<int, std::size_t> index;
-  for (std::size_t r = 0; r < robots; ++r) index.emplace(scenario.robots[r].id, r);
   const std::vector<int> component = scenario.graph().strong_components();
   struct Inner {
     std::size_t edge, from, to;
@@ -47,7 +44,8 @@ std::vector<std::int32_t> sample_batches(const Scenario& scenario) {
   std::vector<Inner> inner;
   std::vector<std::vector<std::size_t>> incident(robots);  // indices into inner
   for (std::size_t e = 0; e < scenario.edges.size(); ++e) {
-    const std::size_t from = index.at(scenario.edges[e].from), to = index.at(scenario.edges[e].to);
+    const auto from = std::size_t(scenario.robot_index(scenario.edges[e].from));
+    const auto to = std::size_t(scenario.robot_index(scenario.edges[e].to));
     if (component[from] != component[to]) continue;
     incident[from].push_back(inner.size());
     incident[to].push_back(inner.size());

@@ -147,7 +147,7 @@ class Agent {
   RetractionSettings retraction_;
 
   Eigen::VectorXd x_;  ///< [q, v, xhat, vhat, ahat]
-  Eigen::VectorXd k1_, k2_, k3_, k4_, stage_x_, qdd_;
+  Eigen::VectorXd k1_, k2_, k3_, k4_, stage_x_;
   NeighbourInputs in_start_, in_middle_, in_end_;
   ControllerOutput out_, out_start_;
   AgentMetrics metrics_;

@@ -9,8 +9,6 @@
 #include <string>
 #include <vector>
 
-#include "consensus/ipv4.hpp"
-
 namespace consensus::dds {
 
 /// Largest MaxAutoParticipantIndex: Cyclone's unicast port mapping (7400 + 250 d + 11 + 2 i)
@@ -127,10 +125,5 @@ void validate(const NetworkConfig& config);
 
 /// The CycloneDDS XML for dds_create_domain (Domain id="any"). Validates first.
 std::string cyclone_xml(const NetworkConfig& config);
-
-// Address parsing lives with the scenario's addresses (consensus/ipv4.hpp); the config and its
-// tests use it from here too.
-using consensus::is_ipv4_multicast;
-using consensus::parse_ipv4;
 
 }  // namespace consensus::dds
