@@ -3,11 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "consensus/agent.hpp"
 #include "consensus/controller.hpp"
+#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/safeguards.hpp"
 #include "consensus/scenario.hpp"
 
@@ -411,6 +414,64 @@ graph: {edges: []}
   for (int k = 0; k < 100; ++k) peak = std::max(peak, mover.step().tau.norm());
   EXPECT_GT(peak, 0.1);
   EXPECT_GT((mover.sample().q - q0).norm(), 1e-4);
+}
+
+// A continuous plant that offers only the seam's plain calls (acceleration, prepare): no
+// one-function stage, no trigonometry to share. Its dynamics are the analytic arm's.
+class PlainCallsPlant final : public consensus::plant::ContinuousPlant {
+ public:
+  explicit PlainCallsPlant(const consensus::RobotSetup& setup)
+      : arm_(setup.model, setup.true_parameters) {}
+  int dof() const override { return arm_.dof(); }
+  void acceleration(const Eigen::Ref<const Eigen::VectorXd>& q,
+                    const Eigen::Ref<const Eigen::VectorXd>& v,
+                    const Eigen::Ref<const Eigen::VectorXd>& tau,
+                    Eigen::Ref<Eigen::VectorXd> qdd) override {
+    arm_.acceleration(q, v, tau, qdd);
+  }
+  void prepare(const Eigen::Ref<const Eigen::VectorXd>& q) override { arm_.prepare(q); }
+
+ private:
+  consensus::plant::AnalyticPlant arm_;
+};
+
+// The agent reaches its plant only through the seam (ContinuousPlant::stage): the simulated
+// plant's one-function stage with shared trigonometry and any plant behind the plain calls
+// give the same bits, step by step, with and without gravity.
+TEST(Agent, SimulatedPlantsFusedStageGivesTheBitsOfThePlainSeam) {
+  for (const auto& [gravity, ahat0] :
+       {std::pair("0.0", "[0.6, 0.2, 0.1]"), std::pair("9.81", "[0.6, 0.2, 0.1, 1.0, 0.5]")}) {
+    const std::string yaml = std::string(R"(
+name: moving-root
+time: {step: 0.001, horizon: 0.5}
+gravity: )") + gravity + R"(
+controller: {alpha: 3.0, K: 8.0, Gamma: 0.01, lambda1: 4.0, lambda2: 200.0}
+retraction: {enabled: false}
+robots:
+  - id: 5
+    links: [{mass: 1.3, length: 1.2}, {mass: 1.1, length: 1.0}]
+    q0: [0.5, 0.8]
+    v0: [0.4, -0.3]
+    ahat0: )" + ahat0 + R"(
+graph: {edges: []}
+)";
+    const consensus::Scenario scenario = consensus::load_scenario_string(yaml);
+    const consensus::RobotSetup setup = consensus::resolve_robot(scenario, 5);
+    consensus::Agent simulated(setup), plain(setup, std::make_unique<PlainCallsPlant>(setup));
+    bool moved = false;
+    for (std::int64_t k = 0; k < scenario.steps; ++k) {
+      const consensus::AgentRecord& a = simulated.step();
+      const consensus::AgentRecord& b = plain.step();
+      for (const auto& [x, y] :
+           {std::pair(&a.q, &b.q), std::pair(&a.qdot, &b.qdot), std::pair(&a.vhat, &b.vhat),
+            std::pair(&a.tau, &b.tau), std::pair(&a.ahat, &b.ahat)})
+        ASSERT_EQ(0, std::memcmp(x->data(), y->data(), sizeof(double) * std::size_t(x->size())))
+            << "gravity " << gravity << ", step " << k;
+      moved = moved || a.tau.norm() > 0.1;
+    }
+    EXPECT_TRUE(moved) << "the comparison needs a robot that moves";
+    EXPECT_EQ(simulated.metrics().floor_activations, plain.metrics().floor_activations);
+  }
 }
 
 }  // namespace

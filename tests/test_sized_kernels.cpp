@@ -156,8 +156,9 @@ TEST_P(SizedKernels, SharedConfigurationGivesTheBitsOfAnOwnOne) {
   gains.K = Eigen::Vector2d::Constant(8.0);
   gains.Gamma = Eigen::VectorXd::Constant(p, 0.01);
   consensus::ObserverController own(model, gains), shared(model, gains);
-  ASSERT_TRUE(shared.share_configuration(plant));
-  EXPECT_FALSE(own.share_configuration(other_plant));
+  ASSERT_TRUE(shared.share_configuration(plant.arm_configuration()));
+  EXPECT_FALSE(own.share_configuration(other_plant.arm_configuration()));
+  EXPECT_FALSE(own.share_configuration(nullptr));
   consensus::NeighbourInputs in(2, 2);
   in.weights << 1.0, 0.5;
   consensus::ControllerOutput out_own(model), out_shared(model);
@@ -180,9 +181,33 @@ TEST_P(SizedKernels, SharedConfigurationGivesTheBitsOfAnOwnOne) {
   }
 }
 
-// The agent's fused RK4 stage (ObserverController::evaluate_stage: plant and observer in one
-// function over their sized workspaces) must give the bits of the separate calls it replaces,
-// for the fixed two-joint path and the general one (1 and 3 joints), floor active or not.
+// The controller as an agent hands it to its plant for one RK4 stage
+// (plant::ContinuousPlant::stage): the torque at the plant's q, the controller's derivatives
+// into dx.
+class StageTorque final : public consensus::plant::TorqueSource {
+ public:
+  StageTorque(consensus::ObserverController& controller, int n, const double* x,
+              const consensus::NeighbourInputs& in, consensus::ControllerOutput& out, double* dx)
+      : controller_(controller), n_(n), x_(x), in_(in), out_(out), dx_(dx) {}
+  const double* torque(const double* q) override {
+    controller_.evaluate(q, x_ + 2 * n_, x_ + 3 * n_, x_ + 4 * n_, in_, out_, dx_ + 2 * n_,
+                         dx_ + 3 * n_, dx_ + 4 * n_);
+    return out_.tau.data();
+  }
+
+ private:
+  consensus::ObserverController& controller_;
+  int n_;
+  const double* x_;
+  const consensus::NeighbourInputs& in_;
+  consensus::ControllerOutput& out_;
+  double* dx_;
+};
+
+// The analytic plant's fused RK4 stage (AnalyticPlant::stage: prepare, the controller's torque
+// and the dynamics in one function over its sized workspace) and the seam's default stage must
+// both give the bits of the separate calls, for the fixed two-joint path and the general one
+// (1 and 3 joints), floor active or not.
 TEST_P(SizedKernels, FusedStageGivesTheBitsOfTheSeparateCalls) {
   using consensus::plant::LinkParameters;
   for (int n : {1, 2, 3}) {
@@ -191,17 +216,20 @@ TEST_P(SizedKernels, FusedStageGivesTheBitsOfTheSeparateCalls) {
     const PlanarArmModel model(n, GetParam());
     const int p = model.num_parameters(), size = 4 * n + p;
     consensus::plant::AnalyticPlant fused_plant(model, physical_parameters(model, links)),
+        default_plant(model, physical_parameters(model, links)),
         plain_plant(model, physical_parameters(model, links));
     consensus::ControllerGains gains;
     gains.K = Eigen::VectorXd::Constant(n, 8.0);
     gains.Gamma = Eigen::VectorXd::Constant(p, 0.01);
     gains.eigen_floor = 0.05;
-    consensus::ObserverController fused(model, gains), plain(model, gains);
-    ASSERT_TRUE(fused.share_configuration(fused_plant));
-    ASSERT_TRUE(plain.share_configuration(plain_plant));
+    consensus::ObserverController fused(model, gains), by_default(model, gains),
+        plain(model, gains);
+    ASSERT_TRUE(fused.share_configuration(fused_plant.arm_configuration()));
+    ASSERT_TRUE(by_default.share_configuration(default_plant.arm_configuration()));
+    ASSERT_TRUE(plain.share_configuration(plain_plant.arm_configuration()));
     consensus::NeighbourInputs in(n, 2);
     in.weights << 1.0, 0.5;
-    consensus::ControllerOutput out_fused(model), out_plain(model);
+    consensus::ControllerOutput out_fused(model), out_default(model), out_plain(model);
     int floored = 0;
     for (int trial = 0; trial < 300; ++trial) {
       Eigen::VectorXd x = random_vector(size, 2.0);
@@ -211,7 +239,14 @@ TEST_P(SizedKernels, FusedStageGivesTheBitsOfTheSeparateCalls) {
       in.q = Eigen::MatrixXd::Random(n, 2);
       in.vhat = Eigen::MatrixXd::Random(n, 2);
       Eigen::VectorXd dx_fused = Eigen::VectorXd::Constant(size, -1.0), dx_plain(size);
-      fused.evaluate_stage(fused_plant, x.data(), in, out_fused, dx_fused.data());
+      Eigen::VectorXd dx_default = Eigen::VectorXd::Constant(size, -1.0);
+      StageTorque fused_torque(fused, n, x.data(), in, out_fused, dx_fused.data());
+      fused_plant.stage(x.data(), x.data() + n, fused_torque, dx_fused.data() + n);
+      dx_fused.head(n) = x.segment(n, n);
+      StageTorque default_torque(by_default, n, x.data(), in, out_default, dx_default.data());
+      default_plant.ContinuousPlant::stage(x.data(), x.data() + n, default_torque,
+                                           dx_default.data() + n);
+      dx_default.head(n) = x.segment(n, n);
 
       plain_plant.prepare(x.head(n));
       plain.evaluate(x.head(n), x.segment(2 * n, n), x.segment(3 * n, n), x.tail(p), in, out_plain);
@@ -220,6 +255,7 @@ TEST_P(SizedKernels, FusedStageGivesTheBitsOfTheSeparateCalls) {
       dx_plain << x.segment(n, n), qdd, out_plain.dxhat, out_plain.dvhat, out_plain.dahat;
 
       ASSERT_TRUE(SameBits(dx_plain, dx_fused)) << n << " joints, trial " << trial;
+      ASSERT_TRUE(SameBits(dx_plain, dx_default)) << n << " joints, trial " << trial;
       ASSERT_TRUE(SameBits(out_plain.tau, out_fused.tau)) << n << " joints, trial " << trial;
       ASSERT_EQ(out_plain.floor_active, out_fused.floor_active) << n << " joints, trial " << trial;
       floored += out_fused.floor_active;

@@ -33,4 +33,16 @@ void AnalyticPlant::acceleration(const Eigen::Ref<const Eigen::VectorXd>& q,
       work_);
 }
 
+void AnalyticPlant::stage(const double* q, const double* v, TorqueSource& source, double* qdd) {
+  std::visit([&](auto& work) { work.stage(model_, parameters_, q, v, source, qdd); }, work_);
+}
+
+template <int N>
+void AnalyticPlant::Workspace<N>::stage(const PlanarArmModel& model, const Eigen::VectorXd& a,
+                                        const double* q, const double* v, TorqueSource& source,
+                                        double* qdd) {
+  prepare(model, a, q);  // its sqrt/divide chain overlaps the source's work
+  acceleration(model, a, q, v, source.torque(q), qdd);
+}
+
 }  // namespace consensus::plant

@@ -4,31 +4,29 @@
 #include <cmath>
 #include <string>
 
-#include "consensus/plant/analytic_plant.hpp"
+#include "consensus/robot_backends.hpp"
 
 namespace consensus {
 
-Agent::Agent(const RobotSetup& setup)
-    : Agent(setup, std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters)) {}
+Agent::Agent(const RobotSetup& setup) : Agent(setup, make_simulated_plant(setup)) {}
 
 Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant)
-    : Agent(setup, std::move(plant), nullptr) {
-  if (!plant_ || plant_->dof() != dof_)
+    : Agent(std::variant<Plant, Robot>(std::move(plant)), setup) {
+  plant::ContinuousPlant* continuous = std::get<Plant>(plant_).get();
+  if (!continuous || continuous->dof() != dof_)
     throw std::invalid_argument("Agent " + std::to_string(id_) +
                                 ": plant does not match the robot");
-  // Plant and observer evaluate the same q at every RK4 stage: one trigonometry for both.
-  analytic_ = dynamic_cast<plant::AnalyticPlant*>(plant_.get());
-  if (analytic_) controller_.share_configuration(*analytic_);
+  // Plant and observer evaluate the same q at every RK4 stage: one trigonometry for both, if
+  // the plant offers its own (docs/architecture.md, "One configuration per RK4 stage").
+  controller_.share_configuration(continuous->arm_configuration());
 }
 
-Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
-             std::unique_ptr<plant::RobotInterface> robot)
+Agent::Agent(std::variant<Plant, Robot> plant, const RobotSetup& setup)
     : id_(setup.id),
       dof_(setup.dof()),
       num_parameters_(setup.num_parameters()),
       h_(setup.step),
       plant_(std::move(plant)),
-      robot_(std::move(robot)),
       observer_substeps_(std::max(1, setup.control.observer_substeps)),
       controller_(setup.model, setup.gains),
       feasible_set_(setup.model, setup.retraction.lambda_lo, setup.retraction.lambda_hi),
@@ -66,28 +64,35 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
 }
 
 Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> robot)
-    : Agent(setup, nullptr, std::move(robot)) {
-  if (!robot_ || robot_->dof() != dof_)
+    : Agent(std::variant<Plant, Robot>(std::move(robot)), setup) {
+  plant::RobotInterface* arm = this->robot();
+  if (!arm || arm->dof() != dof_)
     throw std::invalid_argument("robot " + std::to_string(id_) +
                                 ": the robot interface does not match the robot");
-  plant::RobotStatus status = robot_->configure(h_);
-  if (status.ok()) status = robot_->activate();
+  plant::RobotStatus status = arm->configure(h_);
+  if (status.ok()) status = arm->activate();
   if (!status.ok()) throw RobotFailure(robot_failure(status.message));
   measure();
+}
+
+plant::RobotInterface* Agent::robot() const {
+  const Robot* robot = std::get_if<Robot>(&plant_);
+  return robot ? robot->get() : nullptr;
 }
 
 std::string Agent::robot_failure(const std::string& message) const {
   const std::string name = "robot " + std::to_string(id_);
   if (message.rfind(name + " ", 0) == 0) return message;  // the backend named it already
-  return name + " (" + robot_->backend() + "): " + message;
+  return name + " (" + robot()->backend() + "): " + message;
 }
 
 Agent::~Agent() {
-  if (robot_) robot_->deactivate();  // a real arm must not keep the last torque
+  if (plant::RobotInterface* arm = robot())
+    arm->deactivate();  // a real arm must not keep the last torque
 }
 
 void Agent::measure() {
-  const plant::RobotStatus status = robot_->read(measurement_);
+  const plant::RobotStatus status = robot()->read(measurement_);
   if (!status.ok()) throw RobotFailure(robot_failure(status.message));
   if (measurement_.sequence != k_)
     throw RobotFailure(robot_failure("measured step " + std::to_string(measurement_.sequence) +
@@ -135,7 +140,7 @@ void Agent::receive(const Sample& sample) {
 }
 
 void Agent::hold_late_samples() {
-  if (!robot_)
+  if (!sampled())
     throw std::logic_error("robot " + std::to_string(id_) +
                            ": real time needs sampled-data control (control.mode: sampled)");
   if (network_model_)
@@ -203,18 +208,34 @@ void Agent::fill_inputs(Stage stage, NeighbourInputs& inputs) {
   if (stage == Stage::Start) count_usage();
 }
 
+// The controller as the plant sees it during one RK4 stage: asked for the torque at the stage's
+// position, it evaluates the method there and writes its own states' derivatives into the
+// stage's derivative vector.
+class Agent::StageTorque final : public plant::TorqueSource {
+ public:
+  StageTorque(Agent& agent, const double* x, const NeighbourInputs& inputs, double* dx)
+      : agent_(agent), x_(x), inputs_(inputs), dx_(dx) {}
+  const double* torque(const double* q) override {
+    const int n = agent_.dof_;
+    agent_.controller_.evaluate(q, x_ + 2 * n, x_ + 3 * n, x_ + 4 * n, inputs_, agent_.out_,
+                                dx_ + 2 * n, dx_ + 3 * n, dx_ + 4 * n);
+    return agent_.out_.tau.data();
+  }
+
+ private:
+  Agent& agent_;
+  const double* x_;
+  const NeighbourInputs& inputs_;
+  double* dx_;
+};
+
 void Agent::derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                        Eigen::VectorXd& dx) {
-  if (analytic_) {  // the same operations as below, in one function
-    controller_.evaluate_stage(*analytic_, x.data(), inputs, out_, dx.data());
-    if (out_.floor_active) ++metrics_.floor_activations;
-    return;
-  }
   const int n = dof_;
-  plant_->prepare(x.segment(0, n));      // its q-only work overlaps the controller's
-  controller_derivative(x, inputs, dx);  // the controller's states, and tau in out_
-  plant_->acceleration(x.segment(0, n), x.segment(n, n), out_.tau, dx.segment(n, n));
+  StageTorque torque(*this, x.data(), inputs, dx.data());
+  std::get<Plant>(plant_)->stage(x.data(), x.data() + n, torque, dx.data() + n);
   std::copy_n(x.data() + n, n, dx.data());  // dq = v
+  if (out_.floor_active) ++metrics_.floor_activations;
 }
 
 void Agent::make_record(const ControllerOutput& at_tk) {
@@ -263,7 +284,7 @@ const AgentRecord& Agent::sampled_step() {
   fill_inputs(Stage::Start, in_start_);
   controller_derivative(x_, in_start_, k1_);
   make_record(out_);
-  const plant::RobotStatus status = robot_->write(out_.tau);  // tau_k, held over the period
+  const plant::RobotStatus status = robot()->write(out_.tau);  // tau_k, held over the period
   if (!status.ok()) throw RobotFailure(robot_failure(status.message));
 
   // The controller's own states over [t_k, t_k+1): classic RK4 in substeps, its inputs held.
@@ -304,7 +325,7 @@ void Agent::finish_step() {
   if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
     ++metrics_.retractions;
   ++k_;
-  if (robot_) measure();  // q_k+1: in lockstep the robot reached it with the write of step k
+  if (sampled()) measure();  // q_k+1: in lockstep the robot reached it with the write of step k
   if (!x_.allFinite())
     throw NumericalFailure("robot " + std::to_string(id_) + ": state became non-finite at t = " +
                            std::to_string(time()) + " s (step " + std::to_string(k_) + ")");
@@ -320,7 +341,7 @@ void Agent::finish_step() {
 const AgentRecord& Agent::record() {
   require_ready("record");
   fill_inputs(Stage::Start, in_start_);
-  if (robot_)
+  if (sampled())
     controller_derivative(x_, in_start_, k1_);
   else
     derivative(x_, in_start_, k1_);
@@ -329,7 +350,7 @@ const AgentRecord& Agent::record() {
 }
 
 const AgentRecord& Agent::step() {
-  if (robot_) return sampled_step();
+  if (sampled()) return sampled_step();
   require_ready("compute");
   for (std::size_t j = 0; j < queues_.size(); ++j) {
     const std::int64_t n = queues_[j].delay_steps();

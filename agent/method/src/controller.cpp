@@ -85,11 +85,13 @@ void ObserverController::evaluate(const Eigen::Ref<const Eigen::VectorXd>& q,
   evaluate(q.data(), xhat.data(), vhat.data(), ahat.data(), in, out);
 }
 
-bool ObserverController::share_configuration(const plant::AnalyticPlant& plant) {
+bool ObserverController::share_configuration(
+    const std::shared_ptr<plant::ArmConfiguration>& configuration) {
   // The trigonometry depends on q, the joint count and whether gravity is on (link angles).
-  if (plant.model().dof() != model_.dof() || plant.model().has_gravity() != model_.has_gravity())
+  if (!configuration || configuration->index() != configuration_->index() ||
+      !std::visit([&](const auto& data) { return data.fits(model_); }, *configuration))
     return false;
-  configuration_ = plant.configuration();
+  configuration_ = configuration;
   std::visit(
       [&](auto& work) {
         using Data = std::remove_pointer_t<decltype(work.data)>;
@@ -102,38 +104,18 @@ bool ObserverController::share_configuration(const plant::AnalyticPlant& plant) 
 void ObserverController::evaluate(const double* q, const double* xhat, const double* vhat,
                                   const double* ahat, const NeighbourInputs& in,
                                   ControllerOutput& out) {
-  std::visit(
-      [&](auto& work) {
-        work.evaluate(model_, gains_, q, xhat, vhat, ahat, in, out, out.dxhat.data(),
-                      out.dvhat.data(), out.dahat.data());
-      },
-      work_);
+  evaluate(q, xhat, vhat, ahat, in, out, out.dxhat.data(), out.dvhat.data(), out.dahat.data());
 }
 
-void ObserverController::evaluate_stage(plant::AnalyticPlant& plant, const double* x,
-                                        const NeighbourInputs& in, ControllerOutput& out,
-                                        double* dx) {
+void ObserverController::evaluate(const double* q, const double* xhat, const double* vhat,
+                                  const double* ahat, const NeighbourInputs& in,
+                                  ControllerOutput& out, double* dxhat, double* dvhat,
+                                  double* dahat) {
   std::visit(
       [&](auto& work) {
-        using Work = std::decay_t<decltype(work)>;
-        auto& plant_work = std::get<plant::AnalyticPlant::Workspace<Work::size>>(plant.workspace());
-        work.stage(model_, gains_, plant, plant_work, x, in, out, dx);
+        work.evaluate(model_, gains_, q, xhat, vhat, ahat, in, out, dxhat, dvhat, dahat);
       },
       work_);
-}
-
-template <int N>
-void ObserverController::Workspace<N>::stage(
-    const plant::PlanarArmModel& model, const ControllerGains& gains, plant::AnalyticPlant& plant,
-    typename plant::AnalyticPlant::Workspace<N>& plant_work, const double* x,
-    const NeighbourInputs& in, ControllerOutput& out, double* dx) {
-  const int n = N == Eigen::Dynamic ? model.dof() : N;
-  const double *q = x, *v = x + n;
-  plant_work.prepare(plant.model(), plant.parameters(), q);  // overlaps the controller's work
-  evaluate(model, gains, q, x + 2 * n, x + 3 * n, x + 4 * n, in, out, dx + 2 * n, dx + 3 * n,
-           dx + 4 * n);
-  plant_work.acceleration(plant.model(), plant.parameters(), q, v, out.tau.data(), dx + n);
-  std::copy_n(v, n, dx);  // dq = v
 }
 
 template <int N>

@@ -3,10 +3,15 @@
 #include <stdexcept>
 #include <string>
 
+#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/mujoco_arm.hpp"
 #include "consensus/plant/sampled_arm.hpp"
 
 namespace consensus {
+
+std::unique_ptr<plant::ContinuousPlant> make_simulated_plant(const RobotSetup& setup) {
+  return std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters);
+}
 
 std::unique_ptr<plant::RobotInterface> make_simulated_robot(const RobotSetup& setup) {
   return make_simulated_robot(setup, setup.hardware.backend);

@@ -7,12 +7,12 @@
 #include <cstdint>
 #include <memory>
 #include <stdexcept>
+#include <variant>
 #include <vector>
 
 #include "consensus/controller.hpp"
 #include "consensus/delay_queue.hpp"
 #include "consensus/network_model.hpp"
-#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/plant.hpp"
 #include "consensus/plant/robot_interface.hpp"
 #include "consensus/robot_setup.hpp"
@@ -53,9 +53,11 @@ struct AgentMetrics {
 
 class Agent {
  public:
-  /// The robot of `setup`, simulated by the analytic plant built from its links.
+  /// The robot of `setup`, simulated by the continuous plant of its true links
+  /// (make_simulated_plant, robot_backends.hpp).
   explicit Agent(const RobotSetup& setup);
-  /// The same robot driven through another continuous plant backend.
+  /// The same robot driven through another continuous plant backend: at every RK4 stage the
+  /// plant asks the controller for the torque at the stage's position (ContinuousPlant::stage).
   Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant);
   /// Sampled-data control of a robot behind the read/write cycle (docs/method.md, sampled
   /// data): at t_k the measured q_k and the neighbour samples of SPEC 7.1's start stage give
@@ -67,7 +69,7 @@ class Agent {
   Agent(Agent&&) = default;
   Agent& operator=(Agent&&) = default;
 
-  bool sampled() const { return robot_ != nullptr; }
+  bool sampled() const { return std::holds_alternative<Robot>(plant_); }
 
   int id() const { return id_; }
   int dof() const { return dof_; }
@@ -117,9 +119,12 @@ class Agent {
   const ObserverController& controller() const { return controller_; }
 
  private:
-  /// What both modes share; exactly one of plant and robot is set by the public constructors.
-  Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant,
-        std::unique_ptr<plant::RobotInterface> robot);
+  using Plant = std::unique_ptr<plant::ContinuousPlant>;  ///< continuous mode
+  using Robot = std::unique_ptr<plant::RobotInterface>;   ///< sampled mode
+  /// What both modes share (the argument order keeps it apart from the public constructors).
+  Agent(std::variant<Plant, Robot> plant, const RobotSetup& setup);
+  /// The robot in sampled mode, else null.
+  plant::RobotInterface* robot() const;
   const AgentRecord& sampled_step();
   /// Classic RK4 stages 2-4 over dt and the update of x_; k1_ holds stage 1 already.
   /// `derivative(x, inputs, dx)` evaluates one stage (a template: the call inlines). Size is
@@ -131,6 +136,7 @@ class Agent {
   void finish_step();
   void controller_derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
                              Eigen::VectorXd& dx);
+  class StageTorque;
   void measure();
   /// "robot N (backend): message", unless the backend's message names the robot already.
   std::string robot_failure(const std::string& message) const;
@@ -155,10 +161,8 @@ class Agent {
   std::vector<EdgeUsage> usage_;
   std::int64_t counted_step_ = -1;
   bool hold_late_ = false;
-  std::vector<std::int64_t> late_;                 ///< per in-neighbour, real time only
-  std::unique_ptr<plant::ContinuousPlant> plant_;  ///< continuous mode
-  plant::AnalyticPlant* analytic_ = nullptr;       ///< plant_, when it is the analytic plant
-  std::unique_ptr<plant::RobotInterface> robot_;   ///< sampled mode
+  std::vector<std::int64_t> late_;    ///< per in-neighbour, real time only
+  std::variant<Plant, Robot> plant_;  ///< what the agent drives, never null
   int observer_substeps_ = 1;
   plant::JointMeasurement measurement_;
   ObserverController controller_;

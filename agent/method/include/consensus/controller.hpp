@@ -6,7 +6,6 @@
 #include <Eigen/Core>
 #include <memory>
 
-#include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/sizes.hpp"
 
@@ -78,46 +77,39 @@ class ObserverController {
                 const Eigen::Ref<const Eigen::VectorXd>& vhat,
                 const Eigen::Ref<const Eigen::VectorXd>& ahat, const NeighbourInputs& in,
                 ControllerOutput& out);
-  /// From now on evaluates with the trigonometry of `plant`, if its model has the same
-  /// structure (joint count, gravity): in an RK4 stage the two then compute each configuration
-  /// once. Returns whether they share it. Results are the same bits either way.
-  bool share_configuration(const plant::AnalyticPlant& plant);
   /// The same from raw contiguous vectors of dof, dof, dof and num_parameters entries: the
   /// agent's per-stage call, without building four Eigen::Ref objects each time.
   void evaluate(const double* q, const double* xhat, const double* vhat, const double* ahat,
                 const NeighbourInputs& in, ControllerOutput& out);
-
-  /// One continuous RK4 stage of an agent driving `plant` (a model with this controller's joint
-  /// count): from the stage state x = [q, v, xhat, vhat, ahat] writes its derivative dx (which
-  /// must not alias x) and, in out, tau, qdot_r, qddot_r_hat and floor_active (not out's
-  /// derivatives). The same operations as plant.prepare(q), evaluate() and
-  /// plant.acceleration(q, v, tau), so the same bits, but in one function over the sized
-  /// workspaces of both: no dispatch, calls or copies between them.
-  void evaluate_stage(plant::AnalyticPlant& plant, const double* x, const NeighbourInputs& in,
-                      ControllerOutput& out, double* dx);
+  /// The same, writing the derivatives of xhat, vhat and ahat to dxhat, dvhat and dahat (an
+  /// RK4 stage's derivative vector) instead of into out, which gets tau, qdot_r, qddot_r_hat
+  /// and floor_active.
+  void evaluate(const double* q, const double* xhat, const double* vhat, const double* ahat,
+                const NeighbourInputs& in, ControllerOutput& out, double* dxhat, double* dvhat,
+                double* dahat);
+  /// From now on evaluates with the trigonometry `configuration` (a plant's,
+  /// plant::ContinuousPlant::arm_configuration), if it is of an arm with this model's joint
+  /// count and gravity: in an RK4 stage the two then compute each configuration once. Returns
+  /// whether it is shared. Results are the same bits either way.
+  bool share_configuration(const std::shared_ptr<plant::ArmConfiguration>& configuration);
 
  private:
   /// The method for N joints (plant/sizes.hpp) with its preallocated workspace.
   template <int N>
   struct Workspace {
     using Sizes = plant::ArmSizes<N>;
-    static constexpr int size = N;
     Workspace(const plant::PlanarArmModel& model, plant::ArmConfiguration& configuration);
     /// The method; writes the derivatives of xhat, vhat and ahat to dxhat, dvhat, dahat.
-    void evaluate(const plant::PlanarArmModel& model, const ControllerGains& gains, const double* q,
-                  const double* xhat, const double* vhat, const double* ahat,
-                  const NeighbourInputs& in, ControllerOutput& out, double* dxhat, double* dvhat,
-                  double* dahat);
+    /// Everything it calls is inlined into it (the arm kernels, the floor, the solve).
+    [[gnu::flatten]] void evaluate(const plant::PlanarArmModel& model, const ControllerGains& gains,
+                                   const double* q, const double* xhat, const double* vhat,
+                                   const double* ahat, const NeighbourInputs& in,
+                                   ControllerOutput& out, double* dxhat, double* dvhat,
+                                   double* dahat);
     /// tau = Y ahat - K s_hat and dahat = -Gamma Y' s_update for P parameters (or p, P dynamic).
     template <int P>
     void torque_and_update(const ControllerGains& gains, int n, int p, const double* ahat,
                            double* tau, double* dahat) const;
-    /// evaluate_stage for N joints, everything inlined into one function.
-    [[gnu::flatten]] void stage(const plant::PlanarArmModel& model, const ControllerGains& gains,
-                                plant::AnalyticPlant& plant,
-                                typename plant::AnalyticPlant::Workspace<N>& plant_work,
-                                const double* x, const NeighbourInputs& in, ControllerOutput& out,
-                                double* dx);
     plant::PlanarArmDataT<N>* data;  ///< in configuration_
     typename Sizes::Regressor Y;
     typename Sizes::Matrix H_hat;

@@ -26,13 +26,15 @@ class AnalyticPlant final : public ContinuousPlant {
                     Eigen::Ref<Eigen::VectorXd> qdd) override;
   /// Configures and factorises H at q; an acceleration() at the same q (same bits) reuses it.
   void prepare(const Eigen::Ref<const Eigen::VectorXd>& q) override;
-  /// The arm's trigonometry, which an observer of the same model may share
-  /// (ObserverController::share_configuration).
-  const std::shared_ptr<ArmConfiguration>& configuration() const { return configuration_; }
+  /// prepare, the source's torque and acceleration in one function over the sized workspace
+  /// (docs/architecture.md, "One function per RK4 stage"): the same operations, so the bits of
+  /// the three calls.
+  void stage(const double* q, const double* v, TorqueSource& source, double* qdd) override;
+  /// The arm's trigonometry, configured at every stage's q before the source is asked.
+  std::shared_ptr<ArmConfiguration> arm_configuration() const override { return configuration_; }
 
-  /// The dynamics for N joints (sizes.hpp), with its preallocated workspace. Public, with
-  /// workspace(), for a caller that evaluates a whole RK4 stage with a fixed N in one function
-  /// (ObserverController::evaluate_stage); defined here so that such a caller can inline it.
+ private:
+  /// The dynamics for N joints (sizes.hpp), with its preallocated workspace.
   template <int N>
   struct Workspace {
     using Sizes = ArmSizes<N>;
@@ -41,14 +43,16 @@ class AnalyticPlant final : public ContinuousPlant {
     void prepare(const PlanarArmModel& model, const Eigen::VectorXd& a, const double* q);
     void acceleration(const PlanarArmModel& model, const Eigen::VectorXd& a, const double* q,
                       const double* v, const double* tau, double* qdd);
+    /// stage() for N joints, inlined into one function.
+    [[gnu::flatten]] void stage(const PlanarArmModel& model, const Eigen::VectorXd& a,
+                                const double* q, const double* v, TorqueSource& source,
+                                double* qdd);
     PlanarArmDataT<N>* data;   ///< in configuration_
     typename Sizes::Matrix H;  ///< L of H = L L' at prepared_q
     typename Sizes::Vector bias, gravity, prepared_q;
     bool prepared = false;
   };
-  SizedWorkspace<Workspace>& workspace() { return work_; }
 
- private:
   PlanarArmModel model_;
   Eigen::VectorXd parameters_;
   std::shared_ptr<ArmConfiguration> configuration_;

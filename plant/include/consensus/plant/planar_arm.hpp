@@ -92,14 +92,20 @@ struct PlanarArmDataT {
         link_cos(Sizes::Vector::Zero(model.dof())),
         scratch_a(Sizes::Vector::Zero(model.dof())),
         scratch_b(Sizes::Vector::Zero(model.dof())),
-        configured_q(Sizes::Vector::Zero(model.dof())) {}
+        configured_q(Sizes::Vector::Zero(model.dof())),
+        with_gravity(model.has_gravity()) {}
   /// Joint count: N, or the model's for the general workspace.
   int dof() const { return int(link_cos.size()); }
+  /// Whether this trigonometry fits `model`: link_cos is computed only for an arm in gravity.
+  bool fits(const PlanarArmModel& model) const {
+    return model.dof() == dof() && model.has_gravity() == with_gravity;
+  }
   typename Sizes::PairVector pair_cos, pair_sin;  ///< cos/sin of the relative angle of each pair
   typename Sizes::Vector link_cos;                ///< cos of the absolute angle of each link
   typename Sizes::Vector scratch_a, scratch_b;
   typename Sizes::Vector configured_q;  ///< the q of the trigonometry above, once configured
   bool configured = false;
+  bool with_gravity;
 };
 using PlanarArmData = PlanarArmDataT<Eigen::Dynamic>;
 
