@@ -170,13 +170,17 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
   weighted_disagreement(alpha, q, in.weights, in_q, qdot_r);
   weighted_disagreement(alpha, vhat, in.weights, in_vhat, qddot_r_hat);
 
-  // (9) sliding term sigma = Lambda1 sgn_a(xhat - q).
-  for (int k = 0; k < n; ++k) sign[k] = sign_function(gains.sign, gains.sign_slope, xhat[k] - q[k]);
-  s_hat = vhat - qdot_r;  // (8)
-  if (gains.update_law == UpdateLaw::SlidingCorrected)
-    s_update = s_hat - gains.lambda1 * sign;  // s_bar of (9)
-  else
-    s_update = s_hat;
+  // (9) sliding term sigma = Lambda1 sgn_a(xhat - q), (8) s_hat, s_bar of (9) and the
+  // observer's dxhat of (12), joint by joint: each sign is used while in a register, not
+  // reloaded as a pair of freshly stored scalars (a stalled store-to-load forward).
+  const bool sliding_corrected = gains.update_law == UpdateLaw::SlidingCorrected;
+  for (int k = 0; k < n; ++k) {
+    const double sgn = sign_function(gains.sign, gains.sign_slope, xhat[k] - q[k]);
+    sign[k] = sgn;
+    s_hat[k] = vhat[k] - qdot_r[k];
+    s_update[k] = sliding_corrected ? s_hat[k] - gains.lambda1 * sgn : s_hat[k];
+    dxhat[k] = vhat[k] - gains.lambda1 * sgn;
+  }
 
   // (13) Y_di = Y(q, vhat, qdot_r, qddot_r_hat); (14) tau = Y_di ahat - K s_hat.
   plant::regressor(model, *data, vhat, qdot_r, qddot_r_hat, Y);
@@ -193,12 +197,13 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
   }
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.
-  dxhat = vhat - gains.lambda1 * sign;
   plant::coriolis_product(model, *data, ahat, vhat, vhat, coriolis);
   plant::gravity_torque(model, *data, ahat, gravity);
-  rhs = tau - coriolis - gravity;
+  // Elementwise as scalars: tau, the Coriolis product and the solution were just stored one
+  // joint at a time (the same operations as the vector expressions).
+  for (int k = 0; k < n; ++k) rhs[k] = tau[k] - coriolis[k] - gravity[k];
   plant::solve_factored<N>(H_hat, rhs, dvhat);
-  dvhat -= gains.lambda2 * sign;
+  for (int k = 0; k < n; ++k) dvhat[k] -= gains.lambda2 * sign[k];
 }
 
 }  // namespace consensus

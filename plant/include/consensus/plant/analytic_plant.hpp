@@ -90,12 +90,13 @@ inline void AnalyticPlant::Workspace<N>::acceleration(const PlanarArmModel& mode
                                                       const double* v, const double* tau,
                                                       double* qdd) {
   using Map = Eigen::Map<const typename Sizes::Vector>;
-  const int n = data->dof();
+  const int n = N == Eigen::Dynamic ? data->dof() : N;  // a constant where it is one
   const Map v_n(v, n), tau_n(tau, n);
   prepare(model, a, q);
   coriolis_product(model, *data, a, v_n, v_n, bias);
   gravity_torque(model, *data, a, gravity);
-  bias = tau_n - bias - gravity;
+  // Elementwise as scalars: tau and the Coriolis product were just stored one joint at a time.
+  for (int k = 0; k < n; ++k) bias[k] = tau_n[k] - bias[k] - gravity[k];
   solve_factored<N>(H, bias, Eigen::Map<typename Sizes::Vector>(qdd, n));
 }
 

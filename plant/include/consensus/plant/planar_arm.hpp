@@ -250,8 +250,13 @@ void regressor(const PlanarArmModel& model, PlanarArmDataT<N>& data,
   for (int k = 0; k < n; ++k)
     for (int l = k + 1; l < n; ++l, ++p) {
       auto column = Y.col(pair_parameter_index(n, k, l));
-      detail::pattern_product(k, l, psi, data.scratch_a);
-      column = data.pair_cos[p] * data.scratch_a;
+      // cos(phi) S psi, each entry scaled as it is summed (not reloaded from a scratch vector
+      // stored one entry at a time): pattern_product's operations.
+      for (int i = 0; i < n; ++i) {
+        double sum = 0.0;
+        for (int j = 0; j < n; ++j) sum += coupling_pattern(i, j, k, l) * psi[j];
+        column[i] = data.pair_cos[p] * sum;
+      }
       detail::add_pair_coriolis(k, l, 1.0, data.pair_sin[p], x, zeta, data.scratch_a,
                                 data.scratch_b, column);
     }
