@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 #include <vector>
 
 #include "consensus/plant/sizes.hpp"
@@ -177,6 +178,34 @@ void pattern_product(int k, int l, const V& v, Out& out) {
 template <class Vec, class Scratch, class Out>
 void add_pair_coriolis(int k, int l, double scale, double sin_phi, const Vec& x, const Vec& y,
                        Scratch& Sx, Scratch& Sy, Out&& out) {
+  if constexpr (std::decay_t<Vec>::SizeAtCompileTime == 2) {
+    // Two joints: the same operations on values kept in registers, where the general code
+    // below stores S x and S y one entry at a time and reloads them as a pair (a stalled
+    // store-to-load forward). Eigen's dot of two entries is x0 y0 + x1 y1, as here.
+    (void)Sx, (void)Sy;
+    double sx[2], sy[2];
+    for (int i = 0; i < 2; ++i) {
+      double sum_x = 0.0, sum_y = 0.0;
+      for (int j = 0; j < 2; ++j) {
+        sum_x += coupling_pattern(i, j, k, l) * x[j];
+        sum_y += coupling_pattern(i, j, k, l) * y[j];
+      }
+      sx[i] = sum_x;
+      sy[i] = sum_y;
+    }
+    double chi_x = 0.0, chi_y = 0.0;
+    for (int m = k + 1; m <= l; ++m) {
+      chi_x += x[m];
+      chi_y += y[m];
+    }
+    const double ySx = y[0] * sx[0] + y[1] * sx[1];
+    const double f = -0.5 * scale * sin_phi;
+    for (int i = 0; i < 2; ++i) {
+      const double chi_i = (i > k && i <= l) ? 1.0 : 0.0;
+      out[i] += f * (sy[i] * chi_x + sx[i] * chi_y - chi_i * ySx);
+    }
+    return;
+  }
   pattern_product(k, l, x, Sx);
   pattern_product(k, l, y, Sy);
   double chi_x = 0.0, chi_y = 0.0;
