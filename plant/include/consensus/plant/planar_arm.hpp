@@ -150,6 +150,26 @@ void inertia(const PlanarArmModel& model, const PlanarArmDataT<N>& data,
              const Eigen::Ref<const Eigen::VectorXd>& a, typename ArmSizes<N>::MatrixOut H) {
   (void)model;
   const int n = data.dof();
+  if constexpr (N != Eigen::Dynamic) {
+    // Each entry summed in a register and stored once, where the general code below stores
+    // the diagonal parameters entry by entry and reloads them as pairs to add the couplings
+    // (a stalled store-to-load forward). The same additions in the same order.
+    constexpr int pairs = N * (N - 1) / 2;
+    double scale[pairs > 0 ? pairs : 1];
+    int p = 0;
+    for (int k = 0; k < N; ++k)
+      for (int l = k + 1; l < N; ++l, ++p)
+        scale[p] = a[pair_parameter_index(N, k, l)] * data.pair_cos[p];
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) {
+        double entry = a[diagonal_parameter_index(N, std::max(i, j))];
+        int q = 0;
+        for (int k = 0; k < N; ++k)
+          for (int l = k + 1; l < N; ++l, ++q) entry += scale[q] * coupling_pattern(i, j, k, l);
+        H(i, j) = entry;
+      }
+    return;
+  }
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) H(i, j) = a[diagonal_parameter_index(n, std::max(i, j))];
   int p = 0;
