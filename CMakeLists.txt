@@ -29,22 +29,28 @@ find_package(mujoco REQUIRED)
 # its siblings next to itself in both.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
-# Layers, bottom up (docs/architecture.md draws them).
-add_subdirectory(exit_code)        # the exit statuses of every program
+# Layers, bottom up (docs/architecture.md draws them; tests/include_direction.sh checks them).
+add_subdirectory(base/exit_code)   # the exit statuses of every program
+add_subdirectory(base/realtime)    # clocks, sleeps and real-time scheduling of every process
 add_subdirectory(plant)            # robot models and plant backends
+if(CONSENSUS_WITH_DDS)
+  find_package(CycloneDDS REQUIRED)
+  add_subdirectory(idl)            # wire types
+endif()
+add_subdirectory(idl/dds)          # the one layer over Cyclone DDS's C API (its config part always)
 add_subdirectory(agent/method)     # the method core, transport-free
-add_subdirectory(launch/scenario)  # scenario files, per-robot setup, pre-flight, run folders
+add_subdirectory(agent/scenario)   # scenario files, per-robot setup, pre-flight
+add_subdirectory(agent/run)        # what a run's processes share: run folders, windows, timeouts
+if(CONSENSUS_WITH_DDS)
+  add_subdirectory(agent/session)  # the DDS side of a run: participant and topics
+  add_subdirectory(agent/process)  # consensus-agent
+endif()
 add_subdirectory(launch/recording) # run.mcap: the MCAP writer and the run's channels
 add_subdirectory(launch/live)      # the live view: a Foxglove WebSocket server
 add_subdirectory(launch/sim)       # consensus-sim, the in-process reference
 add_subdirectory(launch/sweep)     # consensus-sweep: many simulator runs, one table
-add_subdirectory(plant/robot)      # consensus-robot, a simulated arm behind the link protocol
+add_subdirectory(launch/robot)     # consensus-robot, a simulated arm behind the link protocol
 if(CONSENSUS_WITH_DDS)
-  find_package(CycloneDDS REQUIRED)
-  add_subdirectory(idl)              # wire types
-  add_subdirectory(idl/dds)          # the one layer over Cyclone DDS's C API
-  add_subdirectory(launch/run)       # what the processes of a distributed run share
-  add_subdirectory(agent/process)    # consensus-agent
   add_subdirectory(launch/clock)     # consensus-clock
   add_subdirectory(launch/security)  # secure runs' material, consensus-security
   add_subdirectory(launch/launcher)  # consensus-launch

@@ -12,9 +12,9 @@
 #include <stdexcept>
 #include <string>
 
-#include "consensus/agent.hpp"
-#include "consensus/scenario.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/method/agent.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/sim/simulator.hpp"
 
 namespace {
 
@@ -22,13 +22,13 @@ const char* const kScenarios[] = {"paper-case1", "paper-case2-T0.02", "paper-cas
 
 void BM_Simulate(benchmark::State& state) {
   const std::string name = kScenarios[state.range(0)];
-  const consensus::Scenario scenario = consensus::load_scenario_file(
+  const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(
       std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/" + name + ".yaml");
   const auto dir =
       std::filesystem::temp_directory_path() / ("consensus-bench-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   for (auto _ : state) {
-    const auto outcome = consensus::simulate(scenario, dir.string());
+    const auto outcome = consensus::sim::simulate(scenario, dir.string());
     if (!outcome.failure.empty()) state.SkipWithError(outcome.failure.c_str());
   }
   std::filesystem::remove_all(dir);
@@ -44,7 +44,7 @@ BENCHMARK(BM_Simulate)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->UseReal
 void BM_NetworkModel(benchmark::State& state) {
   const std::string path =
       std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml";
-  std::string text = consensus::load_scenario_file(path).source_text;
+  std::string text = consensus::scenario::load_scenario_file(path).source_text;
   if (state.range(0) == 1) {
     const auto at = text.find("\ngraph:");
     if (at == std::string::npos) throw std::runtime_error(path + " has no graph: line");
@@ -52,14 +52,15 @@ void BM_NetworkModel(benchmark::State& state) {
                 "  network: {jitter: {distribution: uniform, max: 0.05}, loss: {model: "
                 "bernoulli, p: 0.25}}\n");
   }
-  const consensus::Scenario scenario = consensus::load_scenario_string(text, path);
+  const consensus::scenario::Scenario scenario =
+      consensus::scenario::load_scenario_string(text, path);
   if (scenario.has_network_model() != (state.range(0) == 1))
     throw std::runtime_error("the network model was not added");
   const auto dir = std::filesystem::temp_directory_path() /
                    ("consensus-bench-net-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   for (auto _ : state) {
-    const auto outcome = consensus::simulate(scenario, dir.string());
+    const auto outcome = consensus::sim::simulate(scenario, dir.string());
     if (!outcome.failure.empty()) state.SkipWithError(outcome.failure.c_str());
   }
   std::filesystem::remove_all(dir);
@@ -73,14 +74,15 @@ BENCHMARK(BM_NetworkModel)
 // One agent step (4 RK4 stages of plant + observer + controller) of a robot with two delayed
 // in-neighbours: the unit of work of both the simulator and a DDS agent.
 void BM_AgentStep(benchmark::State& state) {
-  const consensus::Scenario scenario = consensus::load_scenario_file(
+  const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(
       std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml");
-  std::vector<consensus::Agent> agents;
-  for (const auto& robot : consensus::resolve_robots(scenario)) agents.emplace_back(robot);
-  consensus::Agent& agent = agents[0];
+  std::vector<consensus::method::Agent> agents;
+  for (const auto& robot : consensus::scenario::resolve_robots(scenario))
+    agents.emplace_back(robot);
+  consensus::method::Agent& agent = agents[0];
   auto feed = [&] {
     for (int sender : agent.in_neighbours()) {
-      consensus::Sample s = agents[std::size_t(scenario.robot_index(sender))].sample();
+      consensus::method::Sample s = agents[std::size_t(scenario.robot_index(sender))].sample();
       s.step = agent.queue(sender).newest() + 1;
       agent.receive(s);
     }
@@ -112,11 +114,11 @@ void BM_SimulateGenerated(benchmark::State& state) {
     state.SkipWithError(("failed: " + command).c_str());
     return;
   }
-  const consensus::Scenario scenario = consensus::load_scenario_file(yaml);
+  const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(yaml);
   const std::string out = (dir / "run").string();
   std::filesystem::create_directories(out);
   for (auto _ : state) {
-    const auto outcome = consensus::simulate(scenario, out);
+    const auto outcome = consensus::sim::simulate(scenario, out);
     if (!outcome.failure.empty()) state.SkipWithError(outcome.failure.c_str());
   }
   std::filesystem::remove_all(dir);

@@ -1,13 +1,14 @@
 # `cmake --install build --prefix P` and `cpack -G DEB`:
 #   P/bin                          the programs (siblings, as the launcher expects)
 #   P/share/consensus/scenarios    the shipped scenarios
-#   P/include, P/lib               the method core (consensus::core) and the plant it needs
-#   P/lib/cmake/consensus          find_package(consensus) -> consensus::core, consensus::plant
+#   P/include, P/lib               the method core (consensus::method) and the plant (and its
+#                                  real-time helpers) it needs
+#   P/lib/cmake/consensus          find_package(consensus) -> consensus::method, consensus::plant
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
 # Programs: every one that this configuration builds (DDS ones only WITH_DDS; consensus-robot
-# once plant/robot exists).
+# once launch/robot exists).
 set(consensus_programs)
 foreach(program consensus-sim consensus-sweep consensus-check consensus-agent consensus-clock consensus-launch
                 consensus-robot consensus-security)
@@ -30,15 +31,18 @@ install(DIRECTORY launch/scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/consens
 install(DIRECTORY launch/sweeps/ DESTINATION ${CMAKE_INSTALL_DATADIR}/consensus/sweeps
   FILES_MATCHING PATTERN "*.yaml")
 
-# The method core and the plant it links (both static by default, so both are exported).
-install(TARGETS consensus_plant consensus_core EXPORT consensusTargets
+# The method core, the plant it links and the plant's real-time helpers (all static by default,
+# so all are exported).
+install(TARGETS consensus_realtime consensus_plant consensus_method EXPORT consensusTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 set_target_properties(consensus_plant PROPERTIES EXPORT_NAME plant)
-set_target_properties(consensus_core PROPERTIES EXPORT_NAME core)
-install(DIRECTORY plant/include/consensus agent/method/include/consensus
+set_target_properties(consensus_realtime PROPERTIES EXPORT_NAME realtime)
+set_target_properties(consensus_method PROPERTIES EXPORT_NAME method)
+install(DIRECTORY base/realtime/include/consensus plant/include/consensus
+  agent/method/include/consensus
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 
 set(consensus_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/consensus)

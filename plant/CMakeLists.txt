@@ -14,11 +14,11 @@ add_library(consensus_plant
   src/link_guard.cpp
   src/udp_link.cpp
   src/link_robot.cpp
-  src/realtime.cpp
 )
 add_library(consensus::plant ALIAS consensus_plant)
 target_include_directories(consensus_plant PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 # libcrypto: the link's HMAC-SHA-256 (link_key.cpp), the same OpenSSL 3 the security tools use.
 find_package(OpenSSL 3 REQUIRED)
-target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen PRIVATE mujoco::mujoco OpenSSL::Crypto)
+target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen
+  PRIVATE consensus_realtime mujoco::mujoco OpenSSL::Crypto)

@@ -1,40 +1,49 @@
 include(GoogleTest)
 
 # One test file per algorithm (Pinocchio style); each is its own executable so a crash in one
-# does not hide the others.
-function(consensus_test name)
+# does not hide the others. Each links only the library of the layer it tests (and what that
+# library links), so a test that reaches above its layer does not build.
+function(consensus_test name library)
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE consensus_sim GTest::gtest_main ${ARGN})
+  target_link_libraries(${name} PRIVATE ${library} GTest::gtest_main ${ARGN})
   target_compile_definitions(${name} PRIVATE
     CONSENSUS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     CONSENSUS_BINARY_DIR="${PROJECT_BINARY_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-consensus_test(test_planar_arm)
+consensus_test(test_planar_arm consensus_plant)
 # The fixed-size kernels of two-joint arms against the general ones, bit for bit.
-consensus_test(test_sized_kernels)
-consensus_test(test_mujoco_crosscheck mujoco::mujoco)
-consensus_test(test_sampled_arm mujoco::mujoco)
-consensus_test(test_sampled_agent)
-consensus_test(test_graph)
-consensus_test(test_delay_queue)
-consensus_test(test_network_model)
-consensus_test(test_network_scenario nlohmann_json::nlohmann_json)
-consensus_test(test_controller)
-consensus_test(test_observer)
-consensus_test(test_scenario)
-consensus_test(test_simulator)
+consensus_test(test_sized_kernels consensus_method)
+consensus_test(test_mujoco_crosscheck consensus_plant mujoco::mujoco)
+consensus_test(test_sampled_arm consensus_plant mujoco::mujoco)
+consensus_test(test_sampled_agent consensus_sim)
+consensus_test(test_graph consensus_method)
+consensus_test(test_delay_queue consensus_method)
+consensus_test(test_network_model consensus_method)
+consensus_test(test_network_scenario consensus_sim nlohmann_json::nlohmann_json)
+consensus_test(test_controller consensus_scenario)
+consensus_test(test_observer consensus_method)
+consensus_test(test_scenario consensus_scenario)
+consensus_test(test_simulator consensus_sim)
 # --out: the refusal decision, the facts of real paths, RunFolder's private staging folder.
-consensus_test(test_run_target)
+consensus_test(test_run_target consensus_run)
 add_dependencies(test_simulator consensus-sim)  # it runs the built consensus-sim
 # The link backend's packets, sequence counters and loopback UDP endpoint (127.0.0.1 only).
-consensus_test(test_link_protocol)
+consensus_test(test_link_protocol consensus_plant)
 # The real-time loops' timing pieces (deadlines, loop figures, host settings).
-consensus_test(test_realtime)
+consensus_test(test_realtime consensus_realtime)
 # LinkRobot against a spawned consensus-robot (lockstep bit-exactness, garbage, watchdog, timeouts).
-consensus_test(test_link_robot nlohmann_json::nlohmann_json)
+consensus_test(test_link_robot consensus_scenario nlohmann_json::nlohmann_json)
 add_dependencies(test_link_robot consensus-robot)
+
+# Each library includes only libraries below it (docs/architecture.md, "Layers"); the self-test
+# plants bad includes in a temporary tree and requires each to be named by file:line.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME include_direction
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/include_direction.py ${PROJECT_SOURCE_DIR})
+add_test(NAME include_direction_self_test
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/include_direction.py --self-test)
 
 # docs/scenario.md is generated from the loader's schema table; fail when it drifts.
 add_test(NAME scenario_schema_doc
@@ -51,7 +60,7 @@ if(CONSENSUS_WITH_DDS)
 endif()
 
 # Pre-flight check (consensus-check) and the figures of a run (tools/consensus-plot).
-consensus_test(test_preflight)
+consensus_test(test_preflight consensus_scenario)
 add_test(NAME plot_figures
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_plot.sh $<TARGET_FILE:consensus-sim> ${PROJECT_SOURCE_DIR})
 set_tests_properties(plot_figures PROPERTIES TIMEOUT 120)
@@ -103,8 +112,8 @@ if(CONSENSUS_WITH_DDS)
   add_test(NAME distributed_concurrent_same_domain
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
             same-domain)
-  consensus_test(test_runtime consensus_session)
-  consensus_test(test_sample_batches consensus_session)
+  consensus_test(test_runtime consensus_session consensus_dds)
+  consensus_test(test_sample_batches consensus_run)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
   set_tests_properties(distributed_interrupt PROPERTIES TIMEOUT 120
@@ -112,7 +121,7 @@ if(CONSENSUS_WITH_DDS)
   # A hostile local program joins a run and replays the attacks of issue 11 (trust on the
   # wire); it uses the DDS layer only, like the processes it attacks.
   add_executable(consensus-intruder intruder.cpp)
-  target_link_libraries(consensus-intruder PRIVATE consensus_session)
+  target_link_libraries(consensus-intruder PRIVATE consensus_session consensus_dds)
   add_test(NAME distributed_intruder
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_intruder.sh ${consensus_distributed_args}
             $<TARGET_FILE:consensus-intruder>)

@@ -40,7 +40,8 @@
 #include <thread>
 #include <vector>
 
-#include "consensus/runtime/session.hpp"
+#include "consensus/dds/dds.hpp"
+#include "consensus/session/session.hpp"
 
 namespace {
 
@@ -48,8 +49,8 @@ using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 namespace dds = consensus::dds;
 namespace wire = consensus::dds::wire;
-using consensus::runtime::Connection;
-using consensus::runtime::Session;
+using consensus::run::Connection;
+using consensus::session::Session;
 
 int usage() {
   std::cerr << "usage: consensus-intruder --dds-config FILE --domain N --attack ATTACK "
@@ -157,7 +158,7 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
     }
     if (progress_claim) {
       matched = std::max(matched, dds::publication_matched(*progress_claim).current_count);
-      progress_claim->write(consensus::runtime::make_progress(
+      progress_claim->write(consensus::session::make_progress(
           run_id, victim, k, wire::kProgressFailed, text, std::vector<double>(2, 0.5)));
       ++written;
     }
@@ -387,7 +388,7 @@ int main(int argc, char** argv) {
       const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(linger);
       int sent = 0;
       do {
-        writer.write(consensus::runtime::make_progress(run_id, victim, step, wire::kProgressFailed,
+        writer.write(consensus::session::make_progress(run_id, victim, step, wire::kProgressFailed,
                                                        text, q));
         ++sent;
         std::this_thread::sleep_for(50ms);

@@ -6,19 +6,29 @@
 #include <limits>
 #include <vector>
 
-#include "consensus/agent.hpp"
-#include "consensus/controller.hpp"
-#include "consensus/safeguards.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/method/agent.hpp"
+#include "consensus/method/controller.hpp"
+#include "consensus/method/safeguards.hpp"
+#include "consensus/scenario/scenario.hpp"
+
+using consensus::method::Agent;
+using consensus::method::ControllerGains;
+using consensus::method::ControllerOutput;
+using consensus::method::NeighbourInputs;
+using consensus::method::ObserverController;
+using consensus::method::Property1Set;
+using consensus::method::sign_function;
+using consensus::method::SignFunction;
+using consensus::method::UpdateLaw;
 
 namespace {
 
-using consensus::ControllerGains;
-using consensus::ControllerOutput;
-using consensus::NeighbourInputs;
-using consensus::ObserverController;
-using consensus::SignFunction;
-using consensus::UpdateLaw;
+using consensus::method::ControllerGains;
+using consensus::method::ControllerOutput;
+using consensus::method::NeighbourInputs;
+using consensus::method::ObserverController;
+using consensus::method::SignFunction;
+using consensus::method::UpdateLaw;
 using consensus::plant::PlanarArmModel;
 using Eigen::Matrix2d;
 using Eigen::Vector2d;
@@ -210,21 +220,22 @@ TEST(ObserverController, NoNeighboursGivesMinusKVhat) {
 TEST(SignFunction, SmoothIsTanhAndThePaperForm) {
   const double a = 200.0;
   for (double y : {-0.05, -0.01, -1e-3, -1e-6, 0.0, 1e-5, 2.5e-3, 0.01, 0.1, 1.0}) {
-    const double s = consensus::sign_function(SignFunction::Smooth, a, y);
+    const double s = consensus::method::sign_function(SignFunction::Smooth, a, y);
     EXPECT_EQ(s, std::tanh(0.5 * a * y)) << y;
     EXPECT_NEAR(s, paper_sign(a, y), 1e-15) << y;
   }
   // The paper's quotient is inf/inf there; the implementation must saturate instead.
   EXPECT_TRUE(std::isnan(paper_sign(a, -1e6)));
-  EXPECT_EQ(consensus::sign_function(SignFunction::Smooth, a, -1e6), -1.0);
-  EXPECT_EQ(consensus::sign_function(SignFunction::Smooth, a, 1e6), 1.0);
-  EXPECT_EQ(consensus::sign_function(SignFunction::Smooth, a, 0.0), 0.0);
+  EXPECT_EQ(consensus::method::sign_function(SignFunction::Smooth, a, -1e6), -1.0);
+  EXPECT_EQ(consensus::method::sign_function(SignFunction::Smooth, a, 1e6), 1.0);
+  EXPECT_EQ(consensus::method::sign_function(SignFunction::Smooth, a, 0.0), 0.0);
   // Slope matters: a = 50 at y = 0.01 is tanh(0.25).
-  EXPECT_DOUBLE_EQ(consensus::sign_function(SignFunction::Smooth, 50.0, 0.01), std::tanh(0.25));
+  EXPECT_DOUBLE_EQ(consensus::method::sign_function(SignFunction::Smooth, 50.0, 0.01),
+                   std::tanh(0.25));
 }
 
 TEST(SignFunction, ExactSign) {
-  using consensus::sign_function;
+  using consensus::method::sign_function;
   EXPECT_EQ(sign_function(SignFunction::Exact, 200.0, 0.0), 0.0);
   EXPECT_EQ(sign_function(SignFunction::Exact, 200.0, -0.0), 0.0);
   EXPECT_EQ(sign_function(SignFunction::Exact, 200.0, 1e-300), 1.0);
@@ -238,10 +249,10 @@ TEST(EigenvalueFloor, LiftsLambdaMinToTheFloorAndIsInactiveAbove) {
   Eigen::MatrixXd H(2, 2);
   H << 0.8, 0.4, 0.4, 0.15;  // indefinite: lambda_min = 0.475 - sqrt(0.265625) < 0
   const double before = 0.475 - std::sqrt(0.265625);
-  EXPECT_NEAR(consensus::symmetric_min_eigenvalue(H), before, 1e-15);
+  EXPECT_NEAR(consensus::method::symmetric_min_eigenvalue(H), before, 1e-15);
   const Eigen::MatrixXd original = H;
-  EXPECT_TRUE(consensus::apply_eigenvalue_floor(H, floor));
-  EXPECT_NEAR(consensus::symmetric_min_eigenvalue(H), floor, 1e-15);
+  EXPECT_TRUE(consensus::method::apply_eigenvalue_floor(H, floor));
+  EXPECT_NEAR(consensus::method::symmetric_min_eigenvalue(H), floor, 1e-15);
   EXPECT_NEAR(H(0, 0) - original(0, 0), floor - before, 1e-15);  // a shift by a multiple of I
   EXPECT_NEAR(H(1, 1) - original(1, 1), floor - before, 1e-15);
   EXPECT_EQ(H(0, 1), original(0, 1));
@@ -250,23 +261,23 @@ TEST(EigenvalueFloor, LiftsLambdaMinToTheFloorAndIsInactiveAbove) {
   // Positive definite but below the floor: lifted as well (0.002 -> 0.005, 1 -> 1.003).
   Eigen::MatrixXd thin(2, 2);
   thin << 0.002, 0.0, 0.0, 1.0;
-  EXPECT_TRUE(consensus::apply_eigenvalue_floor(thin, floor));
+  EXPECT_TRUE(consensus::method::apply_eigenvalue_floor(thin, floor));
   EXPECT_NEAR(thin(0, 0), floor, 1e-15);
   EXPECT_NEAR(thin(1, 1), 1.003, 1e-15);
 
   Eigen::MatrixXd safe(2, 2);
   safe << 2.0, 0.3, 0.3, 0.5;
   const Eigen::MatrixXd safe_copy = safe;
-  EXPECT_FALSE(consensus::apply_eigenvalue_floor(safe, floor));
+  EXPECT_FALSE(consensus::method::apply_eigenvalue_floor(safe, floor));
   EXPECT_EQ(safe, safe_copy);
   Eigen::MatrixXd just_above(2, 2);
   just_above << 1.001 * floor, 0.0, 0.0, 1.0;
-  EXPECT_FALSE(consensus::apply_eigenvalue_floor(just_above, floor));
+  EXPECT_FALSE(consensus::method::apply_eigenvalue_floor(just_above, floor));
   EXPECT_EQ(just_above(0, 0), 1.001 * floor);
   // lambda_min == floor: the closed form may round just below it, but any shift is round-off.
   Eigen::MatrixXd at_floor(2, 2);
   at_floor << floor, 0.0, 0.0, 1.0;
-  consensus::apply_eigenvalue_floor(at_floor, floor);
+  consensus::method::apply_eigenvalue_floor(at_floor, floor);
   EXPECT_NEAR(at_floor(0, 0), floor, 1e-15);
   EXPECT_NEAR(at_floor(1, 1), 1.0, 1e-15);
 }
@@ -301,7 +312,7 @@ const RobotRow kRobots[] = {
 
 TEST(Property1Set, ContainsTheTrueParametersAndTheCenter) {
   const PlanarArmModel model(2, 0.0);
-  const consensus::Property1Set set(model, 0.015, 6.0);
+  const consensus::method::Property1Set set(model, 0.015, 6.0);
   for (const RobotRow& r : kRobots) {
     using consensus::plant::LinkParameters;
     const Eigen::VectorXd a = consensus::plant::physical_parameters(
@@ -332,20 +343,20 @@ TEST(Property1Set, ContainsTheTrueParametersAndTheCenter) {
 
 TEST(Retraction, LeavesFeasibleAloneAndMovesInfeasibleOntoTheBoundary) {
   const PlanarArmModel model(2, 0.0);
-  const consensus::Property1Set set(model, 0.015, 6.0);
-  consensus::RetractionSettings settings;
+  const consensus::method::Property1Set set(model, 0.015, 6.0);
+  consensus::method::RetractionSettings settings;
   settings.center = Vector3d(1.0, 0.25, 0.15);
 
   Eigen::VectorXd feasible = Vector3d(1.3040, 0.3200, 0.1707);
   const Eigen::VectorXd feasible_copy = feasible;
-  EXPECT_FALSE(consensus::retract_parameters(set, settings, feasible));
+  EXPECT_FALSE(consensus::method::retract_parameters(set, settings, feasible));
   EXPECT_EQ(feasible, feasible_copy);
 
   for (const Vector3d& start : {Vector3d(0.3, 0.25, 0.15), Vector3d(8.0, 0.25, 0.15),
                                 Vector3d(1.0, 0.6, 0.15), Vector3d(0.9, 0.31, 0.11)}) {
     ASSERT_FALSE(set.contains(start)) << start.transpose();
     Eigen::VectorXd a = start;
-    EXPECT_TRUE(consensus::retract_parameters(set, settings, a)) << start.transpose();
+    EXPECT_TRUE(consensus::method::retract_parameters(set, settings, a)) << start.transpose();
     // On the boundary, from the feasible side (30 bisections: theta within 2^-30).
     const double margin = set.margin(a);
     EXPECT_GE(margin, 0.0) << start.transpose();
@@ -364,7 +375,7 @@ TEST(Retraction, LeavesFeasibleAloneAndMovesInfeasibleOntoTheBoundary) {
 
   settings.enabled = false;
   Eigen::VectorXd outside = Vector3d(0.3, 0.25, 0.15);
-  EXPECT_FALSE(consensus::retract_parameters(set, settings, outside));
+  EXPECT_FALSE(consensus::method::retract_parameters(set, settings, outside));
   EXPECT_EQ(outside, Vector3d(0.3, 0.25, 0.15).eval());
 }
 
@@ -382,14 +393,14 @@ robots:
     ahat0: [1.0, 0.25, 0.15]
 graph: {edges: []}
 )";
-  const consensus::Scenario scenario = consensus::load_scenario_string(yaml);
+  const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_string(yaml);
   ASSERT_EQ(scenario.steps, 1000);
-  consensus::Agent agent(consensus::resolve_robot(scenario, 5));
+  consensus::method::Agent agent(consensus::scenario::resolve_robot(scenario, 5));
   EXPECT_TRUE(agent.in_neighbours().empty());
   const Vector2d q0(0.5, 0.8);
   for (std::int64_t k = 0; k < scenario.steps; ++k) {
     ASSERT_TRUE(agent.ready());
-    const consensus::AgentRecord& r = agent.step();
+    const consensus::method::AgentRecord& r = agent.step();
     ASSERT_EQ(r.step, k);
     ASSERT_EQ(r.tau, Vector2d::Zero().eval()) << "step " << k;
     ASSERT_EQ(r.q, q0) << "step " << k;
@@ -397,16 +408,16 @@ graph: {edges: []}
     ASSERT_EQ(r.vhat, Vector2d::Zero().eval()) << "step " << k;
   }
   EXPECT_EQ(agent.step_index(), 1000);
-  const consensus::Sample last = agent.sample();
+  const consensus::method::Sample last = agent.sample();
   EXPECT_EQ(last.q, q0);
   EXPECT_EQ(last.vhat, Vector2d::Zero().eval());
   EXPECT_EQ(agent.metrics().peak_torque, 0.0);
   EXPECT_EQ(agent.metrics().retractions, 0);
 
   // Control: the same robot with v(0) != 0 does move and does apply torque.
-  consensus::Scenario moving = scenario;
+  consensus::scenario::Scenario moving = scenario;
   moving.robots[0].v0 = Vector2d(0.1, 0.0);
-  consensus::Agent mover(consensus::resolve_robot(moving, 5));
+  consensus::method::Agent mover(consensus::scenario::resolve_robot(moving, 5));
   double peak = 0.0;
   for (int k = 0; k < 100; ++k) peak = std::max(peak, mover.step().tau.norm());
   EXPECT_GT(peak, 0.1);

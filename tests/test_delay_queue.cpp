@@ -5,13 +5,17 @@
 #include <cstdint>
 #include <stdexcept>
 
-#include "consensus/delay_queue.hpp"
+#include "consensus/method/delay_queue.hpp"
+
+using consensus::method::DelayQueue;
+using consensus::method::Sample;
+using consensus::method::Stage;
 
 namespace {
 
-using consensus::DelayQueue;
-using consensus::Sample;
-using consensus::Stage;
+using consensus::method::DelayQueue;
+using consensus::method::Sample;
+using consensus::method::Stage;
 
 constexpr int kSender = 7;
 

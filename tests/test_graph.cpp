@@ -12,7 +12,9 @@
 #include <utility>
 #include <vector>
 
-#include "consensus/graph.hpp"
+#include "consensus/method/graph.hpp"
+
+using consensus::method::Digraph;
 
 namespace consensus {
 namespace {

@@ -1,7 +1,7 @@
 #!/bin/bash
 # Installs the build into a temporary prefix and uses it as a user would: the installed
 # consensus-sim runs a shipped scenario (shortened), a tiny consumer project builds against
-# find_package(consensus) / consensus::core and runs, and cpack -G DEB yields a package that
+# find_package(consensus) / consensus::method and runs, and cpack -G DEB yields a package that
 # declares its dependencies and carries the programs.
 # Usage: test_install.sh BUILD_DIR SOURCE_DIR
 set -euo pipefail
@@ -22,7 +22,7 @@ cmake --install "$build" --prefix "$prefix" >"$work/install.log" || {
 }
 for f in bin/consensus-sim bin/consensus-check bin/consensus-plot \
   share/consensus/scenarios/paper-case1.yaml \
-  include/consensus/agent.hpp include/consensus/plant/planar_arm.hpp; do
+  include/consensus/method/agent.hpp include/consensus/plant/planar_arm.hpp; do
   [[ -e $prefix/$f ]] || fail "$f not installed"
 done
 config=$(find "$prefix" -name consensusConfig.cmake)

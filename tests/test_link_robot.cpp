@@ -25,7 +25,11 @@
 #include "consensus/plant/link_robot.hpp"
 #include "consensus/plant/sampled_arm.hpp"
 #include "consensus/plant/udp_link.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/scenario.hpp"
+
+using consensus::method::RobotSetup;
+using consensus::scenario::load_scenario_file;
+using consensus::scenario::resolve_robot;
 
 namespace {
 

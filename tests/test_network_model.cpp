@@ -9,16 +9,23 @@
 #include <memory>
 #include <vector>
 
-#include "consensus/network_model.hpp"
+#include "consensus/method/network_model.hpp"
+
+using consensus::method::EdgeChannel;
+using consensus::method::EdgeStream;
+using consensus::method::JitterDistribution;
+using consensus::method::JitterSpec;
+using consensus::method::LossModel;
+using consensus::method::NetworkSpec;
 
 namespace {
 
-using consensus::EdgeChannel;
-using consensus::EdgeStream;
-using consensus::JitterDistribution;
-using consensus::JitterSpec;
-using consensus::LossModel;
-using consensus::NetworkSpec;
+using consensus::method::EdgeChannel;
+using consensus::method::EdgeStream;
+using consensus::method::JitterDistribution;
+using consensus::method::JitterSpec;
+using consensus::method::LossModel;
+using consensus::method::NetworkSpec;
 
 constexpr int kDraws = 200000;
 

@@ -11,10 +11,27 @@
 #include <sstream>
 #include <string>
 
-#include "consensus/preflight.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/scenario.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/scenario/preflight.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/sim/simulator.hpp"
+
+using consensus::method::JitterDistribution;
+using consensus::method::LossModel;
+using consensus::method::RobotSetup;
+using consensus::run::summarize_run;
+namespace check_code = consensus::scenario::check_code;
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::Finding;
+using consensus::scenario::load_scenario_file;
+using consensus::scenario::load_scenario_string;
+using consensus::scenario::PreflightReport;
+using consensus::scenario::resolve_robot;
+using consensus::scenario::Scenario;
+using consensus::scenario::ScenarioError;
+using consensus::scenario::Severity;
+using consensus::sim::simulate;
+using consensus::sim::SimulationOutcome;
 
 namespace consensus {
 namespace {

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "consensus/controller.hpp"
+#include "consensus/method/controller.hpp"
 #include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/planar_arm.hpp"
 
@@ -35,7 +35,8 @@ class PlantAndObserver {
     plant_.acceleration(q, v, tau, qdd);
     Vector2d sg;
     for (int k = 0; k < 2; ++k)
-      sg[k] = consensus::sign_function(consensus::SignFunction::Smooth, kSlope, xhat[k] - q[k]);
+      sg[k] = consensus::method::sign_function(consensus::method::SignFunction::Smooth, kSlope,
+                                               xhat[k] - q[k]);
     // (12): dxhat = vhat - L1 sgn_a(x~); dvhat = Hhat^-1 (tau - Chat(q, vhat) vhat) - L2 sgn_a(x~).
     plant::update_configuration(model_, data_, q);
     Eigen::MatrixXd H(2, 2);
@@ -94,7 +95,8 @@ ObserverRun run(const VectorXd& ahat_scale) {
       const VectorXd dx = system.derivative(t, x);
       Vector2d sg;
       for (int i = 0; i < 2; ++i)
-        sg[i] = consensus::sign_function(consensus::SignFunction::Smooth, kSlope, x[4 + i] - x[i]);
+        sg[i] = consensus::method::sign_function(consensus::method::SignFunction::Smooth, kSlope,
+                                                 x[4 + i] - x[i]);
       const Vector2d delta = dx.segment<2>(6) + kLambda2 * sg - dx.segment<2>(2);
       r.max_bias_deviation =
           std::max(r.max_bias_deviation,

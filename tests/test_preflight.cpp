@@ -9,8 +9,16 @@
 #include <string>
 #include <vector>
 
-#include "consensus/preflight.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/preflight.hpp"
+#include "consensus/scenario/scenario.hpp"
+
+using consensus::scenario::Finding;
+using consensus::scenario::PreflightReport;
+using consensus::scenario::Severity;
+namespace check_code = consensus::scenario::check_code;
+using consensus::scenario::format_report;
+using consensus::scenario::load_scenario_file;
+using consensus::scenario::load_scenario_string;
 
 namespace consensus {
 namespace {

@@ -1,12 +1,12 @@
-// The timing pieces of the real-time loops (plant/realtime.hpp): absolute deadlines on
+// The timing pieces of the real-time loops (consensus/realtime/realtime.hpp): absolute deadlines on
 // CLOCK_MONOTONIC, the loop figures and their quantiles, host settings that never fail.
 #include <gtest/gtest.h>
 
-#include "consensus/plant/realtime.hpp"
+#include "consensus/realtime/realtime.hpp"
 
 namespace {
 
-using namespace consensus::plant::realtime;
+using namespace consensus::realtime;
 
 TEST(Realtime, SleepUntilAnAbsoluteDeadlineNeverReturnsEarly) {
   const std::int64_t start = monotonic_ns();

@@ -7,8 +7,17 @@
 #include <filesystem>
 #include <fstream>
 
-#include "consensus/run_output.hpp"
-#include "consensus/run_target.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/run/run_target.hpp"
+
+using consensus::run::check_run_target;
+using consensus::run::current_umask;
+using consensus::run::run_target_refusal;
+using consensus::run::RunFolder;
+using consensus::run::RunTargetRefused;
+using consensus::run::target_facts;
+using consensus::run::TargetFacts;
+using consensus::scenario::scenario_hash;
 
 namespace consensus {
 namespace {

@@ -21,19 +21,22 @@
 #include <thread>
 #include <vector>
 
+#include "consensus/dds/dds.hpp"
 #include "consensus/dds/security.hpp"
-#include "consensus/runtime/discovery.hpp"
-#include "consensus/runtime/process.hpp"
-#include "consensus/runtime/runtime.hpp"
-#include "consensus/runtime/session.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/run/discovery.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/window.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/session/session.hpp"
 
 namespace {
 
-using consensus::load_scenario_file;
-using namespace consensus::runtime;
+using consensus::scenario::load_scenario_file;
+using namespace consensus::run;
+using consensus::session::connection_xml;
+using consensus::session::Session;
 
-consensus::Scenario paper(const std::string& name) {
+consensus::scenario::Scenario paper(const std::string& name) {
   return load_scenario_file(std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/" + name +
                             ".yaml");
 }
@@ -104,7 +107,7 @@ TEST(Runtime, BatchSchedulingIsInheritedByLaterThreads) {
   int caller = -1, created = -1;
   bool granted = false;
   std::thread([&] {
-    granted = consensus::runtime::use_batch_scheduling();
+    granted = consensus::run::use_batch_scheduling();
     caller = sched_getscheduler(0);
     std::thread([&] { created = sched_getscheduler(0); }).join();
   }).join();
@@ -123,7 +126,7 @@ std::size_t free_heap_after_bursts(bool keep) {
   EXPECT_EQ(pipe(pipe_fds), 0);
   const pid_t child = fork();
   if (child == 0) {
-    if (keep) consensus::runtime::keep_freed_memory();
+    if (keep) consensus::run::keep_freed_memory();
     auto touch = [](char* block, std::size_t size) {
       std::memset(block, 1, size);
       asm volatile("" : : "g"(block) : "memory");  // the allocation may not be optimised away
@@ -166,7 +169,7 @@ TEST(Runtime, MissingScenarioIsReportedNotThrown) {
 // the same spread, i.e. two launches with one run id), a port another program holds is
 // skipped, and a released block can be had again.
 TEST(PortReservation, BlocksAreDisjointSkipHeldPortsAndComeBack) {
-  using consensus::runtime::PortReservation;
+  using consensus::run::PortReservation;
   const int count = 2 * (64 + 1);
   std::optional<int> first_a;
   {
@@ -194,7 +197,7 @@ TEST(PortReservation, BlocksAreDisjointSkipHeldPortsAndComeBack) {
     PortReservation c(count, 12345);
     if (held) {
       EXPECT_TRUE(*first_a + 3 < c.first_port() || *first_a + 3 >= c.first_port() + count);
-      EXPECT_FALSE(consensus::runtime::udp_port_holders(*first_a + 3).empty());
+      EXPECT_FALSE(consensus::run::udp_port_holders(*first_a + 3).empty());
     }
   }
   ::close(fd);

@@ -1,4 +1,4 @@
-// Sample batches per edge (runtime::sample_batches): every cycle keeps positive lookahead, and
+// Sample batches per edge (run::sample_batches): every cycle keeps positive lookahead, and
 // a step-by-step replay of the agents' stepping and flushing rules never deadlocks with them.
 #include <gtest/gtest.h>
 
@@ -10,20 +10,23 @@
 #include <string>
 #include <vector>
 
-#include "consensus/runtime/runtime.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/run/window.hpp"
+#include "consensus/scenario/scenario.hpp"
+
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::Scenario;
 
 namespace {
 
-using consensus::EdgeSpec;
-using consensus::Scenario;
-using consensus::runtime::kMaxSampleBatch;
-using consensus::runtime::sample_batch;
-using consensus::runtime::sample_batches;
+using consensus::run::kMaxSampleBatch;
+using consensus::run::sample_batch;
+using consensus::run::sample_batches;
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::Scenario;
 
 Scenario paper(const std::string& name) {
-  return consensus::load_scenario_file(std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/" +
-                                       name + ".yaml");
+  return consensus::scenario::load_scenario_file(std::string(CONSENSUS_SOURCE_DIR) +
+                                                 "/launch/scenarios/" + name + ".yaml");
 }
 
 std::int64_t lookahead(const EdgeSpec& e) { return std::max<std::int64_t>(e.delay_steps, 1); }
@@ -120,7 +123,7 @@ Scenario one_joint_robots(int robots, const std::vector<Edge>& edges) {
   for (const Edge& e : edges)
     yaml += "    - {from: " + std::to_string(e.from) + ", to: " + std::to_string(e.to) +
             ", delay: " + std::to_string(double(e.delay_steps) / 1000.0) + "}\n";
-  return consensus::load_scenario_string(yaml);
+  return consensus::scenario::load_scenario_string(yaml);
 }
 
 // A random graph: a directed ring over three quarters of the robots, random chords, and the

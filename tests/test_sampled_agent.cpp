@@ -9,11 +9,28 @@
 #include <sstream>
 #include <string>
 
-#include "consensus/agent.hpp"
-#include "consensus/robot_backends.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/scenario.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/method/agent.hpp"
+#include "consensus/method/robot_backends.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/sim/simulator.hpp"
+
+using consensus::method::Agent;
+using consensus::method::AgentRecord;
+using consensus::method::ControlMode;
+using consensus::method::make_simulated_robot;
+using consensus::method::RobotFailure;
+using consensus::method::RobotSetup;
+using consensus::method::Sample;
+using consensus::run::robot_csv_name;
+using consensus::run::RunSummary;
+using consensus::run::summarize_run;
+using consensus::scenario::load_scenario_string;
+using consensus::scenario::resolve_robot;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
+using consensus::scenario::ScenarioError;
+using consensus::sim::simulate;
 
 namespace consensus {
 namespace {

@@ -18,7 +18,22 @@
 #include <vector>
 
 #include "consensus/plant/planar_arm.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/scenario.hpp"
+
+using consensus::method::ControllerGains;
+using consensus::method::InEdge;
+using consensus::method::RobotSetup;
+using consensus::method::SignFunction;
+using consensus::method::UpdateLaw;
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::load_scenario_file;
+using consensus::scenario::load_scenario_string;
+using consensus::scenario::resolve_robot;
+using consensus::scenario::resolve_robots;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
+using consensus::scenario::scenario_hash;
+using consensus::scenario::ScenarioError;
 
 namespace consensus {
 namespace {

@@ -18,11 +18,31 @@
 #include <utility>
 #include <vector>
 
-#include "consensus/exit_code.hpp"
-#include "consensus/network_output.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/scenario.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/run/network_output.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/sim/simulator.hpp"
+
+using consensus::run::check_robot_files;
+using consensus::run::expected_csv_rows;
+using consensus::run::require_room_for_run;
+using consensus::run::robot_csv_name;
+using consensus::run::robot_metrics_name;
+using consensus::run::robot_network_name;
+using consensus::run::run_size_bound;
+using consensus::run::RunFolder;
+using consensus::run::RunSummary;
+using consensus::run::summarize_run;
+using consensus::run::write_failed_run_summary;
+using consensus::run::write_run_metadata;
+using consensus::scenario::load_scenario_file;
+using consensus::scenario::load_scenario_string;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
+using consensus::scenario::scenario_hash;
+using consensus::sim::simulate;
+using consensus::sim::SimulationOutcome;
 
 namespace fs = std::filesystem;
 

@@ -10,11 +10,11 @@
 #include <random>
 #include <vector>
 
-#include "consensus/controller.hpp"
+#include "consensus/method/controller.hpp"
+#include "consensus/method/safeguards.hpp"
 #include "consensus/plant/analytic_plant.hpp"
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/plant/spd_solve.hpp"
-#include "consensus/safeguards.hpp"
 
 namespace {
 
@@ -98,8 +98,9 @@ TEST_P(SizedKernels, FloorAndSolveGiveTheBitsOfTheGeneralPath) {
     H(0, 1) = H(1, 0) = uniform(-1.0, 1.0) * std::sqrt(H(0, 0) * H(1, 1));
     Eigen::Matrix2d H2 = H;
     const double floor = uniform(0.001, 0.5);
-    const bool floored = consensus::apply_eigenvalue_floor(H, floor);
-    ASSERT_EQ(floored, consensus::apply_eigenvalue_floor<2>(H2, floor)) << "trial " << trial;
+    const bool floored = consensus::method::apply_eigenvalue_floor(H, floor);
+    ASSERT_EQ(floored, consensus::method::apply_eigenvalue_floor<2>(H2, floor))
+        << "trial " << trial;
     ASSERT_TRUE(SameBits(H, H2)) << "floor, trial " << trial;
 
     const Eigen::VectorXd b = random_vector(2, 50.0);
@@ -152,15 +153,15 @@ TEST_P(SizedKernels, SharedConfigurationGivesTheBitsOfAnOwnOne) {
   consensus::plant::AnalyticPlant plant(model, physical_parameters(model, links));
   const PlanarArmModel other(2, GetParam() == 0.0 ? 9.81 : 0.0);  // gravity differs
   const consensus::plant::AnalyticPlant other_plant(other, physical_parameters(other, links));
-  consensus::ControllerGains gains;
+  consensus::method::ControllerGains gains;
   gains.K = Eigen::Vector2d::Constant(8.0);
   gains.Gamma = Eigen::VectorXd::Constant(p, 0.01);
-  consensus::ObserverController own(model, gains), shared(model, gains);
+  consensus::method::ObserverController own(model, gains), shared(model, gains);
   ASSERT_TRUE(shared.share_configuration(plant));
   EXPECT_FALSE(own.share_configuration(other_plant));
-  consensus::NeighbourInputs in(2, 2);
+  consensus::method::NeighbourInputs in(2, 2);
   in.weights << 1.0, 0.5;
-  consensus::ControllerOutput out_own(model), out_shared(model);
+  consensus::method::ControllerOutput out_own(model), out_shared(model);
   Eigen::VectorXd ahat = Eigen::VectorXd::Constant(p, 0.3);
   ahat[0] = 1.0;
   for (int trial = 0; trial < 200; ++trial) {
@@ -192,16 +193,16 @@ TEST_P(SizedKernels, FusedStageGivesTheBitsOfTheSeparateCalls) {
     const int p = model.num_parameters(), size = 4 * n + p;
     consensus::plant::AnalyticPlant fused_plant(model, physical_parameters(model, links)),
         plain_plant(model, physical_parameters(model, links));
-    consensus::ControllerGains gains;
+    consensus::method::ControllerGains gains;
     gains.K = Eigen::VectorXd::Constant(n, 8.0);
     gains.Gamma = Eigen::VectorXd::Constant(p, 0.01);
     gains.eigen_floor = 0.05;
-    consensus::ObserverController fused(model, gains), plain(model, gains);
+    consensus::method::ObserverController fused(model, gains), plain(model, gains);
     ASSERT_TRUE(fused.share_configuration(fused_plant));
     ASSERT_TRUE(plain.share_configuration(plain_plant));
-    consensus::NeighbourInputs in(n, 2);
+    consensus::method::NeighbourInputs in(n, 2);
     in.weights << 1.0, 0.5;
-    consensus::ControllerOutput out_fused(model), out_plain(model);
+    consensus::method::ControllerOutput out_fused(model), out_plain(model);
     int floored = 0;
     for (int trial = 0; trial < 300; ++trial) {
       Eigen::VectorXd x = random_vector(size, 2.0);

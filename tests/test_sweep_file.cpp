@@ -10,7 +10,7 @@
 #include <iterator>
 #include <set>
 
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/scenario.hpp"
 #include "consensus/sweep/sweep_file.hpp"
 
 namespace {
@@ -37,8 +37,8 @@ class SweepFile : public ::testing::Test {
     options.make_scenario = CONSENSUS_SOURCE_DIR "/tools/make-scenario";
     return consensus::sweep::load_sweep_file(path, options);
   }
-  consensus::Scenario scenario_of(const SweepPlan& plan, std::size_t point) {
-    return consensus::load_scenario_string(plan.points.at(point).scenario_text, "point");
+  consensus::scenario::Scenario scenario_of(const SweepPlan& plan, std::size_t point) {
+    return consensus::scenario::load_scenario_string(plan.points.at(point).scenario_text, "point");
   }
 
   std::filesystem::path dir_;
@@ -65,7 +65,7 @@ TEST_F(SweepFile, GridOrderIsFirstAxisSlowest) {
   EXPECT_EQ(plan.value(plan.points[1], 1), "2.0");
   EXPECT_EQ(plan.value(plan.points[3], 0), "0.1");
   EXPECT_EQ(plan.value(plan.points[3], 1), "1.0");
-  const consensus::Scenario s = scenario_of(plan, 5);
+  const consensus::scenario::Scenario s = scenario_of(plan, 5);
   EXPECT_EQ(s.edges[0].delay_steps, 100);
   EXPECT_EQ(s.robots[0].gains.alpha, 3.0);
 }
@@ -115,7 +115,7 @@ TEST_F(SweepFile, KeyPathsReachListItemsAndElements) {
                               "set:\n  robots[4].q0[1]: 0.25\n"
                               "axes:\n  robots[2].links[1].mass: [0.5, 2.5]\n");
   ASSERT_EQ(plan.axes.size(), 1u);  // set is no axis
-  const consensus::Scenario s = scenario_of(plan, 1);
+  const consensus::scenario::Scenario s = scenario_of(plan, 1);
   EXPECT_EQ(s.robots[2].links[1].mass, 2.5);
   EXPECT_EQ(s.robots[2].links[0].mass, 1.5);  // its neighbours untouched
   EXPECT_EQ(s.robots[4].q0[1], 0.25);

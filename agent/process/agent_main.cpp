@@ -4,11 +4,11 @@
 
 #include "agent_process.hpp"
 #include "consensus/dds/security.hpp"
-#include "consensus/exit_code.hpp"
-#include "consensus/runtime/options.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/run/options.hpp"
 
 int main(int argc, char** argv) {
-  consensus::runtime::AgentOptions options;
+  consensus::run::AgentOptions options;
   CLI::App app{"One robot as its own process: plant, observer and controller over DDS."};
   app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
   app.add_option("--id", options.robot, "Robot id")->required();
@@ -19,14 +19,13 @@ int main(int argc, char** argv) {
                  "Link robots: read the link key from this inherited pipe (the launcher's)");
   app.add_option("--report-fd", options.report_fd,
                  "Write the reason of a failure to this inherited pipe (the launcher's)");
-  consensus::runtime::add_max_steps_option(app, options.max_steps);
-  consensus::runtime::add_connection_options(app, options.connection, options.window,
-                                             options.timeouts);
-  consensus::runtime::add_parent_option(app, options.parent_pid);
+  consensus::run::add_max_steps_option(app, options.max_steps);
+  consensus::run::add_connection_options(app, options.connection, options.window, options.timeouts);
+  consensus::run::add_parent_option(app, options.parent_pid);
   app.add_flag("--realtime", options.realtime,
                "Run against the wall clock from the clock's start instant (sampled mode)");
   app.add_option("--cpu", options.cpu, "Real time: pin this process to CPU N");
   CONSENSUS_CLI_PARSE(app, argc, argv);
   options.connection.security_participant = consensus::dds::robot_participant(options.robot);
-  return consensus::runtime::run_agent(options);
+  return consensus::run::run_agent(options);
 }

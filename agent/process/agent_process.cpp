@@ -23,16 +23,33 @@
 #include <stdexcept>
 #include <thread>
 
-#include "consensus/agent.hpp"
-#include "consensus/network_output.hpp"
+#include "consensus/dds/dds.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/method/agent.hpp"
+#include "consensus/method/robot_backends.hpp"
 #include "consensus/plant/link_robot.hpp"
-#include "consensus/plant/realtime.hpp"
-#include "consensus/robot_backends.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/runtime.hpp"
-#include "consensus/runtime/session.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/network_output.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/run/window.hpp"
+#include "consensus/session/session.hpp"
 
-namespace consensus::runtime {
+using consensus::session::make_progress;
+using consensus::session::Session;
+
+using consensus::method::Agent;
+using consensus::method::AgentRecord;
+using consensus::method::ControlMode;
+using consensus::method::DelayQueue;
+using consensus::method::make_simulated_robot;
+using consensus::method::RobotSetup;
+using consensus::method::Sample;
+using consensus::scenario::resolve_robot;
+using consensus::scenario::Scenario;
+using consensus::scenario::scenario_hash;
+
+namespace consensus::run {
 
 namespace {
 
@@ -141,7 +158,7 @@ class AgentProcess {
   int run() {
     trace("constructed");
     std::string failure;
-    int code = kSuccess;
+    int code = exit_code::kSuccess;
     try {
       announce(false);
       discover();
@@ -156,7 +173,7 @@ class AgentProcess {
       code = stopped.exit_code;
     } catch (const std::exception& e) {
       failure = e.what();
-      code = kFailure;
+      code = exit_code::kFailure;
     }
     finish(failure, code);
     deactivate();
@@ -171,7 +188,7 @@ class AgentProcess {
   struct Inbound;   // one in-edge's sample stream, defined below
   struct Outbound;  // one out-edge's sample stream, defined below
   int id() const { return options_.robot; }
-  void trace(const std::string& what) const { runtime::trace(who() + " " + what); }
+  void trace(const std::string& what) const { run::trace(who() + " " + what); }
   std::string who() const { return "robot " + std::to_string(id()); }
 
   void announce(bool ready) {
@@ -207,8 +224,9 @@ class AgentProcess {
     for (std::string gap = missing(); !gap.empty(); gap = missing()) {
       check_stop();
       if (Clock::now() > deadline)
-        throw Stopped{kFailure, who() + ": discovery timed out after " +
-                                    seconds_text(options_.timeouts.discovery) + ": " + gap};
+        throw Stopped{exit_code::kFailure, who() + ": discovery timed out after " +
+                                               seconds_text(options_.timeouts.discovery) + ": " +
+                                               gap};
       std::this_thread::sleep_for(2ms);
     }
   }
@@ -265,7 +283,7 @@ class AgentProcess {
         session_.run_id, id(), out.pending_first, double(out.pending_first) * scenario_.step,
         out.pending_q.data(), out.pending_vhat.data(), out.pending_qdot_r.data(),
         std::size_t(agent_.dof()), out.pending_count);
-    if (options_.realtime) message.sent_ns = plant::realtime::monotonic_ns();
+    if (options_.realtime) message.sent_ns = realtime::monotonic_ns();
     try {
       out.writer.write(message);
     } catch (const dds::Error& e) {
@@ -337,7 +355,7 @@ class AgentProcess {
       p.deadline_misses = loop_->deadline_misses();
       p.worst_jitter_ns = loop_->jitter().max();
       for (std::int64_t late : agent_.late_samples()) p.late_samples += late;
-      p.sent_ns = plant::realtime::monotonic_ns();
+      p.sent_ns = realtime::monotonic_ns();
     }
     progress_writer_.write(p);
     last_report_ = Clock::now();
@@ -350,7 +368,7 @@ class AgentProcess {
     try {
       return check();
     } catch (const dds::Intruder& e) {
-      throw Stopped{kFailure, who() + ": " + e.what()};
+      throw Stopped{exit_code::kFailure, who() + ": " + e.what()};
     }
   }
 
@@ -365,8 +383,9 @@ class AgentProcess {
   // A malformed control message is dropped and counted; a few of them end the run, named.
   void malformed_control(const wire::Malformed& e) {
     if (++malformed_control_ >= kMalformedControlLimit)
-      throw Stopped{kFailure, who() + ": " + std::to_string(malformed_control_) +
-                                  " malformed messages from the clock, the last: " + e.what()};
+      throw Stopped{exit_code::kFailure,
+                    who() + ": " + std::to_string(malformed_control_) +
+                        " malformed messages from the clock, the last: " + e.what()};
     log_line("consensus-agent: " + who() + ": dropped: " + e.what());
   }
 
@@ -384,7 +403,7 @@ class AgentProcess {
   void take_checked_samples(Inbound& in, bool stamp_arrival, Into&& into) {
     const std::size_t dof = std::size_t(agent_.dof());
     in.reader.take([&](const wire::AgentSample& m, const dds::SampleInfo& info) {
-      const std::int64_t arrived = stamp_arrival ? plant::realtime::monotonic_ns() : 0;
+      const std::int64_t arrived = stamp_arrival ? realtime::monotonic_ns() : 0;
       trusted([&] {
         in.writer.check(in.reader, info);
         return true;
@@ -394,7 +413,7 @@ class AgentProcess {
       try {
         wire::check_agent_sample(m, expected);
       } catch (const wire::Malformed& e) {
-        throw Stopped{kFailure, who() + ": " + e.what()};
+        throw Stopped{exit_code::kFailure, who() + ": " + e.what()};
       }
       in.next_step = m.step + m.count;
       if (stamp_arrival && m.sent_ns > 0) in.latency.add(arrived - m.sent_ns);
@@ -432,7 +451,7 @@ class AgentProcess {
         return;
       }
       if ((g.start_ns != 0) != options_.realtime)
-        throw Stopped{kFailure,
+        throw Stopped{exit_code::kFailure,
                       who() +
                           (options_.realtime ? ": runs in real time, the clock in lockstep"
                                              : ": runs in lockstep, the clock in real time") +
@@ -461,7 +480,7 @@ class AgentProcess {
     } catch (const Stopped& stopped) {
       fail(stopped);
     } catch (const std::exception& e) {
-      fail(Stopped{kFailure, e.what()});
+      fail(Stopped{exit_code::kFailure, e.what()});
     }
   }
 
@@ -475,9 +494,10 @@ class AgentProcess {
 
   void check_stop() {
     if (stop_requested.load())
-      throw Stopped{kInterrupted, who() + ": interrupted" +
-                                      (parent_alive(options_.parent_pid) ? std::string()
-                                                                         : " (the launcher died)")};
+      throw Stopped{
+          exit_code::kInterrupted,
+          who() + ": interrupted" +
+              (parent_alive(options_.parent_pid) ? std::string() : " (the launcher died)")};
     check_writers();
     stop_reader_.take([&](const wire::Stop& stop, const dds::SampleInfo& info) {
       trusted([&] {
@@ -492,7 +512,7 @@ class AgentProcess {
       }
       if (stop.reason == wire::kStopHorizon && agent_.step_index() >= scenario_.steps) return;
       // The clock's words are data here: quoted, control characters escaped.
-      throw Stopped{kStoppedByClock,
+      throw Stopped{exit_code::kStoppedByOther,
                     who() + ": stopped by the clock: " + wire::quoted(stop.reason_text)};
     });
   }
@@ -518,9 +538,9 @@ class AgentProcess {
     const auto now = Clock::now();
     if (!clock_absent_since_) clock_absent_since_ = now;
     if (session_.security && now - *clock_absent_since_ < kSecureClockGrace) return;
-    throw Stopped{kFailure, who() + ": the clock is gone at step " +
-                                std::to_string(agent_.step_index()) +
-                                " (it left DDS without stopping the run)"};
+    throw Stopped{exit_code::kFailure, who() + ": the clock is gone at step " +
+                                           std::to_string(agent_.step_index()) +
+                                           " (it left DDS without stopping the run)"};
   }
 
   // Steps while inputs and grant allow. Callers hold mutex_.
@@ -593,7 +613,8 @@ class AgentProcess {
         if (final_recorded_) return;
         const auto now = Clock::now();
         if (now - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
-        if (now - last_step_ > options_.timeouts.stall) throw Stopped{kFailure, stall_reason()};
+        if (now - last_step_ > options_.timeouts.stall)
+          throw Stopped{exit_code::kFailure, stall_reason()};
         blocked = blocked_edge();
       }
       if (blocked)  // the receive thread, free of the lock, processes the acks meanwhile
@@ -628,7 +649,7 @@ class AgentProcess {
     } catch (const Stopped& stopped) {
       fail(stopped);
     } catch (const std::exception& e) {
-      fail(Stopped{kFailure, e.what()});
+      fail(Stopped{exit_code::kFailure, e.what()});
     }
   }
 
@@ -660,13 +681,13 @@ class AgentProcess {
       take_grants();
       if (start_ns_ != 0) break;
       if (Clock::now() > deadline)
-        throw Stopped{kFailure, who() + ": no start instant from the clock within " +
-                                    seconds_text(options_.timeouts.discovery)};
+        throw Stopped{exit_code::kFailure, who() + ": no start instant from the clock within " +
+                                               seconds_text(options_.timeouts.discovery)};
       if (Clock::now() - last_report_ > options_.timeouts.heartbeat) report(wire::kProgressRunning);
       if (link_ && Clock::now() - last_alive > 100ms) {
         last_alive = Clock::now();
         const plant::RobotStatus alive = link_->keep_alive();
-        if (!alive.ok()) throw Stopped{kFailure, alive.message};
+        if (!alive.ok()) throw Stopped{exit_code::kFailure, alive.message};
       }
       waitset_.wait(5ms);
       wake_.take();
@@ -674,7 +695,7 @@ class AgentProcess {
     publish_sample();  // sample 0
     flush_waiting(options_.timeouts.stall);
     initial_sent_ = true;
-    while (plant::realtime::monotonic_ns() < start_ns_) {
+    while (realtime::monotonic_ns() < start_ns_) {
       deliver_inbox();
       if (agent_.ready()) break;
       std::this_thread::sleep_for(1ms);
@@ -685,8 +706,8 @@ class AgentProcess {
       for (int sender : agent_.in_neighbours())
         if (agent_.queue(sender).newest() < 0)
           missing += (missing.empty() ? "" : ", ") + std::to_string(sender);
-      throw Stopped{kFailure, who() + ": no initial sample from robot(s) " + missing +
-                                  " by the start instant"};
+      throw Stopped{exit_code::kFailure, who() + ": no initial sample from robot(s) " + missing +
+                                             " by the start instant"};
     }
     return start_ns_;
   }
@@ -695,7 +716,7 @@ class AgentProcess {
   // host clock, or State k of a link robot, whose own clock paces it), send sample k, take
   // what arrived, compute tau_k. The final cycle K only records the last row.
   void compute_realtime() {
-    using plant::realtime::monotonic_ns;
+    using realtime::monotonic_ns;
     const std::int64_t K = scenario_.steps;
     const std::int64_t period = std::llround(scenario_.step * 1e9);
     const std::int64_t start = await_start();
@@ -706,7 +727,7 @@ class AgentProcess {
       if (link_ && k > 0) {
         begin = wake = link_->state_arrival_ns();  // read at the end of the last cycle
       } else {
-        plant::realtime::sleep_until_ns(begin);
+        realtime::sleep_until_ns(begin);
         wake = monotonic_ns();
       }
       if (k > 0) publish_sample();  // sample k: q_k is measured now
@@ -734,7 +755,7 @@ class AgentProcess {
 
   RealtimeReport realtime_report() const {
     RealtimeReport r;
-    auto figures = [](const plant::realtime::Distribution& d) {
+    auto figures = [](const realtime::Distribution& d) {
       return TimingFigures{double(d.quantile(0.5)) * 1e-9, double(d.quantile(0.99)) * 1e-9,
                            double(d.max()) * 1e-9, std::int64_t(d.count())};
     };
@@ -791,9 +812,9 @@ class AgentProcess {
         write();
       } catch (const std::exception& e) {
         log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
-        if (code == kSuccess) {
+        if (code == exit_code::kSuccess) {
           failure = who() + ": " + e.what();
-          code = kFailure;
+          code = exit_code::kFailure;
         }
       }
     };
@@ -820,13 +841,14 @@ class AgentProcess {
     // Orphaned (the launcher died, and with it the run): nobody waits for samples or reports.
     if (!parent_alive(options_.parent_pid)) return;
     try {
-      flush_waiting(code == kSuccess ? options_.timeouts.stall : std::chrono::milliseconds(2000));
-      report(code == kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
+      flush_waiting(code == exit_code::kSuccess ? options_.timeouts.stall
+                                                : std::chrono::milliseconds(2000));
+      report(code == exit_code::kSuccess ? wire::kProgressDone : wire::kProgressFailed, failure);
       // Leave only when nobody can still need this robot's samples: after a success, that is
       // when the clock says every robot reached the horizon; after a failure, once the clock
       // has the report.
       trace("reported");
-      if (code == kSuccess) {
+      if (code == exit_code::kSuccess) {
         await_horizon_stop();
         trace("stop received");
       } else
@@ -881,7 +903,7 @@ class AgentProcess {
     std::unique_ptr<dds::DataAvailableListener> listener;  ///< set once discovery is done
     std::vector<Sample> inbox;                ///< real time: arrived, not yet given to the agent
     std::vector<std::int64_t> inbox_arrived;  ///< real time: when each of them arrived [ns]
-    plant::realtime::Distribution latency;    ///< real time: one-way latency of its messages [ns]
+    realtime::Distribution latency;           ///< real time: one-way latency of its messages [ns]
   };
 
   /// The sample stream of one out-edge this robot -> `to`: its writer (one reader, robot `to`)
@@ -941,9 +963,9 @@ class AgentProcess {
   std::optional<Stopped> failure_;  ///< raised in the receive thread, thrown by the main thread
 
   std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (CLOCK_MONOTONIC)
-  std::optional<plant::realtime::LoopStats> loop_;  ///< real time: the loop's figures
+  std::optional<realtime::LoopStats> loop_;  ///< real time: the loop's figures
  public:
-  plant::realtime::HostGrant host_;  ///< real time: what the host granted (set by run_agent)
+  realtime::HostGrant host_;  ///< real time: what the host granted (set by run_agent)
 };
 
 }  // namespace
@@ -954,24 +976,24 @@ int run_agent(const AgentOptions& options) {
   if (!follow_parent(options.parent_pid)) {
     log_line("consensus-agent: robot " + std::to_string(options.robot) + ": the launcher (pid " +
              std::to_string(options.parent_pid) + ") is gone");
-    return kInterrupted;
+    return exit_code::kInterrupted;
   }
   const std::optional<Scenario> scenario =
       load_scenario_or_log(options.scenario_file, "consensus-agent", options.max_steps);
-  if (!scenario) return kBadInput;
+  if (!scenario) return exit_code::kBadInput;
   try {
     scenario->robot_index(options.robot);
   } catch (const std::exception& e) {
     log_line(std::string("consensus-agent: ") + e.what());
-    return kBadInput;
+    return exit_code::kBadInput;
   }
-  plant::realtime::HostGrant host;
+  realtime::HostGrant host;
   if (options.realtime) {
-    plant::realtime::HostRequest request;
+    realtime::HostRequest request;
     request.cpu = options.cpu;
     // Before any thread exists: Cyclone's threads inherit the policy. Refusals are said once
     // per run, by the launcher.
-    host = plant::realtime::apply_host_settings(request);
+    host = realtime::apply_host_settings(request);
   } else {
     use_batch_scheduling();  // before Cyclone's threads exist, so that they inherit it
   }
@@ -985,8 +1007,8 @@ int run_agent(const AgentOptions& options) {
     const std::string reason = what.rfind(name + " ", 0) == 0 ? what : name + ": " + what;
     log_line("consensus-agent: " + reason);
     tell_launcher(options.report_fd, reason);
-    return kFailure;
+    return exit_code::kFailure;
   }
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

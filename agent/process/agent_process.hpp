@@ -1,15 +1,18 @@
 #pragma once
-// consensus-agent: one robot of a distributed run; returns the process exit code (ExitCode).
+// consensus-agent: one robot of a distributed run; returns the process exit code
+// (consensus::exit_code).
 #include <chrono>
 #include <cstdint>
 #include <string>
 
-#include "consensus/runtime/runtime.hpp"
+#include "consensus/run/connection.hpp"
+#include "consensus/run/timeouts.hpp"
+#include "consensus/scenario/scenario.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 struct AgentOptions {
-  std::int64_t max_steps = kDefaultMaxSteps;  ///< --max-steps
+  std::int64_t max_steps = scenario::kDefaultMaxSteps;  ///< --max-steps
   std::string scenario_file;
   int robot = 0;
   std::string out_dir;
@@ -32,4 +35,4 @@ struct AgentOptions {
 };
 int run_agent(const AgentOptions& options);
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

@@ -1,11 +1,19 @@
 # Thin C++ RAII layer over the Cyclone DDS C API: the only code of the project that includes
 # <dds/dds.h> (only in src/; the public headers forward-declare what they need).
 
-# The config generator alone, without the C library: the launcher needs only this.
-add_library(consensus_dds_config STATIC src/config.cpp src/security.cpp)
+# The config generator alone, without the C library: the launcher needs only this, and the
+# scenario loader its strict IPv4 parser (ipv4.hpp), so it is built also WITH_DDS=OFF.
+add_library(consensus_dds_config STATIC src/ipv4.cpp src/config.cpp)
+add_library(consensus::dds_config ALIAS consensus_dds_config)
 target_include_directories(consensus_dds_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(consensus_dds_config PUBLIC consensus_ipv4)
 
+if(NOT CONSENSUS_WITH_DDS)
+  return()  # the rest, the secure runs' files included, is the DDS side
+endif()
+
+# Secure runs' files (the DDS Security plugins' properties): in the config library, which the
+# launcher links without libddsc.
+target_sources(consensus_dds_config PRIVATE src/security.cpp)
 # Cyclone's DDS Security plugins, loaded by full path (secure runs, docs/security.md). Debian
 # ships them in libddsc's private folder, which dlopen does not search.
 find_path(CONSENSUS_DDS_SECURITY_PLUGIN_DIR libdds_security_auth.so

@@ -3,18 +3,17 @@
 
 #include "clock_master.hpp"
 #include "consensus/dds/security.hpp"
-#include "consensus/exit_code.hpp"
-#include "consensus/runtime/options.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/run/options.hpp"
 
 int main(int argc, char** argv) {
-  consensus::runtime::ClockOptions options;
+  consensus::run::ClockOptions options;
   CLI::App app{"Clock master: admits the robots, grants simulated time, stops the run."};
   app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
   app.add_flag("--quiet,-q", options.quiet, "No progress lines");
-  consensus::runtime::add_max_steps_option(app, options.max_steps);
-  consensus::runtime::add_connection_options(app, options.connection, options.window,
-                                             options.timeouts);
-  consensus::runtime::add_parent_option(app, options.parent_pid);
+  consensus::run::add_max_steps_option(app, options.max_steps);
+  consensus::run::add_connection_options(app, options.connection, options.window, options.timeouts);
+  consensus::run::add_parent_option(app, options.parent_pid);
   app.add_option("--report-fd", options.report_fd,
                  "File descriptor that gets the reason of a failed run (for consensus-launch)");
   app.add_flag("--realtime", options.realtime,
@@ -25,5 +24,5 @@ int main(int argc, char** argv) {
   app.add_flag("--per-robot", options.per_robot, "Real time: a progress line per robot too");
   CONSENSUS_CLI_PARSE(app, argc, argv);
   options.connection.security_participant = consensus::dds::clock_participant();
-  return consensus::runtime::run_clock(options);
+  return consensus::run::run_clock(options);
 }

@@ -18,13 +18,22 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "consensus/plant/realtime.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/discovery.hpp"
-#include "consensus/runtime/runtime.hpp"
-#include "consensus/runtime/session.hpp"
+#include "consensus/dds/dds.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/discovery.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/run/window.hpp"
+#include "consensus/session/session.hpp"
 
-namespace consensus::runtime {
+using consensus::session::Session;
+
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
+using consensus::scenario::scenario_hash;
+
+namespace consensus::run {
 
 namespace {
 
@@ -117,10 +126,10 @@ class ClockMaster {
     if (end.reason == wire::kStopHorizon) {
       if (!options_.quiet) print_progress(true);
       std::cout << "clock: run complete: " << end.what() << std::endl;
-      return kSuccess;
+      return exit_code::kSuccess;
     }
     log_line(std::string("consensus-clock: run stopped: ") + end.what());
-    return end.reason == wire::kStopInterrupted ? kInterrupted : kFailure;
+    return end.reason == wire::kStopInterrupted ? exit_code::kInterrupted : exit_code::kFailure;
   }
 
  private:
@@ -283,7 +292,7 @@ class ClockMaster {
     std::lock_guard<std::mutex> lock(mutex_);
     if (options_.realtime) {
       // One grant for the whole run: the agents' own loops pace it from the start instant.
-      start_ns_ = plant::realtime::monotonic_ns() + std::llround(options_.start_lead * 1e9);
+      start_ns_ = realtime::monotonic_ns() + std::llround(options_.start_lead * 1e9);
       grant(scenario_.steps);
       return;
     }
@@ -330,7 +339,7 @@ class ClockMaster {
         state.deadline_misses = p.deadline_misses;
         state.late_samples = p.late_samples;
         state.worst_jitter_ns = p.worst_jitter_ns;
-        const std::int64_t seen = plant::realtime::monotonic_ns() - p.sent_ns;
+        const std::int64_t seen = realtime::monotonic_ns() - p.sent_ns;
         state.offset_ns = state.offset_ns ? std::min(*state.offset_ns, seen) : seen;
       }
       if (p.status == wire::kProgressFailed)
@@ -425,7 +434,7 @@ class ClockMaster {
     std::vector<const std::vector<double>*> reported;
     for (const auto& [id, state] : robots_)
       if (state.q.size() == dof) reported.push_back(&state.q);
-    const double spread = consensus::spread(
+    const double spread = run::spread(
         reported.size(), dof, [&](std::size_t i, std::size_t k) { return (*reported[i])[k]; });
     char line[160];
     std::snprintf(line, sizeof line, "clock: t = %7.2f / %.2f s  %6.1fx real time  spread %.3e%s",
@@ -501,20 +510,20 @@ int run_clock(const ClockOptions& options) {
   if (!follow_parent(options.parent_pid)) {
     log_line("consensus-clock: the launcher (pid " + std::to_string(options.parent_pid) +
              ") is gone");
-    return kInterrupted;
+    return exit_code::kInterrupted;
   }
   const std::optional<Scenario> scenario =
       load_scenario_or_log(options.scenario_file, "consensus-clock", options.max_steps);
-  if (!scenario) return kBadInput;
+  if (!scenario) return exit_code::kBadInput;
   if (options.realtime)  // its leases and acks must not starve behind the FIFO agents
-    plant::realtime::apply_host_settings({});
+    realtime::apply_host_settings({});
   try {
     ClockMaster clock(options, *scenario);
     return clock.run();
   } catch (const std::exception& e) {
     log_line(std::string("consensus-clock: ") + e.what());
-    return kFailure;
+    return exit_code::kFailure;
   }
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

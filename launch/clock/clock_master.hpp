@@ -1,15 +1,17 @@
 #pragma once
-// consensus-clock: the lockstep clock master; returns the process exit code (ExitCode).
+// consensus-clock: the lockstep clock master; returns the process exit code (consensus::exit_code).
 #include <chrono>
 #include <cstdint>
 #include <string>
 
-#include "consensus/runtime/runtime.hpp"
+#include "consensus/run/connection.hpp"
+#include "consensus/run/timeouts.hpp"
+#include "consensus/scenario/scenario.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 struct ClockOptions {
-  std::int64_t max_steps = kDefaultMaxSteps;  ///< --max-steps
+  std::int64_t max_steps = scenario::kDefaultMaxSteps;  ///< --max-steps
   std::string scenario_file;
   Connection connection;
   std::int64_t window = 0;
@@ -25,4 +27,4 @@ struct ClockOptions {
 };
 int run_clock(const ClockOptions& options);
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

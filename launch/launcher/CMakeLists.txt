@@ -6,7 +6,7 @@ find_package(OpenSSL 3 REQUIRED)
 add_library(consensus_launcher STATIC launcher.cpp remote_hosts.cpp run_recording.cpp)
 target_include_directories(consensus_launcher PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(consensus_launcher PUBLIC consensus_run consensus_security
-  consensus_recording consensus_live PRIVATE OpenSSL::Crypto nlohmann_json::nlohmann_json)
+  consensus_recording consensus_live PRIVATE consensus_realtime OpenSSL::Crypto nlohmann_json::nlohmann_json)
 # What --version reports and the pre-flight compares across hosts (with the ELF build id).
 target_compile_definitions(consensus_launcher PRIVATE CONSENSUS_VERSION="${PROJECT_VERSION}")
 

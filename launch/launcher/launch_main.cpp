@@ -2,15 +2,15 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
-#include "consensus/exit_code.hpp"
+#include "consensus/exit_code/exit_code.hpp"
 #include "consensus/live/foxglove_server.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/options.hpp"
+#include "consensus/run/options.hpp"
+#include "consensus/run/run_output.hpp"
 #include "launcher.hpp"
 #include "remote_hosts.hpp"
 
 int main(int argc, char** argv) {
-  consensus::runtime::LaunchOptions options;
+  consensus::run::LaunchOptions options;
   CLI::App app{"Starts the clock and one process per robot, supervises them, writes the run."};
   app.add_option("scenario", options.scenario_file, "Scenario YAML file");
   bool version = false, remote = false, remote_preflight = false;
@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   app.add_flag("--remote", remote)->group("");
   app.add_flag("--remote-preflight", remote_preflight)->group("");
   app.add_option("--out,-o", options.out_dir, "Run folder (default: runs/<scenario name>)");
-  consensus::runtime::add_max_steps_option(app, options.max_steps);
+  consensus::run::add_max_steps_option(app, options.max_steps);
   app.add_option("--host", options.host,
                  "Run only the robots (and the clock) that the scenario assigns to this host");
   app.add_flag("--overwrite", options.overwrite, "Replace an existing run folder");
@@ -39,10 +39,10 @@ int main(int argc, char** argv) {
                  "Secure run with this folder from consensus-security init (implies --secure)");
   long long timeout = 0;
   app.add_option("--timeout", timeout, "Wall-time limit of the whole run [s] (0: automatic)");
-  consensus::runtime::add_seconds_option(app, "--discovery-timeout", options.timeouts.discovery,
-                                         "Longest wait for the processes to find each other");
-  consensus::runtime::add_seconds_option(app, "--stall-timeout", options.timeouts.stall,
-                                         "Longest time without progress before giving up");
+  consensus::run::add_seconds_option(app, "--discovery-timeout", options.timeouts.discovery,
+                                     "Longest wait for the processes to find each other");
+  consensus::run::add_seconds_option(app, "--stall-timeout", options.timeouts.stall,
+                                     "Longest time without progress before giving up");
   app.add_flag("--realtime", options.realtime,
                "Run against the wall clock: periodic agents from a common start instant, link "
                "robots on their own clocks (sampled mode)");
@@ -68,22 +68,22 @@ int main(int argc, char** argv) {
   options.timeout = std::chrono::seconds(timeout);
   options.discovery_timeout_given = app.count("--discovery-timeout") > 0;
   options.stall_timeout_given = app.count("--stall-timeout") > 0;
-  options.command_line = consensus::join_command_line(argc, argv);
+  options.command_line = consensus::run::join_command_line(argc, argv);
   if (version) {
-    std::cout << "consensus-launch: " << consensus::runtime::build_identity() << std::endl;
+    std::cout << "consensus-launch: " << consensus::run::build_identity() << std::endl;
     return 0;
   }
-  if (remote_preflight) return consensus::runtime::run_remote_preflight();
+  if (remote_preflight) return consensus::run::run_remote_preflight();
   if (remote) {
     if (options.host.empty() || !options.scenario_file.empty()) {
       std::cerr << "consensus-launch: --remote needs --host and reads the scenario from stdin\n";
-      return consensus::runtime::kBadInput;
+      return consensus::exit_code::kBadInput;
     }
-    return consensus::runtime::run_remote_part(options);
+    return consensus::run::run_remote_part(options);
   }
   if (options.scenario_file.empty()) {
     std::cerr << "consensus-launch: a scenario file is required (see --help)\n";
-    return consensus::runtime::kBadInput;
+    return consensus::exit_code::kBadInput;
   }
-  return consensus::runtime::run_launch(options);
+  return consensus::run::run_launch(options);
 }

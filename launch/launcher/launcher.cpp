@@ -23,22 +23,30 @@
 #include <thread>
 
 #include "consensus/dds/config.hpp"
+#include "consensus/exit_code/exit_code.hpp"
 #include "consensus/live/foxglove_server.hpp"
 #include "consensus/plant/hardware_settings.hpp"
 #include "consensus/plant/link_key.hpp"
-#include "consensus/plant/realtime.hpp"
-#include "consensus/preflight.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/discovery.hpp"
-#include "consensus/runtime/process.hpp"
-#include "consensus/runtime/runtime.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/discovery.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/run/window.hpp"
+#include "consensus/scenario/preflight.hpp"
 #include "remote_hosts.hpp"
 #include "run_recording.hpp"
 #include "security_material.hpp"
 
+using consensus::method::ControlMode;
+using consensus::scenario::HostSpec;
+using consensus::scenario::kPreflightRefused;
+using consensus::scenario::preflight_gate;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
+
 namespace fs = std::filesystem;
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 namespace {
 
@@ -275,13 +283,13 @@ class Launch {
       log_line(
           "consensus-launch: real time runs on one host only: several hosts need a "
           "synchronised clock (docs/hardware.md, \"Several hosts\")");
-      return kBadInput;
+      return exit_code::kBadInput;
     }
     if (multi_host_) {
       host = find_host(scenario_, options_.host);
       if (!host) {
         log_line("consensus-launch: host '" + options_.host + "' is not in the scenario's hosts");
-        return kBadInput;
+        return exit_code::kBadInput;
       }
     }
     for (const RobotSpec& robot : scenario_.robots)
@@ -290,7 +298,7 @@ class Launch {
     if (robots_.empty() && !runs_clock_) {
       log_line("consensus-launch: nothing of scenario '" + scenario_.name + "' runs on host '" +
                options_.host + "'");
-      return kBadInput;
+      return exit_code::kBadInput;
     }
 
     // Run identity: random for a local run (concurrent runs never meet). The hosts of a
@@ -303,7 +311,7 @@ class Launch {
           "and new for every launch (for example --run-id $(date +%s)), so that two "
           "launches of '" +
           scenario_.name + "' never meet");
-      return kBadInput;
+      return exit_code::kBadInput;
     }
     if (run_id_ == 0) {
       std::random_device random;
@@ -317,7 +325,7 @@ class Launch {
         reservation_.emplace(2 * (int(scenario_.robots.size()) + 1), run_id_);
       } catch (const std::runtime_error& e) {
         log_line(std::string("consensus-launch: ") + e.what());
-        return kFailure;
+        return exit_code::kFailure;
       }
     }
     ports_ =
@@ -355,7 +363,7 @@ class Launch {
           "consensus-launch: a secure multi-host run needs one security folder for all hosts: "
           "make it once with consensus-security init and name it in security.dir or "
           "--security-dir (docs/security.md)");
-      return kBadInput;
+      return exit_code::kBadInput;
     }
     return std::nullopt;
   }
@@ -488,7 +496,7 @@ class Launch {
     auto launch = [&](const std::string& name, std::vector<std::string> argv,
                       const std::vector<std::pair<int, int>>& inherit = {}) {
       argv.insert(argv.end(), common.begin(), common.end());
-      children_.push_back(Child{name, runtime::spawn(name, argv, inherit), true, 0, -1, {}});
+      children_.push_back(Child{name, run::spawn(name, argv, inherit), true, 0, -1, {}});
     };
     if (runs_clock_) {
       int ends[2];
@@ -538,7 +546,7 @@ class Launch {
       Pipe port = make_pipe();
       pid_t pid = -1;
       try {
-        pid = runtime::spawn(name, argv, {{key_fd, kLinkKeyFd}, {port.write, kRobotPortFd}});
+        pid = run::spawn(name, argv, {{key_fd, kLinkKeyFd}, {port.write, kRobotPortFd}});
       } catch (...) {
         close_fd(key_fd);
         close_fd(port.read);
@@ -604,8 +612,8 @@ class Launch {
 
   /// Waits until every child exited; returns why the run failed ("" if it did not).
   ///
-  /// An agent that exits with kStoppedByClock is a consequence: the clock stopped it because
-  /// something else failed (so is a consensus-robot's 3, kRobotExitWatchdog: its agent went
+  /// An agent that exits with exit_code::kStoppedByOther is a consequence: the clock stopped it
+  /// because something else failed (so is a consensus-robot's 3, kRobotExitWatchdog: its agent went
   /// silent), and so is any exit after the launcher's own SIGTERM. The reason is, in this
   /// order: an interrupt, the first other child that failed (with the clock's account of it,
   /// if any), the wall-time limit, the clock's reason (it names a robot that went silent, e.g.
@@ -642,7 +650,8 @@ class Launch {
             trace(child.name + " exited");
             if (!failed(child)) continue;
             // After the launcher's own SIGTERM an exit says nothing about the cause either.
-            if ((WIFEXITED(status) && WEXITSTATUS(status) == kStoppedByClock) || terminating) {
+            if ((WIFEXITED(status) && WEXITSTATUS(status) == exit_code::kStoppedByOther) ||
+                terminating) {
               if (consequence.empty()) consequence = describe_exit(child);
             } else if (failure.empty()) {
               failure = describe_exit(child);
@@ -705,7 +714,7 @@ class Launch {
       } catch (const std::exception& e) {
         log_line(std::string("consensus-launch: no run folder kept: ") + e.what());
       }
-      return failure == "interrupted" ? kInterrupted : kFailure;
+      return failure == "interrupted" ? exit_code::kInterrupted : exit_code::kFailure;
     }
     if (runs_clock_) {
       std::optional<RunSummary> summary;
@@ -715,7 +724,7 @@ class Launch {
         } catch (const std::exception& e) {
           log_line(std::string("consensus-launch: run failed: ") + e.what() +
                    " (no run folder kept)");
-          return kFailure;
+          return exit_code::kFailure;
         }
       }
       if (folder_) folder_->commit();
@@ -728,7 +737,7 @@ class Launch {
     } else {
       std::cout << "launch: robots " << robots_.size() << " done on " << options_.host << "\n";
     }
-    return kSuccess;
+    return exit_code::kSuccess;
   }
 
  private:
@@ -899,7 +908,7 @@ int run_launch(const LaunchOptions& options) {
   install_stop_signals();
   const std::optional<Scenario> loaded =
       load_scenario_or_log(options.scenario_file, "consensus-launch", options.max_steps);
-  if (!loaded) return kBadInput;
+  if (!loaded) return exit_code::kBadInput;
   if (!preflight_gate(*loaded, options.ignore_check, "consensus-launch", options.realtime))
     return kPreflightRefused;
   try {  // --out, before anything starts: a folder that cannot be made or replaced is bad input
@@ -910,13 +919,13 @@ int run_launch(const LaunchOptions& options) {
       check_run_folder_name(out);  // the hosts of a run share the folder, file by file
   } catch (const RunTargetRefused& e) {
     log_line(std::string("consensus-launch: ") + e.what());
-    return kBadInput;
+    return exit_code::kBadInput;
   }
   if (options.realtime) {
     // Each agent asks for the same; what the host refuses is said here, once for all.
-    plant::realtime::HostRequest request;
+    realtime::HostRequest request;
     request.cpu = options.pin_cpus ? 0 : -1;
-    const plant::realtime::HostGrant host = plant::realtime::probe_host_settings(request);
+    const realtime::HostGrant host = realtime::probe_host_settings(request);
     for (const std::string& refused : host.refused)
       log_line("consensus-launch: real time: " + refused + "; the run goes on without it");
   }
@@ -929,8 +938,8 @@ int run_launch(const LaunchOptions& options) {
     return launch.finish(launch.supervise());
   } catch (const std::exception& e) {
     log_line(std::string("consensus-launch: ") + e.what());
-    return kFailure;
+    return exit_code::kFailure;
   }
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

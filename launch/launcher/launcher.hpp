@@ -1,15 +1,18 @@
 #pragma once
-// consensus-launch: plans, spawns and supervises a run; returns the process exit code (ExitCode).
+// consensus-launch: plans, spawns and supervises a run; returns the process exit code
+// (consensus::exit_code).
 #include <chrono>
 #include <cstdint>
 #include <string>
 
-#include "consensus/runtime/runtime.hpp"
+#include "consensus/run/connection.hpp"
+#include "consensus/run/timeouts.hpp"
+#include "consensus/scenario/scenario.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 struct LaunchOptions {
-  std::int64_t max_steps = kDefaultMaxSteps;  ///< --max-steps
+  std::int64_t max_steps = scenario::kDefaultMaxSteps;  ///< --max-steps
   std::string scenario_file;
   std::string out_dir;  ///< "" = runs/<scenario name>
   std::string host;     ///< "" = run every robot locally
@@ -41,4 +44,4 @@ struct LaunchOptions {
 };
 int run_launch(const LaunchOptions& options);
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

@@ -32,13 +32,19 @@
 #include <sstream>
 #include <thread>
 
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/process.hpp"
-#include "consensus/runtime/runtime.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/run/window.hpp"
+
+using consensus::scenario::HostSpec;
+using consensus::scenario::kDefaultMaxSteps;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
 
 namespace fs = std::filesystem;
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 namespace {
 
@@ -543,7 +549,7 @@ class OverSsh {
   int run() {
     if (const std::string refusal = refusal_of_scenario(); !refusal.empty()) {
       log_line("consensus-launch: " + refusal);
-      return kBadInput;
+      return exit_code::kBadInput;
     }
     run_id_ = options_.run_id;
     if (run_id_ == 0) {
@@ -559,7 +565,7 @@ class OverSsh {
     if (!refusals.empty()) {
       log_line("consensus-launch: nothing was started (" + std::to_string(refusals.size()) +
                " of " + std::to_string(remote.size()) + " host(s) refused)");
-      return kFailure;
+      return exit_code::kFailure;
     }
     std::cout << "launch: pre-flight of " << remote.size() << " ssh host(s) passed in "
               << seconds_text(
@@ -677,7 +683,7 @@ class OverSsh {
       drain(part, part.child.err, true);
       start_gathering(part);
       if (part.local) stop_deadline_ = std::min(stop_deadline_, Clock::now() + kStopLimit);
-      if (*part.code != 0 && !(part.stop_sent && *part.code == kInterrupted))
+      if (*part.code != 0 && !(part.stop_sent && *part.code == exit_code::kInterrupted))
         fail(host_label(*part.host),
              part.run_failed.empty() ? "its part exited with code " + std::to_string(*part.code)
                                      : part.run_failed,
@@ -871,7 +877,8 @@ class OverSsh {
         folder.commit();
         log_line("consensus-launch: run failed: " + failure_text);
         log_line("consensus-launch: partial run folder (what the surviving hosts wrote): " + out);
-        return failure_ && failure_->reason == "interrupted" ? kInterrupted : kFailure;
+        return failure_ && failure_->reason == "interrupted" ? exit_code::kInterrupted
+                                                             : exit_code::kFailure;
       }
       const RunSummary summary = summarize_run(dir_, scenario_, "");
       add_hosts_to_summary(dir_, scenario_, parts_, std::nullopt, run_id_);
@@ -879,10 +886,10 @@ class OverSsh {
       std::cout << summary.one_line(scenario_) << "\n"
                 << "run folder: " << out << " (" << parts_.size() << " hosts gathered)"
                 << std::endl;
-      return kSuccess;
+      return exit_code::kSuccess;
     } catch (const std::exception& e) {
       log_line(std::string("consensus-launch: run failed: ") + e.what() + " (no run folder kept)");
-      return kFailure;
+      return exit_code::kFailure;
     }
   }
 
@@ -917,7 +924,7 @@ int run_over_ssh(const LaunchOptions& options, const Scenario& scenario) {
     return run.run();
   } catch (const std::exception& e) {
     log_line(std::string("consensus-launch: ") + e.what());
-    return kFailure;
+    return exit_code::kFailure;
   }
 }
 
@@ -928,7 +935,7 @@ int run_remote_preflight() {
   const std::optional<std::string> text = read_scenario_from_stdin(problem);
   if (!text) {
     log_line("consensus-launch --remote-preflight: " + problem);
-    return kBadInput;
+    return exit_code::kBadInput;
   }
   const fs::path folder = temporary_root();
   std::error_code error;
@@ -937,7 +944,7 @@ int run_remote_preflight() {
             << "scenario-sha256: " << sha256_hex(*text) << "\n"
             << "folder: " << folder.string() << "\n"
             << "free-bytes: " << (error ? 0 : space.available) << std::endl;
-  return kSuccess;
+  return exit_code::kSuccess;
 }
 
 int run_remote_part(LaunchOptions options) {
@@ -946,14 +953,14 @@ int run_remote_part(LaunchOptions options) {
   const std::optional<std::string> text = read_scenario_from_stdin(problem);
   if (!text) {
     log_line("consensus-launch --remote: " + problem);
-    return kBadInput;
+    return exit_code::kBadInput;
   }
   // A private folder (0700) for the scenario and the part's run folder; removed at the end.
   std::string pattern = (temporary_root() / "consensus-part-XXXXXX").string();
   if (!::mkdtemp(pattern.data())) {
     log_line("consensus-launch --remote: cannot make a folder in " + temporary_root().string() +
              ": " + std::strerror(errno));
-    return kFailure;
+    return exit_code::kFailure;
   }
   const fs::path folder = pattern;
   write_text_file((folder / "owner").string(), std::to_string(::getpid()) + "\n");
@@ -1025,4 +1032,4 @@ int run_remote_part(LaunchOptions options) {
   return code;
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

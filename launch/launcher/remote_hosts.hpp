@@ -12,20 +12,20 @@
 //   part -> launcher: its output lines; at the end "consensus-part-done <exit code>".
 #include <string>
 
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/scenario.hpp"
 #include "launcher.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 /// "consensus 0.1.0 (build-id 3f2a...)": this program's version and its ELF build id, what
 /// --version prints and what the pre-flight compares across hosts.
 std::string build_identity();
 
 /// True if a launch of `scenario` without --host starts other hosts' parts over ssh.
-bool starts_hosts_over_ssh(const Scenario& scenario);
+bool starts_hosts_over_ssh(const scenario::Scenario& scenario);
 
 /// The whole run from the clock's host: pre-flight of every host, start, watch, gather.
-int run_over_ssh(const LaunchOptions& options, const Scenario& scenario);
+int run_over_ssh(const LaunchOptions& options, const scenario::Scenario& scenario);
 
 /// --remote: one host's part (options.host), the scenario read from stdin.
 int run_remote_part(LaunchOptions options);
@@ -34,4 +34,4 @@ int run_remote_part(LaunchOptions options);
 /// scenario's hash and the free space of the folder a part would write to.
 int run_remote_preflight();
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

@@ -3,9 +3,13 @@
 #include <algorithm>
 #include <filesystem>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
 
-namespace consensus::runtime {
+using consensus::method::RobotSetup;
+using consensus::scenario::resolve_robots;
+using consensus::scenario::Scenario;
+
+namespace consensus::run {
 
 namespace {
 /// A live recording writes its open chunk at least this often, so a launcher killed with
@@ -66,4 +70,4 @@ void LaunchRecording::finish(const std::string& failure) {
   recorder_->finish();
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

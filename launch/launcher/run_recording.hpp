@@ -9,16 +9,17 @@
 
 #include "consensus/recording/csv_follower.hpp"
 #include "consensus/recording/run_recorder.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/scenario.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 class LaunchRecording {
  public:
   /// Records into `dir`/run.mcap when the scenario asks for it (output.mcap) and feeds `live`
   /// (may be null); `robots` are the ids whose CSVs appear in `dir`.
-  LaunchRecording(const Scenario& scenario, const std::string& dir, const std::vector<int>& robots,
-                  recording::RunInfo info, recording::LiveSink* live);
+  LaunchRecording(const scenario::Scenario& scenario, const std::string& dir,
+                  const std::vector<int>& robots, recording::RunInfo info,
+                  recording::LiveSink* live);
   ~LaunchRecording();
   const std::vector<recording::ChannelSpec>& channels() const { return recorder_->channels(); }
   void set_live(recording::LiveSink* live) { recorder_->set_live(live); }
@@ -33,11 +34,11 @@ class LaunchRecording {
     int id = 0;
     std::unique_ptr<recording::CsvFollower> csv;
   };
-  const Scenario& scenario_;
+  const scenario::Scenario& scenario_;
   std::unique_ptr<recording::RunRecorder> recorder_;
   std::vector<Follower> followers_;
   bool ready_ = false, finished_ = false;
   std::chrono::steady_clock::time_point last_flush_;
 };
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

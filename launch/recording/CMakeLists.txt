@@ -11,6 +11,6 @@ add_library(consensus_recording
   src/csv_follower.cpp
 )
 target_include_directories(consensus_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(consensus_recording PUBLIC consensus_scenario
+target_link_libraries(consensus_recording PUBLIC consensus_run
   PRIVATE PkgConfig::ZSTD ZLIB::ZLIB Threads::Threads nlohmann_json::nlohmann_json)
 target_compile_definitions(consensus_recording PRIVATE CONSENSUS_VERSION="${PROJECT_VERSION}")

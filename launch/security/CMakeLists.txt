@@ -3,7 +3,7 @@
 add_library(consensus_security STATIC security_material.cpp)
 target_include_directories(consensus_security PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(OpenSSL 3 REQUIRED)
-target_link_libraries(consensus_security PUBLIC consensus_scenario consensus_dds_config
+target_link_libraries(consensus_security PUBLIC consensus_run consensus_dds_config
   PRIVATE OpenSSL::Crypto)
 
 add_executable(consensus-security security_main.cpp)

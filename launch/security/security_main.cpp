@@ -4,8 +4,8 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
-#include "consensus/exit_code.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/scenario/scenario.hpp"
 #include "security_material.hpp"
 
 int main(int argc, char** argv) {
@@ -20,12 +20,13 @@ int main(int argc, char** argv) {
       ->default_val(days);
   CONSENSUS_CLI_PARSE(app, argc, argv);
   try {
-    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_file);
+    const consensus::scenario::Scenario scenario =
+        consensus::scenario::load_scenario_file(scenario_file);
     consensus::security::create_security_folder(scenario, out, days);
     std::cout << "consensus-security: " << out << ": CA, governance and the material of the clock"
               << " and " << scenario.robots.size() << " robots, valid " << days << " days\n";
     return consensus::exit_code::kSuccess;
-  } catch (const consensus::ScenarioError& e) {
+  } catch (const consensus::scenario::ScenarioError& e) {
     std::cerr << "consensus-security: " << e.what() << "\n";
     return consensus::exit_code::kBadInput;
   } catch (const std::exception& e) {

@@ -21,7 +21,12 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
+
+using consensus::run::write_text_file;
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
 
 namespace fs = std::filesystem;
 

@@ -7,13 +7,13 @@
 #include <iostream>
 #include <optional>
 
-#include "consensus/exit_code.hpp"
-#include "consensus/preflight.hpp"
+#include "consensus/exit_code/exit_code.hpp"
 #include "consensus/recording/run_recorder.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/scenario.hpp"
-#include "consensus/scenario_schema.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/scenario/preflight.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/scenario/scenario_schema.hpp"
+#include "consensus/sim/simulator.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"Runs every robot of a scenario in one process (the reference simulator)."};
@@ -25,30 +25,31 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet,-q", quiet, "Print only the one-line summary");
   app.add_flag("--schema", schema, "Print the scenario schema as Markdown and exit");
   app.add_flag("--ignore-check", ignore_check, "Run even if the pre-flight check finds errors");
-  std::int64_t max_steps = consensus::kDefaultMaxSteps;
+  std::int64_t max_steps = consensus::scenario::kDefaultMaxSteps;
   app.add_option("--max-steps", max_steps, "Most steps a run may have (horizon / step)")
       ->default_val(max_steps);
   CONSENSUS_CLI_PARSE(app, argc, argv);
 
   if (schema) {
-    std::cout << consensus::scenario_schema_markdown();
+    std::cout << consensus::scenario::scenario_schema_markdown();
     return consensus::exit_code::kSuccess;
   }
   if (scenario_path.empty()) {
     std::cerr << "consensus-sim: a SCENARIO file is required (see --help)\n";
     return consensus::exit_code::kBadInput;
   }
-  const std::string command_line = consensus::join_command_line(argc, argv);
+  const std::string command_line = consensus::run::join_command_line(argc, argv);
   namespace exit_code = consensus::exit_code;
   try {
-    const consensus::Scenario scenario = consensus::load_scenario_file(scenario_path, max_steps);
+    const consensus::scenario::Scenario scenario =
+        consensus::scenario::load_scenario_file(scenario_path, max_steps);
     // The pre-flight check of consensus-check; on errors nothing is written.
-    if (!consensus::preflight_gate(scenario, ignore_check, "consensus-sim"))
-      return consensus::kPreflightRefused;
+    if (!consensus::scenario::preflight_gate(scenario, ignore_check, "consensus-sim"))
+      return consensus::scenario::kPreflightRefused;
     if (out.empty()) out = "runs/" + scenario.name;
-    consensus::check_run_target(out, overwrite);  // also makes its parent folders
-    consensus::require_room_for_run(scenario, out);
-    consensus::RunFolder folder(out, overwrite);
+    consensus::run::check_run_target(out, overwrite);  // also makes its parent folders
+    consensus::run::require_room_for_run(scenario, out);
+    consensus::run::RunFolder folder(out, overwrite);
     for (const std::string& stale : folder.stale_partials())
       std::cerr << "consensus-sim: found " << stale << "\n";
     const bool show_progress = !quiet && ::isatty(STDERR_FILENO);  // no \r litter in logs
@@ -78,9 +79,9 @@ int main(int argc, char** argv) {
     }
     std::function<void(int, std::string_view)> on_row;
     if (recording) on_row = [&](int id, std::string_view row) { recording->robot_row(id, row); };
-    consensus::EdgeRowCallback on_edges;
+    consensus::sim::EdgeRowCallback on_edges;
     if (recording && scenario.has_network_model())
-      on_edges = [&](const consensus::RobotSetup& robot, std::int64_t step,
+      on_edges = [&](const consensus::method::RobotSetup& robot, std::int64_t step,
                      const std::vector<std::int64_t>& used, const std::vector<bool>& lost) {
         const double t = double(step) * scenario.step;
         for (std::size_t j = 0; j < used.size(); ++j)
@@ -88,7 +89,7 @@ int main(int argc, char** argv) {
                                  double(step - used[j]) * scenario.step, lost[j]);
       };
     const auto outcome =
-        consensus::simulate(scenario, folder.staging(), progress, 2000, on_row, on_edges);
+        consensus::sim::simulate(scenario, folder.staging(), progress, 2000, on_row, on_edges);
     if (show_progress) std::cerr << "\r";
     if (recording) {
       using consensus::recording::LogLevel;
@@ -98,16 +99,16 @@ int main(int argc, char** argv) {
                      outcome.failure.empty() ? "stop: horizon reached" : "stop: run failed");
       recording->finish();
     }
-    consensus::write_run_metadata(folder.staging(), scenario, command_line);
-    const auto summary = consensus::summarize_run(folder.staging(), scenario, outcome.failure);
+    consensus::run::write_run_metadata(folder.staging(), scenario, command_line);
+    const auto summary = consensus::run::summarize_run(folder.staging(), scenario, outcome.failure);
     folder.commit();
     std::cout << summary.one_line(scenario) << "\n";
     if (!quiet) std::cout << "run folder: " << folder.target() << "\n";
     return outcome.failure.empty() ? exit_code::kSuccess : exit_code::kFailure;
-  } catch (const consensus::ScenarioError& e) {
+  } catch (const consensus::scenario::ScenarioError& e) {
     std::cerr << "consensus-sim: " << e.what() << "\n";
     return exit_code::kBadInput;
-  } catch (const consensus::RunTargetRefused& e) {
+  } catch (const consensus::run::RunTargetRefused& e) {
     std::cerr << "consensus-sim: " << e.what() << "\n";
     return exit_code::kBadInput;
   } catch (const std::exception& e) {

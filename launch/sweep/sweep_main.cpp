@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <iostream>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
 #include "consensus/sweep/runner.hpp"
 #include "consensus/sweep/slurm.hpp"
 #include "consensus/sweep/subprocess.hpp"
@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
   std::string sweep_path, out;
   bool resume = false, quiet = false, schema = false;
   int jobs = 0;
-  std::int64_t max_steps = consensus::kDefaultMaxSteps;
+  std::int64_t max_steps = consensus::scenario::kDefaultMaxSteps;
   std::string points_range;
   bool slurm = false;
   consensus::sweep::SlurmOptions slurm_options;
@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
     std::cerr << "consensus-sweep: a SWEEP file and --out DIR are required (see --help)\n";
     return 2;
   }
-  out = consensus::strip_trailing_slashes(out);
+  out = consensus::run::strip_trailing_slashes(out);
   consensus::sweep::LoadOptions load;
   const auto here = program_dir();
   if (std::filesystem::exists(here / "make-scenario"))
@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
   consensus::sweep::SweepPlan plan;
   try {
     plan = consensus::sweep::load_sweep_file(sweep_path, load);
-  } catch (const consensus::ScenarioError& e) {
+  } catch (const consensus::scenario::ScenarioError& e) {
     std::cerr << "consensus-sweep: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {  // e.g. a YAML value of an unexpected shape
@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
   options.jobs = jobs;
   options.resume = resume;
   options.show_progress = !quiet && ::isatty(STDERR_FILENO);
-  options.command_line = consensus::join_command_line(argc, argv);
+  options.command_line = consensus::run::join_command_line(argc, argv);
   const bool chunk = !points_range.empty();
   if (chunk) {
     const auto colon = points_range.find(':');

@@ -6,7 +6,7 @@
 #include <random>
 #include <stdexcept>
 
-#include "consensus/plant/realtime.hpp"
+#include "consensus/realtime/realtime.hpp"
 
 namespace consensus::plant {
 

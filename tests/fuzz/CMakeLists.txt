@@ -17,18 +17,20 @@ find_package(CycloneDDS REQUIRED)
 
 # The fuzzed layers (scenario I/O, the wire and DDS layer) are instrumented for coverage
 # (fuzzer-no-link) and checked by ASan and UBSan; the layers below them (robot models, method
-# core) are only linked in, so they are compiled plainly, which halves the build.
+# core, real-time helpers) are only linked in, so they are compiled plainly, which halves the build.
 add_compile_options(-ffp-contract=off)
 set(consensus_fuzzed_flags -g -O1 -fno-omit-frame-pointer
     -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
 add_link_options(-fsanitize=address,undefined)
 
-add_subdirectory(${root}/exit_code exit_code)
+set(CONSENSUS_WITH_DDS ON)  # idl/dds builds its DDS side only then
+add_subdirectory(${root}/base/exit_code exit_code)
+add_subdirectory(${root}/base/realtime realtime)
 add_subdirectory(${root}/plant plant)
-add_subdirectory(${root}/agent/method method)
-add_subdirectory(${root}/launch/scenario scenario)
 add_subdirectory(${root}/idl idl)
 add_subdirectory(${root}/idl/dds dds)
+add_subdirectory(${root}/agent/method method)
+add_subdirectory(${root}/agent/scenario scenario)
 
 foreach(target consensus_scenario consensus_dds_config consensus_dds consensus_idl)
   target_compile_options(${target} PRIVATE ${consensus_fuzzed_flags})

@@ -4,15 +4,15 @@
 #include <cstdint>
 #include <string>
 
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/scenario.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size > (1u << 16)) return 0;
   const std::string text(reinterpret_cast<const char*>(data), size);
   try {
     // A small step limit: a huge horizon is refused by the loader, never allocated.
-    (void)consensus::load_scenario_string(text, "<fuzz>", 100000);
-  } catch (const consensus::ScenarioError&) {
+    (void)consensus::scenario::load_scenario_string(text, "<fuzz>", 100000);
+  } catch (const consensus::scenario::ScenarioError&) {
   }
   return 0;
 }

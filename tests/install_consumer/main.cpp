@@ -1,11 +1,10 @@
 // Uses the installed method core: the plant's inertia matrix of a two-link arm and the
 // controller's default gains.
+#include <Eigen/Core>
 #include <cmath>
 #include <iostream>
 
-#include <Eigen/Core>
-
-#include "consensus/controller.hpp"
+#include "consensus/method/controller.hpp"
 #include "consensus/plant/planar_arm.hpp"
 
 int main() {
@@ -18,7 +17,7 @@ int main() {
   Eigen::MatrixXd H(2, 2);
   inertia(model, data, a, H);
 
-  const consensus::ControllerGains gains;
+  const consensus::method::ControllerGains gains;
   std::cout << "parameters " << model.num_parameters() << ", H = [" << H(0, 0) << " " << H(0, 1)
             << "; " << H(1, 0) << " " << H(1, 1) << "], alpha " << gains.alpha << "\n";
   const bool ok = model.num_parameters() == 3 && std::abs(H(0, 1) - H(1, 0)) < 1e-12 &&

@@ -1,4 +1,4 @@
-#include "consensus/agent.hpp"
+#include "consensus/method/agent.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include "consensus/plant/analytic_plant.hpp"
 
-namespace consensus {
+namespace consensus::method {
 
 Agent::Agent(const RobotSetup& setup)
     : Agent(setup, std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters)) {}
@@ -372,4 +372,4 @@ const AgentRecord& Agent::step() {
   return record_;
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

@@ -1,4 +1,4 @@
-#include "consensus/controller.hpp"
+#include "consensus/method/controller.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,10 +7,10 @@
 #include <type_traits>
 #include <variant>
 
+#include "consensus/method/safeguards.hpp"
 #include "consensus/plant/spd_solve.hpp"
-#include "consensus/safeguards.hpp"
 
-namespace consensus {
+namespace consensus::method {
 
 double sign_function(SignFunction kind, double slope, double y) {
   if (kind == SignFunction::Smooth) return std::tanh(0.5 * slope * y);  // cannot overflow
@@ -219,4 +219,4 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
   dvhat -= gains.lambda2 * sign;
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

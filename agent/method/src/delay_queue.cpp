@@ -1,10 +1,10 @@
-#include "consensus/delay_queue.hpp"
+#include "consensus/method/delay_queue.hpp"
 
 #include <algorithm>
 #include <stdexcept>
 #include <string>
 
-namespace consensus {
+namespace consensus::method {
 
 DelayQueue::DelayQueue(int sender, int dof, std::int64_t delay_steps)
     : sender_(sender),
@@ -199,4 +199,4 @@ void DelayQueue::release_before_step(std::int64_t k) {
   if (keep_from > oldest_) oldest_ = keep_from;
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

@@ -1,4 +1,4 @@
-#include "consensus/graph.hpp"
+#include "consensus/method/graph.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
@@ -9,7 +9,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace consensus {
+namespace consensus::method {
 
 namespace {
 
@@ -272,4 +272,4 @@ Eigen::VectorXd Digraph::left_null_vector() const {
   return gamma;
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

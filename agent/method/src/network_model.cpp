@@ -1,11 +1,11 @@
-#include "consensus/network_model.hpp"
+#include "consensus/method/network_model.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
-namespace consensus {
+namespace consensus::method {
 
 namespace {
 
@@ -187,4 +187,4 @@ std::int64_t EdgeChannel::used(std::int64_t k) {
   return used_;
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

@@ -1,4 +1,4 @@
-#include "consensus/robot_backends.hpp"
+#include "consensus/method/robot_backends.hpp"
 
 #include <stdexcept>
 #include <string>
@@ -6,7 +6,7 @@
 #include "consensus/plant/mujoco_arm.hpp"
 #include "consensus/plant/sampled_arm.hpp"
 
-namespace consensus {
+namespace consensus::method {
 
 std::unique_ptr<plant::RobotInterface> make_simulated_robot(const RobotSetup& setup) {
   return make_simulated_robot(setup, setup.hardware.backend);
@@ -30,4 +30,4 @@ std::unique_ptr<plant::RobotInterface> make_simulated_robot(const RobotSetup& se
                               "in-process");
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

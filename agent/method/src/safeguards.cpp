@@ -1,4 +1,4 @@
-#include "consensus/safeguards.hpp"
+#include "consensus/method/safeguards.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <variant>
 
-namespace consensus {
+namespace consensus::method {
 
 double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H) {
   double lo, hi;
@@ -90,4 +90,4 @@ bool retract_parameters(const Property1Set& set, const RetractionSettings& setti
   return true;
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

@@ -6,7 +6,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "consensus/ipv4.hpp"
+#include "consensus/dds/ipv4.hpp"
 
 namespace consensus::dds {
 

@@ -13,7 +13,9 @@
 #include <stdexcept>
 #include <thread>
 
-#include "consensus/ipv4.hpp"
+#include "consensus/dds/ipv4.hpp"
+
+using consensus::dds::parse_ipv4;
 
 namespace consensus::live {
 

@@ -9,7 +9,9 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
+
+using consensus::run::write_all;
 
 namespace consensus::recording {
 

@@ -6,7 +6,15 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
+
+using consensus::method::RobotSetup;
+using consensus::run::format_double;
+using consensus::run::spread;
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::resolve_robots;
+using consensus::scenario::Scenario;
+using consensus::scenario::scenario_hash;
 
 #ifndef CONSENSUS_VERSION
 #define CONSENSUS_VERSION "unknown"

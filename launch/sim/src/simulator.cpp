@@ -1,15 +1,34 @@
-#include "consensus/simulator.hpp"
+#include "consensus/sim/simulator.hpp"
 
 #include <filesystem>
 #include <memory>
 #include <vector>
 
-#include "consensus/agent.hpp"
-#include "consensus/network_output.hpp"
-#include "consensus/robot_backends.hpp"
-#include "consensus/run_output.hpp"
+#include "consensus/method/agent.hpp"
+#include "consensus/method/robot_backends.hpp"
+#include "consensus/run/network_output.hpp"
+#include "consensus/run/run_output.hpp"
 
-namespace consensus {
+using consensus::method::Agent;
+using consensus::method::AgentRecord;
+using consensus::method::ControlMode;
+using consensus::method::make_simulated_robot;
+using consensus::method::NumericalFailure;
+using consensus::method::RobotFailure;
+using consensus::method::RobotSetup;
+using consensus::method::Sample;
+using consensus::run::is_output_step;
+using consensus::run::NetworkTraceWriter;
+using consensus::run::robot_csv_name;
+using consensus::run::robot_network_trace_name;
+using consensus::run::RobotCsvWriter;
+using consensus::run::write_edge_usage;
+using consensus::run::write_robot_metrics;
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::resolve_robots;
+using consensus::scenario::Scenario;
+
+namespace consensus::sim {
 
 SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
                            const std::function<void(std::int64_t)>& progress,
@@ -94,4 +113,4 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
   return outcome;
 }
 
-}  // namespace consensus
+}  // namespace consensus::sim

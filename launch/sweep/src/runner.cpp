@@ -14,9 +14,24 @@
 #include <thread>
 #include <vector>
 
-#include "consensus/preflight.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/scenario/preflight.hpp"
+#include "consensus/sim/simulator.hpp"
+
+using consensus::run::require_room_for_run;
+using consensus::run::RunFolder;
+using consensus::run::summarize_run;
+using consensus::run::write_failed_run_summary;
+using consensus::run::write_run_metadata;
+using consensus::run::write_text_file;
+using consensus::scenario::Finding;
+using consensus::scenario::load_scenario_string;
+using consensus::scenario::PreflightReport;
+using consensus::scenario::Scenario;
+using consensus::scenario::ScenarioError;
+using consensus::scenario::Severity;
+using consensus::sim::simulate;
+using consensus::sim::SimulationOutcome;
 
 namespace fs = std::filesystem;
 

@@ -9,8 +9,10 @@
 #include <sstream>
 #include <thread>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
 #include "consensus/sweep/subprocess.hpp"
+
+using consensus::run::write_text_file;
 
 namespace fs = std::filesystem;
 

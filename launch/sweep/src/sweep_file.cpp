@@ -12,8 +12,15 @@
 #include <set>
 #include <sstream>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
 #include "consensus/sweep/subprocess.hpp"
+
+using consensus::run::format_double;
+using consensus::scenario::load_scenario_string;
+using consensus::scenario::scenario_schema;
+using consensus::scenario::ScenarioError;
+using consensus::scenario::schema_markdown;
+using consensus::scenario::SchemaField;
 
 namespace fs = std::filesystem;
 

@@ -11,8 +11,11 @@
 #include <optional>
 #include <set>
 
-#include "consensus/run_output.hpp"
+#include "consensus/run/run_output.hpp"
 #include "consensus/sweep/runner.hpp"
+
+using consensus::run::format_double;
+using consensus::run::write_text_file;
 
 namespace fs = std::filesystem;
 

@@ -11,9 +11,9 @@
 #include <string_view>
 #include <vector>
 
-#include "consensus/agent.hpp"
+#include "consensus/method/agent.hpp"
 #include "consensus/recording/mcap_writer.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/scenario/scenario.hpp"
 
 namespace consensus::recording {
 
@@ -55,7 +55,7 @@ struct RunInfo {
 class RunRecorder {
  public:
   /// Writes `mcap_path` (none if "") and feeds `live` (may be null).
-  RunRecorder(const Scenario& scenario, RunInfo info, const std::string& mcap_path,
+  RunRecorder(const scenario::Scenario& scenario, RunInfo info, const std::string& mcap_path,
               LiveSink* live = nullptr, McapOptions options = {});
   ~RunRecorder();
   RunRecorder(const RunRecorder&) = delete;
@@ -111,7 +111,7 @@ class RunRecorder {
   void complete_rows();
   /// The row's JSON in one pass over it, for rows of finite numbers only; false otherwise.
   bool row_json(Robot& robot, std::string_view row);
-  const Scenario& scenario_;
+  const scenario::Scenario& scenario_;
   RunInfo info_;
   std::unique_ptr<McapWriter> mcap_;
   LiveSink* live_ = nullptr;

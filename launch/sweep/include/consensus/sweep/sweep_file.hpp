@@ -6,15 +6,15 @@
 #include <string>
 #include <vector>
 
-#include "consensus/scenario.hpp"
-#include "consensus/scenario_schema.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/scenario/scenario_schema.hpp"
 
 namespace consensus::sweep {
 
 /// A sweep file that cannot be used; what() is "file:line:column: field: problem".
-class SweepFileError : public ScenarioError {
+class SweepFileError : public scenario::ScenarioError {
  public:
-  using ScenarioError::ScenarioError;
+  using scenario::ScenarioError::ScenarioError;
 };
 
 /// How an axis gives its values.
@@ -48,7 +48,7 @@ struct SweepPlan {
   std::vector<Axis> axes;
   std::vector<std::string> metrics;  ///< table columns after the axes, in order
   bool ignore_check = false;         ///< run points the pre-flight check refuses
-  std::int64_t max_steps = kDefaultMaxSteps;
+  std::int64_t max_steps = scenario::kDefaultMaxSteps;
   std::vector<Point> points;
   /// The value of `axis` at `point`, as text.
   const std::string& value(const Point& point, std::size_t axis) const {
@@ -66,7 +66,7 @@ struct LoadOptions {
   /// Where a bare scenario name ("paper-case2-T0.02") is looked up when it is not a file next
   /// to the sweep file: the shipped scenarios.
   std::vector<std::string> scenario_dirs;
-  std::int64_t max_steps = kDefaultMaxSteps;
+  std::int64_t max_steps = scenario::kDefaultMaxSteps;
 };
 
 /// Loads, validates and expands a sweep file: every axis value is checked against the scenario
@@ -74,7 +74,7 @@ struct LoadOptions {
 SweepPlan load_sweep_file(const std::string& path, const LoadOptions& options);
 
 /// The sweep file's schema (same form as the scenario's) and as Markdown for docs/sweeps.md.
-const std::vector<SchemaField>& sweep_schema();
+const std::vector<scenario::SchemaField>& sweep_schema();
 std::string sweep_schema_markdown();
 
 }  // namespace consensus::sweep

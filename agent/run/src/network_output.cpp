@@ -1,0 +1,158 @@
+#include "consensus/run/network_output.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "consensus/run/run_output.hpp"
+#include "network_summary.hpp"
+
+using consensus::method::Agent;
+using consensus::method::EdgeUsage;
+using consensus::method::InEdge;
+using consensus::method::RobotSetup;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
+
+namespace fs = std::filesystem;
+
+namespace consensus::run {
+
+std::string robot_network_name(int robot_id) {
+  return "robot_" + std::to_string(robot_id) + "_network.json";
+}
+std::string robot_network_trace_name(int robot_id) {
+  return "robot_" + std::to_string(robot_id) + "_network.csv";
+}
+
+void write_edge_usage(const std::string& dir, const RobotSetup& robot,
+                      const std::vector<EdgeUsage>& usage) {
+  nlohmann::json edges = nlohmann::json::array();
+  for (const EdgeUsage& u : usage) {
+    const bool counted = u.steps > 0;
+    edges.push_back({{"from", u.from},
+                     {"to", robot.id},
+                     {"samples", u.samples},
+                     {"lost", u.lost},
+                     {"steps", u.steps},
+                     {"delay_min", counted ? double(u.age_min) * robot.step : 0.0},
+                     {"delay_mean", counted ? u.age_sum / double(u.steps) * robot.step : 0.0},
+                     {"delay_max", counted ? double(u.age_max) * robot.step : 0.0}});
+  }
+  write_text_file((fs::path(dir) / robot_network_name(robot.id)).string(),
+                  nlohmann::json({{"edges", edges}}).dump(2) + '\n');
+}
+
+NetworkTraceWriter::NetworkTraceWriter(const std::string& path, const RobotSetup& robot)
+    : path_(path), to_(robot.id) {
+  for (const InEdge& e : robot.in_edges) from_.push_back(e.from);
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd_ < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
+  buffer_ = std::string(kNetworkTraceHeader) + '\n';
+}
+
+NetworkTraceWriter::~NetworkTraceWriter() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void NetworkTraceWriter::write(std::int64_t step, const Agent& agent) {
+  const std::vector<std::int64_t>& used = agent.used_samples();
+  for (std::size_t j = 0; j < from_.size(); ++j) {
+    buffer_ += std::to_string(step);
+    buffer_ += ',';
+    buffer_ += std::to_string(from_[j]);
+    buffer_ += ',';
+    buffer_ += std::to_string(to_);
+    buffer_ += ',';
+    buffer_ += std::to_string(used[j]);
+    buffer_ += ',';
+    buffer_ += std::to_string(step - used[j]);
+    buffer_ += agent.due_lost(j) ? ",1\n" : ",0\n";
+  }
+  if (buffer_.size() > (1u << 16)) flush();
+}
+
+void NetworkTraceWriter::flush() {
+  write_all(fd_, buffer_.data(), buffer_.size(), path_);
+  buffer_.clear();
+}
+
+void NetworkTraceWriter::close() {
+  if (fd_ < 0) return;
+  flush();
+  const int fd = fd_;
+  fd_ = -1;
+  if (::close(fd) != 0 && errno != EINTR)
+    throw std::runtime_error("cannot write " + path_ + ": " + std::strerror(errno));
+}
+
+void merge_network_trace(const std::string& dir, const Scenario& scenario) {
+  // Robots by id: within a step the rows then follow the edges' (to, from) order.
+  std::vector<int> ids;
+  for (const RobotSpec& r : scenario.robots)
+    if (!scenario.in_edges(r.id).empty()) ids.push_back(r.id);
+  std::sort(ids.begin(), ids.end());
+  std::vector<std::ifstream> parts;
+  std::vector<std::size_t> degree;
+  for (int id : ids) {
+    const fs::path path = fs::path(dir) / robot_network_trace_name(id);
+    parts.emplace_back(path);
+    std::string header;
+    if (!parts.back() || !std::getline(parts.back(), header) || header != kNetworkTraceHeader)
+      throw std::runtime_error("missing or broken " + path.string());
+    degree.push_back(scenario.in_edges(id).size());
+  }
+  const std::string out_path = (fs::path(dir) / "network.csv").string();
+  std::string text = std::string(kNetworkTraceHeader) + '\n';
+  // Step by step, every robot's rows of that step; a failed run ends at the last step every
+  // robot reached.
+  std::string line, block;
+  for (bool complete = !parts.empty(); complete;) {
+    block.clear();
+    for (std::size_t r = 0; r < parts.size() && complete; ++r)
+      for (std::size_t e = 0; e < degree[r] && complete; ++e) {
+        complete = bool(std::getline(parts[r], line));
+        block += line;
+        block += '\n';
+      }
+    if (complete) text += block;
+  }
+  write_text_file(out_path, text);
+  for (int id : ids) fs::remove(fs::path(dir) / robot_network_trace_name(id));
+}
+
+std::uintmax_t network_output_bound(const Scenario& scenario) {
+  constexpr std::uintmax_t kPerEdgeFigures = 512;  // one edge's entry in robot_<id>_network.json
+  // A row: step (13 digits at most), from, to (10 each), used and delay (14 each, signed), the
+  // lost flag, five commas and the newline.
+  constexpr std::uintmax_t kRowBytes = 13 + 10 + 10 + 14 + 14 + 1 + 6;
+  const std::uintmax_t edges = scenario.edges.size();
+  std::uintmax_t bytes = edges * kPerEdgeFigures;
+  if (scenario.output.network_trace)
+    bytes += 2 * edges * std::uintmax_t(scenario.steps + 1) * kRowBytes +
+             2 * scenario.robots.size() * 64;
+  return bytes;
+}
+
+nlohmann::json edge_summary(const std::string& dir, const Scenario& scenario) {
+  nlohmann::json edges = nlohmann::json::array();
+  std::vector<int> ids;
+  for (const RobotSpec& r : scenario.robots) ids.push_back(r.id);
+  std::sort(ids.begin(), ids.end());
+  for (int id : ids) {
+    std::ifstream in(fs::path(dir) / robot_network_name(id));
+    if (!in) continue;  // a robot without in-edges writes none in older runs
+    const nlohmann::json part = nlohmann::json::parse(in, nullptr, false);
+    if (!part.is_object() || !part.contains("edges")) continue;
+    for (const nlohmann::json& e : part["edges"]) edges.push_back(e);
+  }
+  return edges;
+}
+
+}  // namespace consensus::run

@@ -1,0 +1,33 @@
+#include "consensus/dds/ipv4.hpp"
+
+#include <cctype>
+
+namespace consensus::dds {
+
+std::optional<std::array<int, 4>> parse_ipv4(const std::string& s) {
+  std::array<int, 4> octets{};
+  std::size_t pos = 0;
+  for (int k = 0; k < 4; ++k) {
+    if (k > 0) {
+      if (pos >= s.size() || s[pos] != '.') return std::nullopt;
+      ++pos;
+    }
+    const std::size_t start = pos;
+    int value = 0;
+    while (pos < s.size() && std::isdigit(static_cast<unsigned char>(s[pos])) && pos - start < 3) {
+      value = value * 10 + (s[pos] - '0');
+      ++pos;
+    }
+    if (pos == start || value > 255) return std::nullopt;
+    octets[std::size_t(k)] = value;
+  }
+  if (pos != s.size()) return std::nullopt;
+  return octets;
+}
+
+bool is_ipv4_multicast(const std::string& address) {
+  const auto o = parse_ipv4(address);
+  return o && is_multicast(*o);
+}
+
+}  // namespace consensus::dds
