@@ -1,12 +1,12 @@
-#include "consensus/agent.hpp"
+#include "consensus/method/agent.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#include "consensus/robot_backends.hpp"
+#include "consensus/method/robot_backends.hpp"
 
-namespace consensus {
+namespace consensus::method {
 
 Agent::Agent(const RobotSetup& setup) : Agent(setup, make_simulated_plant(setup)) {}
 
@@ -393,4 +393,4 @@ const AgentRecord& Agent::step() {
   return record_;
 }
 
-}  // namespace consensus
+}  // namespace consensus::method

@@ -1,4 +1,4 @@
-#include "consensus/robot_backends.hpp"
+#include "consensus/method/robot_backends.hpp"
 
 #include <stdexcept>
 #include <string>
@@ -7,7 +7,7 @@
 #include "consensus/plant/mujoco_arm.hpp"
 #include "consensus/plant/sampled_arm.hpp"
 
-namespace consensus {
+namespace consensus::method {
 
 std::unique_ptr<plant::ContinuousPlant> make_simulated_plant(const RobotSetup& setup) {
   return std::make_unique<plant::AnalyticPlant>(setup.model, setup.true_parameters);
@@ -35,4 +35,4 @@ std::unique_ptr<plant::RobotInterface> make_simulated_robot(const RobotSetup& se
                               "in-process");
 }
 
-}  // namespace consensus
+}  // namespace consensus::method
