@@ -166,6 +166,12 @@ if(CONSENSUS_WITH_DDS)
     set_tests_properties(distributed_realtime_${mode} PROPERTIES TIMEOUT 200
       SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
+  # Every scenario of launch/scenarios/ (by glob), run as its header says, checked for what it
+  # claims (the two-hosts run needs root and ip netns, else only that run is skipped).
+  add_test(NAME shipped_scenarios
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_examples.sh ${consensus_distributed_args})
+  set_tests_properties(shipped_scenarios PROPERTIES TIMEOUT 300 LABELS "examples;distributed"
+    RESOURCE_LOCK consensus_distributed_runs)
   # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.
   add_test(NAME distributed_multihost
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_multihost.sh ${consensus_distributed_args})

@@ -1,0 +1,80 @@
+# Example: networks as labs have them: jitter, loss, bursts, drift, a measured trace
+# (docs/networks.md; the parameters are tc-netem's).
+# What it shows: paper case 2 (T = 0.02 s) with a model on every edge: each sample gets extra
+# delay on top of the edge's 20 ms, or is lost, drawn from seeded streams, so a lockstep run is
+# exact and repeatable (same seed, same bits, in consensus-sim and in consensus-launch alike).
+# The receiver uses the newest sample that has arrived (docs/method.md; docs/networks.md,
+# "The receiver's rule"). Every edge has uniform jitter 0..10 ms; five edges replace a part:
+#   1 -> 2  Bernoulli loss, 20 %               2 -> 3  Gilbert-Elliott bursts (17 %, mean burst 4)
+#   3 -> 4  normal jitter, mean 10 ms           4 -> 5  a measured delay trace (network-delay-trace.csv)
+#   5 -> 6  a periodic drift of 0..30 ms over 2 s
+# Run (from the repository root; an installed copy is in PREFIX/share/consensus/scenarios/):
+# $ build/bin/consensus-sim launch/scenarios/network-models.yaml --out runs/network-models
+#   (the same bits in processes: build/bin/consensus-launch launch/scenarios/network-models.yaml --out runs/network-models-dds)
+# What to look at: runs/network-models/summary.json, `edges`: per edge the samples, how many
+# were `lost` (about 20 % on 1 -> 2, about 17 % in bursts on 2 -> 3, the trace's 50 on 4 -> 5,
+# none elsewhere) and the age of the sample used (`delay_min`/`mean`/`max` [s]); network.csv,
+# per step and edge, which sample was used and whether the one due was lost; run.mcap's /edge
+# channels carry the same (docs/recording.md). The run still converges (about 7.3 s, as without
+# the models: docs/networks.md, "Study"); `build/bin/consensus-check` names each edge's delay
+# range and warns that loss and varying delays leave what the paper proves.
+name: network-models
+description: "Paper case 2 (T = 0.02 s) over modelled networks: jitter, Bernoulli and Gilbert-Elliott loss, drift, a delay trace"
+time:                 # docs/scenario.md, `time`
+  step: 0.001          # control period / integration step h [s]: 1 kHz
+  horizon: 8.0         # simulated seconds; the trace covers steps 0..8000
+gravity: 0.0          # arms in a horizontal plane, as in the paper
+controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
+  alpha: 2.0          # consensus gain of the reference velocity
+  K: 15.0             # K_i = 15 I
+  Gamma: 0.01         # adaptation gain Gamma_i = 0.01 I
+  lambda1: 4.0        # sliding observer gains Lambda1, Lambda2
+  lambda2: 200.0
+retraction:           # keeps each estimate where its inertia matrix stays positive (docs/method.md)
+  center: [1.0, 0.25, 0.15]
+robots:               # paper case 2's six two-link arms, at rest (docs/scenario.md, `robots[]`)
+  - id: 1
+    links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]   # mass [kg], length [m]; uniform rods
+    q0: [0.9, -0.5]                  # initial joint positions [rad]
+    ahat0: [1.0, 0.25, 0.15]    # initial parameter estimate (the same for all)
+  - id: 2
+    links: [{mass: 1.2, length: 0.9}, {mass: 1.0, length: 0.7}]
+    q0: [-0.6, 0.9]
+    ahat0: [1.0, 0.25, 0.15]
+  - id: 3
+    links: [{mass: 1.5, length: 1.1}, {mass: 0.9, length: 0.9}]
+    q0: [0.3, 1.4]
+    ahat0: [1.0, 0.25, 0.15]
+  - id: 4
+    links: [{mass: 0.9, length: 0.8}, {mass: 0.7, length: 0.6}]
+    q0: [-1.0, -0.6]
+    ahat0: [1.0, 0.25, 0.15]
+  - id: 5
+    links: [{mass: 1.3, length: 1.2}, {mass: 1.1, length: 1.0}]
+    q0: [0.5, 0.8]
+    ahat0: [1.0, 0.25, 0.15]
+  - id: 6
+    links: [{mass: 1.1, length: 1.0}, {mass: 0.6, length: 0.7}]
+    q0: [-0.3, -1.1]
+    ahat0: [1.0, 0.25, 0.15]
+graph:                # paper case 2: strongly connected (docs/scenario.md, `graph`)
+  weight: 1.0         # w_ij of every edge
+  delay: 0.02         # T_ij [s] of every edge, a whole number of steps
+  network_seed: 7     # seed of every edge's stream (same seed, same network)
+  network:            # every edge's model (docs/scenario.md, `network`; docs/networks.md, "The models")
+    jitter: {distribution: uniform, max: 0.01}   # extra delay uniform in [0, 10 ms], rounded up to steps
+  edges:              # "j -> i": robot i receives from robot j
+    - {from: 1, to: 2, network: {loss: {model: bernoulli, p: 0.2}}}   # each sample lost with probability 0.2
+    - {from: 2, to: 3, network: {loss: {model: gilbert_elliott, p: 0.05, r: 0.25}}}   # good -> bad 5 %, bad -> good 25 %; all lost in bad
+    - {from: 3, to: 4, network: {jitter: {distribution: normal, max: 0.03, mean: 0.01, sd: 0.005}}}   # netem mu, sigma; truncated to [0, max]
+    - {from: 4, to: 5, network: {variation: {trace: network-delay-trace.csv}}}   # per-sample extra delay; path relative to this file
+    - {from: 5, to: 6, network: {variation: {periodic: {amplitude: 0.03, period: 2.0}}}}   # A (1 - cos(2 pi t / P)) / 2
+    - "6 -> 1"                  # these keep graph.network: uniform jitter
+    - "3 -> 1"
+    - "5 -> 3"
+    - "2 -> 6"
+output:               # docs/scenario.md, `output`
+  every: 10           # one CSV row per 10 steps
+  checkpoints: [1, 2, 5, 8] # times [s] at which summary.json reports the spread
+  convergence_tolerance: 1.0e-6  
+  network_trace: true # write network.csv (docs/networks.md, "What a run records")
