@@ -25,8 +25,9 @@ install(TARGETS ${consensus_programs} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR
 # Python helpers (consensus-plot wants python3-matplotlib and python3-numpy: Recommends below).
 install(PROGRAMS tools/consensus-plot tools/make-scenario DESTINATION ${CMAKE_INSTALL_BINDIR})
 
+# The scenarios and the files they name (a delay trace, relative to its scenario).
 install(DIRECTORY launch/scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/consensus/scenarios
-  FILES_MATCHING PATTERN "*.yaml")
+  FILES_MATCHING PATTERN "*.yaml" PATTERN "*.csv")
 install(DIRECTORY launch/sweeps/ DESTINATION ${CMAKE_INSTALL_DATADIR}/consensus/sweeps
   FILES_MATCHING PATTERN "*.yaml")
 

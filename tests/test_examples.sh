@@ -181,7 +181,7 @@ print("  sampled at 500 Hz: converged at %.2f s (continuous %.2f s), consensus p
 a = json.load(open(d + "/../../../analytic/summary.json"))
 assert s["status"] == "completed" and s["convergence_time"] is not None, s["status"]
 gap = max(abs(x - y) for x, y in zip(s["consensus_point"], a["consensus_point"]))
-assert gap < 1e-9, f"MuJoCo and the analytic arm end {gap} rad apart"
+assert gap < 1e-12, f"MuJoCo and the analytic arm end {gap} rad apart"
 print("  MuJoCo: converged at %.2f s, %.1e rad from the analytic arm, other bits" % (s["convergence_time"], gap))'
     ;;
   hardware-link)

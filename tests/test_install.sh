@@ -25,6 +25,17 @@ for f in bin/consensus-sim bin/consensus-check bin/consensus-plot \
   include/consensus/agent.hpp include/consensus/plant/planar_arm.hpp; do
   [[ -e $prefix/$f ]] || fail "$f not installed"
 done
+# Every shipped scenario and the files they name, as in the source tree; each loads where it is
+# installed (a delay trace is found relative to its scenario) and passes the pre-flight check.
+for f in "$src"/launch/scenarios/*; do
+  installed=$prefix/share/consensus/scenarios/${f##*/}
+  cmp -s "$f" "$installed" || fail "${f#"$src"/} is not installed as $installed"
+  if [[ $f == *.yaml ]]; then
+    "$prefix/bin/consensus-check" "$installed" >"$work/check.log" 2>&1 ||
+      fail "the installed ${f##*/} does not pass consensus-check: $(tail -n 3 "$work/check.log")"
+  fi
+done
+echo "installed: $(ls "$src"/launch/scenarios | wc -l) shipped scenario files, each loads"
 config=$(find "$prefix" -name consensusConfig.cmake)
 [[ -n $config ]] || fail "consensusConfig.cmake not installed"
 echo "installed: $(find "$prefix" -type f | wc -l) files, package config ${config#"$prefix"/}"

@@ -10,15 +10,19 @@
 # $ build/bin/consensus-launch launch/scenarios/hardware-link.yaml --out runs/hardware-link
 # What to look at: runs/hardware-link/summary.json: `link_warnings` is empty (no datagram was
 # refused); each robot's `robot_side` holds the stand-in's counters (`accepted` = one command
-# per step, `clamps` = torques it limited: robots 2 and 4 in the first steps, `refused` empty);
-# the q columns of robot_<id>.csv are what the encoders measured (multiples of the resolution).
+# per step, `clamps` = torques it limited: robots 1, 4 and 6 in their first steps, `refused`
+# empty); the q columns of robot_<id>.csv are what the encoders measured (multiples of the
+# resolution), so the spread ends at one count (1.2e-5 rad), converged to the 1e-4 rad
+# tolerance below at about 5.2 s; `retractions` counts the estimates pulled back into their
+# feasible set, pushed there by the clamped torques the model does not know (none with a
+# limit of 500 N m). About 4 s of wall time: each step is a UDP round trip per robot.
 # A real arm instead: give the robot `hardware: {address: "IP:PORT", key_file: FILE}` and run
 # a bridge that speaks the link protocol (docs/hardware.md, "Wiring a real robot").
 name: hardware-link
 description: "Paper case 2 (T = 0.02 s) at 1 kHz, each arm behind the link in a consensus-robot process"
 time:                 # docs/scenario.md, `time`
-  step: 0.001          # control period T [s]: 1 kHz
-  horizon: 10.0        # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
+  step: 0.001         # control period T [s]: 1 kHz
+  horizon: 10.0       # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
 gravity: 0.0          # arms in a horizontal plane, as in the paper
 controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
   alpha: 2.0          # consensus gain of the reference velocity

@@ -6,13 +6,14 @@
 # $ build/bin/consensus-sim launch/scenarios/mujoco-plant.yaml --out runs/mujoco-plant
 #   (or in processes: build/bin/consensus-launch launch/scenarios/mujoco-plant.yaml --out runs/mujoco-plant-dds)
 # What to look at: summary.json's `convergence_time` (about 7.3 s) and `consensus_point`: the
-# same as with `backend: analytic` to about 1e-9 rad, but not the same bits (another integrator
-# of the same dynamics: docs/sampled-data.md, "Results").
+# same as with `backend: analytic` to round-off (4e-16 rad), in other bits (another integrator
+# of the same dynamics: docs/sampled-data.md, "Results"). MuJoCo costs time: about 3 s here
+# against 0.3 s for the analytic arm.
 name: mujoco-plant
 description: "Paper case 2 (T = 0.02 s), 1 kHz sampled control of MuJoCo arms"
 time:                 # docs/scenario.md, `time`
-  step: 0.001          # control period T [s]: 1 kHz
-  horizon: 10.0        # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
+  step: 0.001         # control period T [s]: 1 kHz
+  horizon: 10.0       # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
 gravity: 0.0          # arms in a horizontal plane, as in the paper
 controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
   alpha: 2.0          # consensus gain of the reference velocity
@@ -68,4 +69,4 @@ graph:                # paper case 2: strongly connected (docs/scenario.md, `gra
 output:               # docs/scenario.md, `output`
   every: 10           # one CSV row per 10 steps
   checkpoints: [1, 2, 5, 10] # times [s] at which summary.json reports the spread
-  convergence_tolerance: 1.0e-6  
+  convergence_tolerance: 1.0e-6  # spread [rad] below which the run counts as converged

@@ -4,7 +4,7 @@
 # delay on top of the edge's 20 ms, or is lost, drawn from seeded streams, so a lockstep run is
 # exact and repeatable (same seed, same bits, in consensus-sim and in consensus-launch alike).
 # The receiver uses the newest sample that has arrived (docs/method.md; docs/networks.md,
-# "The receiver's rule"). Every edge has uniform jitter 0..10 ms; five edges replace a part:
+# "The receiver's rule"). Every edge has uniform jitter 0..10 ms; five add or replace one model:
 #   1 -> 2  Bernoulli loss, 20 %               2 -> 3  Gilbert-Elliott bursts (17 %, mean burst 4)
 #   3 -> 4  normal jitter, mean 10 ms           4 -> 5  a measured delay trace (network-delay-trace.csv)
 #   5 -> 6  a periodic drift of 0..30 ms over 2 s
@@ -12,17 +12,18 @@
 # $ build/bin/consensus-sim launch/scenarios/network-models.yaml --out runs/network-models
 #   (the same bits in processes: build/bin/consensus-launch launch/scenarios/network-models.yaml --out runs/network-models-dds)
 # What to look at: runs/network-models/summary.json, `edges`: per edge the samples, how many
-# were `lost` (about 20 % on 1 -> 2, about 17 % in bursts on 2 -> 3, the trace's 50 on 4 -> 5,
-# none elsewhere) and the age of the sample used (`delay_min`/`mean`/`max` [s]); network.csv,
-# per step and edge, which sample was used and whether the one due was lost; run.mcap's /edge
-# channels carry the same (docs/recording.md). The run still converges (about 7.3 s, as without
-# the models: docs/networks.md, "Study"); `build/bin/consensus-check` names each edge's delay
-# range and warns that loss and varying delays leave what the paper proves.
+# were `lost` (20 % on 1 -> 2; 14 % on 2 -> 3, in bursts of 3.5 on average, where the long
+# run gives 1/6 and 1/r = 4; the trace's 50 on 4 -> 5; none elsewhere) and the age of the
+# sample used (`delay_min`/`mean`/`max` [s]); network.csv, per step and edge, which sample was
+# used and whether the one due was lost; run.mcap's /edge channels carry the same
+# (docs/recording.md). The run still converges, at 7.15 s (7.28 s without the models:
+# docs/networks.md, "Study"); `build/bin/consensus-check` names each edge's delay range and
+# warns that loss and varying delays leave what the paper proves.
 name: network-models
 description: "Paper case 2 (T = 0.02 s) over modelled networks: jitter, Bernoulli and Gilbert-Elliott loss, drift, a delay trace"
 time:                 # docs/scenario.md, `time`
-  step: 0.001          # control period / integration step h [s]: 1 kHz
-  horizon: 8.0         # simulated seconds; the trace covers steps 0..8000
+  step: 0.001         # control period / integration step h [s]: 1 kHz
+  horizon: 8.0        # simulated seconds; the trace covers steps 0..8000
 gravity: 0.0          # arms in a horizontal plane, as in the paper
 controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
   alpha: 2.0          # consensus gain of the reference velocity
@@ -61,20 +62,27 @@ graph:                # paper case 2: strongly connected (docs/scenario.md, `gra
   weight: 1.0         # w_ij of every edge
   delay: 0.02         # T_ij [s] of every edge, a whole number of steps
   network_seed: 7     # seed of every edge's stream (same seed, same network)
-  network:            # every edge's model (docs/scenario.md, `network`; docs/networks.md, "The models")
-    jitter: {distribution: uniform, max: 0.01}   # extra delay uniform in [0, 10 ms], rounded up to steps
-  edges:              # "j -> i": robot i receives from robot j
-    - {from: 1, to: 2, network: {loss: {model: bernoulli, p: 0.2}}}   # each sample lost with probability 0.2
-    - {from: 2, to: 3, network: {loss: {model: gilbert_elliott, p: 0.05, r: 0.25}}}   # good -> bad 5 %, bad -> good 25 %; all lost in bad
-    - {from: 3, to: 4, network: {jitter: {distribution: normal, max: 0.03, mean: 0.01, sd: 0.005}}}   # netem mu, sigma; truncated to [0, max]
-    - {from: 4, to: 5, network: {variation: {trace: network-delay-trace.csv}}}   # per-sample extra delay; path relative to this file
-    - {from: 5, to: 6, network: {variation: {periodic: {amplitude: 0.03, period: 2.0}}}}   # A (1 - cos(2 pi t / P)) / 2
-    - "6 -> 1"                  # these keep graph.network: uniform jitter
+  # Every edge's model (docs/scenario.md, `network`; docs/networks.md, "The models"):
+  network:
+    jitter: {distribution: uniform, max: 0.01}  # extra delay uniform in [0, 10 ms], rounded up to steps
+  edges:              # "j -> i": robot i receives from robot j; a mapping can carry its own model
+    # Bernoulli loss: each sample lost with probability p (netem `loss random`).
+    - {from: 1, to: 2, network: {loss: {model: bernoulli, p: 0.2}}}
+    # Gilbert-Elliott (netem `loss gemodel`): good -> bad with p, bad -> good with r; 1 - h
+    # of the samples lost in bad (h = 0: all), 1 - k in good (k = 1: none).
+    - {from: 2, to: 3, network: {loss: {model: gilbert_elliott, p: 0.05, r: 0.25, h: 0.0, k: 1.0}}}
+    # Normal jitter replacing the uniform one: netem's mu (mean) and sigma (sd), truncated to [0, max].
+    - {from: 3, to: 4, network: {jitter: {distribution: normal, max: 0.03, mean: 0.01, sd: 0.005}}}
+    # A measured trace: extra delay [s] (or `lost`) of every sample; the path is relative to this file.
+    - {from: 4, to: 5, network: {variation: {trace: network-delay-trace.csv}}}
+    # A slow drift: extra delay A (1 - cos(2 pi t / P)) / 2, between 0 and A.
+    - {from: 5, to: 6, network: {variation: {periodic: {amplitude: 0.03, period: 2.0}}}}
+    - "6 -> 1"        # these four keep graph.network: the uniform jitter
     - "3 -> 1"
     - "5 -> 3"
     - "2 -> 6"
 output:               # docs/scenario.md, `output`
   every: 10           # one CSV row per 10 steps
   checkpoints: [1, 2, 5, 8] # times [s] at which summary.json reports the spread
-  convergence_tolerance: 1.0e-6  
+  convergence_tolerance: 1.0e-6  # spread [rad] below which the run counts as converged
   network_trace: true # write network.csv (docs/networks.md, "What a run records")

@@ -2,18 +2,19 @@
 # What it shows: paper case 2 as 1 kHz sampled-data control, each agent a periodic loop on the
 # host's clock from one common start instant, without lockstep: a sample that is not there by
 # its cycle's deadline is replaced by the newest earlier one and counted late. The 20 ms delays
-# are far above the loopback latency (about 0.1 ms), so on a quiet host no sample is late and
-# the run gives the lockstep bits. It records which sample every robot used at every step
-# (network.csv), so consensus-sim can replay this very network afterwards.
+# are far above the loopback latency (about 0.1 ms): a sample is late only when the machine
+# stalls a process for 20 ms or more, and a run without a late sample gives the lockstep bits
+# (consensus-sim's). It records which sample every robot used at every step (network.csv), so
+# consensus-sim can replay this very network afterwards, late samples included.
 # Run (from the repository root; an installed copy is in PREFIX/share/consensus/scenarios/):
 # $ build/bin/consensus-launch launch/scenarios/realtime.yaml --out runs/realtime --realtime
 #   (`--per-robot` adds a progress line per robot, `--pin-cpus` pins agent i to CPU i mod N;
 #   `build/bin/consensus-check launch/scenarios/realtime.yaml --realtime` checks it beforehand)
 # What to look at: the progress lines (deadline misses, worst jitter, late samples) and
-# runs/realtime/summary.json, `realtime`: `cycles` (6 x 10001), `deadline_misses`, the period
-# jitter and latency percentiles, `late_samples` per edge, and what the host granted
-# (`robots[].realtime.host`: SCHED_FIFO where permitted). The wall time is the horizon (10 s)
-# plus about a second of start-up.
+# runs/realtime/summary.json, `realtime`: `cycles` (6 x 10001), `deadline_misses` (0.4 % on
+# this shared 2-core VM), the period jitter and latency percentiles (p99 0.4 and 0.25 ms),
+# `late_samples` per edge, and what the host granted (`robots[].realtime.host`: SCHED_FIFO
+# where permitted). The wall time is the horizon (10 s) plus about a second of start-up.
 # Replay the run's network: in a copy of this file next to runs/realtime, add under `graph:`
 #   network: {trace: realtime}        # the run folder, relative to the copy
 # and run it with consensus-sim: every robot's CSV equals the real-time run's, byte for byte
@@ -21,8 +22,8 @@
 name: realtime
 description: "Paper case 2 (T = 0.02 s) in real time: 1 kHz loops on the host clock, network recorded for replay"
 time:                 # docs/scenario.md, `time`
-  step: 0.001          # control period T [s]: each agent's loop runs at 1 kHz
-  horizon: 10.0        # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
+  step: 0.001         # control period T [s]: each agent's loop runs at 1 kHz
+  horizon: 10.0       # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
 gravity: 0.0          # arms in a horizontal plane, as in the paper
 controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
   alpha: 2.0          # consensus gain of the reference velocity
@@ -77,5 +78,5 @@ graph:                # paper case 2: strongly connected (docs/scenario.md, `gra
 output:               # docs/scenario.md, `output`
   every: 10           # one CSV row per 10 steps
   checkpoints: [1, 2, 5, 10] # times [s] at which summary.json reports the spread
-  convergence_tolerance: 1.0e-6  
+  convergence_tolerance: 1.0e-6  # spread [rad] below which the run counts as converged
   network_trace: true # write network.csv: the sample each robot used at each step (docs/networks.md)

@@ -8,14 +8,15 @@
 # $ build/bin/consensus-sim launch/scenarios/sampled-500hz.yaml --out runs/sampled-500hz
 #   (or in processes: build/bin/consensus-launch launch/scenarios/sampled-500hz.yaml --out runs/sampled-500hz-dds)
 # What to look at: the one-line summary and runs/sampled-500hz/summary.json: `convergence_time`
-# (about 7.1 s, against 7.3 s for the continuous paper-case2-T0.02.yaml) and `consensus_point`,
-# a few milliradians from the continuous run's (the sampling error, first order in the period);
-# robot_<id>.csv has one row per 10 periods (20 ms).
+# (7.16 s, against 7.28 s for the continuous paper-case2-T0.02.yaml) and `consensus_point`,
+# 0.9e-3 rad from the continuous run's (the sampling error); robot_<id>.csv has one row per 10
+# periods (20 ms). The pre-flight check warns that the 2 ms hold meets robot 4's fastest mode
+# (`hold-margin`, docs/sampled-data.md): at 250 Hz case 2 leaves the observer's patch.
 name: sampled-500hz
 description: "Paper case 2 (T = 0.02 s) as a 500 Hz sampled-data controller, observer in 1 ms sub-steps"
 time:                 # docs/scenario.md, `time`
-  step: 0.002          # control period T [s]: 500 Hz; delays must be whole periods
-  horizon: 10.0        # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
+  step: 0.002         # control period T [s]: 500 Hz; delays must be whole periods
+  horizon: 10.0       # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
 gravity: 0.0          # arms in a horizontal plane, as in the paper
 controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
   alpha: 2.0          # consensus gain of the reference velocity
@@ -72,4 +73,4 @@ graph:                # paper case 2: strongly connected (docs/scenario.md, `gra
 output:               # docs/scenario.md, `output`
   every: 10           # one CSV row per 10 steps
   checkpoints: [1, 2, 5, 10] # times [s] at which summary.json reports the spread
-  convergence_tolerance: 1.0e-6  
+  convergence_tolerance: 1.0e-6  # spread [rad] below which the run counts as converged

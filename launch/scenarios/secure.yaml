@@ -11,15 +11,15 @@
 # What to look at: the launcher's first line says "clock + 6 robot process(es), secure"; the
 # robot CSVs equal consensus-sim's of the same file byte for byte (security changes who may
 # speak, not what is said); the run folder holds no key (docs/security.md, "Nothing secret in
-# `ps` or in world-readable files"). Start-up takes about a second longer than a plain run
-# (the handshakes: docs/security.md, "Cost (measured)").
+# `ps` or in world-readable files"). The clock's "6 robots ready after" says about 1 s, against
+# 0.2 s for the same run plain: the handshakes (docs/security.md, "Cost (measured)").
 # Several hosts share one CA made once: `build/bin/consensus-security init SCENARIO --out DIR`,
 # named by `security.dir` below (docs/security.md, "A lab's own CA (several hosts)").
 name: secure
 description: "Paper case 2 (T = 0.02 s), run with DDS Security: authenticated, encrypted, permissions from the graph"
 time:                 # docs/scenario.md, `time`
-  step: 0.001          # control period / integration step h [s]: 1 kHz
-  horizon: 10.0        # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
+  step: 0.001         # control period / integration step h [s]: 1 kHz
+  horizon: 10.0       # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
 gravity: 0.0          # arms in a horizontal plane, as in the paper
 controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
   alpha: 2.0          # consensus gain of the reference velocity
@@ -70,7 +70,7 @@ graph:                # paper case 2: strongly connected (docs/scenario.md, `gra
 output:               # docs/scenario.md, `output`
   every: 10           # one CSV row per 10 steps
   checkpoints: [1, 2, 5, 10] # times [s] at which summary.json reports the spread
-  convergence_tolerance: 1.0e-6  
+  convergence_tolerance: 1.0e-6  # spread [rad] below which the run counts as converged
 security:             # docs/scenario.md, `security`; docs/security.md
   enabled: true       # authenticated, encrypted run whose permissions follow the graph
   dir: ""             # "" = a new CA per run; a folder of consensus-security init for a lab's CA

@@ -6,8 +6,8 @@
 # each (the same --run-id on both, a new one for every run, e.g. $(date +%s)):
 # $ build/bin/consensus-launch launch/scenarios/two-hosts.yaml --host lab-a --run-id 1001 --out runs/two-hosts
 # $ build/bin/consensus-launch launch/scenarios/two-hosts.yaml --host lab-b --run-id 1001 --out runs/two-hosts
-# A shared folder (NFS) as --out gives one complete run folder; otherwise lab-a's holds its own
-# robots' files and summary.json once lab-b's files are copied in. Or give lab-b
+# A shared folder (NFS) as --out gives one complete run folder, with summary.json from lab-a;
+# otherwise each host keeps its own robots' files. Or give lab-b
 # `ssh: user@lab-b` and run only the first command, without --host and --run-id: it starts,
 # watches and gathers lab-b over SSH (docs/architecture.md, "One command over SSH").
 # On ONE machine, both hosts cannot share 127.0.0.1 (each host numbers its processes from 1,
@@ -29,8 +29,8 @@ hosts:                # docs/scenario.md, `hosts[]`; docs/architecture.md, "Seve
   - {name: lab-b, address: 10.213.7.2}   # add `ssh: user@host` to start it from lab-a over SSH
 clock_host: lab-a     # the host that runs the clock master (default: the first)
 time:                 # docs/scenario.md, `time`
-  step: 0.001          # control period / integration step h [s]: 1 kHz
-  horizon: 10.0        # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
+  step: 0.001         # control period / integration step h [s]: 1 kHz
+  horizon: 10.0       # simulated seconds (case 2 reaches 1e-6 rad at about 7.3 s)
 gravity: 0.0          # arms in a horizontal plane, as in the paper
 controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, `controller`)
   alpha: 2.0          # consensus gain of the reference velocity
@@ -87,4 +87,4 @@ graph:                # paper case 2: strongly connected (docs/scenario.md, `gra
 output:               # docs/scenario.md, `output`
   every: 10           # one CSV row per 10 steps
   checkpoints: [1, 2, 5, 10] # times [s] at which summary.json reports the spread
-  convergence_tolerance: 1.0e-6  
+  convergence_tolerance: 1.0e-6  # spread [rad] below which the run counts as converged
