@@ -458,6 +458,12 @@ std::vector<InvalidCase> invalid_cases() {
          y.append({"hosts:", "  - {name: lab1, address: 239.255.0.1}"});
        },
        "hosts[0].address", "239.255.0.1", "multicast addresses are not allowed"},
+      {"SharedHostAddress",
+       [](Yaml& y) {
+         y.append({"hosts:", "  - {name: lab1, address: 127.0.0.1}",
+                   "  - {name: lab2, address: 127.0.0.1}  # again"});
+       },
+       "hosts[1].address", "# again", "127.0.0.1 is also the address of host 'lab1'"},
       {"MalformedHostAddress",
        [](Yaml& y) {
          y.append({"hosts:", "  - {name: lab1, address: 10.0.0.256}"});

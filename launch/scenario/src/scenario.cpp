@@ -269,7 +269,7 @@ const std::vector<SchemaField>& scenario_schema() {
        "Security folder made by `consensus-security init` (one CA per lab, multi-host runs)."},
       {"hosts[]", "name", "string", "required", "Host name, used by robots[].host and --host."},
       {"hosts[]", "address", "IPv4 address", "required",
-       "Unicast address of that host for DDS discovery."},
+       "Unicast address of that host for DDS discovery; each host has its own."},
       {"hosts[]", "ssh", "string", "\"\" (started by hand)",
        "OpenSSH destination (`user@host` or a ssh_config alias) through which consensus-launch "
        "starts this host's part; see docs/architecture.md, \"Several machines\"."},
@@ -1077,6 +1077,7 @@ void parse_hosts(const Fields& top, const std::vector<Fields>& robot_fields, Sce
     const YAML::Node hosts = top["hosts"];
     if (!hosts.IsSequence()) fail(ctx, hosts, "hosts", "expected a list of hosts");
     std::set<std::string> names;
+    std::map<std::string, std::string> host_at;  // address -> the first host's name
     for (std::size_t i = 0; i < hosts.size(); ++i) {
       Fields h(ctx, hosts[i], "hosts[" + std::to_string(i) + "]", "hosts[]");
       HostSpec host;
@@ -1088,6 +1089,13 @@ void parse_hosts(const Fields& top, const std::vector<Fields>& robot_fields, Sce
         fail(ctx, h["address"], h.field("address"), "multicast addresses are not allowed");
       if (!names.insert(host.name).second)
         fail(ctx, h["name"], h.field("name"), "duplicate host '" + host.name + "'");
+      // Each host numbers its processes' DDS ports from the same base, so two hosts at one
+      // address would take the same ports (docs/architecture.md, "Several machines").
+      if (const auto [at, fresh] = host_at.emplace(host.address, host.name); !fresh)
+        fail(ctx, h["address"], h.field("address"),
+             host.address + " is also the address of host '" + at->second +
+                 "': each host needs its own (two hosts on one machine: give each a network "
+                 "namespace, as launch/scenarios/two-hosts.yaml says)");
       // Both go to ssh as single arguments: no option (a leading '-'), blank or control
       // character, so that a scenario can never smuggle an ssh option or a second word in.
       auto plain_word = [](const std::string& text) {
