@@ -3,6 +3,7 @@
 # fails this test), run as its header says and checked for what its header claims:
 #   - it loads and passes consensus-check, uses only keys of the scenario schema
 #     (consensus-sim --schema, i.e. docs/scenario.md), and every doc its comments cite exists;
+#     an example is listed in the README's table with one of its commands;
 #   - an example's header has the lines "# Example:", "# What it shows:", "# What to look at:"
 #     and its commands as "# $ COMMAND" lines, which are run verbatim from a copy of the
 #     repository's layout (build/bin, launch/scenarios, runs/), horizons shortened where the
@@ -12,7 +13,8 @@
 #     nothing and its encoders quantise; real time runs every cycle and its recorded network
 #     replays in consensus-sim byte for byte; the secure run is secure and gives consensus-sim's
 #     bits; two hosts (network namespaces, root only, else that file's run is skipped and said)
-#     give consensus-sim's bits; each network model loses and delays what it says.
+#     give consensus-sim's bits; the live view serves the run's channels to a WebSocket client
+#     and run.mcap is complete; each network model loses and delays what it says.
 # Usage: test_examples.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/namespace_hosts.sh"
@@ -134,12 +136,16 @@ if not name.startswith("paper-"):
     assert commands, f"{name}.yaml: no '# $ COMMAND' line"
     for c in commands:
         assert f"launch/scenarios/{name}.yaml" in c, f"{name}.yaml: '{c}' does not run this file"
+    # The README's table of examples lists it with one of its commands.
+    rows = [l for l in open(os.path.join(src, "README.md")) if l.startswith(f"| `{name}.yaml` |")]
+    assert len(rows) == 1, f"README.md has {len(rows)} rows for {name}.yaml in its table of examples"
+    assert any(f"`{c}`" in rows[0] for c in commands), f"README.md's row of {name}.yaml shows none of its commands"
 print(f"  {name}.yaml: loads, passes consensus-check, schema keys only, cited docs exist")
 PY
 }
 
 files=("$scenarios"/*.yaml)
-((${#files[@]} >= 10)) || fail "only ${#files[@]} scenarios in $scenarios"
+((${#files[@]} >= 11)) || fail "only ${#files[@]} scenarios in $scenarios"
 for file in "${files[@]}"; do generic_checks "$file"; done
 
 for file in "${files[@]}"; do
@@ -291,6 +297,79 @@ print("  real time: %d cycles, %d deadline misses, %d late samples" % (rt["cycle
     json_check "$root/runs/$name" 'assert s["status"] == "completed", s["status"]'
     same_as_sim "$name"
     remove_namespaces
+    ;;
+  recording-live)
+    # Long enough (about 2 s of wall time) for a client to join while it runs.
+    shorten_copy "$name" 10.0 "[1, 2, 5, 10]"
+    run_commands "$name" &
+    runner=$!
+    url=
+    for ((i = 0; i < 3000; i++)); do
+      url=$(grep -m1 -oE "^live view: ws://127\.0\.0\.1:[0-9]+" "$work/$name.log" 2>/dev/null | cut -d' ' -f3 || true)
+      [[ -n $url ]] && break
+      kill -0 "$runner" 2>/dev/null || break
+      sleep 0.01
+    done
+    [[ -n $url ]] || fail "$name: no 'live view: ws://127.0.0.1:PORT' line: $(head -n 5 "$work/$name.log")"
+    # A WebSocket client of the Foxglove protocol from Python's standard library: the server's
+    # first messages are serverInfo and the advertisement of the run's channels.
+    python3 - "$url" >"$work/$name.client" 2>&1 <<'PY' || fail "$name: the live view did not serve the run: $(cat "$work/$name.client")"
+import base64, json, os, socket, sys
+host, port = sys.argv[1][len("ws://"):].split(":")
+s = socket.create_connection((host, int(port)), timeout=10)
+key = base64.b64encode(os.urandom(16)).decode()
+s.sendall(("GET / HTTP/1.1\r\nHost: %s:%s\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+           "Sec-WebSocket-Key: %s\r\nSec-WebSocket-Version: 13\r\n"
+           "Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n" % (host, port, key)).encode())
+buf = b""
+while b"\r\n\r\n" not in buf:
+    chunk = s.recv(4096)
+    assert chunk, "connection closed during the handshake"
+    buf += chunk
+head, buf = buf.split(b"\r\n\r\n", 1)
+assert head.startswith(b"HTTP/1.1 101"), head
+def read(n):
+    global buf
+    while len(buf) < n:
+        chunk = s.recv(65536)
+        assert chunk, "connection closed"
+        buf += chunk
+    out, buf = buf[:n], buf[n:]
+    return out
+def message():  # (opcode, payload) of the next message, its fragments joined
+    opcode, payload = None, b""
+    while True:
+        b0, b1 = read(2)
+        n = b1 & 0x7F
+        if n == 126:
+            n = int.from_bytes(read(2), "big")
+        elif n == 127:
+            n = int.from_bytes(read(8), "big")
+        opcode = opcode if b0 & 0x0F == 0 else b0 & 0x0F
+        payload += read(n)
+        if b0 & 0x80:  # FIN
+            return opcode, payload
+ops, topics = [], set()
+while "advertise" not in ops:
+    opcode, payload = message()
+    if opcode == 1:  # text: one JSON message
+        m = json.loads(payload)
+        ops.append(m["op"])
+        if m["op"] == "advertise":
+            topics = {c["topic"] for c in m["channels"]}
+assert ops[0] == "serverInfo", ops
+for t in ["/consensus", "/log"] + ["/robot_%d/state" % i for i in range(1, 7)]:
+    assert t in topics, (t, topics)
+print("live view %s: %s; channels %s" % (sys.argv[1], ", ".join(ops), ", ".join(sorted(topics))))
+PY
+    wait "$runner" || exit 1
+    echo "  $(cat "$work/$name.client")"
+    json_check "$root/runs/$name" '
+mcap = open(d + "/run.mcap", "rb").read()
+magic = b"\x89MCAP0\r\n"
+assert mcap.startswith(magic) and mcap.endswith(magic), "run.mcap is not a complete MCAP file"
+assert s["status"] == "completed" and s["convergence_time"] is not None, s["status"]
+print("  run.mcap: %d bytes, complete; converged at %.2f s" % (len(mcap), s["convergence_time"]))'
     ;;
   network-models)
     run_commands "$name"
