@@ -1,6 +1,7 @@
 #!/bin/bash
 # Every scenario shipped in launch/scenarios/ (found by glob: a new file without checks here
-# fails this test), run as its header says and checked for what its header claims:
+# fails this test), run as its header says and checked for what its header claims (and one of
+# tools/make-scenario, for the schema check):
 #   - it loads and passes consensus-check, uses only keys of the scenario schema
 #     (consensus-sim --schema, i.e. docs/scenario.md), and every doc its comments cite exists;
 #     an example is listed in the README's table with one of its commands;
@@ -86,13 +87,13 @@ same_as_sim() {
 
 # The generic checks of one file: loads, passes the pre-flight check, schema keys only, header.
 generic_checks() {
-  local file=$1 name status=0
+  local file=$1 kind=${2:-shipped} name status=0
   name=$(basename "$file" .yaml)
   "$check" "$file" >"$work/$name.check" 2>&1 || status=$?
   ((status == 0)) || fail "$name.yaml: consensus-check exited with $status: $(tail -n 5 "$work/$name.check")"
-  python3 - "$file" "$work/schema.md" "$src" <<'PY' || fail "$name.yaml: see above"
+  python3 - "$file" "$work/schema.md" "$src" "$kind" <<'PY' || fail "$name.yaml: see above"
 import os, re, sys, yaml
-path, schema_md, src = sys.argv[1:]
+path, schema_md, src, kind = sys.argv[1:]
 name = os.path.basename(path)[:-5]
 text = open(path).read()
 # The schema's tables: "### `section`" then "| `key` | ..." rows.
@@ -128,7 +129,7 @@ def walk(node, section, where):
 walk(yaml.safe_load(text), "(top level)", "")
 for doc in sorted(set(re.findall(r"docs/[A-Za-z0-9_.-]+\.md", text))):
     assert os.path.isfile(os.path.join(src, doc)), f"{name}.yaml cites {doc}, which does not exist"
-if not name.startswith("paper-"):
+if kind == "shipped" and not name.startswith("paper-"):
     header = [l for l in text.splitlines() if l.startswith("#")]
     for part in ("# Example:", "# What it shows:", "# What to look at:"):
         assert any(l.startswith(part) for l in header), f"{name}.yaml: no '{part}' line in its header"
@@ -147,6 +148,9 @@ PY
 files=("$scenarios"/*.yaml)
 ((${#files[@]} >= 11)) || fail "only ${#files[@]} scenarios in $scenarios"
 for file in "${files[@]}"; do generic_checks "$file"; done
+# tools/make-scenario writes scenarios too: only keys of the schema.
+python3 "$src/tools/make-scenario" --robots 5 --seed 3 --out "$work/generated.yaml"
+generic_checks "$work/generated.yaml" generated
 
 for file in "${files[@]}"; do
   name=$(basename "$file" .yaml)
@@ -237,7 +241,7 @@ print("  real time: %d cycles, %d deadline misses, %d late samples" % (rt["cycle
     runner=$!
     # While it runs: the run's CA made robot 6 a certificate, and robot 6's agent was given the
     # security folder (a path: no secret on a command line).
-    material= given=
+    material="" given=""
     while kill -0 "$runner" 2>/dev/null; do
       compgen -G "$XDG_RUNTIME_DIR/consensus-security.*/*/robot_6.cert.pem" >/dev/null && material=1
       for pid in $(ours consensus-agent); do
@@ -275,7 +279,7 @@ print("  real time: %d cycles, %d deadline misses, %d late samples" % (rt["cycle
       ip netns del "$ns_b" 2>/dev/null || true
     }
     extra_cleanup=remove_namespaces
-    ip netns add "$ns_a" && ip netns add "$ns_b" || fail "cannot create network namespaces"
+    { ip netns add "$ns_a" && ip netns add "$ns_b"; } || fail "cannot create network namespaces"
     ip -n "$ns_a" link add eth0 type veth peer name eth0 netns "$ns_b"
     ip -n "$ns_a" addr add 10.213.7.1/24 dev eth0
     ip -n "$ns_b" addr add 10.213.7.2/24 dev eth0
@@ -299,23 +303,21 @@ print("  real time: %d cycles, %d deadline misses, %d late samples" % (rt["cycle
     remove_namespaces
     ;;
   recording-live)
-    # Long enough (about 2 s of wall time) for a client to join while it runs.
-    shorten_copy "$name" 10.0 "[1, 2, 5, 10]"
-    run_commands "$name" &
-    runner=$!
-    url=
-    for ((i = 0; i < 3000; i++)); do
-      url=$(grep -m1 -oE "^live view: ws://127\.0\.0\.1:[0-9]+" "$work/$name.log" 2>/dev/null | cut -d' ' -f3 || true)
-      [[ -n $url ]] && break
-      kill -0 "$runner" 2>/dev/null || break
-      sleep 0.01
-    done
-    [[ -n $url ]] || fail "$name: no 'live view: ws://127.0.0.1:PORT' line: $(head -n 5 "$work/$name.log")"
-    # A WebSocket client of the Foxglove protocol from Python's standard library: the server's
-    # first messages are serverInfo and the advertisement of the run's channels.
-    python3 - "$url" >"$work/$name.client" 2>&1 <<'PY' || fail "$name: the live view did not serve the run: $(cat "$work/$name.client")"
-import base64, json, os, socket, sys
-host, port = sys.argv[1][len("ws://"):].split(":")
+    # The client starts first and joins as soon as the launcher prints the address: the live
+    # view serves only while the run goes (about 3 s here).
+    python3 - "$work/$name.log" >"$work/$name.client" 2>&1 <<'PY' &
+import base64, json, os, re, socket, sys, time
+deadline = time.monotonic() + 60
+url = None
+while url is None:
+    assert time.monotonic() < deadline, "no 'live view: ws://127.0.0.1:PORT' line within 60 s"
+    try:
+        m = re.search(r"^live view: (ws://127\.0\.0\.1:[0-9]+)", open(sys.argv[1]).read(), re.M)
+        url = m and m.group(1)
+    except FileNotFoundError:
+        pass
+    time.sleep(0.005)
+host, port = url[len("ws://"):].split(":")
 s = socket.create_connection((host, int(port)), timeout=10)
 key = base64.b64encode(os.urandom(16)).decode()
 s.sendall(("GET / HTTP/1.1\r\nHost: %s:%s\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
@@ -360,9 +362,11 @@ while "advertise" not in ops:
 assert ops[0] == "serverInfo", ops
 for t in ["/consensus", "/log"] + ["/robot_%d/state" % i for i in range(1, 7)]:
     assert t in topics, (t, topics)
-print("live view %s: %s; channels %s" % (sys.argv[1], ", ".join(ops), ", ".join(sorted(topics))))
+print("live view %s: %s; channels %s" % (url, ", ".join(ops), ", ".join(sorted(topics))))
 PY
-    wait "$runner" || exit 1
+    client=$!
+    run_commands "$name"
+    wait "$client" || fail "$name: the live view did not serve the run: $(cat "$work/$name.client")"
     echo "  $(cat "$work/$name.client")"
     json_check "$root/runs/$name" '
 mcap = open(d + "/run.mcap", "rb").read()
