@@ -29,10 +29,12 @@ hardware:             # docs/scenario.md, `hardware`; docs/hardware.md
   backend: mujoco     # MuJoCo in each agent process (analytic: the project's model; link: another process)
   physics_step: 0.0005  # largest MuJoCo step [s]: each 1 ms period is two steps
 robots:               # paper case 2's six two-link arms, at rest (docs/scenario.md, `robots[]`)
+  # links from base to tip (mass [kg], length [m]; uniform rods), q0 the initial joint
+  # positions [rad], ahat0 the initial estimate of the three parameters (the same for all)
   - id: 1
-    links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]   # mass [kg], length [m]; uniform rods
-    q0: [0.9, -0.5]                  # initial joint positions [rad]
-    ahat0: [1.0, 0.25, 0.15]    # initial parameter estimate (the same for all)
+    links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]
+    q0: [0.9, -0.5]
+    ahat0: [1.0, 0.25, 0.15]
   - id: 2
     links: [{mass: 1.2, length: 0.9}, {mass: 1.0, length: 0.7}]
     q0: [-0.6, 0.9]

@@ -33,10 +33,12 @@ hardware:             # docs/scenario.md, `hardware`; docs/hardware.md
   backend: analytic   # the planar-arm model inside each agent process
   physics_step: 0.001 # the arm is integrated in whole steps of at most 1 ms (2 per period)
 robots:               # paper case 2's six two-link arms, at rest (docs/scenario.md, `robots[]`)
+  # links from base to tip (mass [kg], length [m]; uniform rods), q0 the initial joint
+  # positions [rad], ahat0 the initial estimate of the three parameters (the same for all)
   - id: 1
-    links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]   # mass [kg], length [m]; uniform rods
-    q0: [0.9, -0.5]                  # initial joint positions [rad]
-    ahat0: [1.0, 0.25, 0.15]    # initial parameter estimate (the same for all)
+    links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]
+    q0: [0.9, -0.5]
+    ahat0: [1.0, 0.25, 0.15]
   - id: 2
     links: [{mass: 1.2, length: 0.9}, {mass: 1.0, length: 0.7}]
     q0: [-0.6, 0.9]

@@ -41,11 +41,13 @@ controller:           # paper case 2's gains (docs/method.md; docs/scenario.md, 
 retraction:           # keeps each estimate where its inertia matrix stays positive (docs/method.md)
   center: [1.0, 0.25, 0.15]
 robots:               # paper case 2's six two-link arms, at rest (docs/scenario.md, `robots[]`)
+  # links from base to tip (mass [kg], length [m]; uniform rods), q0 the initial joint
+  # positions [rad], ahat0 the initial estimate of the three parameters (the same for all)
   - id: 1
-    host: lab-a           # the machine that runs this robot's agent
-    links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]   # mass [kg], length [m]; uniform rods
-    q0: [0.9, -0.5]                  # initial joint positions [rad]
-    ahat0: [1.0, 0.25, 0.15]    # initial parameter estimate (the same for all)
+    host: lab-a       # the host (hosts[].name) that runs this robot's agent
+    links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]
+    q0: [0.9, -0.5]
+    ahat0: [1.0, 0.25, 0.15]
   - id: 2
     host: lab-a
     links: [{mass: 1.2, length: 0.9}, {mass: 1.0, length: 0.7}]
