@@ -21,6 +21,7 @@ packages=(
 # paper run's set-up starts no daemon.
 if [ "${CONSENSUS_TEST_DEPS:-0}" = 1 ]; then
   packages+=(openssh-server slurmctld slurmd munge)
+  packages+=(python3-yaml)  # tests/test_examples.sh walks the shipped scenarios' keys
 fi
 missing=()
 for p in "${packages[@]}"; do
