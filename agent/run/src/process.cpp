@@ -8,6 +8,8 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <string>
 
 using consensus::scenario::load_scenario_file;
 using consensus::scenario::Scenario;
@@ -50,7 +52,29 @@ void keep_freed_memory() {
   mallopt(M_MMAP_THRESHOLD, kLargestHeapAllocation);
 }
 
-bool parent_alive(long parent) { return parent <= 0 || long(getppid()) == parent; }
+namespace {
+// The state letter of /proc/<pid>/stat ('R', 'S', 'Z', ...), or 0 if it cannot be read.
+char process_state(long pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(stat, line)) return 0;
+  // "pid (comm) S ...": the command may itself hold spaces and parentheses.
+  const auto close = line.rfind(')');
+  return close != std::string::npos && close + 2 < line.size() ? line[close + 2] : 0;
+}
+}  // namespace
+
+bool parent_alive(long parent) {
+  if (parent <= 0) return true;
+  if (long(getppid()) != parent) return false;
+  // A launcher killed by SIGKILL dies one thread at a time: when the thread that started this
+  // process exits first, the kernel sends the death signal and hands this process to one of the
+  // launcher's remaining threads, so getppid() still names the launcher for a moment. Its main
+  // thread is a zombie by then: that is a dead launcher too. (An unreadable /proc leaves
+  // getppid() as the only witness.)
+  const char state = process_state(parent);
+  return state != 'Z' && state != 'X';
+}
 
 void trace(const std::string& event, std::chrono::steady_clock::time_point at) {
   if (std::getenv("CONSENSUS_TRACE"))
