@@ -104,6 +104,11 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
             same-domain)
   consensus_test(test_runtime consensus_session)
+  # The agent's stepping (lockstep) and pacing (real time) over a fake transport: no process,
+  # no DDS (fake_transport.hpp); the reference simulator gives the expected bits.
+  consensus_test(test_sample_stream consensus_process)
+  consensus_test(test_stepper consensus_process)
+  consensus_test(test_pacer consensus_process)
   consensus_test(test_sample_batches consensus_session)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})

@@ -1,0 +1,72 @@
+#pragma once
+// Real time (docs/hardware.md, "Real-time mode"): a periodic loop from the clock's start
+// instant. Cycle k starts at its deadline start + k T (or, for a link robot, when its State k
+// arrives: the robot's clock paces it), sends sample k, hands the agent what arrived before the
+// cycle began and computes tau_k. A neighbour sample that is not there by then is late: the
+// agent holds the newest earlier one and counts it, so what a cycle computes depends only on
+// what arrived before it began, and a run whose samples all arrive in time computes the
+// lockstep bits.
+//
+// Threads: the transport's events only move arrived samples into each in-edge's inbox,
+// stamped; the main thread runs the loop and alone touches the agent.
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "consensus/plant/realtime.hpp"
+#include "consensus/process/agent_run.hpp"
+
+namespace consensus::process {
+
+/// The time the loop runs on (CLOCK_MONOTONIC nanoseconds): the host's, or a test's.
+class Timebase {
+ public:
+  virtual ~Timebase() = default;
+  virtual std::int64_t now_ns() = 0;
+  /// Returns at `deadline_ns` at the earliest.
+  virtual void sleep_until_ns(std::int64_t deadline_ns) = 0;
+};
+
+/// The host's CLOCK_MONOTONIC, the clock's start instant's base on every process of a run.
+class HostTimebase final : public Timebase {
+ public:
+  std::int64_t now_ns() override { return plant::realtime::monotonic_ns(); }
+  void sleep_until_ns(std::int64_t deadline_ns) override {
+    plant::realtime::sleep_until_ns(deadline_ns);
+  }
+};
+
+class Pacer final : public AgentRun {
+ public:
+  /// Robot `robot` of `scenario` as `agent` (sampled-data control: throws std::logic_error,
+  /// naming it, for continuous control), paced by `time`. `host` is what the host granted the
+  /// process (for the metrics).
+  Pacer(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
+        Transport& transport, const RunSettings& settings, Timebase& time,
+        plant::realtime::HostGrant host);
+
+ private:
+  struct Inbox {
+    std::vector<Sample> samples;            ///< arrived, not yet given to the agent
+    std::vector<std::int64_t> arrived;      ///< when each of them arrived [ns]
+    plant::realtime::Distribution latency;  ///< one-way latency of the in-edge's messages [ns]
+  };
+
+  void compute() override;
+  std::optional<RealtimeReport> realtime_report() const override;
+  std::int64_t send_stamp_ns() const override { return time_.now_ns(); }
+  void add_timing(ProgressReport& report) const override;
+  void on_samples(std::size_t in_edge) noexcept override;
+  void on_grants() noexcept override {}  // the main thread takes the one grant
+  /// What arrived by `cutoff` goes into the agent's delay queues.
+  void deliver_inbox(std::int64_t cutoff);
+  /// Waits for the start instant, sends sample 0 and waits for the neighbours' ones.
+  std::int64_t await_start();
+
+  Timebase& time_;
+  plant::realtime::HostGrant host_;
+  std::vector<Inbox> inboxes_;                      ///< per in-edge
+  std::optional<plant::realtime::LoopStats> loop_;  ///< the loop's figures
+};
+
+}  // namespace consensus::process

@@ -1,0 +1,176 @@
+#include "consensus/process/pacer.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "consensus/plant/link_robot.hpp"
+#include "consensus/process/timing.hpp"
+#include "consensus/runtime/process.hpp"
+
+namespace consensus::process {
+
+Pacer::Pacer(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
+             Transport& transport, const RunSettings& settings, Timebase& time,
+             plant::realtime::HostGrant host)
+    : AgentRun(scenario, robot, agent, link, transport, settings,
+               // a sample is sent the moment it exists
+               std::vector<std::int32_t>(robot_edges(scenario, robot).receivers.size(), 1), true),
+      time_(time),
+      host_(std::move(host)),
+      inboxes_(inbound_.size()) {
+  agent_.hold_late_samples();  // throws for continuous control, naming it
+}
+
+void Pacer::on_samples(std::size_t in_edge) noexcept {
+  std::lock_guard<std::mutex> lock(mutex_);
+  try {
+    if (finishing_ || failure_) {
+      transport_.drop_samples(in_edge);
+      return;
+    }
+    struct IntoInbox {
+      Inbox& in;
+      void message(std::int64_t arrived, std::int64_t sent) {
+        if (sent > 0) in.latency.add(arrived - sent);
+      }
+      Sample& slot() { return in.samples.emplace_back(); }
+      void filled(std::int64_t arrived) { in.arrived.push_back(arrived); }
+    };
+    take_checked_samples(
+        in_edge, [this] { return time_.now_ns(); }, IntoInbox{inboxes_[in_edge]});
+  } catch (const Stopped& stopped) {
+    fail(stopped);
+  } catch (const std::exception& e) {
+    fail(Stopped{exit_code::kFailure, e.what()});
+  }
+}
+
+// What arrived by `cutoff` (a cycle's start: its deadline, not the later moment this thread
+// woke) goes into the agent's delay queues. So whether a sample is late does not depend on
+// which agent the scheduler happened to run first; a zero-delay edge's sample k, sent at the
+// sender's cycle k, is late every time.
+void Pacer::deliver_inbox(std::int64_t cutoff) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (failure_) throw *failure_;
+  for (auto& in : inboxes_) {
+    std::size_t n = 0;
+    while (n < in.samples.size() && in.arrived[n] <= cutoff) agent_.receive(in.samples[n++]);
+    in.samples.erase(in.samples.begin(), in.samples.begin() + std::ptrdiff_t(n));
+    in.arrived.erase(in.arrived.begin(), in.arrived.begin() + std::ptrdiff_t(n));
+  }
+}
+
+// Admission may take a while: a link robot hears from this agent meanwhile. Sample 0 is the
+// initial history every neighbour needs before its first cycle.
+std::int64_t Pacer::await_start() {
+  const auto deadline = Clock::now() + settings_.timeouts.discovery;
+  auto last_alive = Clock::now();
+  while (start_ns_ == 0) {
+    check_stop();
+    check_clock();
+    take_grants();
+    if (start_ns_ != 0) break;
+    if (Clock::now() > deadline)
+      throw Stopped{exit_code::kFailure, who() + ": no start instant from the clock within " +
+                                             runtime::seconds_text(settings_.timeouts.discovery)};
+    if (Clock::now() - last_report_ > settings_.timeouts.heartbeat) report(ProgressStatus::Running);
+    if (link_ && Clock::now() - last_alive > timing::kLinkKeepAliveEvery) {
+      last_alive = Clock::now();
+      const plant::RobotStatus alive = link_->keep_alive();
+      if (!alive.ok()) throw Stopped{exit_code::kFailure, alive.message};
+    }
+    transport_.wait(timing::kStartPoll);
+  }
+  publish_sample();  // sample 0
+  flush_waiting(settings_.timeouts.stall);
+  initial_sent_ = true;
+  const std::int64_t poll = std::chrono::nanoseconds(timing::kInitialSamplePoll).count();
+  while (time_.now_ns() < start_ns_) {
+    deliver_inbox(std::numeric_limits<std::int64_t>::max());
+    if (agent_.ready()) break;
+    time_.sleep_until_ns(std::min(start_ns_, time_.now_ns() + poll));
+  }
+  deliver_inbox(std::numeric_limits<std::int64_t>::max());
+  if (!agent_.ready()) {
+    std::string missing;
+    for (int sender : agent_.in_neighbours())
+      if (agent_.queue(sender).newest() < 0)
+        missing += (missing.empty() ? "" : ", ") + std::to_string(sender);
+    throw Stopped{exit_code::kFailure,
+                  who() + ": no initial sample from robot(s) " + missing + " by the start instant"};
+  }
+  return start_ns_;
+}
+
+// The periodic loop. Cycle k: wait for its start (the absolute deadline start + k T on the
+// host clock, or State k of a link robot, whose own clock paces it), send sample k, take what
+// arrived, compute tau_k. The final cycle K only records the last row.
+void Pacer::compute() {
+  const std::int64_t K = scenario_.steps;
+  const std::int64_t period = std::llround(scenario_.step * 1e9);
+  const std::int64_t start = await_start();
+  loop_.emplace(period, std::size_t(K + 1));
+  auto last_check = Clock::now();
+  for (std::int64_t k = 0; k <= K; ++k) {
+    std::int64_t begin = start + k * period, wake;
+    if (link_ && k > 0) {
+      begin = wake = link_->state_arrival_ns();  // read at the end of the last cycle
+    } else {
+      time_.sleep_until_ns(begin);
+      wake = time_.now_ns();
+    }
+    if (k > 0) publish_sample();  // sample k: q_k is measured now
+    deliver_inbox(begin);
+    if (k == K) {
+      csv_.write(agent_.record());
+      if (network_trace_) network_trace_->write(K, agent_);
+      if (link_) link_->deactivate();  // the arm stops now, not at the robot's watchdog
+    } else {
+      const AgentRecord& record = agent_.step();  // a link robot: returns with State k + 1
+      if (is_output_step(scenario_, record.step)) csv_.write(record);
+      if (network_trace_) network_trace_->write(record.step, agent_);
+    }
+    loop_->cycle(begin, wake, link_ && k < K ? link_->command_sent_ns() : time_.now_ns());
+    const auto now = Clock::now();
+    if (now - last_check > timing::kRealtimeCheckEvery) {  // not every cycle: checks cost
+      last_check = now;
+      check_stop();
+      check_clock();
+      if (now - last_report_ > timing::kRealtimeReportEvery) report(ProgressStatus::Running);
+    }
+  }
+  final_recorded_ = true;
+}
+
+void Pacer::add_timing(ProgressReport& r) const {
+  if (!loop_) return;
+  r.realtime = true;
+  r.deadline_misses = loop_->deadline_misses();
+  r.worst_jitter_ns = loop_->jitter().max();
+  for (std::int64_t late : agent_.late_samples()) r.late_samples += late;
+  r.sent_ns = time_.now_ns();
+}
+
+std::optional<RealtimeReport> Pacer::realtime_report() const {
+  RealtimeReport r;
+  auto figures = [](const plant::realtime::Distribution& d) {
+    return TimingFigures{double(d.quantile(0.5)) * 1e-9, double(d.quantile(0.99)) * 1e-9,
+                         double(d.max()) * 1e-9, std::int64_t(d.count())};
+  };
+  r.pacing = link_ ? "robot state stream" : "host clock";
+  r.host = host_.summary();
+  if (loop_) {
+    r.cycles = loop_->cycles();
+    r.deadline_misses = loop_->deadline_misses();
+    r.jitter = figures(loop_->jitter());
+    r.wake_latency = figures(loop_->wake_latency());
+  }
+  for (std::size_t j = 0; j < inboxes_.size(); ++j) {
+    const int sender = agent_.in_neighbours()[j];
+    r.edges.push_back(RealtimeReport::Edge{sender, agent_.queue(sender).delay_steps(),
+                                           agent_.late_samples()[j], figures(inboxes_[j].latency)});
+  }
+  return r;
+}
+
+}  // namespace consensus::process
