@@ -3,7 +3,7 @@
 # with a Cyclone config whose writer-history watermark is 1 kB (WhcHigh, not adaptive), so that
 # nearly every sample write finds its edge's writer history full of unacknowledged data. Such a
 # write fails at once, the edge keeps its batch, stepping pauses and the main thread waits for
-# that writer's acks (AgentProcess::try_flush). The runs must still be byte-identical to
+# that writer's acks (AgentRun::try_flush). The runs must still be byte-identical to
 # consensus-sim, the agents must report full histories (else this test exercised nothing), and
 # every edge must still send its samples in batches of its own size. Case 1 has edges of batch 1
 # (its zero-delay cycle) and 256 (edges leaving their component) at once; case 2 (T = 0.02 s)

@@ -55,7 +55,7 @@ double messages_per_step(const std::vector<std::int32_t>& batches) {
   return sum;
 }
 
-// The agents' rules (AgentProcess::advance), without DDS: sample 0 is sent to every edge at
+// The agents' rules (Stepper::advance), without DDS: sample 0 is sent to every edge at
 // the start; a robot computes step p when each in-edge has delivered sample p - d + 1 (p for
 // d = 0) and p < grant; the sample it then has joins each out-edge's batch, which is sent when
 // full; a robot paused by the grant and the one at the horizon send everything they hold. The
