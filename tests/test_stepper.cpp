@@ -102,12 +102,20 @@ TEST(Stepper, SixRobotsEqualTheReferenceSimulatorBitForBit) {
 // One robot of case 2 (robot 2: in-edge from robot 1, out-edges to 3 and 6) alone, its
 // in-neighbour played by the test.
 struct LoneRobot {
-  explicit LoneRobot(const Scenario& s, std::int64_t window = 1000)
+  explicit LoneRobot(const Scenario& s, std::int64_t window = 1000, long parent_pid = 0,
+                     bool secure = false)
       : scenario(s),
         agent(testing::make_test_agent(scenario, 2)),
         transport(scenario, 2),
         stepper(scenario, 2, agent, nullptr, transport,
-                testing::test_settings(out.path(), window)) {}
+                settings(out.path(), window, parent_pid, secure)) {}
+  static RunSettings settings(const std::string& dir, std::int64_t window, long parent_pid,
+                              bool secure) {
+    RunSettings s = testing::test_settings(dir, window);
+    s.parent_pid = parent_pid;
+    s.secure = secure;
+    return s;
+  }
   /// Runs the stepper in a thread; finish() joins it.
   void start() {
     thread = std::thread([this] { outcome = stepper.run(); });
@@ -250,7 +258,9 @@ TEST(Stepper, StallsNamingAMissingGrantAndAnAbsentClock) {
 }
 
 TEST(Stepper, StallsNamingAnOutNeighbourThatAcknowledgesNothing) {
-  LoneRobot robot(testing::case2(0.3));
+  // Its launcher "died" (pid 1 is not its parent): a failed robot then does not wait
+  // kFailureFlushLimit for acks that cannot come, which keeps this test short.
+  LoneRobot robot(testing::case2(0.3), 1000, 1);
   robot.transport.set_history_full(6, true);
   robot.start();
   robot.transport.grant(robot.scenario.steps);
@@ -277,6 +287,47 @@ TEST(Stepper, NamesAStoppedClockAsSuchWithinHalfAHeartbeat) {
   EXPECT_LT(std::chrono::steady_clock::now() - gone, 250ms);
   EXPECT_EQ(o.exit_code, exit_code::kFailure);
   EXPECT_EQ(o.failure, "robot 2: the clock is gone at step 60 (it left without stopping the run)");
+}
+
+TEST(Stepper, ASecureRunToleratesAClockMatchedAgainWithinTheGrace) {
+  LoneRobot robot(testing::case2(0.3), 1000, 0, true);
+  robot.start();
+  robot.transport.grant(robot.scenario.steps);
+  robot.samples(0, 41);
+  EXPECT_EQ(robot.settled_step(), 60);
+  robot.transport.set_clock_present(false);  // a security handshake redone (timing.hpp)
+  std::this_thread::sleep_for(100ms);        // five of the main thread's looks
+  robot.transport.set_clock_present(true);
+  robot.samples(41, std::int32_t(robot.scenario.steps - 40));
+  robot.transport.stop_when_done(true);
+  const Outcome o = robot.finish();
+  EXPECT_EQ(o.exit_code, exit_code::kSuccess) << o.failure;
+}
+
+TEST(Stepper, AtTheHorizonWaitsForTheStopOrForTheClockToLeave) {
+  for (const bool clock_leaves : {false, true}) {
+    LoneRobot robot(testing::case2(0.3));
+    robot.start();
+    robot.transport.grant(robot.scenario.steps);
+    robot.samples(0, std::int32_t(robot.scenario.steps + 1));
+    // No stop comes: the robot leaves after the stall timeout (0.3 s), or at once once the
+    // clock is gone; either way its run succeeded and its files are complete.
+    while (robot.transport.reports().empty() ||
+           robot.transport.reports().back().status != ProgressStatus::Done)
+      std::this_thread::sleep_for(1ms);
+    const auto done = std::chrono::steady_clock::now();
+    if (clock_leaves) robot.transport.set_clock_present(false);
+    const Outcome o = robot.finish();
+    const auto waited = std::chrono::steady_clock::now() - done;
+    EXPECT_EQ(o.exit_code, exit_code::kSuccess) << o.failure;
+    if (clock_leaves)
+      EXPECT_LT(waited, 200ms);
+    else
+      EXPECT_GE(waited, 250ms);
+    EXPECT_EQ(robot.transport.reports().back().completed_step, robot.scenario.steps);
+    const std::string rows = testing::file_text(robot.out.path() + "/robot_2.csv");
+    EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'), expected_csv_rows(robot.scenario) + 1);
+  }
 }
 
 TEST(Stepper, ObeysTheClocksStopOrder) {
