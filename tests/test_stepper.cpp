@@ -66,22 +66,27 @@ void expect_reference_rows(const Scenario& scenario, const std::string& out_dir,
 }
 
 TEST(Stepper, SixRobotsEqualTheReferenceSimulatorBitForBit) {
-  const Scenario scenario = testing::case2(0.3);
-  for (std::int64_t window :
-       {std::int64_t(1), std::int64_t(7), runtime::resolve_window(scenario, 0)}) {
+  const Scenario continuous = testing::case2(0.3), sampled = testing::case2(0.3, true);
+  const std::int64_t automatic = runtime::resolve_window(continuous, 0);
+  const std::vector<std::pair<const Scenario*, std::int64_t>> runs = {
+      {&continuous, 1}, {&continuous, 7}, {&continuous, automatic}, {&sampled, automatic}};
+  for (const auto& [scenario_ptr, window] : runs) {
+    const Scenario& scenario = *scenario_ptr;
+    const std::string what = std::string(&scenario == &sampled ? "sampled" : "continuous") +
+                             ", window " + std::to_string(window);
     TempDir out;
     FakeNetwork network(scenario, window);
     const auto outcomes = run_network(scenario, window, out.path(), network);
     for (const auto& [id, outcome] : outcomes) {
       EXPECT_EQ(outcome.exit_code, exit_code::kSuccess)
-          << "robot " << id << ": " << outcome.failure;
+          << what << ": robot " << id << ": " << outcome.failure;
       EXPECT_EQ(outcome.failure, "");
       const auto reports = network.transport(id).reports();
       ASSERT_FALSE(reports.empty());
       EXPECT_EQ(reports.back().status, ProgressStatus::Done);
       EXPECT_EQ(reports.back().completed_step, scenario.steps);
     }
-    expect_reference_rows(scenario, out.path(), "window " + std::to_string(window));
+    expect_reference_rows(scenario, out.path(), what);
     // Every sample 0..K crossed every edge exactly once, in order, in batches of at most the
     // edge's size (a full batch is sent at once, the rest at grants and the horizon).
     for (std::size_t e = 0; e < scenario.edges.size(); ++e) {
@@ -94,7 +99,7 @@ TEST(Stepper, SixRobotsEqualTheReferenceSimulatorBitForBit) {
         EXPECT_LE(m.count, batch);
         next = m.first_step + m.count;
       }
-      EXPECT_EQ(next, scenario.steps + 1) << edge.from << " -> " << edge.to;
+      EXPECT_EQ(next, scenario.steps + 1) << what << ": " << edge.from << " -> " << edge.to;
     }
   }
 }
