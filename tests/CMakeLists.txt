@@ -109,6 +109,8 @@ if(CONSENSUS_WITH_DDS)
   consensus_test(test_sample_stream consensus_process)
   consensus_test(test_stepper consensus_process)
   consensus_test(test_pacer consensus_process)
+  # The clock master's supervision over a fake transport: no process, no DDS.
+  consensus_test(test_clock_supervisor consensus_clock)
   consensus_test(test_sample_batches consensus_session)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
