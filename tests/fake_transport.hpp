@@ -75,10 +75,10 @@ struct FakeReport {
 
 class FakeTransport : public Transport {
  public:
-  FakeTransport(const Scenario& scenario, int robot)
+  FakeTransport(const scenario::Scenario& scenario, int robot)
       : robot_(robot),
         edges_(robot_edges(scenario, robot)),
-        dof_(std::size_t(resolve_robot(scenario, robot).dof())),
+        dof_(std::size_t(scenario::resolve_robot(scenario, robot).dof())),
         inbox_(edges_.senders.size()),
         sent_(edges_.receivers.size()),
         full_(edges_.receivers.size(), false) {}
@@ -309,7 +309,7 @@ class FakeTransport : public Transport {
 /// once all are done, as consensus-clock does.
 class FakeNetwork {
  public:
-  FakeNetwork(const Scenario& scenario, std::int64_t window)
+  FakeNetwork(const scenario::Scenario& scenario, std::int64_t window)
       : steps_(scenario.steps), window_(window) {
     for (const auto& robot : scenario.robots) {
       auto t = std::make_unique<FakeTransport>(scenario, robot.id);
@@ -406,14 +406,14 @@ class FakeTimebase : public Timebase {
 #include <fstream>
 #include <sstream>
 
-#include "consensus/robot_backends.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/method/robot_backends.hpp"
+#include "consensus/scenario/scenario.hpp"
 
 namespace consensus::process::testing {
 
 /// Paper case 2 (six robots, strongly connected, delays of 20 steps) shortened to `horizon`
 /// seconds; `sampled`: sampled-data control of simulated arms (what real time runs).
-inline Scenario case2(double horizon, bool sampled = false) {
+inline scenario::Scenario case2(double horizon, bool sampled = false) {
   std::ifstream in(std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml");
   std::stringstream text;
   text << in.rdbuf();
@@ -431,14 +431,14 @@ inline Scenario case2(double horizon, bool sampled = false) {
   if (sampled)
     replace("gravity: 0.0",
             "gravity: 0.0\ncontrol: {mode: sampled}\nhardware: {backend: analytic}");
-  return load_scenario_string(yaml, "case2");
+  return scenario::load_scenario_string(yaml, "case2");
 }
 
 /// The Agent a consensus-agent process builds for `robot` (no link robot).
-inline Agent make_test_agent(const Scenario& scenario, int robot) {
-  const RobotSetup setup = resolve_robot(scenario, robot);
-  if (setup.control.mode == ControlMode::Continuous) return Agent(setup);
-  return Agent(setup, make_simulated_robot(setup));
+inline method::Agent make_test_agent(const scenario::Scenario& scenario, int robot) {
+  const method::RobotSetup setup = scenario::resolve_robot(scenario, robot);
+  if (setup.control.mode == method::ControlMode::Continuous) return method::Agent(setup);
+  return method::Agent(setup, method::make_simulated_robot(setup));
 }
 
 /// A fresh folder under the system's temporary one, removed with its contents at the end.

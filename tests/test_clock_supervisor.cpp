@@ -11,8 +11,8 @@
 #include <thread>
 
 #include "consensus/clock/supervisor.hpp"
-#include "consensus/plant/realtime.hpp"
-#include "consensus/runtime/process.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/process.hpp"
 
 namespace consensus::clock {
 namespace {
@@ -131,20 +131,20 @@ class FakeClockTransport : public ClockTransport {
 };
 
 // Paper case 2 (six robots) shortened to 0.3 s: 300 steps.
-Scenario case2() {
+scenario::Scenario case2() {
   std::ifstream in(std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml");
   std::stringstream text;
   text << in.rdbuf();
   std::string yaml = text.str();
   yaml.replace(yaml.find("horizon: 20.0"), 13, "horizon: 0.3");
   yaml.replace(yaml.find("checkpoints: [1, 2, 5, 10, 20]"), 30, "checkpoints: []");
-  return load_scenario_string(yaml, "case2");
+  return scenario::load_scenario_string(yaml, "case2");
 }
 
 // A supervisor of case 2 in its own thread, the robots played by the test.
 struct SupervisedRun {
   explicit SupervisedRun(std::int64_t window = 20, bool realtime = false)
-      : scenario(case2()), hash(scenario_hash(scenario)) {
+      : scenario(case2()), hash(scenario::scenario_hash(scenario)) {
     settings.window = window;
     settings.timeouts.discovery = 200ms;
     settings.timeouts.stall = 300ms;
@@ -177,7 +177,7 @@ struct SupervisedRun {
     if (thread.joinable()) thread.join();
   }
 
-  Scenario scenario;
+  scenario::Scenario scenario;
   std::string hash;
   SupervisorSettings settings;
   FakeClockTransport transport;
@@ -343,9 +343,9 @@ TEST(Supervisor, AnInterruptStopsTheRunAsInterrupted) {
   run.start();
   run.all_ready();
   run.await_grant(20);
-  runtime::stop_requested = true;
+  run::stop_requested = true;
   const RunEnd end = run.finish();
-  runtime::stop_requested = false;
+  run::stop_requested = false;
   EXPECT_EQ(end.reason, StopReason::Interrupted);
   EXPECT_EQ(end.text, "interrupted");
 }
@@ -353,10 +353,10 @@ TEST(Supervisor, AnInterruptStopsTheRunAsInterrupted) {
 TEST(Supervisor, RealTimeGrantsTheWholeRunFromOneStartInstant) {
   SupervisedRun run(20, true);
   run.start();
-  const std::int64_t before = plant::realtime::monotonic_ns();
+  const std::int64_t before = realtime::monotonic_ns();
   run.all_ready();
   run.await_grant(300);
-  const std::int64_t after = plant::realtime::monotonic_ns();
+  const std::int64_t after = realtime::monotonic_ns();
   ASSERT_EQ(run.transport.grants().size(), 1u);
   const auto [until, start] = run.transport.grants()[0];
   EXPECT_EQ(until, 300);

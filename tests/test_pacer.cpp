@@ -10,7 +10,7 @@
 
 #include "consensus/process/pacer.hpp"
 #include "consensus/process/stepper.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/sim/simulator.hpp"
 #include "fake_transport.hpp"
 
 namespace consensus::process {
@@ -28,9 +28,9 @@ constexpr std::int64_t kPeriod = 1'000'000;      // case 2's step, 1 ms
 
 // Robot 1's samples in sampled case 2, one message per sample as a real-time sender sends
 // them: the lockstep run of all six robots over fake transports gives them.
-std::vector<FakeMessage> robot1_samples(const Scenario& scenario) {
+std::vector<FakeMessage> robot1_samples(const scenario::Scenario& scenario) {
   FakeNetwork network(scenario, 1000);
-  std::vector<Agent> agents;
+  std::vector<method::Agent> agents;
   for (const auto& robot : scenario.robots)
     agents.push_back(testing::make_test_agent(scenario, robot.id));
   TempDir out;
@@ -65,13 +65,13 @@ std::vector<FakeMessage> robot1_samples(const Scenario& scenario) {
 // robot 1's messages arrive when the script says, in order (a reliable stream: a late one
 // holds up those behind it).
 struct PacedRobot {
-  explicit PacedRobot(const Scenario& s)
+  explicit PacedRobot(const scenario::Scenario& s)
       : scenario(s),
         agent(testing::make_test_agent(scenario, 2)),
         transport(scenario, 2),
         time(kStart - 5 * kPeriod),
         pacer(scenario, 2, agent, nullptr, transport, testing::test_settings(out.path(), 1000),
-              time, plant::realtime::HostGrant{}) {
+              time, realtime::HostGrant{}) {
     transport.stop_when_done(true);
     time.at_time = [this](std::int64_t now) {
       while (next < script.size() && script[next].first <= now)
@@ -96,8 +96,8 @@ struct PacedRobot {
   Outcome run() { return pacer.run(); }
 
   TempDir out;
-  Scenario scenario;
-  Agent agent;
+  scenario::Scenario scenario;
+  method::Agent agent;
   FakeTransport transport;
   FakeTimebase time;
   Pacer pacer;
@@ -116,10 +116,10 @@ std::vector<std::string> lines(const std::string& text) {
 class PacerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    scenario_ = new Scenario(testing::case2(0.3, true));
+    scenario_ = new scenario::Scenario(testing::case2(0.3, true));
     samples_ = new std::vector<FakeMessage>(robot1_samples(*scenario_));
     reference_ = new TempDir;
-    const SimulationOutcome sim = simulate(*scenario_, reference_->path());
+    const sim::SimulationOutcome sim = sim::simulate(*scenario_, reference_->path());
     ASSERT_TRUE(sim.failure.empty()) << sim.failure;
   }
   static void TearDownTestSuite() {
@@ -128,13 +128,13 @@ class PacerTest : public ::testing::Test {
     delete scenario_;
   }
   static std::string reference_rows() {
-    return testing::file_text(reference_->path() + "/" + robot_csv_name(2));
+    return testing::file_text(reference_->path() + "/" + run::robot_csv_name(2));
   }
-  static Scenario* scenario_;
+  static scenario::Scenario* scenario_;
   static std::vector<FakeMessage>* samples_;
   static TempDir* reference_;
 };
-Scenario* PacerTest::scenario_ = nullptr;
+scenario::Scenario* PacerTest::scenario_ = nullptr;
 std::vector<FakeMessage>* PacerTest::samples_ = nullptr;
 TempDir* PacerTest::reference_ = nullptr;
 
@@ -146,7 +146,7 @@ TEST_F(PacerTest, EverySampleInTimeGivesTheReferenceBitsAndSendsOnTheDeadlines) 
   const Outcome o = robot.run();
   ASSERT_EQ(o.exit_code, exit_code::kSuccess) << o.failure;
   EXPECT_EQ(robot.agent.late_samples(), std::vector<std::int64_t>{0});
-  const std::string rows = testing::file_text(robot.out.path() + "/" + robot_csv_name(2));
+  const std::string rows = testing::file_text(robot.out.path() + "/" + run::robot_csv_name(2));
   ASSERT_GT(rows.size(), 1000u);
   EXPECT_TRUE(rows == reference_rows()) << "the paced rows differ from the reference simulator's";
   // One message per sample, sample k at cycle k's deadline (sample 0 at the start instant's
@@ -174,7 +174,7 @@ TEST_F(PacerTest, ALateSampleIsCountedAndChangesTheRowsFromTheCycleThatLackedIt)
   ASSERT_EQ(o.exit_code, exit_code::kSuccess) << o.failure;
   EXPECT_EQ(robot.agent.late_samples(), std::vector<std::int64_t>{5});
   EXPECT_EQ(robot.transport.reports().back().late_samples, 5);
-  const auto got = lines(testing::file_text(robot.out.path() + "/" + robot_csv_name(2)));
+  const auto got = lines(testing::file_text(robot.out.path() + "/" + run::robot_csv_name(2)));
   const auto want = lines(reference_rows());
   ASSERT_EQ(got.size(), want.size());
   // Line 0 is the header, line 1 + k the row of step k.
@@ -255,12 +255,12 @@ TEST_F(PacerTest, EndsTheRunNamingForgedAndDuplicatedSamples) {
 
 TEST(Pacer, RefusesContinuousControl) {
   TempDir out;
-  const Scenario scenario = testing::case2(0.3);
-  Agent agent = testing::make_test_agent(scenario, 2);
+  const scenario::Scenario scenario = testing::case2(0.3);
+  method::Agent agent = testing::make_test_agent(scenario, 2);
   FakeTransport transport(scenario, 2);
   FakeTimebase time(0);
   EXPECT_THROW(Pacer(scenario, 2, agent, nullptr, transport, testing::test_settings(out.path(), 10),
-                     time, plant::realtime::HostGrant{}),
+                     time, realtime::HostGrant{}),
                std::logic_error);
 }
 

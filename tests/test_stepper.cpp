@@ -9,8 +9,8 @@
 #include <thread>
 
 #include "consensus/process/stepper.hpp"
-#include "consensus/runtime/process.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/sim/simulator.hpp"
 #include "fake_transport.hpp"
 
 namespace consensus::process {
@@ -24,9 +24,9 @@ using testing::TempDir;
 
 // Every robot of `scenario` as a Stepper in its own thread over one FakeNetwork with the
 // clock's window `window`; returns the outcomes by robot id.
-std::map<int, Outcome> run_network(const Scenario& scenario, std::int64_t window,
+std::map<int, Outcome> run_network(const scenario::Scenario& scenario, std::int64_t window,
                                    const std::string& out_dir, FakeNetwork& network) {
-  std::vector<Agent> agents;
+  std::vector<method::Agent> agents;
   for (const auto& robot : scenario.robots)
     agents.push_back(testing::make_test_agent(scenario, robot.id));
   std::vector<std::unique_ptr<Stepper>> steppers;
@@ -51,13 +51,13 @@ std::map<int, Outcome> run_network(const Scenario& scenario, std::int64_t window
   return outcomes;
 }
 
-void expect_reference_rows(const Scenario& scenario, const std::string& out_dir,
+void expect_reference_rows(const scenario::Scenario& scenario, const std::string& out_dir,
                            const std::string& what) {
   TempDir reference;
-  const SimulationOutcome sim = simulate(scenario, reference.path());
+  const sim::SimulationOutcome sim = sim::simulate(scenario, reference.path());
   ASSERT_TRUE(sim.failure.empty()) << sim.failure;
   for (const auto& robot : scenario.robots) {
-    const std::string name = robot_csv_name(robot.id);
+    const std::string name = run::robot_csv_name(robot.id);
     const std::string expected = testing::file_text(reference.path() + "/" + name);
     ASSERT_GT(expected.size(), 1000u);  // a real trajectory, not an empty file
     EXPECT_TRUE(testing::file_text(out_dir + "/" + name) == expected)
@@ -66,12 +66,12 @@ void expect_reference_rows(const Scenario& scenario, const std::string& out_dir,
 }
 
 TEST(Stepper, SixRobotsEqualTheReferenceSimulatorBitForBit) {
-  const Scenario continuous = testing::case2(0.3), sampled = testing::case2(0.3, true);
-  const std::int64_t automatic = runtime::resolve_window(continuous, 0);
-  const std::vector<std::pair<const Scenario*, std::int64_t>> runs = {
+  const scenario::Scenario continuous = testing::case2(0.3), sampled = testing::case2(0.3, true);
+  const std::int64_t automatic = run::resolve_window(continuous, 0);
+  const std::vector<std::pair<const scenario::Scenario*, std::int64_t>> runs = {
       {&continuous, 1}, {&continuous, 7}, {&continuous, automatic}, {&sampled, automatic}};
   for (const auto& [scenario_ptr, window] : runs) {
-    const Scenario& scenario = *scenario_ptr;
+    const scenario::Scenario& scenario = *scenario_ptr;
     const std::string what = std::string(&scenario == &sampled ? "sampled" : "continuous") +
                              ", window " + std::to_string(window);
     TempDir out;
@@ -91,7 +91,7 @@ TEST(Stepper, SixRobotsEqualTheReferenceSimulatorBitForBit) {
     // edge's size (a full batch is sent at once, the rest at grants and the horizon).
     for (std::size_t e = 0; e < scenario.edges.size(); ++e) {
       const auto& edge = scenario.edges[e];
-      const std::int32_t batch = runtime::sample_batches(scenario)[e];
+      const std::int32_t batch = run::sample_batches(scenario)[e];
       std::int64_t next = 0;
       for (const FakeMessage& m : network.transcript(edge.from, edge.to)) {
         EXPECT_EQ(m.robot, edge.from);
@@ -107,7 +107,7 @@ TEST(Stepper, SixRobotsEqualTheReferenceSimulatorBitForBit) {
 // One robot of case 2 (robot 2: in-edge from robot 1, out-edges to 3 and 6) alone, its
 // in-neighbour played by the test.
 struct LoneRobot {
-  explicit LoneRobot(const Scenario& s, std::int64_t window = 1000, long parent_pid = 0,
+  explicit LoneRobot(const scenario::Scenario& s, std::int64_t window = 1000, long parent_pid = 0,
                      bool secure = false)
       : scenario(s),
         agent(testing::make_test_agent(scenario, 2)),
@@ -150,8 +150,8 @@ struct LoneRobot {
   }
 
   TempDir out;
-  Scenario scenario;
-  Agent agent;
+  scenario::Scenario scenario;
+  method::Agent agent;
   FakeTransport transport;
   Stepper stepper;
   std::thread thread;
@@ -275,7 +275,7 @@ TEST(Stepper, StallsNamingAnOutNeighbourThatAcknowledgesNothing) {
   EXPECT_NE(o.failure.find("out-neighbour robot 6 acknowledges no samples"), std::string::npos)
       << o.failure;
   // It stopped at the first full batch of that edge: nothing beyond it was computed.
-  EXPECT_LE(robot.agent.step_index(), runtime::sample_batch(robot.scenario, 2, 6));
+  EXPECT_LE(robot.agent.step_index(), run::sample_batch(robot.scenario, 2, 6));
 }
 
 TEST(Stepper, NamesAStoppedClockAsSuchWithinHalfAHeartbeat) {
@@ -331,7 +331,8 @@ TEST(Stepper, AtTheHorizonWaitsForTheStopOrForTheClockToLeave) {
       EXPECT_GE(waited, 250ms);
     EXPECT_EQ(robot.transport.reports().back().completed_step, robot.scenario.steps);
     const std::string rows = testing::file_text(robot.out.path() + "/robot_2.csv");
-    EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'), expected_csv_rows(robot.scenario) + 1);
+    EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'),
+              run::expected_csv_rows(robot.scenario) + 1);
   }
 }
 
@@ -373,8 +374,8 @@ TEST(Stepper, EndsTheRunAfterAFewMalformedGrantsAndARealTimeGrant) {
 
 TEST(Stepper, NamesWhatDiscoveryLacks) {
   TempDir out;
-  const Scenario scenario = testing::case2(0.3);
-  Agent agent = testing::make_test_agent(scenario, 2);
+  const scenario::Scenario scenario = testing::case2(0.3);
+  method::Agent agent = testing::make_test_agent(scenario, 2);
   FakeTransport transport(scenario, 2);
   transport.set_unmatched("no sample reader of robot 6");
   Stepper stepper(scenario, 2, agent, nullptr, transport, testing::test_settings(out.path(), 10));
@@ -388,17 +389,17 @@ TEST(Stepper, NamesWhatDiscoveryLacks) {
 TEST(Stepper, AnInterruptEndsTheRunAsInterrupted) {
   LoneRobot robot(testing::case2(0.3));
   robot.start();
-  runtime::stop_requested = true;
+  run::stop_requested = true;
   const Outcome o = robot.finish();
-  runtime::stop_requested = false;
+  run::stop_requested = false;
   EXPECT_EQ(o.exit_code, exit_code::kInterrupted);
   EXPECT_EQ(o.failure, "robot 2: interrupted");
 }
 
 TEST(Stepper, RefusesAnAgentOfAnotherRobot) {
   TempDir out;
-  const Scenario scenario = testing::case2(0.3);
-  Agent agent = testing::make_test_agent(scenario, 3);  // in-neighbours 2 and 5, not 1
+  const scenario::Scenario scenario = testing::case2(0.3);
+  method::Agent agent = testing::make_test_agent(scenario, 3);  // in-neighbours 2 and 5, not 1
   FakeTransport transport(scenario, 2);
   EXPECT_THROW(
       Stepper(scenario, 2, agent, nullptr, transport, testing::test_settings(out.path(), 10)),

@@ -7,9 +7,10 @@ add_library(consensus_process STATIC
   src/pacer.cpp
 )
 target_include_directories(consensus_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(consensus_process PUBLIC consensus_run consensus_scenario)
+target_link_libraries(consensus_process PUBLIC consensus_run consensus_scenario consensus_realtime)
 
 # consensus-agent: one robot as its own OS process, the process library over DDS.
 add_executable(consensus-agent agent_main.cpp agent_process.cpp dds_transport.cpp)
 target_include_directories(consensus-agent PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(consensus-agent PRIVATE consensus_process consensus_session CLI11::CLI11)
+target_link_libraries(consensus-agent PRIVATE consensus_process consensus_session consensus_dds
+  consensus_realtime CLI11::CLI11)

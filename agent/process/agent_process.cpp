@@ -11,17 +11,20 @@
 #include <stdexcept>
 #include <string>
 
-#include "consensus/agent.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/method/agent.hpp"
+#include "consensus/method/robot_backends.hpp"
 #include "consensus/plant/link_robot.hpp"
-#include "consensus/plant/realtime.hpp"
 #include "consensus/process/pacer.hpp"
 #include "consensus/process/stepper.hpp"
-#include "consensus/robot_backends.hpp"
-#include "consensus/runtime/process.hpp"
-#include "consensus/runtime/runtime.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/connection.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/timeouts.hpp"
+#include "consensus/run/window.hpp"
 #include "dds_transport.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 namespace {
 
@@ -31,11 +34,11 @@ namespace {
 /// The link key comes over the launcher's pipe (`key_fd`) with the address it gives, or from
 /// the scenario's hardware.key_file for a driver started by hand (docs/hardware.md, "Threat
 /// model and keys").
-Agent make_agent(const RobotSetup& robot, const std::string& address, int key_fd,
-                 plant::LinkRobot*& link, bool realtime) {
-  if (robot.control.mode == ControlMode::Continuous) return Agent(robot);
+method::Agent make_agent(const method::RobotSetup& robot, const std::string& address, int key_fd,
+                         plant::LinkRobot*& link, bool realtime) {
+  if (robot.control.mode == method::ControlMode::Continuous) return method::Agent(robot);
   if (robot.hardware.backend != plant::PlantBackend::Link)
-    return Agent(robot, make_simulated_robot(robot));
+    return method::Agent(robot, method::make_simulated_robot(robot));
   const std::string where = address.empty() ? robot.hardware.address : address;
   const std::optional<plant::UdpAddress> peer = plant::UdpAddress::parse_endpoint(where);
   if (!peer)
@@ -53,7 +56,7 @@ Agent make_agent(const RobotSetup& robot, const std::string& address, int key_fd
                                                        robot.hardware.link_timeout);
   robot_side->set_free_run(realtime);
   link = robot_side.get();  // the Agent owns it; the process reads its counters at the end
-  return Agent(robot, std::move(robot_side));
+  return method::Agent(robot, std::move(robot_side));
 }
 
 /// Writes a failure's reason, one line, to the launcher's --report-fd pipe (if any): the run's
@@ -76,11 +79,11 @@ std::string named(int robot, const std::string& reason) {
 
 /// The robot's run: its Agent, its DDS transport, and what steps (lockstep) or paces (real
 /// time) the one over the other.
-int run_robot(const AgentOptions& options, const Scenario& scenario,
-              const plant::realtime::HostGrant& host) {
-  const RobotSetup robot = resolve_robot(scenario, options.robot);
+int run_robot(const AgentOptions& options, const scenario::Scenario& scenario,
+              const realtime::HostGrant& host) {
+  const method::RobotSetup robot = scenario::resolve_robot(scenario, options.robot);
   plant::LinkRobot* link = nullptr;
-  Agent agent =
+  method::Agent agent =
       make_agent(robot, options.robot_address, options.link_key_fd, link, options.realtime);
   const std::int64_t window = resolve_window(scenario, options.window);
   DdsTransport transport(options.connection, scenario, options.robot, agent.dof(), window);
@@ -109,24 +112,24 @@ int run_agent(const AgentOptions& options) {
   if (!follow_parent(options.parent_pid)) {
     log_line("consensus-agent: robot " + std::to_string(options.robot) + ": the launcher (pid " +
              std::to_string(options.parent_pid) + ") is gone");
-    return kInterrupted;
+    return exit_code::kInterrupted;
   }
-  const std::optional<Scenario> scenario =
+  const std::optional<scenario::Scenario> scenario =
       load_scenario_or_log(options.scenario_file, "consensus-agent", options.max_steps);
-  if (!scenario) return kBadInput;
+  if (!scenario) return exit_code::kBadInput;
   try {
     scenario->robot_index(options.robot);
   } catch (const std::exception& e) {
     log_line(std::string("consensus-agent: ") + e.what());
-    return kBadInput;
+    return exit_code::kBadInput;
   }
-  plant::realtime::HostGrant host;
+  realtime::HostGrant host;
   if (options.realtime) {
-    plant::realtime::HostRequest request;
+    realtime::HostRequest request;
     request.cpu = options.cpu;
     // Before any thread exists: Cyclone's threads inherit the policy. Refusals are said once
     // per run, by the launcher.
-    host = plant::realtime::apply_host_settings(request);
+    host = realtime::apply_host_settings(request);
   } else {
     use_batch_scheduling();  // before Cyclone's threads exist, so that they inherit it
   }
@@ -136,8 +139,8 @@ int run_agent(const AgentOptions& options) {
     const std::string reason = named(options.robot, e.what());
     log_line("consensus-agent: " + reason);
     tell_launcher(options.report_fd, reason);
-    return kFailure;
+    return exit_code::kFailure;
   }
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

@@ -2,15 +2,15 @@
 
 #include "consensus/process/agent_run.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 namespace wire = dds::wire;
 
 struct DdsTransport::Inbound {
-  Inbound(Session& session, int from, int self, const dds::Qos& qos,
+  Inbound(session::Session& session, int from, int self, const dds::Qos& qos,
           const dds::PeerDirectory& peers)
       : sender(from),
-        topic(session.participant, Session::sample_topic_name(from, self)),
+        topic(session.participant, session::Session::sample_topic_name(from, self)),
         reader(session.participant, topic, qos),
         writer("robot " + std::to_string(from), peers) {}
   int sender;
@@ -21,29 +21,30 @@ struct DdsTransport::Inbound {
 };
 
 struct DdsTransport::Outbound {
-  Outbound(Session& session, int self, int to, const dds::Qos& qos)
+  Outbound(session::Session& session, int self, int to, const dds::Qos& qos)
       : receiver(to),
-        topic(session.participant, Session::sample_topic_name(self, to)),
+        topic(session.participant, session::Session::sample_topic_name(self, to)),
         writer(session.participant, topic, qos) {}
   int receiver;
   dds::Topic<wire::AgentSample> topic;
   dds::Writer<wire::AgentSample> writer;
 };
 
-DdsTransport::DdsTransport(const Connection& connection, const Scenario& scenario, int robot,
-                           int dof, std::int64_t window)
+DdsTransport::DdsTransport(const Connection& connection, const scenario::Scenario& scenario,
+                           int robot, int dof, std::int64_t window)
     : scenario_(scenario),
       robot_(robot),
       dof_(std::size_t(dof)),
-      scenario_hash_(scenario_hash(scenario)),
+      scenario_hash_(scenario::scenario_hash(scenario)),
       session_(connection, resolve_run_id(connection, scenario)),
       peers_(session_.participant),
       sample_qos_(dds::qos::sample_stream_lossless(sample_history_limit(scenario, window))),
       sample_writer_qos_(dds::qos::sample_stream_lossless_writer()),
       control_qos_(dds::qos::control()),
-      hello_writer_(session_.participant, session_.hello, Session::robot_control_writer_qos(robot)),
+      hello_writer_(session_.participant, session_.hello,
+                    session::Session::robot_control_writer_qos(robot)),
       progress_writer_(session_.participant, session_.progress,
-                       Session::robot_control_writer_qos(robot)),
+                       session::Session::robot_control_writer_qos(robot)),
       grant_reader_(session_.participant, session_.grant, control_qos_),
       stop_reader_(session_.participant, session_.stop, control_qos_),
       stop_ready_(stop_reader_),
@@ -215,8 +216,8 @@ void DdsTransport::report(const process::ProgressReport& r) {
                               : r.status == process::ProgressStatus::Failed
                                   ? wire::kProgressFailed
                                   : wire::kProgressRunning;
-  wire::Progress p = make_progress(session_.run_id, robot_, r.completed_step, status, r.message,
-                                   r.q ? *r.q : none);
+  wire::Progress p = session::make_progress(session_.run_id, robot_, r.completed_step, status,
+                                            r.message, r.q ? *r.q : none);
   if (r.realtime) {
     p.deadline_misses = r.deadline_misses;
     p.worst_jitter_ns = r.worst_jitter_ns;
@@ -237,4 +238,4 @@ void DdsTransport::wait(std::chrono::milliseconds limit) {
 
 void DdsTransport::wake() { wake_.set(); }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

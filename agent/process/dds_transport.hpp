@@ -9,21 +9,22 @@
 #include <string>
 #include <vector>
 
+#include "consensus/dds/dds.hpp"
 #include "consensus/process/transport.hpp"
-#include "consensus/runtime/session.hpp"
+#include "consensus/session/session.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 class DdsTransport final : public process::Transport {
  public:
   /// Robot `robot` (`dof` joints) of `scenario` with the clock's grant window `window`; its
   /// edges in the order of process::robot_edges.
-  DdsTransport(const Connection& connection, const Scenario& scenario, int robot, int dof,
+  DdsTransport(const Connection& connection, const scenario::Scenario& scenario, int robot, int dof,
                std::int64_t window);
   ~DdsTransport() override;
 
   /// A secure run (the clock may briefly vanish while a handshake is redone).
-  bool secure() const { return session_.security.has_value(); }
+  bool secure() const { return (session_.security != nullptr); }
 
   std::string unmatched() override;
   void hello(bool ready) override;
@@ -49,11 +50,11 @@ class DdsTransport final : public process::Transport {
   template <class Check>
   bool trusted(Check&& check);
 
-  const Scenario& scenario_;
+  const scenario::Scenario& scenario_;
   int robot_;
   std::size_t dof_;
   std::string scenario_hash_;
-  Session session_;
+  session::Session session_;
   dds::PeerDirectory peers_;  ///< names intruders; read by the listeners too
   dds::Qos sample_qos_, sample_writer_qos_, control_qos_;
   dds::Writer<dds::wire::Hello> hello_writer_;
@@ -70,4 +71,4 @@ class DdsTransport final : public process::Transport {
   std::vector<std::intptr_t> triggered_;
 };
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

@@ -10,12 +10,12 @@
 #include <stdexcept>
 
 #include "consensus/clock/supervisor.hpp"
-#include "consensus/plant/realtime.hpp"
-#include "consensus/runtime/discovery.hpp"
-#include "consensus/runtime/process.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/discovery.hpp"
+#include "consensus/run/process.hpp"
 #include "dds_clock_transport.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 namespace {
 
@@ -23,7 +23,7 @@ namespace {
 /// starts the clock first, so "robots ready after" counts from the run's spawn.
 const std::chrono::steady_clock::time_point process_started = std::chrono::steady_clock::now();
 
-int supervise(const ClockOptions& options, const Scenario& scenario) {
+int supervise(const ClockOptions& options, const scenario::Scenario& scenario) {
   DdsClockTransport transport(options.connection, scenario);
   clock::SupervisorSettings settings;
   settings.window = resolve_window(scenario, options.window);
@@ -47,10 +47,11 @@ int supervise(const ClockOptions& options, const Scenario& scenario) {
   const clock::RunEnd end = supervisor.run();
   if (end.reason == clock::StopReason::Horizon) {
     std::cout << "clock: run complete: " << end.text << std::endl;
-    return kSuccess;
+    return exit_code::kSuccess;
   }
   log_line("consensus-clock: run stopped: " + end.text);
-  return end.reason == clock::StopReason::Interrupted ? kInterrupted : kFailure;
+  return end.reason == clock::StopReason::Interrupted ? exit_code::kInterrupted
+                                                      : exit_code::kFailure;
 }
 
 }  // namespace
@@ -61,19 +62,19 @@ int run_clock(const ClockOptions& options) {
   if (!follow_parent(options.parent_pid)) {
     log_line("consensus-clock: the launcher (pid " + std::to_string(options.parent_pid) +
              ") is gone");
-    return kInterrupted;
+    return exit_code::kInterrupted;
   }
-  const std::optional<Scenario> scenario =
+  const std::optional<scenario::Scenario> scenario =
       load_scenario_or_log(options.scenario_file, "consensus-clock", options.max_steps);
-  if (!scenario) return kBadInput;
+  if (!scenario) return exit_code::kBadInput;
   if (options.realtime)  // its leases and acks must not starve behind the FIFO agents
-    plant::realtime::apply_host_settings({});
+    realtime::apply_host_settings({});
   try {
     return supervise(options, *scenario);
   } catch (const std::exception& e) {
     log_line(std::string("consensus-clock: ") + e.what());
-    return kFailure;
+    return exit_code::kFailure;
   }
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

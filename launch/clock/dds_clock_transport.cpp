@@ -1,23 +1,27 @@
 #include "dds_clock_transport.hpp"
 
-#include "consensus/runtime/discovery.hpp"
+#include "consensus/run/connection.hpp"
+#include "consensus/run/discovery.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/scenario/scenario.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 namespace wire = dds::wire;
 
 namespace {
 
 // Hello and Progress of every robot of the scenario, each in its own partition.
-dds::Qos robots_qos(const Scenario& scenario) {
+dds::Qos robots_qos(const scenario::Scenario& scenario) {
   std::vector<int> ids;
-  for (const RobotSpec& r : scenario.robots) ids.push_back(r.id);
-  return Session::robots_control_reader_qos(ids);
+  for (const scenario::RobotSpec& r : scenario.robots) ids.push_back(r.id);
+  return session::Session::robots_control_reader_qos(ids);
 }
 
 }  // namespace
 
-DdsClockTransport::DdsClockTransport(const Connection& connection, const Scenario& scenario)
+DdsClockTransport::DdsClockTransport(const Connection& connection,
+                                     const scenario::Scenario& scenario)
     : last_step_(scenario.steps),
       session_(connection, resolve_run_id(connection, scenario)),
       peers_(session_.participant),
@@ -32,7 +36,8 @@ DdsClockTransport::DdsClockTransport(const Connection& connection, const Scenari
       hello_ready_(hello_reader_),
       wake_(session_.participant),
       waitset_(session_.participant) {
-  for (const RobotSpec& robot : scenario.robots) dofs_[robot.id] = std::size_t(robot.dof());
+  for (const scenario::RobotSpec& robot : scenario.robots)
+    dofs_[robot.id] = std::size_t(robot.dof());
   waitset_.attach(hello_ready_, 1);
   waitset_.attach(wake_, 2);
   // Agents before protocol 4 said Hello in the default partition, which the reader above
@@ -163,4 +168,4 @@ void DdsClockTransport::wait(std::chrono::milliseconds limit) {
 
 void DdsClockTransport::wake() { wake_.set(); }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

@@ -10,13 +10,14 @@
 #include <string>
 
 #include "consensus/clock/clock_transport.hpp"
-#include "consensus/runtime/session.hpp"
+#include "consensus/dds/dds.hpp"
+#include "consensus/session/session.hpp"
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 class DdsClockTransport final : public clock::ClockTransport {
  public:
-  DdsClockTransport(const Connection& connection, const Scenario& scenario);
+  DdsClockTransport(const Connection& connection, const scenario::Scenario& scenario);
   ~DdsClockTransport() override;
 
   void take_hellos(const std::function<void(const clock::Hello&)>& each) override;
@@ -37,7 +38,7 @@ class DdsClockTransport final : public clock::ClockTransport {
 
   std::map<int, std::size_t> dofs_;  ///< the scenario's robots and their dof
   std::int64_t last_step_;
-  Session session_;
+  session::Session session_;
   dds::PeerDirectory peers_;      ///< names intruders; read by the listener too
   dds::ParticipantPins senders_;  ///< which participant speaks for which robot
   dds::Qos control_qos_;
@@ -58,4 +59,4 @@ class DdsClockTransport final : public clock::ClockTransport {
   std::vector<std::intptr_t> triggered_;
 };
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run

@@ -6,11 +6,11 @@
 
 #include "consensus/plant/link_robot.hpp"
 #include "consensus/process/timing.hpp"
-#include "consensus/runtime/process.hpp"
+#include "consensus/run/process.hpp"
 
 namespace consensus::process {
 
-RobotEdges robot_edges(const Scenario& scenario, int robot) {
+RobotEdges robot_edges(const scenario::Scenario& scenario, int robot) {
   RobotEdges edges;
   for (const auto& edge : scenario.edges) {
     if (edge.from == robot) edges.receivers.push_back(edge.to);
@@ -20,17 +20,18 @@ RobotEdges robot_edges(const Scenario& scenario, int robot) {
   return edges;
 }
 
-AgentRun::AgentRun(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
-                   Transport& transport, const RunSettings& settings,
+AgentRun::AgentRun(const scenario::Scenario& scenario, int robot, method::Agent& agent,
+                   plant::LinkRobot* link, Transport& transport, const RunSettings& settings,
                    std::vector<std::int32_t> batches, bool realtime)
     : scenario_(scenario),
-      robot_(resolve_robot(scenario, robot)),
+      robot_(scenario::resolve_robot(scenario, robot)),
       agent_(agent),
       link_(link),
       transport_(transport),
       settings_(settings),
       realtime_(realtime),
-      csv_((std::filesystem::path(settings.out_dir) / robot_csv_name(robot)).string(), robot_) {
+      csv_((std::filesystem::path(settings.out_dir) / run::robot_csv_name(robot)).string(),
+           robot_) {
   const RobotEdges edges = robot_edges(scenario, robot);
   if (edges.senders != agent_.in_neighbours())
     throw std::logic_error(who() + ": the agent's in-neighbours are not the scenario's");
@@ -45,14 +46,14 @@ AgentRun::AgentRun(const Scenario& scenario, int robot, Agent& agent, plant::Lin
   }
   for (int sender : edges.senders) inbound_.emplace_back(sender, scenario.steps);
   if (scenario.output.network_trace && !robot_.in_edges.empty())
-    network_trace_ = std::make_unique<NetworkTraceWriter>(
-        (std::filesystem::path(settings.out_dir) / robot_network_trace_name(robot)).string(),
+    network_trace_ = std::make_unique<run::NetworkTraceWriter>(
+        (std::filesystem::path(settings.out_dir) / run::robot_network_trace_name(robot)).string(),
         robot_);
 }
 
 AgentRun::~AgentRun() = default;
 
-void AgentRun::trace(const std::string& what) const { runtime::trace(who() + " " + what); }
+void AgentRun::trace(const std::string& what) const { run::trace(who() + " " + what); }
 
 Outcome AgentRun::run() {
   trace("constructed");
@@ -86,7 +87,7 @@ void AgentRun::discover() {
     check_stop();
     if (Clock::now() > deadline)
       throw Stopped{exit_code::kFailure, who() + ": discovery timed out after " +
-                                             runtime::seconds_text(settings_.timeouts.discovery) +
+                                             run::seconds_text(settings_.timeouts.discovery) +
                                              ": " + gap};
     std::this_thread::sleep_for(timing::kDiscoveryPoll);
   }
@@ -106,7 +107,7 @@ void AgentRun::deactivate() { transport_.listen(nullptr, false); }
 // pending is flushed before this agent waits for a grant, so no neighbour waits on it forever.
 void AgentRun::publish_sample() {
   agent_.sample_into(outgoing_);
-  const Sample& s = outgoing_;
+  const method::Sample& s = outgoing_;
   for (auto& out : outbound_) {
     if (out.pending_count == 0) out.pending_first = s.step;
     out.pending_q.insert(out.pending_q.end(), s.q.data(), s.q.data() + s.q.size());
@@ -169,7 +170,7 @@ void AgentRun::flush_waiting(std::chrono::milliseconds limit) {
     while (!try_flush(outbound_[i])) {
       if (Clock::now() > deadline)
         throw std::runtime_error("out-neighbour robot " + std::to_string(outbound_[i].receiver) +
-                                 " acknowledged no samples for " + runtime::seconds_text(limit));
+                                 " acknowledged no samples for " + run::seconds_text(limit));
       transport_.wait_for_acks(i, timing::kAckWaitSlice);
     }
 }
@@ -207,7 +208,7 @@ void AgentRun::malformed_control(const std::string& what) {
   if (++malformed_control_ >= kMalformedControlLimit)
     throw Stopped{exit_code::kFailure, who() + ": " + std::to_string(malformed_control_) +
                                            " malformed messages from the clock, the last: " + what};
-  runtime::log_line("consensus-agent: " + who() + ": dropped: " + what);
+  run::log_line("consensus-agent: " + who() + ": dropped: " + what);
 }
 
 void AgentRun::take_grants() {
@@ -236,11 +237,11 @@ void AgentRun::fail(Stopped stopped) noexcept {
 }
 
 void AgentRun::check_stop() {
-  if (runtime::stop_requested.load())
+  if (run::stop_requested.load())
     throw Stopped{
         exit_code::kInterrupted,
         who() + ": interrupted" +
-            (runtime::parent_alive(settings_.parent_pid) ? std::string() : " (the launcher died)")};
+            (run::parent_alive(settings_.parent_pid) ? std::string() : " (the launcher died)")};
   transport_.take_stops([&](const StopOrder& stop) {
     if (!stop.malformed.empty()) {
       malformed_control(stop.malformed);
@@ -287,7 +288,7 @@ void AgentRun::finish(std::string& failure, int& code) {
     try {
       write();
     } catch (const std::exception& e) {
-      runtime::log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
+      run::log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
       if (code == exit_code::kSuccess) {
         failure = who() + ": " + e.what();
         code = exit_code::kFailure;
@@ -297,23 +298,25 @@ void AgentRun::finish(std::string& failure, int& code) {
   written([&] { csv_.close(); });
   written([&] {
     if (network_trace_) network_trace_->close();
-    write_edge_usage(settings_.out_dir, robot_, agent_.edge_usage());
+    run::write_edge_usage(settings_.out_dir, robot_, agent_.edge_usage());
   });
   const std::string recorded = failure;
-  std::optional<LinkReport> link;
+  std::optional<run::LinkReport> link;
   if (link_)
-    link = LinkReport{link_->robot_address().to_string(), link_->counters(), link_->commands_sent(),
-                      link_->retransmissions(), link_->guard().warnings()};
-  const std::optional<RealtimeReport> timing_report = realtime_report();
+    link = run::LinkReport{link_->robot_address().to_string(), link_->counters(),
+                           link_->commands_sent(), link_->retransmissions(),
+                           link_->guard().warnings()};
+  const std::optional<run::RealtimeReport> timing_report = realtime_report();
   written([&] {
-    write_robot_metrics(settings_.out_dir, robot_, agent_.metrics(), agent_.step_index(), recorded,
-                        link ? &*link : nullptr, timing_report ? &*timing_report : nullptr);
+    run::write_robot_metrics(settings_.out_dir, robot_, agent_.metrics(), agent_.step_index(),
+                             recorded, link ? &*link : nullptr,
+                             timing_report ? &*timing_report : nullptr);
   });
   if (!failure.empty())
-    runtime::log_line(
-        "consensus-agent: " + (failure.rfind(who() + ":", 0) == 0 ? "" : who() + ": ") + failure);
+    run::log_line("consensus-agent: " + (failure.rfind(who() + ":", 0) == 0 ? "" : who() + ": ") +
+                  failure);
   // Orphaned (the launcher died, and with it the run): nobody waits for samples or reports.
-  if (!runtime::parent_alive(settings_.parent_pid)) return;
+  if (!run::parent_alive(settings_.parent_pid)) return;
   try {
     const bool success = code == exit_code::kSuccess;
     flush_waiting(success ? settings_.timeouts.stall : timing::kFailureFlushLimit);
@@ -328,7 +331,7 @@ void AgentRun::finish(std::string& failure, int& code) {
     } else
       transport_.wait_for_report_delivery(timing::kFailureReportDelivery);
   } catch (const std::exception& e) {
-    runtime::log_line(std::string("consensus-agent: ") + who() + ": while finishing: " + e.what());
+    run::log_line(std::string("consensus-agent: ") + who() + ": while finishing: " + e.what());
   }
 }
 
@@ -337,8 +340,8 @@ void AgentRun::await_horizon_stop() {
   bool stopped = false;
   while (!stopped) {
     if (Clock::now() > deadline) {
-      runtime::log_line("consensus-agent: " + who() + ": no stop from the clock within " +
-                        runtime::seconds_text(settings_.timeouts.stall) + " after the horizon");
+      run::log_line("consensus-agent: " + who() + ": no stop from the clock within " +
+                    run::seconds_text(settings_.timeouts.stall) + " after the horizon");
       return;
     }
     // Keep draining: a neighbour still finishing must never block on this robot's history.
@@ -346,11 +349,11 @@ void AgentRun::await_horizon_stop() {
     try {
       transport_.take_stops([&](const StopOrder& stop) { stopped |= stop.malformed.empty(); });
     } catch (const std::exception& e) {
-      runtime::log_line("consensus-agent: " + who() + ": " + e.what());
+      run::log_line("consensus-agent: " + who() + ": " + e.what());
       return;
     }
     if (!stopped && !clock_present()) {
-      runtime::log_line("consensus-agent: " + who() + ": the clock is gone after the horizon");
+      run::log_line("consensus-agent: " + who() + ": the clock is gone after the horizon");
       return;
     }
     if (!stopped) transport_.wait(timing::kHorizonStopPoll);

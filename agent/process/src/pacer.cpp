@@ -5,13 +5,13 @@
 
 #include "consensus/plant/link_robot.hpp"
 #include "consensus/process/timing.hpp"
-#include "consensus/runtime/process.hpp"
+#include "consensus/run/process.hpp"
 
 namespace consensus::process {
 
-Pacer::Pacer(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
-             Transport& transport, const RunSettings& settings, Timebase& time,
-             plant::realtime::HostGrant host)
+Pacer::Pacer(const scenario::Scenario& scenario, int robot, method::Agent& agent,
+             plant::LinkRobot* link, Transport& transport, const RunSettings& settings,
+             Timebase& time, realtime::HostGrant host)
     : AgentRun(scenario, robot, agent, link, transport, settings,
                // a sample is sent the moment it exists
                std::vector<std::int32_t>(robot_edges(scenario, robot).receivers.size(), 1), true),
@@ -33,7 +33,7 @@ void Pacer::on_samples(std::size_t in_edge) noexcept {
       void message(std::int64_t arrived, std::int64_t sent) {
         if (sent > 0) in.latency.add(arrived - sent);
       }
-      Sample& slot() { return in.samples.emplace_back(); }
+      method::Sample& slot() { return in.samples.emplace_back(); }
       void filled(std::int64_t arrived) { in.arrived.push_back(arrived); }
     };
     take_checked_samples(
@@ -72,7 +72,7 @@ std::int64_t Pacer::await_start() {
     if (start_ns_ != 0) break;
     if (Clock::now() > deadline)
       throw Stopped{exit_code::kFailure, who() + ": no start instant from the clock within " +
-                                             runtime::seconds_text(settings_.timeouts.discovery)};
+                                             run::seconds_text(settings_.timeouts.discovery)};
     if (Clock::now() - last_report_ > settings_.timeouts.heartbeat) report(ProgressStatus::Running);
     if (link_ && Clock::now() - last_alive > timing::kLinkKeepAliveEvery) {
       last_alive = Clock::now();
@@ -126,8 +126,8 @@ void Pacer::compute() {
       if (network_trace_) network_trace_->write(K, agent_);
       if (link_) link_->deactivate();  // the arm stops now, not at the robot's watchdog
     } else {
-      const AgentRecord& record = agent_.step();  // a link robot: returns with State k + 1
-      if (is_output_step(scenario_, record.step)) csv_.write(record);
+      const method::AgentRecord& record = agent_.step();  // a link robot: returns with State k + 1
+      if (run::is_output_step(scenario_, record.step)) csv_.write(record);
       if (network_trace_) network_trace_->write(record.step, agent_);
     }
     loop_->cycle(begin, wake, link_ && k < K ? link_->command_sent_ns() : time_.now_ns());
@@ -151,11 +151,11 @@ void Pacer::add_timing(ProgressReport& r) const {
   r.sent_ns = time_.now_ns();
 }
 
-std::optional<RealtimeReport> Pacer::realtime_report() const {
-  RealtimeReport r;
-  auto figures = [](const plant::realtime::Distribution& d) {
-    return TimingFigures{double(d.quantile(0.5)) * 1e-9, double(d.quantile(0.99)) * 1e-9,
-                         double(d.max()) * 1e-9, std::int64_t(d.count())};
+std::optional<run::RealtimeReport> Pacer::realtime_report() const {
+  run::RealtimeReport r;
+  auto figures = [](const realtime::Distribution& d) {
+    return run::TimingFigures{double(d.quantile(0.5)) * 1e-9, double(d.quantile(0.99)) * 1e-9,
+                              double(d.max()) * 1e-9, std::int64_t(d.count())};
   };
   r.pacing = link_ ? "robot state stream" : "host clock";
   r.host = host_.summary();
@@ -167,8 +167,9 @@ std::optional<RealtimeReport> Pacer::realtime_report() const {
   }
   for (std::size_t j = 0; j < inboxes_.size(); ++j) {
     const int sender = agent_.in_neighbours()[j];
-    r.edges.push_back(RealtimeReport::Edge{sender, agent_.queue(sender).delay_steps(),
-                                           agent_.late_samples()[j], figures(inboxes_[j].latency)});
+    r.edges.push_back(run::RealtimeReport::Edge{sender, agent_.queue(sender).delay_steps(),
+                                                agent_.late_samples()[j],
+                                                figures(inboxes_[j].latency)});
   }
   return r;
 }

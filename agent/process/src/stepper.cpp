@@ -3,14 +3,14 @@
 #include <algorithm>
 
 #include "consensus/process/timing.hpp"
-#include "consensus/runtime/process.hpp"
+#include "consensus/run/process.hpp"
 
 namespace consensus::process {
 
 namespace {
 
-std::vector<std::int32_t> out_edge_batches(const Scenario& scenario, int robot) {
-  const std::vector<std::int32_t> all = runtime::sample_batches(scenario);
+std::vector<std::int32_t> out_edge_batches(const scenario::Scenario& scenario, int robot) {
+  const std::vector<std::int32_t> all = run::sample_batches(scenario);
   std::vector<std::int32_t> mine;
   for (std::size_t e = 0; e < scenario.edges.size(); ++e)
     if (scenario.edges[e].from == robot) mine.push_back(all[e]);
@@ -19,8 +19,8 @@ std::vector<std::int32_t> out_edge_batches(const Scenario& scenario, int robot) 
 
 }  // namespace
 
-Stepper::Stepper(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
-                 Transport& transport, const RunSettings& settings)
+Stepper::Stepper(const scenario::Scenario& scenario, int robot, method::Agent& agent,
+                 plant::LinkRobot* link, Transport& transport, const RunSettings& settings)
     : AgentRun(scenario, robot, agent, link, transport, settings, out_edge_batches(scenario, robot),
                false),
       report_every_(std::max<std::int64_t>(1, settings.window / 4)) {}
@@ -54,7 +54,7 @@ void Stepper::take_samples(std::size_t in_edge) {
   struct IntoQueues {
     Stepper& self;
     void message(std::int64_t, std::int64_t) {}
-    Sample& slot() { return self.incoming_; }
+    method::Sample& slot() { return self.incoming_; }
     void filled(std::int64_t) { self.agent_.receive(self.incoming_); }
   };
   take_checked_samples(
@@ -99,8 +99,8 @@ void Stepper::advance() {
       final_recorded_ = true;
       transport_.wake();  // the main thread finishes the run
     } else {
-      const AgentRecord& record = agent_.step();
-      if (is_output_step(scenario_, record.step)) csv_.write(record);
+      const method::AgentRecord& record = agent_.step();
+      if (run::is_output_step(scenario_, record.step)) csv_.write(record);
       if (network_trace_) network_trace_->write(record.step, agent_);
       publish_sample();
       const std::int64_t done = agent_.step_index();
@@ -142,9 +142,8 @@ void Stepper::compute() {
 
 std::string Stepper::stall_reason() const {
   const std::int64_t k = agent_.step_index();
-  std::string reason = who() + ": no progress for " +
-                       runtime::seconds_text(settings_.timeouts.stall) + " at step " +
-                       std::to_string(k) + ": ";
+  std::string reason = who() + ": no progress for " + run::seconds_text(settings_.timeouts.stall) +
+                       " at step " + std::to_string(k) + ": ";
   if (const Outbound* out = blocked_edge())
     return reason + "out-neighbour robot " + std::to_string(out->receiver) +
            " acknowledges no samples (the writer's history of that edge is full)";
@@ -152,7 +151,7 @@ std::string Stepper::stall_reason() const {
     return reason + "waiting for a grant beyond step " + std::to_string(granted_) +
            (clock_seen() ? "" : " (no clock has appeared)");
   for (int sender : agent_.in_neighbours()) {
-    const DelayQueue& queue = agent_.queue(sender);
+    const method::DelayQueue& queue = agent_.queue(sender);
     if (!queue.ready_for(k))
       return reason + "waiting for sample " + std::to_string(queue.newest_needed(k)) +
              " of robot " + std::to_string(sender) + " (newest " + std::to_string(queue.newest()) +

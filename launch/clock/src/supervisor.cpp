@@ -6,9 +6,9 @@
 #include <iomanip>
 #include <sstream>
 
-#include "consensus/plant/realtime.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/process.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/run_output.hpp"
 
 namespace consensus::clock {
 
@@ -21,14 +21,15 @@ struct Ended {
 
 }  // namespace
 
-Supervisor::Supervisor(const Scenario& scenario, ClockTransport& transport,
+Supervisor::Supervisor(const scenario::Scenario& scenario, ClockTransport& transport,
                        const SupervisorSettings& settings, std::ostream& out)
     : scenario_(scenario),
       transport_(transport),
       settings_(settings),
       out_(out),
-      hash_(scenario_hash(scenario)) {
-  for (const RobotSpec& robot : scenario.robots) robots_[robot.id].dof = std::size_t(robot.dof());
+      hash_(scenario::scenario_hash(scenario)) {
+  for (const scenario::RobotSpec& robot : scenario.robots)
+    robots_[robot.id].dof = std::size_t(robot.dof());
 }
 
 Supervisor::~Supervisor() { transport_.listen(nullptr); }
@@ -59,18 +60,18 @@ RunEnd Supervisor::run() {
   try {
     // Orphaned (the launcher died): the agents are being stopped by their own SIGTERM.
     transport_.stop(end.reason, end.text,
-                    runtime::parent_alive(settings_.parent_pid) ? timing::kStopDelivery
-                                                                : std::chrono::milliseconds(0));
+                    run::parent_alive(settings_.parent_pid) ? timing::kStopDelivery
+                                                            : std::chrono::milliseconds(0));
   } catch (const std::exception& e) {
-    runtime::log_line(std::string("consensus-clock: could not send stop: ") + e.what());
+    run::log_line(std::string("consensus-clock: could not send stop: ") + e.what());
   }
   if (end.reason == StopReason::Horizon && !settings_.quiet) print_progress(true);
   return end;
 }
 
 std::string Supervisor::interrupted() const {
-  return runtime::parent_alive(settings_.parent_pid) ? "interrupted"
-                                                     : "interrupted (the launcher died)";
+  return run::parent_alive(settings_.parent_pid) ? "interrupted"
+                                                 : "interrupted (the launcher died)";
 }
 
 /// Who never appeared, and who appeared but still waits for its neighbours' streams.
@@ -113,11 +114,11 @@ void Supervisor::take_hellos() {
 void Supervisor::admit() {
   const auto deadline = Clock::now() + settings_.timeouts.discovery;
   while (ready_count_ < robots_.size()) {  // a count: O(1) per wake-up, O(N) in all
-    if (runtime::stop_requested.load()) throw Ended{{StopReason::Interrupted, interrupted()}};
+    if (run::stop_requested.load()) throw Ended{{StopReason::Interrupted, interrupted()}};
     if (Clock::now() > deadline)
       throw Ended{{StopReason::Failure, "not all robots ready after " +
-                                            runtime::seconds_text(settings_.timeouts.discovery) +
-                                            ": " + admission_gap()}};
+                                            run::seconds_text(settings_.timeouts.discovery) + ": " +
+                                            admission_gap()}};
     transport_.check_other_clocks();
     take_hellos();
     transport_.wait(timing::kAdmissionPoll);
@@ -132,7 +133,7 @@ void Supervisor::admit() {
          << " s (DDS discovery "
          << std::chrono::duration_cast<std::chrono::milliseconds>(started_ - created_).count()
          << " ms); "
-         << (settings_.realtime ? "real time, start in " + runtime::seconds_text(lead)
+         << (settings_.realtime ? "real time, start in " + run::seconds_text(lead)
                                 : "window " + std::to_string(settings_.window) + " steps")
          << std::defaultfloat << std::endl;
   if (settings_.realtime) started_ += lead;  // the wall time of the run starts at the start
@@ -145,7 +146,7 @@ void Supervisor::activate() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (settings_.realtime) {
     // One grant for the whole run: the agents' own loops pace it from the start instant.
-    start_ns_ = plant::realtime::monotonic_ns() + std::llround(settings_.start_lead * 1e9);
+    start_ns_ = realtime::monotonic_ns() + std::llround(settings_.start_lead * 1e9);
     grant(scenario_.steps);
     return;
   }
@@ -178,7 +179,7 @@ void Supervisor::take_progress() {
         throw Ended{{StopReason::Failure,
                      std::to_string(state.malformed) + " malformed progress reports from robot " +
                          std::to_string(p.robot) + ", the last: " + p.malformed}};
-      runtime::log_line("consensus-clock: dropped: " + p.malformed);
+      run::log_line("consensus-clock: dropped: " + p.malformed);
       return;
     }
     state.completed = std::max(state.completed, p.completed_step);
@@ -189,7 +190,7 @@ void Supervisor::take_progress() {
       state.deadline_misses = p.deadline_misses;
       state.late_samples = p.late_samples;
       state.worst_jitter_ns = p.worst_jitter_ns;
-      const std::int64_t seen = plant::realtime::monotonic_ns() - p.sent_ns;
+      const std::int64_t seen = realtime::monotonic_ns() - p.sent_ns;
       state.offset_ns = state.offset_ns ? std::min(*state.offset_ns, seen) : seen;
     }
     if (p.status == RobotStatus::Failed)
@@ -235,7 +236,7 @@ RunEnd Supervisor::supervise() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (listener_end_) return *listener_end_;
-      if (runtime::stop_requested.load()) return {StopReason::Interrupted, interrupted()};
+      if (run::stop_requested.load()) return {StopReason::Interrupted, interrupted()};
       transport_.check_other_clocks();
       take_hellos();
       take_progress();  // normally the events' job; this keeps a missed call harmless
@@ -247,7 +248,7 @@ RunEnd Supervisor::supervise() {
           if (now - state.last_heard > settings_.silence_limit)
             return {StopReason::Failure, "robot " + std::to_string(id) + " went silent at step " +
                                              std::to_string(state.completed) + " (no report for " +
-                                             runtime::seconds_text(settings_.silence_limit) +
+                                             run::seconds_text(settings_.silence_limit) +
                                              ": crashed or hung)"};
         }
       }
@@ -263,7 +264,7 @@ RunEnd Supervisor::supervise() {
         last_advance = now;
       } else if (now - last_advance > settings_.timeouts.stall) {
         return {StopReason::Failure, "no robot advanced beyond step " + std::to_string(least) +
-                                         " for " + runtime::seconds_text(settings_.timeouts.stall)};
+                                         " for " + run::seconds_text(settings_.timeouts.stall)};
       }
       grant(std::min(least + settings_.window, K));
       if (!settings_.quiet && now - last_print_ > timing::kProgressLineEvery) print_progress(false);
@@ -281,7 +282,7 @@ void Supervisor::print_progress(bool final) {
   std::vector<const std::vector<double>*> reported;
   for (const auto& [id, state] : robots_)
     if (state.q.size() == dof) reported.push_back(&state.q);
-  const double spread = consensus::spread(
+  const double spread = run::spread(
       reported.size(), dof, [&](std::size_t i, std::size_t k) { return (*reported[i])[k]; });
   char line[160];
   std::snprintf(line, sizeof line, "clock: t = %7.2f / %.2f s  %6.1fx real time  spread %.3e%s",

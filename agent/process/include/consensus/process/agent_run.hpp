@@ -15,13 +15,16 @@
 #include <string>
 #include <vector>
 
-#include "consensus/agent.hpp"
-#include "consensus/network_output.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/method/agent.hpp"
 #include "consensus/process/sample_stream.hpp"
 #include "consensus/process/transport.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/runtime.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/run/connection.hpp"
+#include "consensus/run/network_output.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/run/timeouts.hpp"
+#include "consensus/run/window.hpp"
+#include "consensus/scenario/scenario.hpp"
 
 namespace consensus::plant {
 class LinkRobot;
@@ -39,7 +42,7 @@ struct Stopped : std::runtime_error {
 struct RunSettings {
   std::string out_dir;      ///< the run folder: robot CSV, network trace, metrics
   std::int64_t window = 1;  ///< the clock's grant window (resolve_window): the report cadence
-  runtime::Timeouts timeouts;
+  run::Timeouts timeouts;
   /// A secure run: the clock may be unmatched briefly (timing::kSecureClockGrace).
   bool secure = false;
   long parent_pid = 0;  ///< the launcher's pid (0: started by hand)
@@ -58,7 +61,7 @@ struct RobotEdges {
   std::vector<int> receivers;
   std::vector<int> senders;
 };
-RobotEdges robot_edges(const Scenario& scenario, int robot);
+RobotEdges robot_edges(const scenario::Scenario& scenario, int robot);
 
 class AgentRun : protected TransportEvents {
  public:
@@ -73,15 +76,15 @@ class AgentRun : protected TransportEvents {
  protected:
   /// `agent` is robot `robot` of `scenario` (its link robot `link`, or null), whose samples
   /// `transport` carries; out-edge i sends `batches[i]` samples per message.
-  AgentRun(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
-           Transport& transport, const RunSettings& settings, std::vector<std::int32_t> batches,
-           bool realtime);
+  AgentRun(const scenario::Scenario& scenario, int robot, method::Agent& agent,
+           plant::LinkRobot* link, Transport& transport, const RunSettings& settings,
+           std::vector<std::int32_t> batches, bool realtime);
 
   /// Computes to the horizon (lockstep or real time); throws Stopped or std::exception.
   virtual void compute() = 0;
   /// The real-time figures for the metrics file (none in lockstep). Called by the main thread
   /// once the listeners only drain.
-  virtual std::optional<RealtimeReport> realtime_report() const { return std::nullopt; }
+  virtual std::optional<run::RealtimeReport> realtime_report() const { return std::nullopt; }
   /// The moment a message is sent, for the receiver's latency (0: not stamped).
   virtual std::int64_t send_stamp_ns() const { return 0; }
   /// Adds the real-time figures to a report (nothing in lockstep).
@@ -134,22 +137,22 @@ class AgentRun : protected TransportEvents {
   /// The receive thread's failure, handed to the main thread, which ends the run.
   void fail(Stopped stopped) noexcept;
 
-  const Scenario& scenario_;
-  const RobotSetup robot_;
-  Agent& agent_;
+  const scenario::Scenario& scenario_;
+  const method::RobotSetup robot_;
+  method::Agent& agent_;
   plant::LinkRobot* link_;  ///< the link robot inside agent_, if any
   Transport& transport_;
   const RunSettings settings_;
   const bool realtime_;
   std::vector<Outbound> outbound_;     ///< the scenario's order of edges
   std::vector<SampleStream> inbound_;  ///< per in-neighbour, ascending
-  RobotCsvWriter csv_;
-  std::unique_ptr<NetworkTraceWriter> network_trace_;  ///< output.network_trace
+  run::RobotCsvWriter csv_;
+  std::unique_ptr<run::NetworkTraceWriter> network_trace_;  ///< output.network_trace
 
   std::int64_t granted_ = 0;   ///< the clock's grant: steps up to this one may be computed
   std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (CLOCK_MONOTONIC)
   std::vector<double> last_q_;
-  Sample incoming_, outgoing_;
+  method::Sample incoming_, outgoing_;
   using Clock = std::chrono::steady_clock;
   Clock::time_point last_report_ = Clock::now(), last_step_ = Clock::now();
 
@@ -188,7 +191,7 @@ void AgentRun::take_checked_samples(std::size_t in_edge, Stamp&& stamp, Into&& i
     into.message(arrived, batch.sent_ns);
     for (std::int32_t i = 0; i < batch.count; ++i) {
       const std::size_t at = std::size_t(i) * std::size_t(dof);
-      Sample& s = into.slot();
+      method::Sample& s = into.slot();
       s.robot = batch.robot;
       s.step = batch.first_step + i;
       s.t = double(s.step) * scenario_.step;

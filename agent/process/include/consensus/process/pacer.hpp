@@ -13,8 +13,8 @@
 #include <optional>
 #include <vector>
 
-#include "consensus/plant/realtime.hpp"
 #include "consensus/process/agent_run.hpp"
+#include "consensus/realtime/realtime.hpp"
 
 namespace consensus::process {
 
@@ -30,10 +30,8 @@ class Timebase {
 /// The host's CLOCK_MONOTONIC, the clock's start instant's base on every process of a run.
 class HostTimebase final : public Timebase {
  public:
-  std::int64_t now_ns() override { return plant::realtime::monotonic_ns(); }
-  void sleep_until_ns(std::int64_t deadline_ns) override {
-    plant::realtime::sleep_until_ns(deadline_ns);
-  }
+  std::int64_t now_ns() override { return realtime::monotonic_ns(); }
+  void sleep_until_ns(std::int64_t deadline_ns) override { realtime::sleep_until_ns(deadline_ns); }
 };
 
 class Pacer final : public AgentRun {
@@ -41,19 +39,19 @@ class Pacer final : public AgentRun {
   /// Robot `robot` of `scenario` as `agent` (sampled-data control: throws std::logic_error,
   /// naming it, for continuous control), paced by `time`. `host` is what the host granted the
   /// process (for the metrics).
-  Pacer(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
+  Pacer(const scenario::Scenario& scenario, int robot, method::Agent& agent, plant::LinkRobot* link,
         Transport& transport, const RunSettings& settings, Timebase& time,
-        plant::realtime::HostGrant host);
+        realtime::HostGrant host);
 
  private:
   struct Inbox {
-    std::vector<Sample> samples;            ///< arrived, not yet given to the agent
-    std::vector<std::int64_t> arrived;      ///< when each of them arrived [ns]
-    plant::realtime::Distribution latency;  ///< one-way latency of the in-edge's messages [ns]
+    std::vector<method::Sample> samples;  ///< arrived, not yet given to the agent
+    std::vector<std::int64_t> arrived;    ///< when each of them arrived [ns]
+    realtime::Distribution latency;       ///< one-way latency of the in-edge's messages [ns]
   };
 
   void compute() override;
-  std::optional<RealtimeReport> realtime_report() const override;
+  std::optional<run::RealtimeReport> realtime_report() const override;
   std::int64_t send_stamp_ns() const override { return time_.now_ns(); }
   void add_timing(ProgressReport& report) const override;
   void on_samples(std::size_t in_edge) noexcept override;
@@ -64,9 +62,9 @@ class Pacer final : public AgentRun {
   std::int64_t await_start();
 
   Timebase& time_;
-  plant::realtime::HostGrant host_;
-  std::vector<Inbox> inboxes_;                      ///< per in-edge
-  std::optional<plant::realtime::LoopStats> loop_;  ///< the loop's figures
+  realtime::HostGrant host_;
+  std::vector<Inbox> inboxes_;               ///< per in-edge
+  std::optional<realtime::LoopStats> loop_;  ///< the loop's figures
 };
 
 }  // namespace consensus::process

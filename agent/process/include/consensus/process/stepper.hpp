@@ -16,8 +16,8 @@ class Stepper final : public AgentRun {
  public:
   /// Robot `robot` of `scenario` as `agent` (its link robot `link`, or null); out-edge i
   /// batches sample_batches(scenario)'s size of that edge.
-  Stepper(const Scenario& scenario, int robot, Agent& agent, plant::LinkRobot* link,
-          Transport& transport, const RunSettings& settings);
+  Stepper(const scenario::Scenario& scenario, int robot, method::Agent& agent,
+          plant::LinkRobot* link, Transport& transport, const RunSettings& settings);
 
   /// Why no step is possible now ("waiting for sample 12 of robot 3 (newest 10)"), for the
   /// stall timeout's message.

@@ -14,8 +14,11 @@
 #include <vector>
 
 #include "consensus/clock/clock_transport.hpp"
-#include "consensus/runtime/runtime.hpp"
-#include "consensus/scenario.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/run/connection.hpp"
+#include "consensus/run/timeouts.hpp"
+#include "consensus/run/window.hpp"
+#include "consensus/scenario/scenario.hpp"
 
 namespace consensus::clock {
 
@@ -35,7 +38,7 @@ inline constexpr milliseconds kStopDelivery{2000};
 
 struct SupervisorSettings {
   std::int64_t window = 1;  ///< resolve_window
-  runtime::Timeouts timeouts;
+  run::Timeouts timeouts;
   std::chrono::milliseconds silence_limit{1500};  ///< a robot silent this long has died
   bool quiet = false;                             ///< no progress lines
   bool realtime = false;
@@ -59,7 +62,7 @@ struct RunEnd {
 class Supervisor final : private ClockEvents {
  public:
   /// Progress lines go to `out`.
-  Supervisor(const Scenario& scenario, ClockTransport& transport,
+  Supervisor(const scenario::Scenario& scenario, ClockTransport& transport,
              const SupervisorSettings& settings, std::ostream& out);
   ~Supervisor() override;
 
@@ -98,7 +101,7 @@ class Supervisor final : private ClockEvents {
   std::string interrupted() const;
   void print_progress(bool final);
 
-  const Scenario& scenario_;
+  const scenario::Scenario& scenario_;
   ClockTransport& transport_;
   const SupervisorSettings settings_;
   std::ostream& out_;
