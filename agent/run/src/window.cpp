@@ -37,7 +37,7 @@ std::int32_t sample_history_limit(const Scenario& scenario, std::int64_t window)
 }
 
 std::vector<std::int32_t> sample_batches(const Scenario& scenario) {
-  // The rule (proof at AgentProcess::advance): robot potentials phi with
+  // The rule (proof at Stepper::advance): robot potentials phi with
   //   b = clamp(L + phi(to) - phi(from), 1, kMaxSampleBatch),  L = max(delay, 1),
   // where L + phi(to) - phi(from) >= 1 on every edge inside a component. Around any cycle the
   // phi terms cancel, so its batches add up to at most its lookahead and a wait can never close

@@ -31,7 +31,7 @@ inline constexpr std::int32_t kMaxSampleBatch = 256;
 /// share out each cycle's lookahead: b = clamp(L + phi(to) - phi(from), 1, kMaxSampleBatch)
 /// with L = max(delay, 1) steps and a potential phi per robot, so the batches around any cycle
 /// add up to at most its lookahead and no robot waits, through a cycle, for a sample it holds
-/// back itself (proof at AgentProcess::advance). phi = 0 gives b = L; the potentials are chosen
+/// back itself (proof at Stepper::advance). phi = 0 gives b = L; the potentials are chosen
 /// to lower the messages per step, sum 1/b, which lets a zero-delay edge on a cycle with long
 /// delays batch several steps. Integer arithmetic only: every process of a run computes the same
 /// batches. Everything held is flushed before a robot waits for a grant and at the horizon.
