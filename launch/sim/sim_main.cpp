@@ -82,10 +82,9 @@ int main(int argc, char** argv) {
     if (recording && scenario.has_network_model())
       on_edges = [&](const consensus::RobotSetup& robot, std::int64_t step,
                      const std::vector<std::int64_t>& used, const std::vector<bool>& lost) {
-        const double t = double(step) * scenario.step;
         for (std::size_t j = 0; j < used.size(); ++j)
-          recording->edge_sample(robot.in_edges[j].from, robot.id, t,
-                                 double(step - used[j]) * scenario.step, lost[j]);
+          recording->edge_step(recording->edge_index(robot.in_edges[j].from, robot.id), step,
+                               step - used[j], lost[j]);
       };
     const auto outcome =
         consensus::simulate(scenario, folder.staging(), progress, 2000, on_row, on_edges);

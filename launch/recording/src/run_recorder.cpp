@@ -1,5 +1,6 @@
 #include "consensus/recording/run_recorder.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -161,6 +162,7 @@ RunRecorder::RunRecorder(const Scenario& scenario, RunInfo info, const std::stri
     edge.channel = add("/edge/" + std::to_string(e.from) + "_to_" + std::to_string(e.to),
                        "consensus.EdgeSample", kEdgeSchema);
     robots_[std::size_t(scenario.robot_index(e.from))].out_edges.push_back(edges_.size());
+    robots_[std::size_t(scenario.robot_index(e.to))].in_edges.push_back(edges_.size());
     edges_.push_back(edge);
   }
   consensus_channel_ = add("/consensus", "consensus.Consensus", kConsensusSchema);
@@ -351,6 +353,44 @@ void RunRecorder::edge_sample(int from, int to, double t, double applied_delay, 
     return;
   }
   throw std::invalid_argument("no edge " + std::to_string(from) + " -> " + std::to_string(to));
+}
+
+std::size_t RunRecorder::edge_index(int from, int to) const {
+  const auto robot =
+      std::find_if(robots_.begin(), robots_.end(), [&](const Robot& r) { return r.id == to; });
+  if (robot != robots_.end())
+    for (std::size_t e : robot->in_edges)
+      if (edges_[e].from == from) return e;
+  throw std::invalid_argument("no edge " + std::to_string(from) + " -> " + std::to_string(to));
+}
+
+void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost) {
+  const double t = double(step) * scenario_.step;
+  if (step != step_text_of_) {
+    step_text_.clear();
+    append_double(step_text_, t);
+    step_text_of_ = step;
+  }
+  // Ages are a few steps in a lab network; a hold of seconds still has at most one text per
+  // step of the run, and beyond that bound the text is made each time.
+  constexpr std::int64_t kAgeTexts = 1 << 16;
+  std::string once;
+  const std::string* delay = &once;
+  if (age >= 0 && age < kAgeTexts) {
+    if (std::size_t(age) >= age_texts_.size()) age_texts_.resize(std::size_t(age) + 1);
+    std::string& text = age_texts_[std::size_t(age)];
+    if (text.empty()) append_double(text, double(age) * scenario_.step);
+    delay = &text;
+  } else {
+    append_double(once, double(age) * scenario_.step);
+  }
+  json_.clear();
+  json_ += "{\"t\":";
+  json_ += step_text_;
+  json_ += ",\"applied_delay\":";
+  json_ += *delay;
+  json_ += lost ? ",\"lost\":true}" : ",\"lost\":false}";
+  emit(edges_.at(edge).channel, t, json_);
 }
 
 void RunRecorder::log(double t, LogLevel level, const std::string& message) {

@@ -76,6 +76,14 @@ class RunRecorder {
   /// lost, and in real time the latency measured [s].
   void edge_sample(int from, int to, double t, double applied_delay, bool lost,
                    std::optional<double> measured_latency = std::nullopt);
+  /// The index of edge from -> to for edge_step(); throws std::invalid_argument if none.
+  std::size_t edge_index(int from, int to) const;
+  /// What edge `edge` did at its receiver's CSV row of step `step` (a network model's figures,
+  /// docs/networks.md): the sample used was `age` steps old, and `lost` says whether the
+  /// sample due then was lost. t = step x the scenario's step and applied_delay = age x step,
+  /// the message edge_sample() would write, but each step's and each age's text is made once:
+  /// a row's edges share its step, and ages repeat.
+  void edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost);
   /// A run event at run time t [s] (start, ready, a fault, stop).
   void log(double t, LogLevel level, const std::string& message);
   /// The latest time every robot has reached [s] (0 before the first complete row).
@@ -92,6 +100,7 @@ class RunRecorder {
     int dof = 0, parameters = 0;
     std::uint16_t channel = 0;
     std::vector<std::size_t> out_edges;   ///< indexes into edges_
+    std::vector<std::size_t> in_edges;    ///< indexes into edges_
     std::vector<std::string_view> cells;  ///< the columns of the row being recorded
     /// The JSON text before each column ({"t": before t, ,"q":[ before q1, ...), and the end.
     std::vector<std::string> prefixes;
@@ -121,6 +130,10 @@ class RunRecorder {
   std::uint16_t consensus_channel_ = 0, log_channel_ = 0;
   double time_reached_ = 0.0;
   std::string json_;  ///< reused message buffer
+  /// edge_step()'s texts: of the last step's t, and of each age's delay (index: age in steps).
+  std::int64_t step_text_of_ = -1;
+  std::string step_text_;
+  std::vector<std::string> age_texts_;
 };
 
 }  // namespace consensus::recording
