@@ -7,10 +7,13 @@
 
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
+#include "consensus/agent.hpp"
+#include "consensus/network_output.hpp"
 #include "consensus/preflight.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/scenario.hpp"
@@ -268,6 +271,82 @@ TEST_F(Runs, EdgeFiguresAndTheTraceSayWhatHappened) {
   EXPECT_EQ(rows, 3 * 2001);
   EXPECT_GT(lost, 0);
   EXPECT_FALSE(fs::exists(fs::path(out) / "robot_2_network.csv"));
+}
+
+// What an agent writes for the launcher's run.mcap (docs/recording.md): without
+// output.network_trace, robot_<id>_edges.csv holds the trace's rows at the CSV rows only, and
+// they reach the file every 64 CSV rows, as the CSV's do; with it, the trace itself; without a
+// model, nothing.
+TEST_F(Runs, AnAgentsEdgeRowsAreTheTracesRowsAtItsCsvRows) {
+  const std::string model =
+      "  network: {jitter: {distribution: uniform, max: 0.01}, loss: {model: bernoulli, p: "
+      "0.2}}\n";
+  const std::string every = "output: {every: 10}\n";
+  const Scenario rows = load_scenario_string(scenario_text(model, "\"1 -> 2\"", "2.0", every));
+  const Scenario traced = load_scenario_string(
+      scenario_text(model, "\"1 -> 2\"", "2.0", "output: {every: 10, network_trace: true}\n"));
+  const Scenario plain = load_scenario_string(scenario_text("", "\"1 -> 2\"", "2.0", every));
+  EXPECT_EQ(robot_edge_rows_file(rows, 2), "robot_2_edges.csv");
+  EXPECT_EQ(robot_edge_rows_file(traced, 2), "robot_2_network.csv");
+  EXPECT_EQ(robot_edge_rows_file(plain, 2), "");
+  const std::vector<RobotSetup> setups = resolve_robots(rows);
+  EXPECT_EQ(make_edge_rows_writer(plain, dir_.string(), setups[1]), nullptr);
+  // Robot 2 of the ring, stepped as the simulator does, writing both files.
+  const fs::path a = dir_ / "edge-rows", b = dir_ / "edge-trace";
+  fs::create_directories(a);
+  fs::create_directories(b);
+  std::vector<std::unique_ptr<Agent>> agents;
+  for (const RobotSetup& r : setups) agents.push_back(std::make_unique<Agent>(r));
+  auto row_writer = make_edge_rows_writer(rows, a.string(), setups[1]);
+  auto trace_writer = make_edge_rows_writer(traced, b.string(), setups[1]);
+  ASSERT_NE(row_writer, nullptr);
+  ASSERT_NE(trace_writer, nullptr);
+  auto lines = [](const fs::path& file) {
+    std::vector<std::string> out;
+    std::ifstream in(file);
+    for (std::string line; std::getline(in, line);) out.push_back(line);
+    return out;
+  };
+  Sample sample;
+  auto publish = [&] {
+    for (std::size_t i = 0; i < agents.size(); ++i) {
+      agents[i]->sample_into(sample);
+      agents[(i + 1) % agents.size()]->receive(sample);  // 1 -> 2 -> 3 -> 1
+    }
+  };
+  publish();
+  std::int64_t written_rows = 0;
+  for (std::int64_t k = 0; k < rows.steps; ++k) {
+    for (auto& agent : agents) agent->step();
+    row_writer->write(k, *agents[1]);
+    trace_writer->write(k, *agents[1]);
+    publish();
+    if (is_output_step(rows, k) && ++written_rows == 64)  // one edge: a row per CSV row
+      EXPECT_EQ(lines(a / "robot_2_edges.csv").size(), 1u + 64u) << "not followable";
+  }
+  row_writer->write(rows.steps, *agents[1]);
+  trace_writer->write(rows.steps, *agents[1]);
+  row_writer->close();
+  trace_writer->close();
+  const std::vector<std::string> trace = lines(b / "robot_2_network.csv");
+  std::vector<std::string> expected = {trace.front()};
+  int lost = 0;
+  for (std::size_t r = 1; r < trace.size(); ++r)
+    if (is_output_step(rows, std::stoll(trace[r]))) {
+      expected.push_back(trace[r]);
+      lost += trace[r].back() == '1';
+    }
+  EXPECT_EQ(trace.size(), 1u + 2001u);
+  EXPECT_EQ(expected.size(), 1u + 201u);
+  EXPECT_GT(lost, 10);
+  EXPECT_EQ(lines(a / "robot_2_edges.csv"), expected);
+  // The summary removes them (run.mcap has them); it merges the trace as before.
+  fs::remove(a / "robot_2_edges.csv");
+  const std::string out = run(scenario_text(model, "\"1 -> 2\"", "2.0", every), "summarized");
+  for (int id : {1, 2, 3}) write_text_file((fs::path(out) / robot_edge_rows_name(id)).string(), "");
+  summarize_run(out, rows, "");
+  for (int id : {1, 2, 3}) EXPECT_FALSE(fs::exists(fs::path(out) / robot_edge_rows_name(id)));
+  EXPECT_TRUE(fs::exists(fs::path(out) / "summary.json"));
 }
 
 TEST_F(Runs, AReplayedTraceGivesTheBitsOfTheRunItCameFrom) {

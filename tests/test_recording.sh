@@ -33,6 +33,24 @@ case "$mode" in
     # The same values as the reference simulator's file, message for message.
     "$sim" "$root/launch/scenarios/paper-case2-T0.02.yaml" --out "$work/sim" --quiet
     for f in "$work"/sim/robot_*.csv; do cmp "$f" "$work/launch/$(basename "$f")"; done
+    node "$js/mcap_compare.mjs" "$work/sim" "$work/launch" --min 2001
+    # With a network model the agents write what their in-edges did at their CSV rows
+    # (robot_<id>_edges.csv, or network.csv's parts with output.network_trace), the launcher
+    # records it, and the /edge channels equal consensus-sim's message for message.
+    sed -e "s/^graph:.*/graph:\n  network: {jitter: {distribution: uniform, max: 0.01}, loss: {model: bernoulli, p: 0.2}}/" \
+      -e '/checkpoints:/d' -e 's/horizon: 20.0/horizon: 2.0/' \
+      "$root/launch/scenarios/paper-case2-T0.02.yaml" >"$work/network.yaml"
+    sed -e "s/^output:.*/output:\n  network_trace: true/" "$work/network.yaml" >"$work/network-trace.yaml"
+    grep -q "^  network: {jitter" "$work/network.yaml" && grep -q "network_trace: true" "$work/network-trace.yaml"
+    for net in network network-trace; do
+      "$sim" "$work/$net.yaml" --out "$work/sim-$net" --quiet --ignore-check 2>/dev/null
+      timeout 300 "$launch" "$work/$net.yaml" --out "$work/launch-$net" --ignore-check >/dev/null
+      node "$js/mcap_compare.mjs" "$work/sim-$net" "$work/launch-$net" --min 201
+      if compgen -G "$work/launch-$net/robot_*_edges.csv" >/dev/null; then
+        echo "$net: robot_<id>_edges.csv left in the run folder"; exit 1
+      fi
+    done
+    check "$work/launch-network-trace" --cuts 2 --step 0.001
     ;;
   realtime)
     # Case 2 as a 1 kHz sampled-data run against the wall clock, 2 s.

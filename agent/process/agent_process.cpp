@@ -119,11 +119,8 @@ class AgentProcess {
     for (int sender : agent_.in_neighbours())
       inbound_.push_back(std::make_unique<Inbound>(session_, sender, id(), sample_qos_, peers_));
     if (options.realtime) agent_.hold_late_samples();  // throws for continuous control, naming it
-    if (scenario.output.network_trace && !robot_.in_edges.empty())
-      network_trace_ = std::make_unique<NetworkTraceWriter>(
-          (std::filesystem::path(options.out_dir) / robot_network_trace_name(options.robot))
-              .string(),
-          robot_);
+    // output.network_trace, or a network model's rows for the launcher's run.mcap
+    network_trace_ = make_edge_rows_writer(scenario, options.out_dir, robot_);
     const std::vector<std::int32_t> batches = sample_batches(scenario);
     for (std::size_t e = 0; e < scenario.edges.size(); ++e)
       if (scenario.edges[e].from == id())

@@ -1,8 +1,11 @@
 #include "run_recording.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <filesystem>
+#include <stdexcept>
 
+#include "consensus/network_output.hpp"
 #include "consensus/run_output.hpp"
 
 namespace consensus::runtime {
@@ -19,15 +22,21 @@ LaunchRecording::LaunchRecording(const Scenario& scenario, const std::string& di
     : scenario_(scenario), last_flush_(std::chrono::steady_clock::now()) {
   const std::string path =
       scenario.output.mcap ? (std::filesystem::path(dir) / "run.mcap").string() : "";
-  // The CSVs followed here do not say what a network model did to each sample: such a run's
-  // /edge channels stay empty rather than claim the constant delay (docs/recording.md).
+  // With a network model each agent writes what its in-edges did at its CSV rows, followed
+  // here; without one each edge's constant delay is recorded at its sender's rows.
   info.constant_edge_delays = !scenario.has_network_model();
   recorder_ = std::make_unique<recording::RunRecorder>(scenario, std::move(info), path, live);
   for (const RobotSetup& robot : resolve_robots(scenario)) {
     if (std::find(robots.begin(), robots.end(), robot.id) == robots.end()) continue;
-    followers_.push_back(
-        {robot.id, std::make_unique<recording::CsvFollower>(
-                       (std::filesystem::path(dir) / robot_csv_name(robot.id)).string())});
+    Follower f;
+    f.id = robot.id;
+    f.csv = std::make_unique<recording::CsvFollower>(
+        (std::filesystem::path(dir) / robot_csv_name(robot.id)).string());
+    const std::string edges = robot_edge_rows_file(scenario, robot.id);
+    if (scenario.has_network_model() && !edges.empty())
+      f.edges =
+          std::make_unique<recording::CsvFollower>((std::filesystem::path(dir) / edges).string());
+    followers_.push_back(std::move(f));
   }
 }
 
@@ -39,8 +48,10 @@ void LaunchRecording::start(const std::string& what) {
 
 void LaunchRecording::poll() {
   if (finished_) return;
-  for (Follower& f : followers_)
+  for (Follower& f : followers_) {
     f.csv->poll([&](std::string_view row) { recorder_->robot_row(f.id, row); });
+    if (f.edges) f.edges->poll([&](std::string_view row) { edge_row(f, row); });
+  }
   if (!ready_ && std::all_of(followers_.begin(), followers_.end(),
                              [](const Follower& f) { return f.csv->rows_read() > 0; })) {
     ready_ = true;
@@ -52,6 +63,26 @@ void LaunchRecording::poll() {
     recorder_->flush();
     last_flush_ = now;
   }
+}
+
+void LaunchRecording::edge_row(const Follower& f, std::string_view row) {
+  std::int64_t cells[6];  // step, from, to, used, delay, lost (kNetworkTraceHeader)
+  const char* at = row.data();
+  const char* end = row.data() + row.size();
+  for (int c = 0; c < 6; ++c) {
+    const auto [next, error] = std::from_chars(at, end, cells[c]);
+    if (error != std::errc() || (c < 5 ? next == end || *next != ',' : next != end))
+      throw std::runtime_error("robot " + std::to_string(f.id) + "'s edge rows: column " +
+                               std::to_string(c + 1) + " of '" + std::string(row) +
+                               "' is not a whole number");
+    at = next + 1;
+  }
+  if (cells[2] != f.id)
+    throw std::runtime_error("robot " + std::to_string(f.id) + "'s edge rows: a row of robot " +
+                             std::to_string(cells[2]) + ": '" + std::string(row) + "'");
+  if (!is_output_step(scenario_, cells[0])) return;  // network.csv has every step
+  recorder_->edge_step(recorder_->edge_index(int(cells[1]), f.id), cells[0], cells[4],
+                       cells[5] != 0);
 }
 
 void LaunchRecording::finish(const std::string& failure) {

@@ -1,6 +1,7 @@
 #pragma once
 // The launcher's side of run.mcap (docs/recording.md): it follows the CSVs its agents write
-// (flushed as they go, so what a killed agent reached is there), records them with the run's
+// (flushed as they go, so what a killed agent reached is there), and with a network model each
+// agent's rows of what its in-edges did (network_output.hpp), records them with the run's
 // events as it supervises, and feeds the live view when one is asked for.
 #include <chrono>
 #include <memory>
@@ -32,7 +33,11 @@ class LaunchRecording {
   struct Follower {
     int id = 0;
     std::unique_ptr<recording::CsvFollower> csv;
+    std::unique_ptr<recording::CsvFollower> edges;  ///< its in-edges' rows, null if none
   };
+  /// One row of robot_<id>_edges.csv or robot_<id>_network.csv: its /edge message at the
+  /// receiver's CSV rows, as consensus-sim records it.
+  void edge_row(const Follower& f, std::string_view row);
   const Scenario& scenario_;
   std::unique_ptr<recording::RunRecorder> recorder_;
   std::vector<Follower> followers_;

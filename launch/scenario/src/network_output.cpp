@@ -23,6 +23,25 @@ std::string robot_network_name(int robot_id) {
 std::string robot_network_trace_name(int robot_id) {
   return "robot_" + std::to_string(robot_id) + "_network.csv";
 }
+std::string robot_edge_rows_name(int robot_id) {
+  return "robot_" + std::to_string(robot_id) + "_edges.csv";
+}
+
+std::string robot_edge_rows_file(const Scenario& scenario, int robot_id) {
+  if (scenario.in_edges(robot_id).empty()) return "";
+  if (scenario.output.network_trace) return robot_network_trace_name(robot_id);
+  return scenario.has_network_model() ? robot_edge_rows_name(robot_id) : "";
+}
+
+std::unique_ptr<NetworkTraceWriter> make_edge_rows_writer(const Scenario& scenario,
+                                                          const std::string& dir,
+                                                          const RobotSetup& robot) {
+  const std::string name = robot_edge_rows_file(scenario, robot.id);
+  if (name.empty()) return nullptr;
+  return std::make_unique<NetworkTraceWriter>(
+      (fs::path(dir) / name).string(), robot,
+      scenario.output.network_trace ? nullptr : &scenario);  // the trace has every step
+}
 
 void write_edge_usage(const std::string& dir, const RobotSetup& robot,
                       const std::vector<EdgeUsage>& usage) {
@@ -42,8 +61,9 @@ void write_edge_usage(const std::string& dir, const RobotSetup& robot,
                   nlohmann::json({{"edges", edges}}).dump(2) + '\n');
 }
 
-NetworkTraceWriter::NetworkTraceWriter(const std::string& path, const RobotSetup& robot)
-    : path_(path), to_(robot.id) {
+NetworkTraceWriter::NetworkTraceWriter(const std::string& path, const RobotSetup& robot,
+                                       const Scenario* rows_of)
+    : path_(path), to_(robot.id), rows_of_(rows_of) {
   for (const InEdge& e : robot.in_edges) from_.push_back(e.from);
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
   if (fd_ < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
@@ -55,6 +75,7 @@ NetworkTraceWriter::~NetworkTraceWriter() {
 }
 
 void NetworkTraceWriter::write(std::int64_t step, const Agent& agent) {
+  if (rows_of_ && !is_output_step(*rows_of_, step)) return;
   const std::vector<std::int64_t>& used = agent.used_samples();
   for (std::size_t j = 0; j < from_.size(); ++j) {
     buffer_ += std::to_string(step);
@@ -68,7 +89,7 @@ void NetworkTraceWriter::write(std::int64_t step, const Agent& agent) {
     buffer_ += std::to_string(step - used[j]);
     buffer_ += agent.due_lost(j) ? ",1\n" : ",0\n";
   }
-  if (buffer_.size() > (1u << 16)) flush();
+  if (rows_of_ ? (++rows_ & 63) == 0 : buffer_.size() > (1u << 16)) flush();
 }
 
 void NetworkTraceWriter::flush() {
@@ -120,6 +141,10 @@ void merge_network_trace(const std::string& dir, const Scenario& scenario) {
   for (int id : ids) fs::remove(fs::path(dir) / robot_network_trace_name(id));
 }
 
+void remove_edge_rows(const std::string& dir, const Scenario& scenario) {
+  for (const RobotSpec& r : scenario.robots) fs::remove(fs::path(dir) / robot_edge_rows_name(r.id));
+}
+
 std::uintmax_t network_output_bound(const Scenario& scenario) {
   constexpr std::uintmax_t kPerEdgeFigures = 512;  // one edge's entry in robot_<id>_network.json
   // A row: step (13 digits at most), from, to (10 each), used and delay (14 each, signed), the
@@ -130,6 +155,9 @@ std::uintmax_t network_output_bound(const Scenario& scenario) {
   if (scenario.output.network_trace)
     bytes += 2 * edges * std::uintmax_t(scenario.steps + 1) * kRowBytes +
              2 * scenario.robots.size() * 64;
+  else if (scenario.has_network_model())  // robot_<id>_edges.csv
+    bytes += edges * std::uintmax_t(expected_csv_rows(scenario)) * kRowBytes +
+             scenario.robots.size() * 64;
   return bytes;
 }
 

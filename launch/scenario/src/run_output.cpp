@@ -471,6 +471,7 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario,
   if (robots.size() && robots[0].contains("realtime")) j["realtime"] = realtime_totals(robots);
   j["edges"] = edge_summary(dir, scenario);  // docs/networks.md
   if (scenario.output.network_trace) merge_network_trace(dir, scenario);
+  remove_edge_rows(dir, scenario);  // run.mcap has them
   write_json(fs::path(dir) / "summary.json", j);
   return s;
 }

@@ -6,6 +6,7 @@
 // them the same way, so a distributed run's files equal the simulator's byte for byte.
 #include <cstdint>
 #include <cstdlib>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,15 @@ namespace consensus {
 /// "robot_<id>_network.json" and "robot_<id>_network.csv".
 std::string robot_network_name(int robot_id);
 std::string robot_network_trace_name(int robot_id);
+/// "robot_<id>_edges.csv": robot_<id>_network.csv's rows at the robot's CSV rows only, what
+/// the launcher's run.mcap records of a network model (docs/recording.md) when
+/// output.network_trace is off. Removed when the run is summarized.
+std::string robot_edge_rows_name(int robot_id);
+/// The file of robot `robot_id`'s in-edge rows that an agent of `scenario` writes in its run
+/// folder: robot_<id>_network.csv with output.network_trace, otherwise robot_<id>_edges.csv
+/// when the scenario has a network model, otherwise none (""); none for a robot without
+/// in-edges.
+std::string robot_edge_rows_file(const Scenario& scenario, int robot_id);
 
 /// robot `robot`'s in-edge figures: from, to, samples, lost, delay_min/mean/max [s] of the
 /// sample ages the controller used.
@@ -31,7 +41,11 @@ inline constexpr const char* kNetworkTraceHeader = "step,from,to,used,delay,lost
 /// and 1 if the sample its base delay made due was lost. Errors throw std::runtime_error.
 class NetworkTraceWriter {
  public:
-  NetworkTraceWriter(const std::string& path, const RobotSetup& robot);
+  /// With `rows_of`, only the steps of its robot CSV rows are written (is_output_step), and
+  /// they reach the file as the CSV's rows do (every 64), for the launcher to follow;
+  /// `rows_of` must outlive the writer.
+  NetworkTraceWriter(const std::string& path, const RobotSetup& robot,
+                     const Scenario* rows_of = nullptr);
   ~NetworkTraceWriter();
   NetworkTraceWriter(const NetworkTraceWriter&) = delete;
   NetworkTraceWriter& operator=(const NetworkTraceWriter&) = delete;
@@ -46,7 +60,14 @@ class NetworkTraceWriter {
   std::vector<int> from_;
   int fd_ = -1;
   std::string buffer_;
+  const Scenario* rows_of_ = nullptr;
+  std::int64_t rows_ = 0;
 };
+
+/// The writer of robot_edge_rows_file() for an agent of `scenario` in `dir`; null if none.
+std::unique_ptr<NetworkTraceWriter> make_edge_rows_writer(const Scenario& scenario,
+                                                          const std::string& dir,
+                                                          const RobotSetup& robot);
 
 /// An upper bound of these files' size [bytes] (run_size_bound adds it): the edge figures, and
 /// with output.network_trace the robots' parts and network.csv, which coexist while merging.
@@ -55,5 +76,8 @@ std::uintmax_t network_output_bound(const Scenario& scenario);
 /// Merges the robots' parts into `dir`/network.csv (rows by step, then receiver, then sender)
 /// and removes the parts. Throws std::runtime_error naming a missing or broken part.
 void merge_network_trace(const std::string& dir, const Scenario& scenario);
+
+/// Removes the robots' robot_<id>_edges.csv from `dir` (those present).
+void remove_edge_rows(const std::string& dir, const Scenario& scenario);
 
 }  // namespace consensus
