@@ -236,7 +236,14 @@ if(CONSENSUS_WITH_DDS)
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_live.sh $<TARGET_FILE:consensus-launch>
               ${PROJECT_SOURCE_DIR} ${consensus_js} ${mode})
   endforeach()
+  # A distributed run killed mid-way: an agent, or the launcher itself (test_recording_kill.sh).
+  foreach(mode agent launcher)
+    add_test(NAME recording_kill_${mode}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_recording_kill.sh ${consensus_distributed_args}
+              ${consensus_js} ${mode})
+  endforeach()
   set_tests_properties(recording_distributed recording_realtime live_view_clients live_view_stuck
+    recording_kill_agent recording_kill_launcher
     PROPERTIES TIMEOUT 400 FIXTURES_REQUIRED consensus_js RESOURCE_LOCK consensus_distributed_runs)
 endif()
 
