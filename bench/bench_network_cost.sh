@@ -6,7 +6,8 @@
 # one sitting so that a shared machine's load falls on both alike; the medians of wall time and
 # of CPU time (user + system, both threads) are compared. Target: a model costs <= 10 %.
 # With BASE_BUILD, that build's consensus-sim runs the model scenario in the same rounds (an A/B
-# of two builds, e.g. before and after a change).
+# of two builds, e.g. before and after a change). Then, where valgrind is installed (and not
+# INSTRUCTIONS=0), each scenario's instruction count, which no load changes.
 #   bench/bench_network_cost.sh [BUILD_DIR] [ROUNDS (default 9)] [BASE_BUILD]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -53,4 +54,24 @@ echo "a model costs, run.mcap on:  wall $(cost "${mw[plain]}" "${mw[model]}"), C
 echo "a model costs, run.mcap off: wall $(cost "${mw[plain-nomcap]}" "${mw[model-nomcap]}"), CPU $(cost "${mc[plain-nomcap]}" "${mc[model-nomcap]}")"
 echo "run.mcap costs, with a model: wall $(cost "${mw[model-nomcap]}" "${mw[model]}"), CPU $(cost "${mc[model-nomcap]}" "${mc[model]}")"
 [[ -z $base ]] || echo "this build against $base, with a model: wall $(cost "${mw[base-model]}" "${mw[model]}"), CPU $(cost "${mc[base-model]}" "${mc[model]}")"
+# Instructions (valgrind's callgrind, one run each) do not depend on the machine's load: the
+# program's total and the simulating thread's part (the total without run.mcap's writer thread).
+if command -v valgrind >/dev/null && [[ ${INSTRUCTIONS:-1} == 1 ]]; then
+  declare -A ir sim_ir
+  for k in plain model plain-nomcap model-nomcap; do
+    valgrind --tool=callgrind --callgrind-out-file="$work/cg.$k" "$sim" "$work/$k.yaml" \
+      --out "$work/run" --overwrite -q --ignore-check >/dev/null 2>&1
+    ir[$k]=$(callgrind_annotate "$work/cg.$k" 2>/dev/null | awk '/PROGRAM TOTALS/ { gsub(",", "", $1); print $1 }')
+    writer=$(callgrind_annotate --inclusive=yes "$work/cg.$k" 2>/dev/null |
+      awk '/McapWriter::work\(\)/ && !n++ { gsub(",", "", $1); print $1 }')
+    sim_ir[$k]=$((ir[$k] - ${writer:-0}))
+    printf '%-13s instructions %d M, simulating thread %d M\n' "$k" $((ir[$k] / 1000000)) $((sim_ir[$k] / 1000000))
+  done
+  echo "a model costs, run.mcap on:  instructions $(cost "${ir[plain]}" "${ir[model]}"), simulating thread $(cost "${sim_ir[plain]}" "${sim_ir[model]}")"
+  echo "a model costs, run.mcap off: instructions $(cost "${ir[plain-nomcap]}" "${ir[model-nomcap]}")"
+  echo "run.mcap costs, with a model: instructions $(cost "${ir[model-nomcap]}" "${ir[model]}"), simulating thread $(cost "${sim_ir[model-nomcap]}" "${sim_ir[model]}")"
+else
+  echo "(no valgrind, or INSTRUCTIONS=0: no instruction counts)"
+fi
+echo "wall medians: ${mw[plain]} s without a model, ${mw[model]} s with one"
 awk -v a="${mw[plain]}" -v b="${mw[model]}" 'BEGIN { exit !((b - a) / a <= 0.10) }'
