@@ -321,8 +321,9 @@ TEST_F(Runs, AnAgentsEdgeRowsAreTheTracesRowsAtItsCsvRows) {
     row_writer->write(k, *agents[1]);
     trace_writer->write(k, *agents[1]);
     publish();
-    if (is_output_step(rows, k) && ++written_rows == 64)  // one edge: a row per CSV row
+    if (is_output_step(rows, k) && ++written_rows == 64) {  // one edge: a row per CSV row
       EXPECT_EQ(lines(a / "robot_2_edges.csv").size(), 1u + 64u) << "not followable";
+    }
   }
   row_writer->write(rows.steps, *agents[1]);
   trace_writer->write(rows.steps, *agents[1]);

@@ -56,9 +56,14 @@ case "$mode" in
     # Case 2 as a 1 kHz sampled-data run against the wall clock, 2 s.
     sed -E -e 's/^  horizon: [0-9.]+/  horizon: 2.0/' -e 's/^  checkpoints: .*/  checkpoints: [1, 2]/' \
       -e 's/^gravity: ([0-9.]*).*/gravity: \1\ncontrol: {mode: sampled}\nhardware: {backend: analytic}/' \
+      -e "s/^output:.*/output:\n  network_trace: true/" \
       "$root/launch/scenarios/paper-case2-T0.02.yaml" >"$work/rt.yaml"
+    grep -q "network_trace: true" "$work/rt.yaml"
     timeout 300 "$launch" "$work/rt.yaml" --out "$work/rt" --realtime
-    check "$work/rt" --cuts 2 --time-base wall
+    # Each edge says what the run's network did at its receiver's rows (the age of the sample
+    # used, as network.csv has it), not the scenario's constant delay. (Where no sample was
+    # late the two agree.)
+    check "$work/rt" --cuts 2 --time-base wall --edges-at receiver --step 0.001
     ;;
   *) echo "unknown mode $mode"; exit 2 ;;
 esac

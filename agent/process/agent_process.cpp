@@ -119,8 +119,8 @@ class AgentProcess {
     for (int sender : agent_.in_neighbours())
       inbound_.push_back(std::make_unique<Inbound>(session_, sender, id(), sample_qos_, peers_));
     if (options.realtime) agent_.hold_late_samples();  // throws for continuous control, naming it
-    // output.network_trace, or a network model's rows for the launcher's run.mcap
-    network_trace_ = make_edge_rows_writer(scenario, options.out_dir, robot_);
+    // output.network_trace, or the rows of a network model or of real time for run.mcap
+    network_trace_ = make_edge_rows_writer(scenario, options.out_dir, robot_, options.realtime);
     const std::vector<std::int32_t> batches = sample_batches(scenario);
     for (std::size_t e = 0; e < scenario.edges.size(); ++e)
       if (scenario.edges[e].from == id())

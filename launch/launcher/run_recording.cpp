@@ -22,9 +22,12 @@ LaunchRecording::LaunchRecording(const Scenario& scenario, const std::string& di
     : scenario_(scenario), last_flush_(std::chrono::steady_clock::now()) {
   const std::string path =
       scenario.output.mcap ? (std::filesystem::path(dir) / "run.mcap").string() : "";
-  // With a network model each agent writes what its in-edges did at its CSV rows, followed
-  // here; without one each edge's constant delay is recorded at its sender's rows.
-  info.constant_edge_delays = !scenario.has_network_model();
+  // With a network model, and in real time, each agent writes what its in-edges did at its
+  // CSV rows, followed here; otherwise each edge's constant delay is recorded at its sender's
+  // rows.
+  const bool realtime = info.time_base == recording::TimeBase::Wall;
+  const bool edge_rows = scenario.has_network_model() || realtime;
+  info.constant_edge_delays = !edge_rows;
   recorder_ = std::make_unique<recording::RunRecorder>(scenario, std::move(info), path, live);
   for (const RobotSetup& robot : resolve_robots(scenario)) {
     if (std::find(robots.begin(), robots.end(), robot.id) == robots.end()) continue;
@@ -32,8 +35,8 @@ LaunchRecording::LaunchRecording(const Scenario& scenario, const std::string& di
     f.id = robot.id;
     f.csv = std::make_unique<recording::CsvFollower>(
         (std::filesystem::path(dir) / robot_csv_name(robot.id)).string());
-    const std::string edges = robot_edge_rows_file(scenario, robot.id);
-    if (scenario.has_network_model() && !edges.empty())
+    const std::string edges = robot_edge_rows_file(scenario, robot.id, realtime);
+    if (edge_rows && !edges.empty())
       f.edges =
           std::make_unique<recording::CsvFollower>((std::filesystem::path(dir) / edges).string());
     followers_.push_back(std::move(f));

@@ -1,5 +1,5 @@
 // Checks a run folder's run.mcap with the reference reader @mcap/core (docs/recording.md):
-//   node mcap_check.mjs RUN_DIR [--cuts N] [--time-base wall] [--step H]
+//   node mcap_check.mjs RUN_DIR [--cuts N] [--time-base wall] [--step H] [--edges-at receiver]
 // - the indexed reader opens it (magic at both ends, footer, summary and its CRC, statistics,
 //   chunk indexes) and reads every message with chunk CRCs checked; the data section CRC is
 //   recomputed here;
@@ -105,6 +105,21 @@ if (!logs.some((m) => m.startsWith("start"))) fail("no start event in /log");
 if (!logs.some((m) => m.startsWith("stop"))) fail("no stop event in /log");
 const edges = [...byTopic.keys()].filter((t) => t.startsWith("/edge/"));
 if (edges.length === 0 || edges.some((t) => byTopic.get(t).length === 0)) fail("an /edge channel is missing or empty");
+// With --edges-at receiver (a network model's or a real-time run's edges), each edge's messages
+// are at its receiver's rows, one per row.
+const edgesAt = process.argv.indexOf("--edges-at");
+if (edgesAt > 0) {
+  const side = process.argv[edgesAt + 1];
+  if (side !== "receiver") fail(`--edges-at ${side}: only receiver is known`);
+  for (const topic of edges) {
+    const to = topic.slice("/edge/".length).split("_to_")[1];
+    const rowTimes = byTopic.get(`/robot_${to}/state`).map((m) => m.value.t);
+    const times = byTopic.get(topic).map((m) => m.value.t);
+    if (times.length !== rowTimes.length || times.some((t, k) => t !== rowTimes[k]))
+      fail(`${topic}: ${times.length} messages, not one at each of robot ${to}'s ${rowTimes.length} rows`);
+  }
+  console.log(`mcap_check: every /edge channel at its receiver's rows`);
+}
 // With --step H and a network.csv (output.network_trace), each receiver row's /edge message says
 // what network.csv says of that step: the age of the sample used (applied_delay = delay H) and
 // whether the sample due was lost.

@@ -27,16 +27,16 @@ std::string robot_edge_rows_name(int robot_id) {
   return "robot_" + std::to_string(robot_id) + "_edges.csv";
 }
 
-std::string robot_edge_rows_file(const Scenario& scenario, int robot_id) {
+std::string robot_edge_rows_file(const Scenario& scenario, int robot_id, bool realtime) {
   if (scenario.in_edges(robot_id).empty()) return "";
   if (scenario.output.network_trace) return robot_network_trace_name(robot_id);
-  return scenario.has_network_model() ? robot_edge_rows_name(robot_id) : "";
+  return scenario.has_network_model() || realtime ? robot_edge_rows_name(robot_id) : "";
 }
 
 std::unique_ptr<NetworkTraceWriter> make_edge_rows_writer(const Scenario& scenario,
                                                           const std::string& dir,
-                                                          const RobotSetup& robot) {
-  const std::string name = robot_edge_rows_file(scenario, robot.id);
+                                                          const RobotSetup& robot, bool realtime) {
+  const std::string name = robot_edge_rows_file(scenario, robot.id, realtime);
   if (name.empty()) return nullptr;
   return std::make_unique<NetworkTraceWriter>(
       (fs::path(dir) / name).string(), robot,
@@ -155,7 +155,7 @@ std::uintmax_t network_output_bound(const Scenario& scenario) {
   if (scenario.output.network_trace)
     bytes += 2 * edges * std::uintmax_t(scenario.steps + 1) * kRowBytes +
              2 * scenario.robots.size() * 64;
-  else if (scenario.has_network_model())  // robot_<id>_edges.csv
+  else  // robot_<id>_edges.csv: with a network model, or in real time
     bytes += edges * std::uintmax_t(expected_csv_rows(scenario)) * kRowBytes +
              scenario.robots.size() * 64;
   return bytes;

@@ -19,14 +19,14 @@ namespace consensus {
 std::string robot_network_name(int robot_id);
 std::string robot_network_trace_name(int robot_id);
 /// "robot_<id>_edges.csv": robot_<id>_network.csv's rows at the robot's CSV rows only, what
-/// the launcher's run.mcap records of a network model (docs/recording.md) when
-/// output.network_trace is off. Removed when the run is summarized.
+/// the launcher's run.mcap records of a network model or of a real-time run's network
+/// (docs/recording.md) when output.network_trace is off. Removed when the run is summarized.
 std::string robot_edge_rows_name(int robot_id);
 /// The file of robot `robot_id`'s in-edge rows that an agent of `scenario` writes in its run
 /// folder: robot_<id>_network.csv with output.network_trace, otherwise robot_<id>_edges.csv
-/// when the scenario has a network model, otherwise none (""); none for a robot without
-/// in-edges.
-std::string robot_edge_rows_file(const Scenario& scenario, int robot_id);
+/// when the scenario has a network model or the run is `realtime` (its network is what
+/// happened), otherwise none (""); none for a robot without in-edges.
+std::string robot_edge_rows_file(const Scenario& scenario, int robot_id, bool realtime = false);
 
 /// robot `robot`'s in-edge figures: from, to, samples, lost, delay_min/mean/max [s] of the
 /// sample ages the controller used.
@@ -67,7 +67,8 @@ class NetworkTraceWriter {
 /// The writer of robot_edge_rows_file() for an agent of `scenario` in `dir`; null if none.
 std::unique_ptr<NetworkTraceWriter> make_edge_rows_writer(const Scenario& scenario,
                                                           const std::string& dir,
-                                                          const RobotSetup& robot);
+                                                          const RobotSetup& robot,
+                                                          bool realtime = false);
 
 /// An upper bound of these files' size [bytes] (run_size_bound adds it): the edge figures, and
 /// with output.network_trace the robots' parts and network.csv, which coexist while merging.
