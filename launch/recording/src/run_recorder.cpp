@@ -371,8 +371,8 @@ void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t ag
     append_double(step_text_, t);
     step_text_of_ = step;
   }
-  // Ages are a few steps in a lab network; a hold of seconds still has at most one text per
-  // step of the run, and beyond that bound the text is made each time.
+  // Ages are a few steps on a lab network: each age's text up to 2^16 steps is kept, an older
+  // one is made each time.
   constexpr std::int64_t kAgeTexts = 1 << 16;
   std::string once;
   const std::string* delay = &once;

@@ -47,8 +47,8 @@ struct RunInfo {
   std::string writer;               ///< "consensus-sim", "consensus-launch"
   std::string command_line;
   std::vector<std::string> hosts;  ///< where the run's processes ran, e.g. {"localhost"}
-  /// Until a network model reports per-sample figures, record each edge's constant delay at
-  /// every row of its sender (edge_sample() is the seam for per-sample figures).
+  /// Record each edge's constant delay at every row of its sender (lockstep without a network
+  /// model); false: the writer reports per-sample figures (edge_step(), edge_sample()).
   bool constant_edge_delays = true;
 };
 
@@ -78,11 +78,11 @@ class RunRecorder {
                    std::optional<double> measured_latency = std::nullopt);
   /// The index of edge from -> to for edge_step(); throws std::invalid_argument if none.
   std::size_t edge_index(int from, int to) const;
-  /// What edge `edge` did at its receiver's CSV row of step `step` (a network model's figures,
-  /// docs/networks.md): the sample used was `age` steps old, and `lost` says whether the
-  /// sample due then was lost. t = step x the scenario's step and applied_delay = age x step,
-  /// the message edge_sample() would write, but each step's and each age's text is made once:
-  /// a row's edges share its step, and ages repeat.
+  /// What edge `edge` did at its receiver's CSV row of step `step` (a network model's or a
+  /// real-time run's figures, docs/networks.md): the sample used was `age` steps old, and `lost`
+  /// says whether the sample due then was lost. t = step x the scenario's step and applied_delay =
+  /// age x step, the message edge_sample() would write, but each step's and each age's text is made
+  /// once: a row's edges share its step, and ages repeat.
   void edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost);
   /// A run event at run time t [s] (start, ready, a fault, stop).
   void log(double t, LogLevel level, const std::string& message);
