@@ -12,12 +12,37 @@
 #include <sstream>
 #include <string>
 
-#include "consensus/agent.hpp"
-#include "consensus/network_output.hpp"
-#include "consensus/preflight.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/scenario.hpp"
-#include "consensus/simulator.hpp"
+#include "consensus/method/agent.hpp"
+#include "consensus/run/network_output.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/scenario/preflight.hpp"
+#include "consensus/scenario/scenario.hpp"
+#include "consensus/sim/simulator.hpp"
+
+using consensus::method::Agent;
+using consensus::method::JitterDistribution;
+using consensus::method::LossModel;
+using consensus::method::RobotSetup;
+using consensus::method::Sample;
+using consensus::run::is_output_step;
+using consensus::run::make_edge_rows_writer;
+using consensus::run::robot_edge_rows_file;
+using consensus::run::robot_edge_rows_name;
+using consensus::run::summarize_run;
+using consensus::run::write_text_file;
+namespace check_code = consensus::scenario::check_code;
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::Finding;
+using consensus::scenario::load_scenario_file;
+using consensus::scenario::load_scenario_string;
+using consensus::scenario::PreflightReport;
+using consensus::scenario::resolve_robot;
+using consensus::scenario::resolve_robots;
+using consensus::scenario::Scenario;
+using consensus::scenario::ScenarioError;
+using consensus::scenario::Severity;
+using consensus::sim::simulate;
+using consensus::sim::SimulationOutcome;
 
 namespace consensus {
 namespace {

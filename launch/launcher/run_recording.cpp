@@ -5,10 +5,14 @@
 #include <filesystem>
 #include <stdexcept>
 
-#include "consensus/network_output.hpp"
-#include "consensus/run_output.hpp"
+#include "consensus/run/network_output.hpp"
+#include "consensus/run/run_output.hpp"
 
-namespace consensus::runtime {
+using consensus::method::RobotSetup;
+using consensus::scenario::resolve_robots;
+using consensus::scenario::Scenario;
+
+namespace consensus::run {
 
 namespace {
 /// A live recording writes its open chunk at least this often, so a launcher killed with
@@ -100,4 +104,4 @@ void LaunchRecording::finish(const std::string& failure) {
   recorder_->finish();
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run
