@@ -45,10 +45,8 @@ AgentRun::AgentRun(const scenario::Scenario& scenario, int robot, method::Agent&
     outbound_.push_back(std::move(out));
   }
   for (int sender : edges.senders) inbound_.emplace_back(sender, scenario.steps);
-  if (scenario.output.network_trace && !robot_.in_edges.empty())
-    network_trace_ = std::make_unique<run::NetworkTraceWriter>(
-        (std::filesystem::path(settings.out_dir) / run::robot_network_trace_name(robot)).string(),
-        robot_);
+  // output.network_trace, or the rows of a network model or of real time for run.mcap
+  network_trace_ = run::make_edge_rows_writer(scenario, settings.out_dir, robot_, realtime);
 }
 
 AgentRun::~AgentRun() = default;
