@@ -1,5 +1,5 @@
-// ObserverController against a hand computation of SPEC section 3, the sign function, the
-// safeguards of SPEC 6 and a whole Agent at rest (SPEC 8, agent 5 of case 1).
+// ObserverController against a hand computation of docs/method.md §3.1, the sign function, the
+// safeguards of docs/method.md §5 and a whole Agent at rest (agent 5 of case 1, §3.2).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -25,7 +25,7 @@ using Eigen::Vector2d;
 using Eigen::Vector3d;
 using Mat23 = Eigen::Matrix<double, 2, 3>;
 
-// ---- Closed forms of SPEC section 1, written out independently of the plant library. ----
+// ---- Closed forms of docs/method.md §1.1, written out independently of the plant library. ----
 Matrix2d H_of(const Vector3d& a, const Vector2d& q) {
   const double c2 = std::cos(q[1]);
   Matrix2d H;
@@ -83,7 +83,7 @@ ControllerGains test_gains() {
   return g;
 }
 
-// SPEC section 3, (31) (33) (8) (9) (13) (14) (15)/(36) (12), with the floor of 6.1.
+// docs/method.md §3.1, (31) (33) (8) (9) (13) (14) (15)/(36) (12), with the floor of §5.1.
 Expected hand_computation(const ControllerGains& g, const Vector2d& q, const Vector2d& xhat,
                           const Vector2d& vhat, const Vector3d& ahat, const std::vector<double>& w,
                           const std::vector<Vector2d>& qj, const std::vector<Vector2d>& vj,
@@ -192,7 +192,8 @@ TEST(ObserverController, NoNeighboursGivesMinusKVhat) {
   const Vector2d q(0.5, 0.8), vhat(0.3, -0.2);
   const Vector3d ahat(1.0, 0.25, 0.15);
   controller.evaluate(q, q, vhat, ahat, none, out);
-  // SPEC 3.1: qdot_r = qddot_r_hat = 0, so Y_di = Y(q, vhat, 0, 0) = 0 and tau = -K vhat.
+  // docs/method.md §3.2: qdot_r = qddot_r_hat = 0, so Y_di = Y(q, vhat, 0, 0) = 0 and
+  // tau = -K vhat.
   EXPECT_EQ(out.qdot_r, Vector2d::Zero().eval());
   EXPECT_EQ(out.qddot_r_hat, Vector2d::Zero().eval());
   EXPECT_DOUBLE_EQ(out.tau[0], -8.0 * 0.3);
@@ -286,7 +287,7 @@ TEST(ObserverController, ReportsTheFloorAndUsesTheFlooredInertia) {
   EXPECT_FALSE(out.floor_active);
 }
 
-// The six robots of SPEC section 1 (uniform rods).
+// The six robots of docs/method.md §1.3 (uniform rods).
 struct RobotRow {
   double m1, m2, l1, l2, a1, a2, a3, lambda_min, lambda_max;
 };
@@ -311,8 +312,8 @@ TEST(Property1Set, ContainsTheTrueParametersAndTheCenter) {
     EXPECT_NEAR(a[2], r.a3, 5e-5);
     EXPECT_TRUE(set.contains(a)) << "robot with m1 = " << r.m1;
     // The lower bound binds (lambda_hi - lambda_max >= 1.8), so margin = lambda_min - lambda_lo
-    // and reproduces the SPEC table's min over q2. SPEC 6.2 rounds the smallest margin to
-    // 0.008; R4's is 0.0228 - 0.015 = 0.00778, hence 0.0075 here.
+    // and reproduces the table's min over q2. The reconstruction rounds the smallest margin to
+    // 0.008 (docs/method.md §9); R4's is 0.0228 - 0.015 = 0.00778, hence 0.0075 here.
     const double margin = set.margin(a);
     EXPECT_NEAR(margin + 0.015, r.lambda_min, 5e-5) << "robot with m1 = " << r.m1;
     EXPECT_GT(margin, 0.0075);
@@ -368,7 +369,8 @@ TEST(Retraction, LeavesFeasibleAloneAndMovesInfeasibleOntoTheBoundary) {
   EXPECT_EQ(outside, Vector3d(0.3, 0.25, 0.15).eval());
 }
 
-// SPEC 8: agent 5 in case 1 (root, no neighbours, v(0) = vhat(0) = 0) stays exactly at rest.
+// docs/method.md §3.2: agent 5 in case 1 (root, no neighbours, v(0) = vhat(0) = 0) stays exactly at
+// rest.
 TEST(Agent, RootWithoutNeighboursStaysExactlyAtRest) {
   const char* yaml = R"(
 name: lonely-root

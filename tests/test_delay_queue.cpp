@@ -1,4 +1,4 @@
-// DelayQueue: the per-edge evaluation rule of SPEC 7.1 and its bounded memory.
+// DelayQueue: the per-edge evaluation rule of docs/method.md §6.1 and its bounded memory.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -43,7 +43,7 @@ void expected_at(std::int64_t s, Eigen::Vector2d& q, Eigen::Vector2d& v) {
   }
 }
 
-// SPEC 7.1, written independently of the implementation.
+// docs/method.md §6.1, written independently of the implementation.
 void expected_lookup(std::int64_t n, std::int64_t k, Stage stage, Eigen::Vector2d& q,
                      Eigen::Vector2d& v) {
   if (n == 0) return expected_at(k, q, v);

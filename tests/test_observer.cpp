@@ -1,6 +1,7 @@
-// A single robot's sliding observer (SPEC (12)) recovers the velocity from positions alone
-// under a known torque. The controller cannot be used for this (it computes its own tau), so
-// the observer right-hand side is written here from the library's public model functions.
+// A single robot's sliding observer (paper eq. (12), docs/method.md §3.1) recovers the velocity
+// from positions alone under a known torque. The controller cannot be used for this (it computes
+// its own tau), so the observer right-hand side is written here from the library's public model
+// functions.
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
@@ -70,7 +71,7 @@ struct ObserverRun {
 };
 
 ObserverRun run(const VectorXd& ahat_scale) {
-  // Robot R1 of SPEC section 1, uniform rods.
+  // Robot R1 of docs/method.md §1.3, uniform rods.
   const plant::PlanarArmModel model(2, 0.0);
   const VectorXd truth = plant::physical_parameters(
       model,
@@ -89,8 +90,8 @@ ObserverRun run(const VectorXd& ahat_scale) {
     if (k % 100 == 0) r.error_at[k / 100] = error;
     if (k >= 500) r.max_error_after_half_second = std::max(r.max_error_after_half_second, error);
     if (k >= 200) {
-      // Model error Delta = Hhat^-1 (tau - Chat vhat) - qdd (SPEC 3.2). In the boundary layer
-      // (sgn_a linear, x~ quasi-static) the observer settles at v~ = (lambda1/lambda2) Delta.
+      // Model error Delta = Hhat^-1 (tau - Chat vhat) - qdd (docs/method.md §3.3). In the boundary
+      // layer (sgn_a linear, x~ quasi-static) the observer settles at v~ = (lambda1/lambda2) Delta.
       const VectorXd dx = system.derivative(t, x);
       Vector2d sg;
       for (int i = 0; i < 2; ++i)

@@ -1,7 +1,7 @@
 // Tests of the planar n-link arm model (plant/include/consensus/plant/planar_arm.hpp).
 // Everything the model computes from the parameter vector a is checked against quantities
 // derived independently here: forward kinematics, the potential energy, the kinetic energy and
-// the closed-form n = 2 model of SPEC section 1.
+// the closed-form n = 2 model of docs/method.md §1.1.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -303,7 +303,7 @@ INSTANTIATE_TEST_SUITE_P(Links, PlanarArmTest,
                          });
 
 // ---------------------------------------------------------------------------------------------
-// n = 2: the closed form of SPEC section 1.
+// n = 2: the closed form of docs/method.md §1.1.
 
 VectorXd SpecParameters(const std::vector<LinkParameters>& L) {
   const double m1 = L[0].mass, m2 = L[1].mass, l1 = L[0].length;
@@ -366,7 +366,7 @@ TEST(PlanarArmSpec, RobotTable) {
       model, {LinkParameters::uniform_rod(1.0, 1.0), LinkParameters::uniform_rod(0.8, 0.8)});
   const VectorXd r5 = physical_parameters(
       model, {LinkParameters::uniform_rod(1.3, 1.2), LinkParameters::uniform_rod(1.1, 1.0)});
-  // SPEC lists 4 decimals: half a unit in the last place.
+  // docs/method.md §1.3 lists 4 decimals: half a unit in the last place.
   const Eigen::Vector3d r1_spec(1.3040, 0.3200, 0.1707), r5_spec(2.5747, 0.6600, 0.3667);
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(r1[i], r1_spec[i], 5e-5) << "R1 a" << i + 1;

@@ -67,13 +67,13 @@ TEST(Preflight, PaperCase1Theorem1) {
   EXPECT_FALSE(r.graph.has_delays());
   EXPECT_DOUBLE_EQ(r.graph.max_degree, 2.0);
   ASSERT_TRUE(r.graph.gamma.has_value());
-  EXPECT_NEAR((*r.graph.gamma)[4], 1.0, 1e-12);  // SPEC 2: gamma = e5
+  EXPECT_NEAR((*r.graph.gamma)[4], 1.0, 1e-12);  // docs/method.md §2.2: gamma = e5
   ASSERT_EQ(r.graph.laplacian_eigenvalues.size(), 6u);
   EXPECT_NEAR(std::abs(r.graph.laplacian_eigenvalues[0]), 0.0, 1e-9);
   EXPECT_NEAR(r.graph.laplacian_eigenvalues[1].real(), 0.534, 1e-3);
   EXPECT_NEAR(r.graph.laplacian_eigenvalues[5].real(), 2.233, 1e-3);
   EXPECT_NEAR(std::abs(r.graph.laplacian_eigenvalues[5].imag()), 0.793, 1e-3);
-  // SPEC 7 estimate: max(a lambda1/2 = 400, K/lambda_lo = 8/0.015) -> h_max = 5.22 ms.
+  // docs/method.md §6.4 estimate: max(a lambda1/2 = 400, K/lambda_lo = 8/0.015) -> h_max = 5.22 ms.
   EXPECT_DOUBLE_EQ(r.step.observer_mode, 400.0);
   EXPECT_NEAR(r.step.controller_mode, 8.0 / 0.015, 1e-9);
   EXPECT_NEAR(r.step.h_max, 2.785 * 0.015 / 8.0, 1e-12);
@@ -97,7 +97,7 @@ TEST(Preflight, PaperCase2Theorem2) {
     EXPECT_TRUE(r.graph.strongly_connected);
     EXPECT_TRUE(r.graph.has_delays());
     ASSERT_TRUE(r.graph.gamma.has_value());
-    EXPECT_NEAR((*r.graph.gamma)[0], 1.0 / 9.0, 1e-9);   // SPEC 2: 0.1111
+    EXPECT_NEAR((*r.graph.gamma)[0], 1.0 / 9.0, 1e-9);   // docs/method.md §2.2: 0.1111
     EXPECT_NEAR((*r.graph.gamma)[5], 1.0 / 18.0, 1e-9);  // 0.0556
     // K = 15: the controller mode 15/0.015 = 1000 1/s dominates; h = 1 ms < h_max/2.
     EXPECT_NEAR(r.step.fastest_mode, 1000.0, 1e-9);
@@ -167,7 +167,7 @@ TEST(Preflight, OneRobotIsAWarning) {
 }
 
 TEST(Preflight, StepAboveTheStabilityEstimateIsAnError) {
-  // Case 2: h_max = 2.785 ms; h = 4 ms is what SPEC 7 found unstable in the transient.
+  // Case 2: h_max = 2.785 ms; h = 4 ms is unstable in the transient (docs/method.md §6.4).
   const PreflightReport r =
       check(replace_once(scenario_text("paper-case2-T0.02"), "step: 0.001", "step: 0.004"));
   EXPECT_FALSE(r.ok());
@@ -267,11 +267,11 @@ TEST(Preflight, ExactSignNeedsASmallStep) {
   EXPECT_TRUE(r.step.exact_sign);
   EXPECT_DOUBLE_EQ(r.step.observer_mode, 0.0);
   expect_finding(r, check_code::kExactSignStep, Severity::Warning,
-                 "the exact sign needs h <= 0.1 ms (SPEC 8.3), h = 1 ms");
+                 "the exact sign needs h <= 0.1 ms, h = 1 ms");
 }
 
 TEST(Preflight, TrueParametersOutsidePropertyOneSetIsAWarning) {
-  // lambda_min(H) of robot 4 is 0.0228 (SPEC 1): below a raised lambda_lo = 0.03.
+  // lambda_min(H) of robot 4 is 0.0228 (docs/method.md §1.3): below a raised lambda_lo = 0.03.
   const PreflightReport r =
       check(replace_once(scenario_text("paper-case1"), "lambda_lo: 0.015", "lambda_lo: 0.03"));
   EXPECT_TRUE(r.ok());

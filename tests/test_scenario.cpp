@@ -1,6 +1,6 @@
-// Tests of the scenario loader: the shipped paper scenarios carry SPEC's numbers (sections 2, 4,
-// 5), and every kind of invalid scenario is refused with the field, the line of the offending
-// node and a message "file:line:column: field: problem".
+// Tests of the scenario loader: the shipped paper scenarios carry the numbers of docs/method.md
+// §1.3, §2.2, §4.1 and §4.2, and every kind of invalid scenario is refused with the field, the line
+// of the offending node and a message "file:line:column: field: problem".
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -54,13 +54,13 @@ void expect_edges(const Scenario& s, const std::vector<Edge>& expected, std::int
   }
 }
 
-// In-degrees d_i of SPEC 2, robot ids 1..6.
+// In-degrees d_i (docs/method.md §2.2), robot ids 1..6.
 void expect_in_degrees(const Scenario& s, const std::vector<int>& d) {
   for (int id = 1; id <= 6; ++id)
     EXPECT_EQ(int(s.in_edges(id).size()), d[std::size_t(id - 1)]) << "robot " << id;
 }
 
-// Everything SPEC 1, 4 and 5 fix identically for all three paper scenarios.
+// Everything docs/method.md §1.3, §4.1 and §4.2 fix identically for all three paper scenarios.
 void expect_paper_robots_and_numerics(const Scenario& s, double alpha, double K) {
   EXPECT_EQ(s.step, 0.001);
   EXPECT_EQ(s.gravity, 0.0);
@@ -74,10 +74,10 @@ void expect_paper_robots_and_numerics(const Scenario& s, double alpha, double K)
   EXPECT_EQ(s.retraction.lambda_hi, 6.0);
   EXPECT_EQ(s.retraction.bisection_iterations, 30);
 
-  // SPEC 1: masses, lengths, and the a1..a3 of its table (4 decimals).
+  // docs/method.md §1.3: masses, lengths, and the a1..a3 of its table (4 decimals).
   struct Row {
     double m1, m2, l1, l2, a1, a2, a3;
-    double q1, q2;  // SPEC 4 main IC
+    double q1, q2;  // main initial condition, docs/method.md §4.1
   };
   const std::vector<Row> rows = {
       {1.0, 0.8, 1.0, 0.8, 1.3040, 0.3200, 0.1707, 0.9, -0.5},
@@ -140,7 +140,8 @@ TEST(ShippedScenario, Case1) {
   EXPECT_EQ(s.horizon(), 20.0);
   EXPECT_EQ(s.output.checkpoints, (std::vector<double>{1, 2, 5, 10, 20}));
   expect_paper_robots_and_numerics(s, 3.0, 8.0);
-  // SPEC 2 case 1 (receiver <- sender: 1<-5, 4<-5, 2<-1, 2<-6, 3<-2, 3<-4, 6<-3), by (to, from).
+  // Case 1 of docs/method.md §2.2 (receiver <- sender: 1<-5, 4<-5, 2<-1, 2<-6, 3<-2, 3<-4, 6<-3),
+  // by (to, from).
   expect_edges(s, {{5, 1}, {1, 2}, {6, 2}, {2, 3}, {4, 3}, {5, 4}, {3, 6}}, 0, 0.0);
   expect_in_degrees(s, {1, 2, 2, 1, 0, 1});
   EXPECT_TRUE(s.in_edges(5).empty());  // the only root
@@ -204,7 +205,8 @@ TEST(ShippedScenario, Case2Delay002) {
   EXPECT_EQ(s.steps, 20000);
   EXPECT_EQ(s.output.checkpoints, (std::vector<double>{1, 2, 5, 10, 20}));
   expect_paper_robots_and_numerics(s, 2.0, 15.0);
-  // SPEC 2 case 2: ring 1->2->..->6->1 plus chords 3->1, 5->3, 2->6, sorted by (to, from).
+  // Case 2 of docs/method.md §2.2: ring 1->2->..->6->1 plus chords 3->1, 5->3, 2->6, sorted
+  // by (to, from).
   expect_edges(s, {{3, 1}, {6, 1}, {1, 2}, {2, 3}, {5, 3}, {3, 4}, {4, 5}, {2, 6}, {5, 6}}, 20,
                0.02);
   expect_in_degrees(s, {2, 1, 2, 1, 1, 2});

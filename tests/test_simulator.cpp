@@ -1,6 +1,7 @@
-// End-to-end acceptance of SPEC 8: the shipped paper scenarios run through the in-process
-// reference simulator reach SPEC's figures; the run folder is all-or-nothing; runs are
-// deterministic; and consensus-sim behaves as a command-line tool.
+// End-to-end acceptance against the reference results (docs/reproduction.md): the shipped
+// paper scenarios run through the in-process reference simulator reach the reference figures; the
+// run folder is all-or-nothing; runs are deterministic; and consensus-sim behaves as a command-line
+// tool.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -172,7 +173,7 @@ void expect_completed(const SimRun& r) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// SPEC 8 acceptance
+// Reference results (docs/reproduction.md, "Results against the reference")
 
 TEST(PaperCase1, ConvergesToRobot5AtRest) {
   const SimRun& r = paper_run("paper-case1");
@@ -194,9 +195,9 @@ TEST(PaperCase1, ConvergesToRobot5AtRest) {
   }
   EXPECT_TRUE(r.summary.patch_held);
   EXPECT_LT(r.summary.patch_ratio, 1.0);
-  EXPECT_NEAR(r.summary.patch_ratio, 0.376, 0.02);               // SPEC 8
-  EXPECT_GT(r.summary.retractions, 0);                           // SPEC 6.2: required for case 1
-  EXPECT_NEAR(double(r.summary.retractions), 307.0, 0.2 * 307);  // SPEC 8: 307 steps
+  EXPECT_NEAR(r.summary.patch_ratio, 0.376, 0.02);  // the reference
+  EXPECT_GT(r.summary.retractions, 0);              // docs/method.md §5.2: case 1 needs it
+  EXPECT_NEAR(double(r.summary.retractions), 307.0, 0.2 * 307);  // reference: 307 steps
   ASSERT_TRUE(r.summary.convergence_time.has_value());
 }
 
@@ -205,7 +206,7 @@ TEST(PaperCase2, Delay002ConvergesToSpecPointWithoutRetraction) {
   expect_completed(r);
   EXPECT_LT(r.checkpoint(20.0), 1e-9);
   ASSERT_EQ(r.summary.consensus_point.size(), 2u);
-  EXPECT_NEAR(r.summary.consensus_point[0], -0.104, 2e-3);  // SPEC 8
+  EXPECT_NEAR(r.summary.consensus_point[0], -0.104, 2e-3);  // the reference
   EXPECT_NEAR(r.summary.consensus_point[1], 0.315, 2e-3);
   EXPECT_EQ(r.summary.retractions, 0);
   EXPECT_TRUE(r.summary.patch_held);
@@ -216,21 +217,21 @@ TEST(PaperCase2, Delay002ConvergesToSpecPointWithoutRetraction) {
 TEST(PaperCase2, Delay1ConvergesSlowly) {
   const SimRun& r = paper_run("paper-case2-T1");
   expect_completed(r);
-  EXPECT_LT(r.checkpoint(40.0), 0.05);  // SPEC 8: 0.0112
+  EXPECT_LT(r.checkpoint(40.0), 0.05);  // reference: 0.0112
   EXPECT_TRUE(r.summary.patch_held);
   EXPECT_EQ(r.summary.retractions, 0);
   ASSERT_EQ(r.summary.consensus_point.size(), 2u);
-  EXPECT_NEAR(r.summary.consensus_point[0], -0.018, 0.01);  // SPEC 8: "-> [-0.018, 0.347]"
+  EXPECT_NEAR(r.summary.consensus_point[0], -0.018, 0.01);  // reference: "-> [-0.018, 0.347]"
   EXPECT_NEAR(r.summary.consensus_point[1], 0.347, 0.01);
 }
 
-// The reference table of SPEC 8. Our distributed ZOH rule for zero-delay edges (SPEC 7.1) makes
-// case 1 differ from the prototype by O(h); measured, every checkpoint is within 3 % of the
-// table, so 10 % flags a real change. Spreads at round-off level (SPEC: 3e-14 .. 5e-14) only have
-// to stay at round-off level.
+// The reference table (docs/reproduction.md). Our distributed ZOH rule for zero-delay edges
+// (docs/method.md §6.2) makes case 1 differ from the prototype by O(h); measured, every checkpoint
+// is within 3 % of the table, so 10 % flags a real change. Spreads at round-off level (reference:
+// 3e-14 .. 5e-14) only have to stay at round-off level.
 struct SpecRow {
   std::string scenario;
-  std::vector<std::pair<double, double>> spread;  ///< (t, SPEC spread)
+  std::vector<std::pair<double, double>> spread;  ///< (t, reference spread)
   double patch, peak_torque, peak_torque_after_settle;
 };
 

@@ -1,10 +1,10 @@
 # Wang & Meng 2015, simulation case 2: strongly connected graph, delays T = 0.02 s
-# Numbers from the method reconstruction, SPEC sections 1, 2, 4, 5, 6 (docs/method.md): [P] from the paper, [C] chosen
+# Numbers from the method reconstruction (docs/method.md §1.3, §2.2, §4, §5): [P] from the paper, [C] chosen
 # there where the paper's text is silent. Robots are uniform rods (lc = l/2, I = m l^2/12).
 name: paper-case2-T0.02
 description: "Wang & Meng 2015, simulation case 2: strongly connected graph, delays T = 0.02 s"
 time:
-  step: 0.001      # SPEC 7: h = 1 ms, 3.3x below the RK4 stability limit of case 2
+  step: 0.001      # h = 1 ms, 3.3x below the RK4 stability limit of case 2 (docs/method.md §6.4)
   horizon: 20.0
 gravity: 0.0       # the paper's arms move in a horizontal plane
 controller:
@@ -17,13 +17,13 @@ controller:
   sign_slope: 200.0  # [P] a = 200
   update_law: s_bar
   eigen_floor: 0.005
-retraction:        # SPEC 6.2, required for case 1
+retraction:        # docs/method.md §5.2, required for case 1
   enabled: true
   center: [1.0, 0.25, 0.15]
   lambda_lo: 0.015
   lambda_hi: 6.0
   bisection_iterations: 30
-robots:            # main initial condition of SPEC 4: at rest, xhat(0) = q(0) (C1), vhat(0) = 0
+robots:            # main initial condition (docs/method.md §4.1): at rest, xhat(0) = q(0) (C1), vhat(0) = 0
   - id: 1
     links: [{mass: 1.0, length: 1.0}, {mass: 0.8, length: 0.8}]
     q0: [0.9, -0.5]
@@ -48,7 +48,7 @@ robots:            # main initial condition of SPEC 4: at rest, xhat(0) = q(0) (
     links: [{mass: 1.1, length: 1.0}, {mass: 0.6, length: 0.7}]
     q0: [-0.3, -1.1]
     ahat0: [1.0, 0.25, 0.15]
-graph:             # SPEC 2, case 2: strongly connected, unbalanced
+graph:             # docs/method.md §2.2, case 2: strongly connected, unbalanced
   weight: 1.0
   delay: 0.02
   edges:           # "j -> i": robot i receives from robot j

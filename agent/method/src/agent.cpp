@@ -58,7 +58,7 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> pl
   x_.resize(4 * n + num_parameters_);
   x_ << setup.q0, setup.v0, setup.xhat0, setup.vhat0, setup.ahat0;
   if (retract_parameters(feasible_set_, retraction_, x_.tail(num_parameters_)))
-    ++metrics_.retractions;  // SPEC 6.2: an initial estimate outside P is moved in at t = 0
+    ++metrics_.retractions;  // an initial estimate outside P is moved in at t = 0
   k1_ = k2_ = k3_ = k4_ = stage_x_ = Eigen::VectorXd::Zero(x_.size());
   record_.q = record_.qdot = record_.vhat = record_.tau = velocity_error_ =
       Eigen::VectorXd::Zero(n);
@@ -339,7 +339,7 @@ const AgentRecord& Agent::step() {
       used_now_[j] = k_ - n;
       continue;
     }
-    // docs/method.md, "Late, lost and reordered samples": the start stage uses the newest
+    // docs/method.md §6.3: the start stage uses the newest
     // sample arrived by t_k, the end stage the newest arrived by t_k+1, the middle their mean;
     // a zero-delay edge holds its start sample over the step.
     const std::int64_t start = channels_[j].used(k_);
@@ -352,7 +352,8 @@ const AgentRecord& Agent::step() {
   }
   count_usage();
 
-  // Classic RK4 over this agent's own states; tau is re-evaluated at every stage (SPEC 7.1).
+  // Classic RK4 over this agent's own states; tau is re-evaluated at every stage
+  // (docs/method.md §6.1).
   derivative(x_, in_start_, k1_);
   make_record(out_);
   const auto stage = [this](const Eigen::VectorXd& x, const NeighbourInputs& in,

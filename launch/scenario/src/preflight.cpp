@@ -248,7 +248,7 @@ PreflightReport preflight(const Scenario& s, bool realtime) {
   network_findings(s, realtime, g, add);
   if (s.has_network_model()) r.theorem1 = false;  // the model's extra delays are delays
 
-  // Initial conditions: (C1), and the patch condition (C2)/(C3) of SPEC 3.2.
+  // Initial conditions: (C1), and the patch condition (C2)/(C3) (docs/method.md §3.3).
   r.max_c2_ratio = 0.0;
   for (const RobotSpec& robot : s.robots) {
     const std::string who = "robot " + std::to_string(robot.id) + ": ";
@@ -270,7 +270,7 @@ PreflightReport preflight(const Scenario& s, bool realtime) {
           robot.id);
   }
 
-  // Step against the stiffness estimate (SPEC 7) and the exact sign (SPEC 8.3).
+  // Step against the stiffness estimate and the exact sign (docs/method.md §6.4).
   r.step = step_estimate(s);
   const StepEstimate& e = r.step;
   const std::string limit = "RK4 limit h_max = 2.785/|lambda| = " + ms(e.h_max) +
@@ -284,7 +284,7 @@ PreflightReport preflight(const Scenario& s, bool realtime) {
             (e.sampled ? "; raise control.observer_substeps" : "; reduce h"));
   else if (e.step > e.h_max)
     // Without the retraction only the eigenvalue floor bounds lambda_min(H_hat): a worst case
-    // that nominal runs never reach (SPEC 8.3: case 2 without safeguard converges at 1 ms).
+    // that nominal runs never reach (case 2 without safeguard converges at 1 ms).
     add(Severity::Warning, check_code::kStepUnstable,
         h_text + " is above the worst-case " + limit +
             " (the retraction is off, so only the eigenvalue floor bounds the estimated "
@@ -316,7 +316,7 @@ PreflightReport preflight(const Scenario& s, bool realtime) {
   }
   if (e.exact_sign && s.step > kExactSignMaxStep)
     add(Severity::Warning, check_code::kExactSignStep,
-        "the exact sign needs h <= " + ms(kExactSignMaxStep) + " (SPEC 8.3), h = " + ms(s.step) +
+        "the exact sign needs h <= " + ms(kExactSignMaxStep) + ", h = " + ms(s.step) +
             ": expect chattering torques");
 
   // Property 1: the theorems assume the true inertia inside the bounds the retraction enforces.
@@ -382,7 +382,7 @@ std::string format_report(const PreflightReport& r) {
   row("(C2)/(C3) |vhat0 - v0| < lambda1",
       (c2.empty() ? "holds" : "violated by robot " + id_list(c2)) + " (worst ratio " +
           num(r.max_c2_ratio) + ")");
-  out << "Step (SPEC 7 stiffness estimate)\n";
+  out << "Step (stiffness estimate)\n";
   row("observer mode a lambda1/2",
       e.observer_mode > 0 ? num(e.observer_mode) + " 1/s" : "none (exact sign)");
   row("controller mode max K/lambda_min",

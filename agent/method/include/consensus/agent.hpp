@@ -1,6 +1,6 @@
 #pragma once
 // One robot of the network, transport-free: its plant, observer and adaptive controller, its
-// in-neighbours' delay queues, and the fixed-step RK4 of SPEC 7.1 over its own states
+// in-neighbours' delay queues, and the fixed-step RK4 of docs/method.md §6.1 over its own states
 // [q, v, xhat, vhat, ahat]. The in-process simulator and the DDS agent process make exactly the
 // same calls on it (receive, ready, step, sample), which is why they produce the same bits.
 #include <Eigen/Core>
@@ -41,8 +41,8 @@ struct AgentRecord {
 
 /// Running per-robot figures, updated at every grid time t_k that is recorded or stepped.
 struct AgentMetrics {
-  double peak_torque = 0.0;  ///< max_t max_k |tau_k(t)| (SPEC 8 norms are max over joints)
-  double peak_torque_after_settle = 0.0;  ///< the same over t >= 0.5 s (SPEC 8 reports both)
+  double peak_torque = 0.0;  ///< max_t max_k |tau_k(t)| (docs/method.md §8.3: max over joints)
+  double peak_torque_after_settle = 0.0;  ///< the same over t >= 0.5 s
   double patch_ratio = 0.0;               ///< max_t,k |vhat_k - v_k| / lambda1 (< 1: in the patch)
   double max_velocity_error_after_1s = 0.0;  ///< max_t>=1s max_k |vhat_k - v_k|
   std::int64_t retractions = 0;              ///< steps after which the estimate was retracted
@@ -57,11 +57,11 @@ class Agent {
   explicit Agent(const RobotSetup& setup);
   /// The same robot driven through another continuous plant backend.
   Agent(const RobotSetup& setup, std::unique_ptr<plant::ContinuousPlant> plant);
-  /// Sampled-data control of a robot behind the read/write cycle (docs/method.md, sampled
-  /// data): at t_k the measured q_k and the neighbour samples of SPEC 7.1's start stage give
-  /// tau_k, written once and held; observer and estimates are integrated over the period with
-  /// q_k, tau_k's inputs and the neighbour samples held. Configures and activates `robot` with
-  /// the period setup.step; throws RobotFailure if it refuses.
+  /// Sampled-data control of a robot behind the read/write cycle (docs/method.md §7.1): at t_k
+  /// the measured q_k and the neighbour samples of the start stage (k - n) give tau_k, written
+  /// once and held; observer and estimates are integrated over the period with q_k and the
+  /// neighbour samples held (the torque is re-evaluated at every stage). Configures and activates
+  /// `robot` with the period setup.step; throws RobotFailure if it refuses.
   Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> robot);
   ~Agent();
   Agent(Agent&&) = default;
@@ -78,7 +78,7 @@ class Agent {
   /// Queue of one in-neighbour (for diagnostics: which sample is missing).
   const DelayQueue& queue(int sender) const;
 
-  /// The sample this agent transmits for its current time t_k (SPEC 3.3).
+  /// The sample this agent transmits for its current time t_k (docs/method.md §3.4).
   Sample sample() const;
   /// The same into an existing sample, without allocating once its vectors have the size.
   void sample_into(Sample& sample) const;

@@ -1,5 +1,5 @@
 #pragma once
-// One agent's method (SPEC section 3): reference velocity, estimated reference acceleration,
+// One agent's method (docs/method.md §3.1): reference velocity, estimated reference acceleration,
 // distributed sliding observer, adaptive controller and parameter update law. It sees only
 // measured positions of its own robot and its in-neighbours' transmitted (q_j, vhat_j); it
 // knows nothing about transport, delays or the plant backend.
@@ -14,12 +14,12 @@ namespace consensus {
 
 enum class SignFunction {
   Smooth,  ///< sgn_a(y) = tanh(a y / 2) = (1 - e^{-ay}) / (1 + e^{-ay}), the paper's choice
-  Exact,   ///< sign(y), sign(0) = 0; chatters, needs a much smaller step (SPEC 8.3)
+  Exact,   ///< sign(y), sign(0) = 0; chatters, needs h <= 0.1 ms (docs/method.md §6.4)
 };
 
 enum class UpdateLaw {
-  SlidingCorrected,  ///< da/dt = -Gamma Y' s_bar (SPEC (15)/(36), the default)
-  ObservedSliding,   ///< da/dt = -Gamma Y' s_hat (the variant of SPEC 3)
+  SlidingCorrected,  ///< da/dt = -Gamma Y' s_bar (paper eq. (15)/(36), the default)
+  ObservedSliding,   ///< da/dt = -Gamma Y' s_hat (the variant, docs/method.md §3.1)
 };
 
 /// Gains and options of one agent. Matrices of the paper are diagonal here.
@@ -32,7 +32,7 @@ struct ControllerGains {
   SignFunction sign = SignFunction::Smooth;
   double sign_slope = 200.0;  ///< a of sgn_a
   UpdateLaw update_law = UpdateLaw::SlidingCorrected;
-  double eigen_floor = 0.005;  ///< epsilon_H of SPEC 6.1
+  double eigen_floor = 0.005;  ///< epsilon_H of docs/method.md §5.1
 };
 
 double sign_function(SignFunction kind, double slope, double y);
@@ -56,7 +56,7 @@ struct ControllerOutput {
   Eigen::VectorXd qdot_r;               ///< reference velocity (31)
   Eigen::VectorXd qddot_r_hat;          ///< estimated reference acceleration (33)
   Eigen::VectorXd dxhat, dvhat, dahat;  ///< observer and update-law derivatives
-  bool floor_active = false;            ///< the eigenvalue floor of SPEC 6.1 was used
+  bool floor_active = false;            ///< the eigenvalue floor (docs/method.md §5.1) was used
 };
 
 /// Reference velocity alone, -alpha sum_j w_ij (q_i - q_j): used by the controller and for the

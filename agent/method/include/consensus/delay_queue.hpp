@@ -1,7 +1,7 @@
 #pragma once
-// Per-edge delay queue (SPEC 4, 7.1). Holds one in-neighbour's transmitted samples, indexed by
-// the sample's own step index (never by arrival order), and answers what agent i may use of
-// them at each RK4 stage of its step k under the binding evaluation rule of SPEC 7.1:
+// Per-edge delay queue (docs/method.md §4.1, §6.1). Holds one in-neighbour's transmitted samples,
+// indexed by the sample's own step index (never by arrival order), and answers what agent i may use
+// of them at each RK4 stage of its step k under the evaluation rule of docs/method.md §6.1:
 //   delay n = T_ij / h >= 1: c = 0 -> sample k-n, c = 1/2 -> mean(k-n, k-n+1), c = 1 -> k-n+1;
 //   delay n = 0: every stage uses sample k (zero-order hold over the step);
 //   an index below 0 gives the initial history (q_j(0), vhat_j = 0).
@@ -12,7 +12,7 @@
 
 namespace consensus {
 
-/// What an agent transmits after each step (SPEC 3.3).
+/// What an agent transmits after each step (docs/method.md §3.4).
 struct Sample {
   int robot = 0;           ///< sender's robot id
   std::int64_t step = 0;   ///< k: the sample describes time t_k = k h

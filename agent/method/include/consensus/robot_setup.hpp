@@ -26,7 +26,7 @@ struct InEdge {
 };
 
 enum class ControlMode {
-  Continuous,  ///< plant and controller integrated together in one RK4 step (SPEC 7.1)
+  Continuous,  ///< plant and controller integrated together in one RK4 step (docs/method.md §6.1)
   Sampled,     ///< read q_k, write tau_k held over the period, integrate the controller's states
 };
 

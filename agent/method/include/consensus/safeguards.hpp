@@ -1,5 +1,5 @@
 #pragma once
-// Numerical safeguards of SPEC section 6 (not in the paper): the eigenvalue floor on the
+// Numerical safeguards of docs/method.md §5 (not in the paper): the eigenvalue floor on the
 // estimated inertia before the observer inverts it, and the retraction of the parameter
 // estimate onto the Property-1 set after every step.
 #include <Eigen/Core>
@@ -12,7 +12,8 @@
 
 namespace consensus {
 
-/// Smallest and largest eigenvalue of a symmetric matrix (closed form for 2x2, as SPEC 6.1).
+/// Smallest and largest eigenvalue of a symmetric matrix (for 2x2 in closed form,
+/// docs/method.md §5.1).
 template <int N = Eigen::Dynamic>
 void symmetric_extreme_eigenvalues(const typename plant::ArmSizes<N>::MatrixIn& H, double& lo,
                                    double& hi) {
@@ -31,13 +32,13 @@ void symmetric_extreme_eigenvalues(const typename plant::ArmSizes<N>::MatrixIn& 
   }
 }
 
-/// Smallest eigenvalue of a symmetric matrix (closed form for 2x2, as SPEC 6.1).
+/// Smallest eigenvalue of a symmetric matrix (closed form for 2x2, docs/method.md §5.1).
 double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
 /// Largest eigenvalue of a symmetric matrix.
 double symmetric_max_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
 
-/// SPEC 6.1: if lambda_min(H) < floor, shift H by (floor - lambda_min) I. Returns whether the
-/// floor was active.
+/// docs/method.md §5.1: if lambda_min(H) < floor, shift H by (floor - lambda_min) I. Returns
+/// whether the floor was active.
 template <int N = Eigen::Dynamic>
 bool apply_eigenvalue_floor(typename plant::ArmSizes<N>::MatrixOut H, double floor) {
   double lo, hi;
@@ -57,8 +58,9 @@ struct RetractionSettings {
 
 /// The Property-1 set P = { a : lambda_lo I <= H(a, q) <= lambda_hi I for all q }.
 /// H depends on q_2..q_n only. For n <= 2 the check configurations {q_2 = 0, q_2 = pi} make the
-/// test exact (SPEC 6.2: det(H(a,c) - lambda I) is concave in c = cos q_2). For n >= 3 a grid
-/// over q_2..q_n is used (a documented approximation: P is then slightly larger than checked).
+/// test exact (docs/method.md §5.2: det(H(a,c) - lambda I) is concave in c = cos q_2). For
+/// n >= 3 a grid over q_2..q_n is used (a documented approximation: P is then slightly larger
+/// than checked).
 class Property1Set {
  public:
   Property1Set(const plant::PlanarArmModel& model, double lambda_lo, double lambda_hi);
@@ -85,8 +87,8 @@ class Property1Set {
   plant::SizedWorkspace<Checks> checks_;
 };
 
-/// SPEC 6.2: if a is outside P, replace it by center + theta (a - center) with the largest
-/// feasible theta in [0, 1] found by bisection. Returns whether a was changed.
+/// docs/method.md §5.2: if a is outside P, replace it by center + theta (a - center) with the
+/// largest feasible theta in [0, 1] found by bisection. Returns whether a was changed.
 bool retract_parameters(const Property1Set& set, const RetractionSettings& settings,
                         Eigen::Ref<Eigen::VectorXd> a);
 

@@ -1,8 +1,8 @@
 #pragma once
 // Pre-flight check of a scenario (consensus-check, and consensus-sim before it runs): which of
 // the paper's theorems covers the graph and delays, whether the initial conditions sit in the
-// sliding patch, whether the RK4 step is below the stiffness estimate of SPEC 7, and whether
-// the true parameters satisfy Property 1. Errors break a theorem's assumptions (or the
+// sliding patch, whether the RK4 step is below the stiffness estimate (docs/method.md §6.4), and
+// whether the true parameters satisfy Property 1. Errors break a theorem's assumptions (or the
 // integrator); warnings only weaken the guarantee.
 #include <Eigen/Core>
 #include <complex>
@@ -68,7 +68,7 @@ struct GraphProperties {
   bool has_delays() const { return max_delay > 0.0; }
 };
 
-/// SPEC 7 stiffness estimate: the fastest mode is the larger of the observer mode
+/// Stiffness estimate (docs/method.md §6.4): the fastest mode is the larger of the observer mode
 /// a lambda1 / 2 (smooth sign only) and the controller-through-inertia mode max K / lambda_min,
 /// maximised over the robots.
 struct StepEstimate {
@@ -110,7 +110,7 @@ struct PreflightReport {
 
 /// RK4's stability limit on the negative real axis, |h lambda| <= 2.785.
 inline constexpr double kRk4RealAxisLimit = 2.785;
-/// Largest step at which the exact (discontinuous) sign still behaves (SPEC 8.3).
+/// Largest step at which the exact (discontinuous) sign still behaves (docs/method.md §6.4).
 inline constexpr double kExactSignMaxStep = 1e-4;
 
 /// With `realtime` (a run against the wall clock, docs/hardware.md "Real-time mode") the

@@ -12,7 +12,8 @@
 // the joint-space inertia is H_ij = d_max(i,j) + sum_{k<l} beta_kl S^kl_ij cos(q_{k+1}+..+q_l)
 // with d_m = sum_{k>=m} beta_kk. The parameters are ordered row by row through the upper
 // triangle: d_1, beta_12, ..., beta_1n, d_2, beta_23, ..., d_n; then, when gravity is on,
-// mu_1..mu_n. For n = 2 this is exactly SPEC section 1: a = [a1, a2, a3] = [d_1, beta_12, d_2].
+// mu_1..mu_n. For n = 2 this is the paper's a = [a1, a2, a3] = [d_1, beta_12, d_2]
+// (docs/method.md §1.2).
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>

@@ -1,8 +1,8 @@
 #pragma once
 // The seam between the method and the robot it drives (ros2_control's hardware interface, in
 // spirit). A ContinuousPlant exposes its dynamics so the agent integrates the plant together
-// with its own observer and estimates (SPEC 7.1: the controller is re-evaluated at every RK4
-// stage). A sampled backend (a physics engine or a hardware link: torque held over a step,
+// with its own observer and estimates (docs/method.md §6.1: the controller is re-evaluated at every
+// RK4 stage). A sampled backend (a physics engine or a hardware link: torque held over a step,
 // positions read at step ends) would implement a read/write cycle instead; the method code
 // (agent/controller.hpp) only ever sees measured positions and returns torques, so it does not
 // change when such a backend is added.

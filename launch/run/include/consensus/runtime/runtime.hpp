@@ -22,9 +22,9 @@ enum ExitCode : int {
 };
 
 /// Steps the clock lets agents run ahead: max(smallest edge delay in steps, kFlowControlFloor).
-/// Any window gives the same results (agents wait for the samples they need, SPEC 7.1); the
-/// delays are lookahead inside which no agent waits, and the floor keeps a master round trip
-/// off the per-step path of zero-delay graphs.
+/// Any window gives the same results (docs/method.md §6.2: agents wait for the samples they
+/// need); the delays are lookahead inside which no agent waits, and the floor keeps a master
+/// round trip off the per-step path of zero-delay graphs.
 inline constexpr std::int64_t kFlowControlFloor = 1000;
 std::int64_t automatic_window(const Scenario& scenario);
 /// `requested` > 0 is used as is; 0 means automatic.
