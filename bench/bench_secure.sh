@@ -5,7 +5,7 @@
 # the launcher) and secure with a folder made once (--security-dir): start-up (launcher start
 # until the clock says every robot is ready, including making the material), the clock's final
 # real-time factor, the whole wall time and the wall time after start-up. Best of REPEATS (default 3) per figure: the machine has 2 cores shared
-# with other work. Every run's CSVs are checked against consensus-sim's. Targets (issue 11):
+# with other work. Every run's CSVs are checked against consensus-sim's. Targets (docs/security.md):
 # secure start-up <= 2x plain, steady state (case 1 real-time factor, case 2 wall time) <= 1.5x.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

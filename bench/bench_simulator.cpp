@@ -1,6 +1,6 @@
 // Real-time factor of the reference simulator (sim-seconds per wall-second, one core) on the
-// paper's 6-robot scenarios, including CSV output. Target (issue 13, "the reference simulator
-// stays the yardstick"): >= 250x. BM_SimulateGenerated shows the cost is linear in the number
+// paper's 6-robot scenarios, including CSV output. Target (docs/scaling.md, "The
+// reference simulator"): >= 250x. BM_SimulateGenerated shows the cost is linear in the number
 // of edges up to 1000 robots (ns per agent step and per edge step stay flat).
 //   ./build/bin/bench_simulator --benchmark_repetitions=5
 // Figures and how they were taken: docs/scaling.md, "The reference simulator".

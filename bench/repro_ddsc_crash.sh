@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduction of issue 13's libddsc crash: N agents + the clock of a tools/make-scenario graph
+# Reproduction of the libddsc crash of docs/scaling.md: N agents + the clock of a tools/make-scenario graph
 # started by hand with ONE all-to-all discovery config (ParticipantIndex auto, peer 127.0.0.1 on
 # every index: the layout before discovery followed the graph), timeouts 150 s, lease LEASE.
 #   bench/repro_ddsc_crash.sh [BUILD_DIR] [N=64] [LEASE_MS=1000] [TRIES=3]

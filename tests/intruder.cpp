@@ -1,5 +1,5 @@
 // consensus-intruder: a hostile local program built from the project's IDL, for
-// tests/test_distributed_intruder.sh (issue 11, "Trust on the wire"). It joins a running
+// tests/test_distributed_intruder.sh (docs/architecture.md, "Trust on the wire"). It joins a running
 // distributed run with the run's own DDS config (the Tag there gives the run id, the domain is
 // on every process's command line) and plays one attack. The victim's samples are those of its
 // edge --robot ID -> --to ID (one sample topic per directed edge):

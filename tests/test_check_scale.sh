@@ -1,5 +1,5 @@
 #!/bin/bash
-# Scale of the pre-flight check and the scenario generator (issue 12): 1000 robots, each step
+# Scale of the pre-flight check and the scenario generator (docs/scaling.md): 1000 robots, each step
 # well under a generous 30 s (measured on 2 cores: make-scenario 0.7 s, consensus-check 0.3 s;
 # they were 14.6 s and 7.6 s, O(N^3)). Strict figures belong to bench/. The report of so many
 # robots leaves the Laplacian eigenvalues out and says so.

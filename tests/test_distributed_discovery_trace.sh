@@ -1,5 +1,5 @@
 #!/bin/bash
-# Discovery follows the graph (issue 13), checked on the wire with Cyclone's own trace: a
+# Discovery follows the graph (docs/architecture.md), checked on the wire with Cyclone's own trace: a
 # generated 24-robot scenario runs with --dds-trace, and every agent's discovery trace names
 # (as udp/127.0.0.1:PORT, SPDP and SEDP alike) only the clock and its in- and out-neighbours,
 # and all of them; the clock's names every agent. The CSVs still match consensus-sim.

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Faults that must lose nothing and be named right (issue 12). One fault per MODE:
+# Faults that must lose nothing and be named right. One fault per MODE:
 #   disk     every file is limited to 64 kB (ulimit -f, SIGXFSZ ignored): the agents' writes fail
 #            with EFBIG; the launcher exits 1 naming the file and "File too large", and the run
 #            folder's summary.json says the run failed and why.

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Issue 11, trust on the wire: a hostile local program (tests/intruder.cpp, built from the
+# Trust on the wire (docs/architecture.md): a hostile local program (tests/intruder.cpp, built from the
 # project's IDL) joins a running distributed run with the run's own DDS config and domain, as
 # any local user can read them from ps and dds.xml, and replays each reported attack on robot
 # 5's samples to robot 6 (its first out-edge in paper case 2; one sample topic per edge). Every

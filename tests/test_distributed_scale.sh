@@ -1,5 +1,5 @@
 #!/bin/bash
-# Scale (issue 13): 64 robots from tools/make-scenario as 1 clock + 64 agent processes with the
+# Scale (docs/scaling.md): 64 robots from tools/make-scenario as 1 clock + 64 agent processes with the
 # launcher's default timeouts. Discovery follows the graph (fixed participant indices, peers
 # are the neighbours and the clock), so start-up takes seconds instead of failing; the CSVs
 # match consensus-sim byte for byte.

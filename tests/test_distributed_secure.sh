@@ -1,5 +1,5 @@
 #!/bin/bash
-# Issue 11, secure runs (docs/security.md):
+# Secure runs (docs/security.md):
 # 1. the paper's three scenarios (the short copies of test_distributed_paper.sh, and case 2
 #    T = 1 s at full length through the scenario's `security: {enabled: true}`) run with DDS
 #    Security and a CA made by the launcher are byte-identical to consensus-sim: every sample

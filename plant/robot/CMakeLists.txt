@@ -1,5 +1,5 @@
 # consensus-robot: one simulated arm behind the link protocol (the robot side of the "link"
-# backend; docs/hardware-protocol-draft.md, "Cycle").
+# backend; docs/hardware.md, "Cycle").
 add_executable(consensus-robot robot_main.cpp robot_server.cpp)
 target_include_directories(consensus-robot PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(consensus-robot PRIVATE consensus_scenario consensus_plant CLI11::CLI11

@@ -3,7 +3,7 @@
 //
 // Stands in for one robot's controller box: owns the simulated arm of robot I (analytic or
 // MuJoCo physics per the scenario's hardware.physics) and serves it over the link protocol on
-// 127.0.0.1:P (docs/hardware-protocol-draft.md, "Cycle"), authenticated with the link key read
+// 127.0.0.1:P (docs/hardware.md, "Cycle"), authenticated with the link key read
 // from an inherited pipe (--key-fd, how consensus-launch hands it over) or from a key file of
 // this user with mode 0600 (--key-file; docs/hardware.md, "Threat model and keys"). P = 0 binds
 // an ephemeral port; the bound port goes to the inherited pipe --port-fd (the launcher's way:

@@ -1,6 +1,6 @@
 #pragma once
 // consensus-robot's serving loop: one simulated arm behind the link protocol, standing in for a
-// robot's controller box (docs/hardware-protocol-draft.md, "Cycle").
+// robot's controller box (docs/hardware.md, "Cycle").
 //
 // Lockstep (default): the arm advances only when Command seq k == its current step k arrives;
 // it answers State seq k + 1. A duplicate of the last applied command re-sends the last state

@@ -1,4 +1,4 @@
-# The fuzz targets (issue 11) as their own small CMake project, built with Debian's clang 14
+# The fuzz targets as their own small CMake project, built with Debian's clang 14
 # and libFuzzer by tests/fuzz/run_fuzz.sh (a ctest test of the main build): the main build
 # stays gcc, and this one compiles only the layers the two targets need, with ASan and UBSan.
 cmake_minimum_required(VERSION 3.25)

@@ -25,7 +25,7 @@ using tcp = net::ip::tcp;
 
 namespace {
 constexpr const char* kSubprotocol = "foxglove.websocket.v1";
-// Binary opcodes of server messages (foxglove/ws-protocol, docs/spec.md).
+// Binary opcodes of server messages (github.com/foxglove/ws-protocol/blob/main/docs/spec.md).
 constexpr std::uint8_t kMessageData = 0x01;
 constexpr std::uint8_t kTime = 0x02;
 /// A client that keeps losing messages hears of it at most this often.

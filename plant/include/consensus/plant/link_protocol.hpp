@@ -2,7 +2,8 @@
 // The binary protocol of the "link" robot backend: one UDP datagram per control cycle between an
 // agent (the controller) and the process that owns the arm (consensus-robot, or a real robot's
 // controller box behind a bridge). Transport-free: encode into / decode from a byte buffer, no
-// sockets. docs/hardware-protocol-draft.md gives the rationale.
+// sockets. docs/hardware.md gives the rationale ("Why UDP, and not DDS, between controller and
+// arm") and the exchange ("Cycle").
 //
 // Every integer is little-endian; every double is its IEEE 754 binary64 bit pattern, written
 // little-endian byte by byte (memcpy to a u64, then shifts), so a value round-trips bit-exactly

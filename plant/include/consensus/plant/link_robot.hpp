@@ -1,7 +1,7 @@
 #pragma once
 // The agent's side of the "link" backend: a RobotInterface whose arm lives in another process
 // (consensus-robot, or a controller box behind a bridge), reached over loopback UDP with the
-// link protocol's lockstep cycle (docs/hardware-protocol-draft.md, "Cycle"):
+// link protocol's lockstep cycle (docs/hardware.md, "Cycle"):
 //
 //   activate():  Command seq 0 + kQuery  ->  State seq 0        (retransmitted every 100 ms)
 //   write(tau):  Command seq k (tau)     ->  State seq k + 1    (retransmitted every 100 ms)

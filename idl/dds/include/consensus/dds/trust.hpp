@@ -1,5 +1,6 @@
 #pragma once
-// Authenticity without DDS Security (issue 11): who may publish what. Every topic of a run has
+// Authenticity without DDS Security (docs/architecture.md, "Trust on the wire"): who may
+// publish what. Every topic of a run has
 // a known set of genuine writers (one per robot stream, one clock), and discovery tells a reader
 // which writers it matched. A reader pins the writer it matched first and refuses samples from
 // any other; a second writer on a single-writer topic is an intruder and ends the run, named by

@@ -1,5 +1,6 @@
 #pragma once
-// Discovery that follows the communication graph (issue 13). Every process of a run listens on
+// Discovery that follows the communication graph (docs/architecture.md, "Run isolation and the
+// DDS configuration"). Every process of a run listens on
 // fixed ports (ProcessPorts) and has its own config whose unicast peers are exactly the
 // participants it must match: an agent its in- and out-neighbours and the clock, the clock
 // every agent. Without multicast Cyclone discovers only those, so start-up no longer costs SPDP
@@ -86,7 +87,7 @@ std::string lock_holders(int fd);
 /// unit of kPortUnit ports (flock, released by the kernel when the launcher dies, so a killed
 /// launch never leaks its block); a unit another program holds a port of is skipped. No port is
 /// probed once another launch holds it, so a probe never races another run's start-up (the
-/// previous design's bind probes did: issue 13).
+/// previous design's bind probes did).
 ///
 /// The lock files live in the user's own folder (port_lock_folder()): no other user can hold,
 /// plant or redirect them; another user's runs are seen by the ports they bind.
