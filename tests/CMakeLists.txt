@@ -109,8 +109,8 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
   set_tests_properties(distributed_interrupt PROPERTIES TIMEOUT 120
     RESOURCE_LOCK consensus_distributed_runs)
-  # A hostile local program joins a run and replays the attacks of issue 11 (trust on the
-  # wire); it uses the DDS layer only, like the processes it attacks.
+  # A hostile local program joins a run and replays the attacks that docs/architecture.md,
+  # "Trust on the wire", guards against; it uses the DDS layer only, like the processes it attacks.
   add_executable(consensus-intruder intruder.cpp)
   target_link_libraries(consensus-intruder PRIVATE consensus_session)
   add_test(NAME distributed_intruder
@@ -118,7 +118,7 @@ if(CONSENSUS_WITH_DDS)
             $<TARGET_FILE:consensus-intruder>)
   set_tests_properties(distributed_intruder PROPERTIES TIMEOUT 300
     RESOURCE_LOCK consensus_distributed_runs)
-  # Secure runs (issue 11): byte-identical paper runs with DDS Security, intruders without a
+  # Secure runs (docs/security.md): byte-identical paper runs with DDS Security, intruders without a
   # valid identity or permission read and inject nothing, and missing material fails closed.
   add_test(NAME distributed_secure
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_secure.sh ${consensus_distributed_args}
@@ -138,7 +138,7 @@ if(CONSENSUS_WITH_DDS)
   # retried after the acks; results byte-identical, batches per edge kept.
   add_test(NAME distributed_backpressure
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_backpressure.sh ${consensus_distributed_args})
-  # Faults that must lose nothing and be named right (issue 12): a file-size limit, a full
+  # Faults that must lose nothing and be named right: a file-size limit, a full
   # tmpfs (root only, else skipped with 77), the launcher, the clock or a robot killed/frozen,
   # a --timeout beyond steady_clock's range.
   foreach(mode disk tmpfs orphans clock timeout frozen spawn clash)
@@ -157,7 +157,7 @@ if(CONSENSUS_WITH_DDS)
     set_tests_properties(distributed_network_${mode} PROPERTIES TIMEOUT 300
       RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
-  # Real-time mode (issue 10): byte identity with lockstep when no sample is late, a zero-delay
+  # Real-time mode (docs/hardware.md, "Real-time mode"): byte identity with lockstep when no sample is late, a zero-delay
   # edge warned about and counted, a killed or frozen robot or a killed agent named.
   foreach(mode identity zerodelay unprivileged robotkill robotfreeze agentkill)
     add_test(NAME distributed_realtime_${mode}
@@ -196,7 +196,7 @@ if(CONSENSUS_WITH_DDS)
   set_tests_properties(distributed_discovery_trace PROPERTIES TIMEOUT 200)
 endif()
 
-# Fuzzing (issue 11): libFuzzer targets for the sample decoder and the scenario loader, in a
+# Fuzzing: libFuzzer targets for the sample decoder and the scenario loader, in a
 # separate clang build (tests/fuzz/CMakeLists.txt), each run for a bounded time from the seed
 # corpus in tests/fuzz/corpus. CONSENSUS_FUZZ_SECONDS sets the time per target.
 set(CONSENSUS_FUZZ_SECONDS 45 CACHE STRING "Seconds each fuzz target runs in ctest")
@@ -267,3 +267,13 @@ add_test(NAME sweep_schema_doc
 add_test(NAME sweep_slurm
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_sweep_slurm.sh $<TARGET_FILE:consensus-sweep>)
 set_tests_properties(sweep_slurm PROPERTIES TIMEOUT 600)
+
+# Words that point nowhere: no file of the repository names the method's reconstruction or an
+# issue by number, and every docs/ file, Markdown link, anchor, section title and docs/method.md
+# section (§n.m) a file cites exists. The self-test proves the check refuses each kind.
+add_test(NAME doc_citations
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_doc_citations.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME doc_citations_selftest
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_doc_citations_selftest.sh
+          ${CMAKE_CURRENT_SOURCE_DIR}/check_doc_citations.sh)
+set_tests_properties(doc_citations doc_citations_selftest PROPERTIES TIMEOUT 120)
