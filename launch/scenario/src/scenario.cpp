@@ -101,7 +101,7 @@ const std::vector<SchemaField>& scenario_schema() {
       {"(top level)", "controller", "mapping", "required",
        "Gains shared by all robots, see `controller`."},
       {"(top level)", "retraction", "mapping", "enabled",
-       "Parameter retraction of SPEC 6.2, see `retraction`."},
+       "Parameter retraction (docs/method.md §5.2), see `retraction`."},
       {"(top level)", "robots", "list of mappings", "required", "The robots, see `robots[]`."},
       {"(top level)", "graph", "mapping", "required", "Communication graph, see `graph`."},
       {"(top level)", "output", "mapping", "see `output`", "What a run writes."},
@@ -117,7 +117,7 @@ const std::vector<SchemaField>& scenario_schema() {
       {"control", "mode", choice_list(kModeChoices, false), choice_name(kModeChoices, control.mode),
        "continuous: plant and controller in one RK4 step (the reference); sampled: the agent "
        "reads q_k every `time.step`, writes tau_k held over the period, and integrates its "
-       "observer and estimates from what it measured."},
+       "observer and estimates from what it measured (docs/method.md §7.1)."},
       {"control", "observer_substeps", "integer >= 1", std::to_string(control.observer_substeps),
        "Sampled: RK4 steps of observer and estimates per control period."},
       {"hardware", "backend", choice_list(kBackendChoices, false),
@@ -147,7 +147,8 @@ const std::vector<SchemaField>& scenario_schema() {
       {"hardware", "link_timeout", "number > 0", format_number(hardware.link_timeout),
        "Link: wall time [s] after which the agent takes a silent robot for dead."},
       {"time", "step", "number > 0", "required",
-       "Fixed RK4 step h [s]. SPEC 7: 1 ms; keep h below the stiffness limit (`consensus-check`)."},
+       "Fixed RK4 step h [s]; 1 ms for the paper scenarios; keep h below the stiffness limit "
+       "(`consensus-check`, docs/method.md §6.4)."},
       {"time", "horizon", "number > 0", "required",
        "Simulated duration [s]; a whole number of steps, at most 1e8 of them."},
       {"controller", "alpha", "number > 0", "required",
@@ -167,7 +168,7 @@ const std::vector<SchemaField>& scenario_schema() {
        choice_name(kUpdateLawChoices, gains.update_law),
        "Sliding variable in the update law (15)."},
       {"controller", "eigen_floor", "number > 0", format_number(gains.eigen_floor),
-       "Eigenvalue floor epsilon_H on the estimated inertia (SPEC 6.1)."},
+       "Eigenvalue floor epsilon_H on the estimated inertia (docs/method.md §5.1)."},
       {"retraction", "enabled", "bool", retraction.enabled ? "true" : "false",
        "Retract the estimate onto the Property-1 set after every step."},
       {"retraction", "center", "list", "required if enabled",
