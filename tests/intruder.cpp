@@ -1,7 +1,7 @@
 // consensus-intruder: a hostile local program built from the project's IDL, for
-// tests/test_distributed_intruder.sh (docs/architecture.md, "Trust on the wire"). It joins a running
-// distributed run with the run's own DDS config (the Tag there gives the run id, the domain is
-// on every process's command line) and plays one attack. The victim's samples are those of its
+// tests/test_distributed_intruder.sh (docs/architecture.md, "Trust on the wire"). It joins a
+// running distributed run with the run's own DDS config (the Tag there gives the run id, the domain
+// is on every process's command line) and plays one attack. The victim's samples are those of its
 // edge --robot ID -> --to ID (one sample topic per directed edge):
 //   sample-next      a forged AgentSample of the victim robot at its next step, q + 0.001
 //   sample-zero      a forged step 0 of the victim, as soon as it matches (before the first grant)

@@ -904,8 +904,8 @@ TEST(Wire, ForEachSampleRejectsWrongLengthsByName) {
   EXPECT_NO_THROW(wire::check_agent_sample(message(six, six, six, 1), 6));
 }
 
-// Trust on the wire: a count whose count x dof wraps in 32 bits (1431655766 x 3 = 2 mod 2^32) must not
-// pass as two values; the length check multiplies in 64 bits.
+// Trust on the wire: a count whose count x dof wraps in 32 bits (1431655766 x 3 = 2 mod 2^32) must
+// not pass as two values; the length check multiplies in 64 bits.
 TEST(Wire, CountTimesDofIsComputedIn64Bits) {
   const std::vector<double> two{1.0, 2.0};
   wire::AgentSample m =

@@ -165,8 +165,8 @@ TEST(Runtime, MissingScenarioIsReportedNotThrown) {
 
 }  // namespace
 
-// Local runs' port blocks (docs/architecture.md): inside the reserved range, disjoint while held (also for
-// the same spread, i.e. two launches with one run id), a port another program holds is
+// Local runs' port blocks (docs/architecture.md): inside the reserved range, disjoint while held
+// (also for the same spread, i.e. two launches with one run id), a port another program holds is
 // skipped, and a released block can be had again.
 TEST(PortReservation, BlocksAreDisjointSkipHeldPortsAndComeBack) {
   using consensus::run::PortReservation;
