@@ -1,4 +1,4 @@
-# Example: the arms simulated by MuJoCo (docs/hardware.md, "backend").
+# Example: the arms simulated by MuJoCo (docs/hardware.md: the backends table at its top).
 # What it shows: paper case 2 (T = 0.02 s) at 1 kHz in sampled mode, each agent driving a MuJoCo
 # model of its arm (built from the links below: hinge joints, motor actuators) instead of the
 # project's own planar-arm model; physics at 0.5 ms, two MuJoCo steps per control period.
