@@ -1,7 +1,7 @@
 #pragma once
 // The seam between the method and the robot it drives (ros2_control's hardware interface, in
 // spirit). A ContinuousPlant exposes its dynamics so the agent integrates the plant together
-// with its own observer and estimates (docs/method.md: the controller is re-evaluated at every
+// with its own observer and estimates (docs/method.md §6.1: the controller is re-evaluated at every
 // RK4 stage). A sampled backend (a physics engine or a hardware link: torque held over a step,
 // positions read at step ends) implements a read/write cycle instead (robot_interface.hpp).
 // Either way the method code (agent/method's controller) only ever sees measured positions and
