@@ -188,6 +188,17 @@ if(CONSENSUS_WITH_DDS)
       ${consensus_distributed_args})
   set_tests_properties(distributed_ssh distributed_ssh_faults PROPERTIES TIMEOUT 400
     SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
+  # Over the same SSH hosts: a secure run (each host only its own keys, none in ps), --realtime
+  # with measured clock offsets (an offset injected with a time namespace is refused or warned
+  # about), and the pre-flight's changed-scenario and free-disk refusals.
+  foreach(mode secure realtime preflight)
+    add_test(NAME distributed_ssh_${mode}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh_cases.sh
+        ${consensus_distributed_args} ${mode} $<TARGET_FILE:consensus-intruder>
+        $<TARGET_FILE:consensus-security>)
+    set_tests_properties(distributed_ssh_${mode} PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
+      RESOURCE_LOCK consensus_distributed_runs)
+  endforeach()
   set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
     distributed_backpressure

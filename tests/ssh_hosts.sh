@@ -10,7 +10,10 @@
 # agent) for consensus-launch --ssh-config. Everything is under $work; the sshd processes are
 # in sshd_pids and are stopped by stop_ssh_hosts (the tests' extra_cleanup calls it).
 # Returns 77 (skip) when sshd or ssh is missing.
+# sshd_wrapper[hK], if set: words (split at blanks) that start hK's sshd, e.g. a time or mount
+# namespace of its own (`unshare --time --monotonic=-1 --fork`); its sessions inherit it.
 sshd_pids=()
+declare -A sshd_wrapper=()
 made_privsep_dir=
 
 make_ssh_hosts() {
@@ -52,7 +55,8 @@ ClientAliveInterval 10
 ClientAliveCountMax 3
 LogLevel INFO
 EOF
-    ip netns exec "$prefix-h$k" /usr/sbin/sshd -D -f "$dir/sshd_config_h$k" \
+    # shellcheck disable=SC2086 # the wrapper's words
+    ip netns exec "$prefix-h$k" ${sshd_wrapper[h$k]:-} /usr/sbin/sshd -D -f "$dir/sshd_config_h$k" \
       -E "$work/sshd-h$k.log" &
     sshd_pids+=($!)
     disown "$!" # stopped by stop_ssh_hosts (or the common cleanup), without a job notice

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   // comes on stdin. Not for users, so not in --help.
   app.add_flag("--remote", remote)->group("");
   app.add_flag("--remote-preflight", remote_preflight)->group("");
+  app.add_flag("--security-stdin", options.security_on_stdin)->group("");
   app.add_option("--out,-o", options.out_dir, "Run folder (default: runs/<scenario name>)");
   consensus::runtime::add_max_steps_option(app, options.max_steps);
   app.add_option("--host", options.host,

@@ -270,11 +270,13 @@ class Launch {
   /// Returns an exit code if the scenario has nothing to run here.
   std::optional<int> plan() {
     const HostSpec* host = nullptr;
-    if (multi_host_ && options_.realtime) {
-      // The start instant and the send stamps are CLOCK_MONOTONIC of one host.
+    if (multi_host_ && options_.realtime && !options_.clock_offsets_bounded) {
+      // The start instant and the send stamps are CLOCK_MONOTONIC of each host: only the
+      // one-command run over ssh measures and bounds their offsets (remote_hosts.cpp).
       log_line(
-          "consensus-launch: real time runs on one host only: several hosts need a "
-          "synchronised clock (docs/hardware.md, \"Several hosts\")");
+          "consensus-launch: real time over hosts started by hand is refused: several hosts "
+          "need their clock offsets measured, which the one-command run over ssh does "
+          "(docs/hardware.md, \"Several hosts\")");
       return kBadInput;
     }
     if (multi_host_) {

@@ -35,6 +35,12 @@ struct LaunchOptions {
   bool pin_cpus = false;   ///< real time: pin agent i to CPU i mod (number of CPUs)
   /// --ssh-config: the ssh_config file for hosts reached by ssh (ssh -F); "" = the user's.
   std::string ssh_config;
+  /// A part of a run over ssh (--remote --security-stdin): this host's share of the security
+  /// material follows the scenario on stdin.
+  bool security_on_stdin = false;
+  /// A part of a run over ssh: the launcher measured every host's clock offset and found it
+  /// within what the run's delays allow, so real time over several hosts may run.
+  bool clock_offsets_bounded = false;
   /// --live [ADDR:PORT]: serve the run over the Foxglove WebSocket protocol ("" = no live view;
   /// docs/recording.md).
   std::string live;

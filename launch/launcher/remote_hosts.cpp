@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
@@ -32,9 +33,12 @@
 #include <sstream>
 #include <thread>
 
+#include "consensus/dds/security.hpp"
+#include "consensus/plant/realtime.hpp"
 #include "consensus/run_output.hpp"
 #include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
+#include "security_material.hpp"
 
 namespace fs = std::filesystem;
 
@@ -47,6 +51,13 @@ using namespace std::chrono_literals;
 
 constexpr const char* kScenarioHeader = "consensus-scenario ";
 constexpr const char* kDoneMarker = "consensus-part-done ";
+/// A secure run's material for one host follows its scenario on stdin (security_message).
+constexpr const char* kSecurityHeader = "consensus-security ";
+/// --realtime pre-flight: the launcher's line, and the host's answer "clock-probe T2 T3" with
+/// its CLOCK_MONOTONIC at the probe's arrival and at the answer's departure [ns].
+constexpr const char* kClockProbe = "clock-probe";
+/// Round trips per host; the one with the shortest round trip gives the offset (NTP's rule).
+constexpr int kClockProbeRounds = 8;
 /// Longest scenario text accepted on a part's stdin.
 constexpr std::size_t kMaxScenarioBytes = 16u << 20;
 /// A part that does not receive its scenario within this long gives up.
@@ -242,55 +253,193 @@ std::string scenario_message(const std::string& text) {
   return kScenarioHeader + std::to_string(text.size()) + "\n" + text;
 }
 
-/// Reads "consensus-scenario <bytes>\n<text>" from fd 0; "" and a reason on failure.
-std::optional<std::string> read_scenario_from_stdin(std::string& problem) {
-  const auto deadline = Clock::now() + kScenarioReadTimeout;
-  std::string data;
-  std::optional<std::size_t> expected;
-  std::size_t body = 0;
+/// Reads from fd 0 until `done` says the data is complete, never past what it asks for: one
+/// byte at a time while `want` is 1 (a header line), up to `want` bytes otherwise, so that the
+/// launcher's later lines stay for the part's reader thread. "" and a reason on failure.
+template <class Want>
+bool read_stdin_until(std::string& data, Clock::time_point deadline, const std::string& what,
+                      Want want, std::string& problem) {
   while (true) {
-    if (!expected) {
-      const std::size_t newline = data.find('\n');
-      if (newline != std::string::npos) {
-        const std::string header = data.substr(0, newline);
-        char* end = nullptr;
-        const std::string digits = header.substr(std::min(header.size(), strlen(kScenarioHeader)));
-        const unsigned long long n = std::strtoull(digits.c_str(), &end, 10);
-        if (header.rfind(kScenarioHeader, 0) != 0 || digits.empty() || *end != '\0' ||
-            n > kMaxScenarioBytes) {
-          problem = "expected '" + std::string(kScenarioHeader) + "<bytes>' on stdin";
-          return std::nullopt;
-        }
-        expected = std::size_t(n);
-        body = newline + 1;
-      } else if (data.size() > 64) {
-        problem = "expected '" + std::string(kScenarioHeader) + "<bytes>' on stdin";
-        return std::nullopt;
-      }
-    }
-    if (expected && data.size() >= body + *expected) {
-      // One byte at a time past the header would be slow; reads stop at the scenario's end
-      // because the launcher sends nothing else before the part reports.
-      return data.substr(body, *expected);
-    }
+    const std::size_t more = want(data);
+    if (more == 0) return true;
     const auto left =
         std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
     if (left.count() <= 0) {
-      problem = "no scenario on stdin within " + seconds_text(kScenarioReadTimeout);
-      return std::nullopt;
+      problem = "no " + what + " on stdin within " + seconds_text(kScenarioReadTimeout);
+      return false;
     }
     pollfd p{STDIN_FILENO, POLLIN, 0};
     if (::poll(&p, 1, int(left.count())) <= 0) continue;
     char buffer[65536];
-    const std::size_t want = expected ? std::min(sizeof buffer, body + *expected - data.size()) : 1;
-    const ssize_t n = ::read(STDIN_FILENO, buffer, want);
+    const ssize_t n = ::read(STDIN_FILENO, buffer, std::min(sizeof buffer, more));
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) {
-      problem = "stdin closed before the whole scenario arrived";
-      return std::nullopt;
+      problem = "stdin closed before the whole " + what + " arrived";
+      return false;
     }
     data.append(buffer, std::size_t(n));
   }
+}
+
+/// One line from fd 0 (without its newline), at most `limit` bytes.
+std::optional<std::string> read_stdin_line(Clock::time_point deadline, std::size_t limit,
+                                           const std::string& what, std::string& problem) {
+  std::string line;
+  bool too_long = false;
+  if (!read_stdin_until(
+          line, deadline, what,
+          [&](const std::string& d) -> std::size_t {
+            if (!d.empty() && d.back() == '\n') return 0;
+            if (d.size() > limit) {
+              too_long = true;
+              return 0;
+            }
+            return 1;
+          },
+          problem))
+    return std::nullopt;
+  if (too_long) {
+    problem = "a line of more than " + std::to_string(limit) + " bytes where the " + what +
+              " was expected on stdin";
+    return std::nullopt;
+  }
+  line.pop_back();
+  return line;
+}
+
+/// Exactly `size` bytes from fd 0.
+std::optional<std::string> read_stdin_bytes(std::size_t size, Clock::time_point deadline,
+                                            const std::string& what, std::string& problem) {
+  std::string data;
+  if (!read_stdin_until(
+          data, deadline, what, [&](const std::string& d) { return size - d.size(); }, problem))
+    return std::nullopt;
+  return data;
+}
+
+/// "<header><decimal>" -> the number, if it is one and at most `limit`.
+std::optional<std::size_t> header_count(const std::string& line, const std::string& header,
+                                        std::size_t limit) {
+  if (line.rfind(header, 0) != 0) return std::nullopt;
+  const std::string digits = line.substr(header.size());
+  if (digits.empty() || digits.size() > 12 ||
+      !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; }))
+    return std::nullopt;
+  const std::size_t n = std::size_t(std::stoull(digits));
+  if (n > limit) return std::nullopt;
+  return n;
+}
+
+/// Reads "consensus-scenario <bytes>\n<text>" from fd 0; "" and a reason on failure.
+std::optional<std::string> read_scenario_from_stdin(std::string& problem) {
+  const auto deadline = Clock::now() + kScenarioReadTimeout;
+  const std::optional<std::string> header = read_stdin_line(deadline, 64, "scenario", problem);
+  if (!header) return std::nullopt;
+  const std::optional<std::size_t> size = header_count(*header, kScenarioHeader, kMaxScenarioBytes);
+  if (!size) {
+    problem = "expected '" + std::string(kScenarioHeader) + "<bytes>' on stdin";
+    return std::nullopt;
+  }
+  return read_stdin_bytes(*size, deadline, "scenario", problem);
+}
+
+/// The participants ("clock", "robot_3") a host runs: the ones whose security material it gets.
+std::vector<std::string> participants_of(const Scenario& scenario, const std::string& host) {
+  std::vector<std::string> names;
+  if (host == scenario.clock_host) names.push_back(dds::clock_participant());
+  for (const RobotSpec& r : scenario.robots)
+    if (r.host == host) names.push_back(dds::robot_participant(r.id));
+  return names;
+}
+
+/// "consensus-security <files>\n", then per file "<name> <bytes>\n<bytes>": the CA
+/// certificate, the governance and, per participant of the host, its certificate, private key
+/// and permissions (signed, and the unsigned copy the part's check reads). Never the CA's key:
+/// no host but the launcher's can mint identities.
+std::string security_message(const std::string& folder,
+                             const std::vector<std::string>& participants) {
+  std::vector<std::string> files;
+  auto add = [&](const std::string& path) {
+    const std::string name = fs::path(path).filename().string();
+    if (std::find(files.begin(), files.end(), name) == files.end()) files.push_back(name);
+  };
+  for (const std::string& p : participants) {
+    const dds::SecurityFiles f = dds::security_files(folder, p);
+    for (const std::string* file : {&f.ca_certificate, &f.governance, &f.identity_certificate,
+                                    &f.private_key, &f.permissions})
+      add(*file);
+    const fs::path unsigned_permissions = fs::path(folder) / (p + ".permissions.xml");
+    if (fs::is_regular_file(unsigned_permissions)) add(unsigned_permissions.string());
+  }
+  std::string message = kSecurityHeader + std::to_string(files.size()) + "\n";
+  for (const std::string& name : files) {
+    std::ifstream in(fs::path(folder) / name, std::ios::binary);
+    std::ostringstream text;
+    text << in.rdbuf();
+    if (!in) throw std::runtime_error("cannot read " + (fs::path(folder) / name).string());
+    message += name + " " + std::to_string(text.str().size()) + "\n" + text.str();
+  }
+  return message;
+}
+
+bool plain_file_name(const std::string& name) {
+  return !name.empty() && name.size() <= 64 && name[0] != '.' &&
+         std::all_of(name.begin(), name.end(), [](char c) {
+           return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
+         });
+}
+
+/// Reads a security_message from fd 0 into the new folder `folder` (0700, files 0600 whatever
+/// the umask, created exclusively, no symlink followed); false and a reason on failure.
+bool receive_security_material(const fs::path& folder, std::string& problem) {
+  const auto deadline = Clock::now() + kScenarioReadTimeout;
+  const std::string what = "security material";
+  const std::optional<std::string> header = read_stdin_line(deadline, 64, what, problem);
+  if (!header) return false;
+  const std::optional<std::size_t> count = header_count(*header, kSecurityHeader, 256);
+  if (!count) {
+    problem = "expected '" + std::string(kSecurityHeader) + "<files>' on stdin";
+    return false;
+  }
+  if (::mkdir(folder.c_str(), 0700) != 0 || ::chmod(folder.c_str(), 0700) != 0) {
+    problem = "cannot make " + folder.string() + ": " + std::strerror(errno);
+    return false;
+  }
+  for (std::size_t i = 0; i < *count; ++i) {
+    const std::optional<std::string> line = read_stdin_line(deadline, 128, what, problem);
+    if (!line) return false;
+    const std::size_t blank = line->find(' ');
+    const std::string name = line->substr(0, blank);
+    const std::optional<std::size_t> size = blank == std::string::npos
+                                                ? std::nullopt
+                                                : header_count(line->substr(blank), " ", 1u << 20);
+    if (!plain_file_name(name) || !size) {
+      problem = "expected '<file name> <bytes>' of security file " + std::to_string(i + 1) +
+                ", got '" + line->substr(0, 80) + "'";
+      return false;
+    }
+    const std::optional<std::string> data = read_stdin_bytes(*size, deadline, what, problem);
+    if (!data) return false;
+    const fs::path path = folder / name;
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
+    if (fd < 0 || ::fchmod(fd, 0600) != 0) {
+      problem = "cannot create " + path.string() + ": " + std::strerror(errno);
+      if (fd >= 0) ::close(fd);
+      return false;
+    }
+    std::size_t done = 0;
+    while (done < data->size()) {
+      const ssize_t n = ::write(fd, data->data() + done, data->size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) break;
+      done += std::size_t(n);
+    }
+    if (::close(fd) != 0 || done != data->size()) {
+      problem = "cannot write " + path.string() + ": " + std::strerror(errno);
+      return false;
+    }
+  }
+  return true;
 }
 
 void ignore_broken_pipes() {
@@ -370,27 +519,96 @@ std::string describe_status(int status) {
   return "status " + std::to_string(WEXITSTATUS(status));
 }
 
-/// Checks every ssh host at once: reachable, same build, scenario intact, room on disk.
-std::vector<std::string> preflight(const LaunchOptions& options, const Scenario& scenario,
-                                   const std::vector<const HostSpec*>& hosts) {
+/// A host's CLOCK_MONOTONIC (the time base of a real-time run) against this one's, measured
+/// over its ssh connection as NTP does (RFC 5905's on-wire rule): the launcher stamps t1 and
+/// sends a probe, the host stamps its arrival t2 and its answer's departure t3, the launcher
+/// stamps the answer's arrival t4. offset = ((t2 - t1) + (t3 - t4)) / 2 and, whatever the
+/// split of the round trip between the two directions, the true offset lies within half the
+/// round trip (t4 - t1) - (t3 - t2) of it; of several rounds the shortest round trip is kept.
+struct ClockOffset {
+  double offset_s = 0.0;       ///< the host's clock minus this one's (positive: it is ahead)
+  double uncertainty_s = 0.0;  ///< half the kept round trip: |true offset - offset_s| <= this
+  double round_trip_s = 0.0;
+  int rounds = 0;
+};
+
+struct PreflightResult {
+  std::vector<std::string> refusals;
+  std::map<std::string, ClockOffset> clock_offsets;  ///< by host name; --realtime only
+};
+
+/// Checks every ssh host at once: reachable, same build, scenario intact, room on disk and,
+/// for --realtime, its clock offset.
+PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario,
+                          const std::vector<const HostSpec*>& hosts) {
   const std::string here = build_identity();
   const std::string hash = sha256_hex(scenario.source_text);
   struct Probe {
-    const HostSpec* host;
+    const HostSpec* host = nullptr;
     Piped child;
     std::string out, err;
     bool exited = false;
     int status = 0;
+    std::size_t scanned = 0;       ///< how much of `out` was read as lines
+    std::int64_t probe_sent = -1;  ///< t1 of the probe in flight, -1 = none
+    ClockOffset clock;
+    bool has_clock = false;
   };
   std::vector<Probe> probes;
   for (const HostSpec* host : hosts) {
     std::vector<std::string> argv = ssh_argv(options, *host);
     argv.push_back(shell_word(remote_program(*host)) + " --remote-preflight");
-    probes.push_back(Probe{host, spawn_piped(argv, true, true, true), "", "", false, 0});
+    Probe& probe = probes.emplace_back();
+    probe.host = host;
+    probe.child = spawn_piped(argv, true, true, true);
     write_all(probes.back().child.in, scenario_message(scenario.source_text));
-    ::close(probes.back().child.in);
-    probes.back().child.in = -1;
+    if (!options.realtime) {  // else open for the clock probes
+      ::close(probes.back().child.in);
+      probes.back().child.in = -1;
+    }
   }
+  auto send_probe = [](Probe& p) {
+    if (p.child.in < 0) return;
+    const std::string line = std::string(kClockProbe) + "\n";
+    p.probe_sent = plant::realtime::monotonic_ns();
+    write_all(p.child.in, line);
+  };
+  auto close_input = [](Probe& p) {
+    if (p.child.in >= 0) ::close(p.child.in);
+    p.child.in = -1;
+  };
+  // Lines as they arrive: the end of the report starts the clock probes, each answer the next.
+  auto scan = [&](Probe& p, std::int64_t arrived) {
+    std::size_t newline;
+    while ((newline = p.out.find('\n', p.scanned)) != std::string::npos) {
+      const std::string line = p.out.substr(p.scanned, newline - p.scanned);
+      p.scanned = newline + 1;
+      if (!options.realtime) continue;
+      if (line.rfind("free-bytes: ", 0) == 0) {
+        send_probe(p);
+        continue;
+      }
+      long long t2 = 0, t3 = 0;
+      char extra = 0;
+      if (p.probe_sent < 0 ||
+          std::sscanf(line.c_str(), "clock-probe %lld %lld%c", &t2, &t3, &extra) != 2)
+        continue;
+      const std::int64_t t1 = p.probe_sent;
+      p.probe_sent = -1;
+      const double round_trip = double((arrived - t1) - (t3 - t2)) * 1e-9;
+      const double offset = (double(t2 - t1) + double(t3 - arrived)) * 0.5e-9;
+      if (!p.has_clock || round_trip < p.clock.round_trip_s) {
+        p.clock.offset_s = offset;
+        p.clock.round_trip_s = round_trip;
+        p.clock.uncertainty_s = round_trip / 2;
+      }
+      p.has_clock = true;
+      if (++p.clock.rounds < kClockProbeRounds)
+        send_probe(p);
+      else
+        close_input(p);
+    }
+  };
   const auto deadline = Clock::now() + kPreflightTimeout;
   auto open = [&] {
     return std::any_of(probes.begin(), probes.end(), [](const Probe& p) {
@@ -408,9 +626,11 @@ std::vector<std::string> preflight(const LaunchOptions& options, const Scenario&
         if (*fd < 0) continue;
         char buffer[4096];
         const ssize_t n = ::read(*fd, buffer, sizeof buffer);
-        if (n > 0)
+        const std::int64_t arrived = plant::realtime::monotonic_ns();  // t4 of a probe's answer
+        if (n > 0) {
           (fd == &p.child.out ? p.out : p.err).append(buffer, std::size_t(n));
-        else if (n == 0 || (errno != EAGAIN && errno != EINTR)) {
+          if (fd == &p.child.out) scan(p, arrived);
+        } else if (n == 0 || (errno != EAGAIN && errno != EINTR)) {
           ::close(*fd);
           *fd = -1;
         }
@@ -418,10 +638,12 @@ std::vector<std::string> preflight(const LaunchOptions& options, const Scenario&
       if (!p.exited && waitpid(p.child.pid, &p.status, WNOHANG) == p.child.pid) p.exited = true;
     }
   }
-  std::vector<std::string> refusals;
+  PreflightResult result;
+  std::vector<std::string>& refusals = result.refusals;
   const std::int64_t total_robots = std::int64_t(scenario.robots.size());
   for (Probe& p : probes) {
     const std::string who = "host " + host_label(*p.host) + ": ";
+    close_input(p);
     if (!p.exited) {
       kill(p.child.pid, SIGKILL);
       waitpid(p.child.pid, &p.status, 0);
@@ -476,9 +698,17 @@ std::vector<std::string> preflight(const LaunchOptions& options, const Scenario&
       std::snprintf(text, sizeof text, "%.1f MB free in %s, its share of the run needs %.1f MB",
                     free_bytes / 1e6, said["folder"].c_str(), needed / 1e6);
       refusals.push_back(who + text);
+      continue;
     }
+    if (options.realtime && p.clock.rounds < kClockProbeRounds) {
+      refusals.push_back(
+          who + "its clock offset could not be measured: " + std::to_string(p.clock.rounds) +
+          " of " + std::to_string(kClockProbeRounds) + " probes answered");
+      continue;
+    }
+    if (options.realtime) result.clock_offsets[p.host->name] = p.clock;
   }
-  return refusals;
+  return result;
 }
 
 /// Moves the parts' files into `dir`: the clock host's first, so that files every host writes
@@ -499,7 +729,8 @@ void merge_parts(const fs::path& dir, std::vector<Part>& parts, const std::strin
 
 void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
                           const std::vector<Part>& parts, const std::optional<Failure>& failure,
-                          std::uint64_t run_id) {
+                          std::uint64_t run_id, const std::map<std::string, ClockOffset>& offsets,
+                          const std::vector<std::string>& offset_warnings) {
   const fs::path file = dir / "summary.json";
   nlohmann::ordered_json summary;
   {
@@ -526,8 +757,22 @@ void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
         h["files_gathered"] = part.tar.pid >= 0 && part.tar_exited && WIFEXITED(part.tar_status) &&
                               WEXITSTATUS(part.tar_status) == 0;
       }
+    if (const auto found = offsets.find(host.name); found != offsets.end()) {
+      const ClockOffset& c = found->second;
+      nlohmann::ordered_json clock;
+      clock["time_base"] = "CLOCK_MONOTONIC";
+      clock["against"] = scenario.clock_host;
+      clock["offset_s"] = c.offset_s;
+      clock["uncertainty_s"] = c.uncertainty_s;
+      if (host.name != scenario.clock_host) {
+        clock["round_trip_s"] = c.round_trip_s;
+        clock["rounds"] = c.rounds;
+      }
+      h["clock_offset"] = clock;
+    }
     hosts.push_back(h);
   }
+  if (!offsets.empty()) summary["clock_offset_warnings"] = offset_warnings;
   summary["run_id"] = run_tag(run_id);
   summary["hosts"] = hosts;
   if (failure) summary["failed_host"] = failure->host;
@@ -535,10 +780,71 @@ void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
   fs::rename(dir / "summary.json.tmp", file);
 }
 
+/// What the clocks' offsets do to a real-time run. Cycle k of every host starts when its own
+/// clock reads start + kT, so if a receiver's clock runs d ahead of a sender's, the receiver's
+/// cycle k begins d earlier in true time, and a sample on an edge of n steps, due there n T
+/// after it was sent, has n T - d left to arrive (docs/hardware.md, "Several hosts"). Per pair
+/// of hosts, the tightest edge between them (the smallest n T > 0; zero-delay edges are late in
+/// real time anyway) is judged with the worst offset the measurement allows: refused when that
+/// takes the whole n T (every sample on the edge would be late by the clocks alone), warned
+/// when it takes half or more (the network and the sender's computation get the rest).
+struct OffsetVerdict {
+  std::vector<std::string> refusals, warnings;
+};
+
+std::string milliseconds_text(double seconds) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3f ms", seconds * 1e3);
+  return text;
+}
+
+OffsetVerdict judge_clock_offsets(const Scenario& scenario,
+                                  const std::map<std::string, ClockOffset>& offsets) {
+  std::map<int, std::string> host_of;
+  for (const RobotSpec& r : scenario.robots) host_of[r.id] = r.host;
+  std::map<std::pair<std::string, std::string>, const EdgeSpec*> tightest;
+  for (const EdgeSpec& e : scenario.edges) {
+    const std::string& from = host_of[e.from];
+    const std::string& to = host_of[e.to];
+    if (from == to || e.delay_steps == 0 || !offsets.count(from) || !offsets.count(to)) continue;
+    const EdgeSpec*& kept = tightest[{from, to}];
+    if (!kept || e.delay < kept->delay) kept = &e;
+  }
+  OffsetVerdict verdict;
+  for (const auto& [hosts, edge] : tightest) {
+    const auto& [sender, receiver] = hosts;
+    const ClockOffset& a = offsets.at(sender);
+    const ClockOffset& b = offsets.at(receiver);
+    const double ahead = b.offset_s - a.offset_s;  // the receiver's clock minus the sender's
+    const double bound = a.uncertainty_s + b.uncertainty_s;
+    const double taken = ahead + bound;
+    if (taken < edge->delay / 2) continue;
+    std::ostringstream text;
+    text << "host " << receiver << "'s clock is " << milliseconds_text(std::abs(ahead)) << " ± "
+         << milliseconds_text(bound) << (ahead >= 0 ? " ahead of " : " behind ") << sender
+         << "'s: a sample on edge " << edge->from << " -> " << edge->to << " (" << sender << " -> "
+         << receiver << ", " << edge->delay_steps << " steps of "
+         << milliseconds_text(scenario.step) << " = " << milliseconds_text(edge->delay)
+         << " to arrive) loses up to " << milliseconds_text(taken) << " of that to the clocks";
+    if (taken >= edge->delay) {
+      text << ", so every sample on it would be late by the clocks alone; synchronise the hosts' "
+              "clocks (docs/hardware.md, \"Several hosts\")";
+      verdict.refusals.push_back(text.str());
+    } else {
+      text << ", half or more: the network and the sender's computation get the rest";
+      verdict.warnings.push_back(text.str());
+    }
+  }
+  return verdict;
+}
+
 class OverSsh {
  public:
   OverSsh(const LaunchOptions& options, const Scenario& scenario)
-      : options_(options), scenario_(scenario), started_(Clock::now()) {}
+      : options_(options),
+        scenario_(scenario),
+        started_(Clock::now()),
+        secure_(options.secure || !options.security_dir.empty() || scenario.security.enabled) {}
 
   int run() {
     if (const std::string refusal = refusal_of_scenario(); !refusal.empty()) {
@@ -553,11 +859,12 @@ class OverSsh {
     std::vector<const HostSpec*> remote;
     for (const HostSpec& host : scenario_.hosts)
       if (host.name != scenario_.clock_host) remote.push_back(&host);
+    prepare_security();
     const auto t0 = Clock::now();
-    const std::vector<std::string> refusals = preflight(options_, scenario_, remote);
-    for (const std::string& r : refusals) log_line("consensus-launch: pre-flight: " + r);
-    if (!refusals.empty()) {
-      log_line("consensus-launch: nothing was started (" + std::to_string(refusals.size()) +
+    const PreflightResult checked = preflight(options_, scenario_, remote);
+    for (const std::string& r : checked.refusals) log_line("consensus-launch: pre-flight: " + r);
+    if (!checked.refusals.empty()) {
+      log_line("consensus-launch: nothing was started (" + std::to_string(checked.refusals.size()) +
                " of " + std::to_string(remote.size()) + " host(s) refused)");
       return kFailure;
     }
@@ -565,6 +872,7 @@ class OverSsh {
               << seconds_text(
                      std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0))
               << " (" << build_identity() << ")" << std::endl;
+    if (options_.realtime && !admit_clock_offsets(checked.clock_offsets)) return kFailure;
 
     const std::string out = strip_trailing_slashes(
         options_.out_dir.empty() ? "runs/" + scenario_.name : options_.out_dir);
@@ -585,14 +893,55 @@ class OverSsh {
   }
 
  private:
+  /// Prints every host's measured clock offset and judges them (judge_clock_offsets): false
+  /// (nothing started) if real time is refused.
+  bool admit_clock_offsets(const std::map<std::string, ClockOffset>& measured) {
+    clock_offsets_ = measured;
+    clock_offsets_[scenario_.clock_host] = ClockOffset{};  // the reference
+    for (const auto& [name, c] : measured)
+      std::cout << "launch: clock offset of host " << name << " against " << scenario_.clock_host
+                << ": " << (c.offset_s >= 0 ? "+" : "-") << milliseconds_text(std::abs(c.offset_s))
+                << " ± " << milliseconds_text(c.uncertainty_s)
+                << " (CLOCK_MONOTONIC, the shortest of " << c.rounds
+                << " round trips over ssh: " << milliseconds_text(c.round_trip_s) << ")"
+                << std::endl;
+    const OffsetVerdict verdict = judge_clock_offsets(scenario_, clock_offsets_);
+    offset_warnings_ = verdict.warnings;
+    for (const std::string& w : verdict.warnings)
+      log_line("consensus-launch: warning: real time: " + w);
+    for (const std::string& r : verdict.refusals)
+      log_line("consensus-launch: pre-flight: real time refused: " + r);
+    if (verdict.refusals.empty()) return true;
+    log_line(
+        "consensus-launch: nothing was started (the hosts' clocks are too far apart for "
+        "this scenario's delays)");
+    return false;
+  }
+
+  /// A secure run's material, on this host only: a lab's folder (checked for every participant
+  /// of every host) or a new CA for this run. Each part gets its own participants' share over
+  /// its ssh connection (security_message); the CA key never leaves this host.
+  void prepare_security() {
+    if (!secure_) return;
+    const std::string given =
+        !options_.security_dir.empty() ? options_.security_dir : scenario_.security.dir;
+    if (given.empty()) {
+      std::vector<std::string> orphans;
+      run_security_.emplace(scenario_, orphans);
+      for (const std::string& orphan : orphans)
+        log_line("consensus-launch: removed the security material of a killed launch: " + orphan);
+      security_dir_ = run_security_->path();
+      return;
+    }
+    security_dir_ = fs::absolute(given).string();
+    std::vector<std::string> everyone;
+    for (const HostSpec& host : scenario_.hosts)
+      for (const std::string& p : participants_of(scenario_, host.name)) everyone.push_back(p);
+    const std::string problem = security::check_security_folder(scenario_, security_dir_, everyone);
+    if (!problem.empty()) throw std::runtime_error("secure run refused: " + problem);
+  }
+
   std::string refusal_of_scenario() const {
-    if (options_.realtime)
-      return "real time over several hosts needs their clock offsets measured and bounded, "
-             "which consensus-launch does not do yet: run real time on one host "
-             "(docs/hardware.md)";
-    if (options_.secure || !options_.security_dir.empty() || scenario_.security.enabled)
-      return "a secure run does not start hosts over ssh yet: start each host by hand with "
-             "--host (docs/security.md)";
     for (const HostSpec& host : scenario_.hosts)
       if (host.name != scenario_.clock_host && host.ssh.empty())
         return "host " + host.name +
@@ -624,6 +973,10 @@ class OverSsh {
       words.insert(words.end(), {"--stall-timeout", seconds(options_.timeouts.stall)});
     if (options_.dds_trace) words.push_back("--dds-trace");
     if (options_.ignore_check) words.push_back("--ignore-check");
+    if (secure_) words.push_back("--security-stdin");  // the material follows the scenario
+    if (options_.realtime) words.push_back("--realtime");
+    if (options_.per_robot) words.push_back("--per-robot");
+    if (options_.pin_cpus) words.push_back("--pin-cpus");
     return words;
   }
 
@@ -643,6 +996,9 @@ class OverSsh {
     }
     part.child = spawn_piped(argv, true, true, true);
     write_all(part.child.in, scenario_message(scenario_.source_text));
+    if (secure_)
+      write_all(part.child.in,
+                security_message(security_dir_, participants_of(scenario_, host.name)));
     part.log.open(fs::path(dir_) / ("host-" + host.name + ".log"));
   }
 
@@ -867,14 +1223,16 @@ class OverSsh {
     try {
       if (!failure_text.empty()) {
         write_failed_run_summary(dir_, scenario_, failure_text);
-        add_hosts_to_summary(dir_, scenario_, parts_, failure_, run_id_);
+        add_hosts_to_summary(dir_, scenario_, parts_, failure_, run_id_, clock_offsets_,
+                             offset_warnings_);
         folder.commit();
         log_line("consensus-launch: run failed: " + failure_text);
         log_line("consensus-launch: partial run folder (what the surviving hosts wrote): " + out);
         return failure_ && failure_->reason == "interrupted" ? kInterrupted : kFailure;
       }
       const RunSummary summary = summarize_run(dir_, scenario_, "");
-      add_hosts_to_summary(dir_, scenario_, parts_, std::nullopt, run_id_);
+      add_hosts_to_summary(dir_, scenario_, parts_, std::nullopt, run_id_, clock_offsets_,
+                           offset_warnings_);
       folder.commit();
       std::cout << summary.one_line(scenario_) << "\n"
                 << "run folder: " << out << " (" << parts_.size() << " hosts gathered)"
@@ -895,6 +1253,11 @@ class OverSsh {
   std::optional<Failure> failure_;
   Clock::time_point stop_deadline_ = Clock::time_point::max();
   bool ready_printed_ = false;
+  const bool secure_;
+  std::string security_dir_;  ///< a secure run's material on this host
+  std::optional<security::RunSecurityFolder> run_security_;  ///< a new CA for this run only
+  std::map<std::string, ClockOffset> clock_offsets_;         ///< --realtime, by host name
+  std::vector<std::string> offset_warnings_;
 };
 
 }  // namespace
@@ -937,6 +1300,21 @@ int run_remote_preflight() {
             << "scenario-sha256: " << sha256_hex(*text) << "\n"
             << "folder: " << folder.string() << "\n"
             << "free-bytes: " << (error ? 0 : space.available) << std::endl;
+  // --realtime: the launcher's clock probes, each answered with this host's CLOCK_MONOTONIC at
+  // its arrival and at the answer's departure (the ClockOffset rule), until stdin ends.
+  while (true) {
+    std::string problem;
+    const std::optional<std::string> line =
+        read_stdin_line(Clock::now() + kScenarioReadTimeout, 64, "clock probe", problem);
+    if (!line || *line != kClockProbe) break;
+    const std::int64_t arrived = plant::realtime::monotonic_ns();
+    char answer[96];
+    const std::int64_t departs = plant::realtime::monotonic_ns();
+    const int size =
+        std::snprintf(answer, sizeof answer, "%s %lld %lld\n", kClockProbe,
+                      static_cast<long long>(arrived), static_cast<long long>(departs));
+    write_all(STDOUT_FILENO, std::string(answer, std::size_t(size)));
+  }
   return kSuccess;
 }
 
@@ -962,6 +1340,20 @@ int run_remote_part(LaunchOptions options) {
   options.scenario_file = (folder / "scenario.yaml").string();
   write_text_file(options.scenario_file, *text);
   options.out_dir = (folder / "run").string();
+  if (options.security_on_stdin) {
+    // This host's participants' keys, in the part's private folder (removed with it).
+    const fs::path material = folder / "security";
+    if (!receive_security_material(material, problem)) {
+      log_line("consensus-launch --remote: " + problem);
+      std::error_code ignored;
+      fs::remove_all(folder, ignored);
+      return kBadInput;
+    }
+    options.security_dir = material.string();
+  }
+  // The launcher starts parts only after its pre-flight measured and bounded every host's
+  // clock offset, which is what real time over several hosts needs.
+  options.clock_offsets_bounded = true;
 
   // The launcher's later lines: "stop" ends the run now, "send" asks for the files, and the
   // end of input means the launcher (or its connection) is gone: end everything.

@@ -1,0 +1,398 @@
+#!/bin/bash
+# One-command multi-host runs over real SSH (tests/ssh_hosts.sh: sshd in network namespaces; the
+# launcher runs in h1, the clock's host), one case per call:
+#   secure     a secure run (a lab's folder; then a CA made for the run) over h1..h3: each host
+#              gets only its own participants' key material, over its ssh connection; while the
+#              run is up no command line or environment on any host holds key material, every
+#              path they name that leads to keys is in a folder only its owner can enter, what
+#              landed on a host is 0700/0600; intruders without the right identity read nothing
+#              (robot 3's identity does read its own in-edge: the control); the CSVs equal
+#              consensus-sim's and everything that landed is removed at the end.
+#   realtime   --realtime over h1..h3: each host's clock offset is measured over ssh and
+#              reported (live and in summary.json); the namespaces share one kernel clock, so the
+#              true offset is 0 and must lie within the reported bound. Then h4, whose sshd runs
+#              in a Linux time namespace with CLOCK_MONOTONIC shifted by -1 s (a real, injected
+#              offset, not a faked report): the measurement must find -1 s within its bound, a
+#              scenario with 150 ms delays is refused naming the host, the edge and the figures,
+#              and one with 1.5 s delays is warned about and runs.
+#   preflight  the pre-flight refusals that had no test: a scenario that arrives changed on h3
+#              (a stand-in consensus-launch there edits its stdin before the real one reads it,
+#              as a corrupted transfer would) and too little free disk on h3 (its sshd runs in a
+#              mount namespace of its own whose temporary folder is a 512 kB tmpfs).
+# Needs root, ip netns and openssh-server; otherwise skipped with status 77.
+# Usage: test_distributed_ssh_cases.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR CASE [INTRUDER SECURITY]
+source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/namespace_hosts.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/ssh_hosts.sh"
+mode=${6:?case: secure, realtime or preflight}
+intruder=${7:-}
+security=${8:-}
+
+require_namespace_hosts
+
+started=$(now_ms)
+prefix=cnsc$$
+case $mode in
+secure) subnet=10.216.0 hosts=3 ;;
+realtime) subnet=10.217.0 hosts=4 ;;
+preflight) subnet=10.218.0 hosts=3 ;;
+*) fail "unknown case $mode" ;;
+esac
+created=()
+teardown() {
+  local ns
+  stop_ssh_hosts
+  for ns in "${created[@]}"; do ip netns del "$ns" 2>/dev/null || true; done
+}
+extra_cleanup=teardown
+unset SSH_AUTH_SOCK
+
+if [[ $mode == realtime ]]; then
+  command -v unshare >/dev/null || skip "unshare (util-linux) is not installed"
+  unshare --time --monotonic=-1 --fork true 2>/dev/null || skip "no time namespaces here"
+  sshd_wrapper[h4]="unshare --time --monotonic=-1 --fork"
+fi
+if [[ $mode == preflight ]]; then
+  # h3's sessions see a 512 kB tmpfs as their temporary folder, in a mount namespace that
+  # ends with its sshd (nothing is mounted where the rest of the machine sees it).
+  cat >"$work/tiny-tmp.sh" <<EOF
+#!/bin/sh
+mount -t tmpfs -o size=512k,mode=0700 consensus-test-tiny "$work/tmp-h3" && exec "\$@"
+EOF
+  chmod +x "$work/tiny-tmp.sh"
+  sshd_wrapper[h3]="unshare --mount --propagation private $work/tiny-tmp.sh"
+fi
+status=0
+make_ssh_hosts "$prefix" $subnet $hosts || status=$?
+((status != 77)) || skip "openssh-server (sshd) or openssh-client is not installed"
+((status != 2)) || skip "cannot create a network namespace"
+((status == 0)) || fail "the ssh hosts did not come up"
+mkdir -m 700 "$work/tmp-h1"
+echo "  $hosts namespace hosts with sshd up after $(elapsed "$started") s"
+
+# place SOURCE DEST H_A H_B H_C: robots 1-2 (and the clock) on H_A, 3-4 on H_B, 5-6 on H_C.
+place() {
+  sed -E -e "s/^  - id: ([12])\$/&\n    host: $3/" -e "s/^  - id: ([34])\$/&\n    host: $4/" \
+    -e "s/^  - id: ([56])\$/&\n    host: $5/" "$1" >"$2"
+  {
+    echo "hosts:"
+    local h
+    for h in "$3" "$4" "$5"; do
+      if [[ $h == h1 ]]; then
+        echo "  - {name: h1, address: $subnet.1}"
+      else
+        echo "  - {name: $h, address: $subnet.${h#h}, ssh: $h}"
+      fi
+    done
+    echo "clock_host: $3"
+  } >>"$2"
+  [[ $(grep -c '^    host: h[0-9]$' "$2") == 6 ]] || fail "could not place the robots of $2"
+}
+
+# one_command NAME SCENARIO [OPTIONS...]: the one-command run from h1 in the background
+# (pid in run_pid, output in $work/NAME.log, run folder $work/NAME).
+one_command() {
+  local name=$1 file=$2
+  shift 2
+  TMPDIR=$work/tmp-h1 timeout --kill-after=5 150 ip netns exec "$prefix-h1" "$launch" "$file" \
+    --ssh-config "$work/ssh/config" --out "$work/$name" "$@" >"$work/$name.log" 2>&1 &
+  run_pid=$!
+}
+# finish NAME STATUS: waits for the run, which must exit with STATUS.
+finish() {
+  local status=0
+  wait "$run_pid" || status=$?
+  ((status == $2)) || fail "$1: exited with $status, not $2: $(tail -n 20 "$work/$1.log")"
+}
+# settle: every process of the runs gone and every part folder removed within 15 s.
+settle() {
+  local i
+  for ((i = 0; i < 150; i++)); do
+    [[ -z $(pgrep -f -- "consensus-launch --remote" || true) ]] &&
+      [[ -z $(find "$work"/tmp-h* -mindepth 1 -maxdepth 1 2>/dev/null) ]] && break
+    sleep 0.1
+  done
+  no_part_left
+}
+
+case $mode in
+secure)
+  # 1. A lab's folder (consensus-security init) named in the scenario: not on any command line.
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/long-plain.yaml" 200.0 "[1, 2, 200]"
+  place "$work/long-plain.yaml" "$work/long-base.yaml" h1 h2 h3
+  "$security" init "$work/long-base.yaml" --out "$work/lab" >/dev/null
+  { cat "$work/long-base.yaml"; printf 'security:\n  enabled: true\n  dir: %s\n' "$work/lab"; } \
+    >"$work/long.yaml"
+  reference "$work/long-plain.yaml" "$work/long.ref"
+  export XDG_RUNTIME_DIR=$work/runtime
+  mkdir -m 700 "$XDG_RUNTIME_DIR"
+  t0=$(now_ms)
+  one_command labrun "$work/long.yaml"
+  wait_until_ready "$work/labrun.log" "$run_pid" || fail "the secure run ended early: $(tail -n 20 "$work/labrun.log")"
+  echo "  secure run over 3 hosts, robots ready after $(elapsed "$t0") s"
+
+  # What landed on each host: its part folder (0700) holds security/ (0700) with exactly its
+  # own participants' files (0600), never the CA key.
+  for k in 1 2 3; do
+    part=$(find "$work/tmp-h$k" -mindepth 1 -maxdepth 1 -name 'consensus-part-*')
+    [[ $(wc -w <<<"$part") == 1 ]] || fail "expected one part folder on h$k, found '$part'"
+    material=$part/security
+    [[ -d $material ]] || fail "no security material on h$k ($part)"
+    [[ $(stat -c %a "$part") == 700 && $(stat -c %a "$material") == 700 ]] ||
+      fail "h$k: $(stat -c '%a %n' "$part" "$material"), not 700"
+    loose=$(find "$material" -type f ! -perm 600)
+    [[ -z $loose ]] || fail "h$k: files not 0600: $(stat -c '%a %n' $loose)"
+    got=$(find "$material" -type f -printf '%f\n' | sort | tr '\n' ' ')
+    first=$((2 * k - 1))
+    second=$((2 * k))
+    names="robot_$first robot_$second"
+    ((k > 1)) || names+=" clock"
+    expected=$(for n in $names; do printf '%s\n' $n.cert.pem $n.key.pem $n.permissions.p7s $n.permissions.xml; done
+      printf '%s\n' ca.pem governance.p7s)
+    expected=$(sort <<<"$expected" | tr '\n' ' ')
+    [[ $got == "$expected" ]] || fail "h$k received '$got', expected its own share '$expected'"
+    for id in $first $second; do
+      cmp -s "$material/robot_$id.key.pem" "$work/lab/robot_$id.key.pem" ||
+        fail "h$k: robot_$id's key differs from the lab's"
+    done
+    echo "  h$k: its own share only ($(wc -w <<<"$got") files, 0600 in 0700 folders, no ca.key)"
+  done
+
+  # ps on every host: no key material in any command line; every path named that leads to a
+  # key is inside a folder others cannot enter. Environments too (/proc/PID/environ).
+  mkdir -m 700 "$work/keys"
+  cp "$work"/lab/*.key* "$work/keys/"
+  {
+    echo "PRIVATE KEY"
+    grep -hv -- "-----" "$work"/keys/* | awk 'length >= 16'
+  } >"$work/patterns"
+  grep -qF -f "$work/patterns" "$work/lab/robot_3.key.pem" || fail "the scan misses a key file"
+  printf 'X=%s\0' "$(sed -n 2p "$work/lab/robot_3.key.pem")" >"$work/fake-environ"
+  grep -aqF -f "$work/patterns" "$work/fake-environ" || fail "the scan misses a key line in an environment"
+  scanned=0
+  for k in 1 2 3; do
+    ip netns exec "$prefix-h$k" ps -eo pid=,args= >"$work/ps-h$k"
+    if grep -F -f "$work/patterns" "$work/ps-h$k"; then fail "ps on h$k shows key material"; fi
+    # The run's own processes (their command lines name the test's folder).
+    grep -E -- "consensus-(launch|clock|agent)|$work" "$work/ps-h$k" >"$work/ps-run-h$k" || true
+    scanned=$((scanned + $(wc -l <"$work/ps-run-h$k")))
+  done
+  ((scanned >= 3 * 10)) || fail "ps shows only $scanned lines of the run's processes on 3 hosts"
+  grep -q -- "consensus-launch.* --remote --host.* --security-stdin" "$work/ps-run-h2" ||
+    fail "no part took its material from stdin: $(grep -- --remote "$work/ps-run-h2")"
+  grep -qE -- "$work/lab( |/|\$)" "$work"/ps-run-h* && fail "a command line names the lab folder (it holds ca.key)"
+  exposed=0
+  while read -r pid args; do
+    for word in $args; do
+      [[ $word == /* && -e $word ]] || continue
+      keys=$( (find "$word" -maxdepth 1 -name '*.key*' 2>/dev/null || true) | head -n 1)
+      [[ -n $keys ]] || continue
+      exposed=$((exposed + 1))
+      dir=$(dirname "$keys")
+      [[ $(($(stat -c '0%a' "$dir") & 077)) == 0 && $(stat -c %u "$dir") == "$EUID" ]] ||
+        fail "pid $pid names $word, whose keys are in $dir ($(stat -c %a "$dir")): others can enter"
+      parent=$(dirname "$dir")
+      [[ $(($(stat -c '0%a' "$parent") & 077)) == 0 ]] || fail "$parent is open to others"
+    done
+    if holds=$(grep -aF -f "$work/patterns" "/proc/$pid/environ" 2>/dev/null); then
+      fail "the environment of pid $pid holds key material: $holds"
+    fi
+  done < <(cat "$work"/ps-run-h*)
+  ((exposed >= 7)) || fail "expected the 6 agents and the clock to name their material folders, found $exposed"
+  echo "  ps -eo args on 3 hosts: $scanned lines of the run, no key material; the $exposed key paths named are in 0700 folders"
+
+  # Intruders from h1 with the run's own DDS config: unauthenticated, and robot 3's identity on
+  # an edge not its own, read nothing of robot 5's samples to robot 6; robot 3's identity on its
+  # own in-edge 5 -> 3 does receive (so the probes could see samples).
+  config=$(find "$work/tmp-h1" -path '*/run/dds-h1.xml' | head -n 1)
+  [[ -n $config ]] || fail "no dds-h1.xml of the running run on h1"
+  cp "$config" "$work/intruder-dds.xml"
+  domain=$(pgrep -af -- "consensus-clock .*--domain" | grep -F -- "$work" | grep -oE -- '--domain [0-9]+' | head -n 1 | cut -d' ' -f2)
+  [[ -n $domain ]] || fail "no domain on the clock's command line"
+  probe() {
+    local name=$1 to=$2
+    shift 2
+    timeout 40 ip netns exec "$prefix-h1" "$intruder" --dds-config "$work/intruder-dds.xml" \
+      --domain "$domain" --attack secure-read --robot 5 --to "$to" --linger 3 "$@" \
+      >"$work/probe.$name" 2>&1 &
+  }
+  probe unauth 6
+  p1=$!
+  probe robot3-other 6 --security "$work/lab" --as robot_3
+  p2=$!
+  probe robot3-own 3 --security "$work/lab" --as robot_3
+  p3=$!
+  wait $p1 $p2 $p3 || fail "a probe failed: $(tail -n 3 "$work"/probe.*)"
+  result() { grep -oE "received [0-9]+ samples, wrote [0-9]+, matched [0-9]+" "$work/probe.$1" || fail "probe $1 printed no result: $(cat "$work/probe.$1")"; }
+  for name in unauth robot3-other; do
+    r=$(result $name)
+    [[ $r =~ ^received\ 0\ samples,\ wrote\ [0-9]+,\ matched\ 0$ ]] || fail "$name: $r"
+    echo "  intruder $name: $r"
+  done
+  grep -q "refused: the sample topic of edge 5 -> 6: .*Not Allowed By Security" "$work/probe.robot3-other" ||
+    fail "robot 3's identity was allowed the topic of edge 5 -> 6: $(cat "$work/probe.robot3-other")"
+  r=$(result robot3-own)
+  [[ $r =~ ^received\ ([0-9]+) ]] && ((BASH_REMATCH[1] > 0)) ||
+    fail "robot 3's identity received nothing on its own in-edge 5 -> 3 across hosts ($r)"
+  echo "  control, robot 3's identity on its own in-edge 5 -> 3 (h3 -> h2): $r"
+
+  finish labrun 0
+  for k in 1 2 3; do
+    grep -q "^\[h$k\] launch: run .*, secure" "$work/labrun.log" || fail "h$k's part was not secure: $(grep "^\[h$k\] launch" "$work/labrun.log")"
+  done
+  same_csvs "$work/long.ref" "$work/labrun" "secure over 3 ssh hosts, a lab's folder ($(elapsed "$t0") s)"
+  if grep -rlE "PRIVATE KEY|BEGIN CERTIFICATE" "$work/labrun/" "$work/labrun.log"; then fail "key material in the run folder"; fi
+  settle
+  echo "  every part folder, with its keys, removed at the end"
+
+  # 2. No folder given: the launcher makes a CA for this run on h1 and removes it afterwards.
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/short-plain.yaml" 10.0 "[1, 2, 10]"
+  place "$work/short-plain.yaml" "$work/short.yaml" h1 h2 h3
+  reference "$work/short-plain.yaml" "$work/short.ref"
+  one_command percall "$work/short.yaml" --secure
+  finish percall 0
+  grep -q "^\[h3\] launch: run .*, secure" "$work/percall.log" || fail "h3's part was not secure"
+  same_csvs "$work/short.ref" "$work/percall" "secure over 3 ssh hosts, a CA made for the run"
+  leftover=$(find "$XDG_RUNTIME_DIR" -mindepth 1 -not -path "$XDG_RUNTIME_DIR/consensus-dds-ports*" | head -n 3)
+  [[ -z $leftover ]] || fail "the launcher left the run's CA behind: $leftover"
+  settle
+  ;;
+
+realtime)
+  # Case 2 as a 1 kHz sampled-data run with 150 ms delays (tests/test_distributed_realtime.sh).
+  realtime_scenario() {
+    shorten "$scenarios/paper-case2-T0.02.yaml" "$1" "$2" "[1, 2]"
+    sed -i -e "s/^gravity: \([0-9.]*\).*/gravity: \1\ncontrol: {mode: sampled}\nhardware: {backend: analytic}/" \
+      -e "s/^  delay: 0.02/  delay: $3/" "$1"
+    grep -q "^  delay: $3\$" "$1" || fail "could not set the delay of $1"
+  }
+  realtime_scenario "$work/rt-plain.yaml" 3.0 0.15
+  place "$work/rt-plain.yaml" "$work/rt.yaml" h1 h2 h3
+  reference "$work/rt-plain.yaml" "$work/rt.ref"
+  # offset_of LOG HOST: "OFFSET_MS UNCERTAINTY_MS" as the live output printed them.
+  offset_of() {
+    sed -nE "s/^launch: clock offset of host $2 against h1: ([+-][0-9.]+) ms ± ([0-9.]+) ms .*/\1 \2/p" "$1"
+  }
+  for attempt in 1 2; do
+    one_command rt$attempt "$work/rt.yaml" --realtime
+    finish rt$attempt 0
+    for k in 2 3; do
+      read -r offset bound <<<"$(offset_of "$work/rt$attempt.log" h$k)"
+      [[ -n $bound ]] || fail "no clock offset of h$k reported: $(grep '^launch' "$work/rt$attempt.log")"
+      # One kernel clock: the true offset is 0 and must lie within the measured bound.
+      python3 -c 'import sys; o, b = map(float, sys.argv[1:]); sys.exit(0 if abs(o) <= b + 0.001 and b < 50 else 1)' \
+        "$offset" "$bound" || fail "h$k: offset $offset ms ± $bound ms does not contain 0"
+      echo "  h$k: clock offset ${offset} ms ± ${bound} ms (the true offset is 0)"
+    done
+    python3 - "$work/rt$attempt/summary.json" <<'PY' || fail "summary.json lacks the clock offsets: $(cat "$work/rt$attempt/summary.json")"
+import json, sys
+s = json.load(open(sys.argv[1]))
+hosts = {h["name"]: h for h in s["hosts"]}
+assert hosts["h1"]["clock_offset"] == {"time_base": "CLOCK_MONOTONIC", "against": "h1",
+                                       "offset_s": 0.0, "uncertainty_s": 0.0}, hosts["h1"]
+for name in ("h2", "h3"):
+    c = hosts[name]["clock_offset"]
+    assert c["time_base"] == "CLOCK_MONOTONIC" and c["against"] == "h1" and c["rounds"] == 8, c
+    assert abs(c["offset_s"]) <= c["uncertainty_s"] and 0 < c["round_trip_s"] == 2 * c["uncertainty_s"], c
+assert s["clock_offset_warnings"] == [], s["clock_offset_warnings"]
+assert s["status"] == "completed", s["status"]
+PY
+    grep -q "^\[h3\] launch: run .*, real time" "$work/rt$attempt.log" || fail "h3's part did not run in real time"
+    late=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["realtime"]["late_samples"])' "$work/rt$attempt/summary.json")
+    if ((late == 0)); then
+      same_csvs "$work/rt.ref" "$work/rt$attempt" "real time over 3 ssh hosts, no sample late (attempt $attempt)"
+      break
+    fi
+    echo "  attempt $attempt: $late late samples under this load; the bits may differ, once more"
+    ((attempt < 2)) || fail "real time over ssh hosts: late samples in both attempts"
+  done
+  settle
+
+  # h4's CLOCK_MONOTONIC is 1 s behind the others' (its sshd's time namespace).
+  place "$work/rt-plain.yaml" "$work/rt-h4.yaml" h1 h2 h4
+  one_command shifted "$work/rt-h4.yaml" --realtime
+  finish shifted 1
+  read -r offset bound <<<"$(offset_of "$work/shifted.log" h4)"
+  [[ -n $bound ]] || fail "no clock offset of h4 reported: $(tail -n 8 "$work/shifted.log")"
+  python3 -c 'import sys; o, b = map(float, sys.argv[1:]); sys.exit(0 if abs(o + 1000) <= b + 0.001 and b < 50 else 1)' \
+    "$offset" "$bound" || fail "h4: offset $offset ms ± $bound ms does not contain the injected -1000 ms"
+  echo "  h4 (time namespace, CLOCK_MONOTONIC - 1 s): measured ${offset} ms ± ${bound} ms"
+  # h4 is 1 s behind: h1 and h2 run its samples' cycles 1 s too early (edges 6 -> 1 and 5 -> 3).
+  grep -qE "pre-flight: real time refused: host h1's clock is (999|1000)\.[0-9]+ ms ± [0-9.]+ ms ahead of h4's: a sample on edge 6 -> 1 \(h4 -> h1, 150 steps of 1.000 ms = 150.000 ms to arrive\) loses up to (999|1000)\.[0-9]+ ms of that to the clocks, so every sample on it would be late" "$work/shifted.log" ||
+    fail "no refusal naming h4, the edge and the figures: $(grep consensus-launch "$work/shifted.log")"
+  grep -q "pre-flight: real time refused: host h2's clock is .* ahead of h4's: a sample on edge 5 -> 3 (h4 -> h2" "$work/shifted.log" ||
+    fail "no refusal for edge 5 -> 3: $(grep consensus-launch "$work/shifted.log")"
+  grep -q "nothing was started (the hosts' clocks are too far apart" "$work/shifted.log" || fail "no summary of the refusal"
+  [[ ! -e $work/shifted ]] || fail "a refused run left a run folder"
+  echo "  refused: $(grep -m 1 -o 'real time refused: .\{0,150\}' "$work/shifted.log")..."
+  settle
+
+  # 1.5 s delays: the same 1 s takes more than half of each edge's time, so warned; it runs.
+  realtime_scenario "$work/slow-plain.yaml" 3.0 1.5
+  place "$work/slow-plain.yaml" "$work/slow.yaml" h1 h2 h4
+  one_command slow "$work/slow.yaml" --realtime
+  finish slow 0
+  grep -q "warning: real time: host h1's clock is [0-9.]* ms ± .* ahead of h4's: .* (h4 -> h1, 1500 steps of 1.000 ms = 1500.000 ms to arrive) loses up to [0-9.]* ms of that to the clocks, half or more" "$work/slow.log" ||
+    fail "no warning for the slow scenario: $(grep consensus-launch "$work/slow.log")"
+  python3 - "$work/slow/summary.json" <<'PY' || fail "summary.json of the warned run: $(cat "$work/slow/summary.json")"
+import json, sys
+s = json.load(open(sys.argv[1]))
+assert s["status"] == "completed", s["status"]
+w = s["clock_offset_warnings"]
+assert len(w) == 2 and all("ahead of h4's" in x for x in w), w
+c = {h["name"]: h for h in s["hosts"]}["h4"]["clock_offset"]
+assert abs(c["offset_s"] + 1) <= c["uncertainty_s"], c
+PY
+  echo "  1.5 s delays: warned ($(grep -c 'warning: real time' "$work/slow.log") edges), the run completed"
+  settle
+  ;;
+
+preflight)
+  scenario_plain=$work/plain.yaml
+  shorten "$scenarios/paper-case2-T1.yaml" "$scenario_plain" 1.0 "[0.5, 1]"
+  place "$scenario_plain" "$work/s.yaml" h1 h2 h3
+  # 1. The scenario arrives changed on h3: a stand-in consensus-launch there edits its stdin
+  # and hands it to the real one (same build, so only the hash can differ).
+  mkdir -p "$work/mangle/bin"
+  cat >"$work/mangle/bin/consensus-launch" <<EOF
+#!/bin/sh
+# Test stand-in: a transfer that changed the scenario on its way (one horizon digit).
+sed 's/^  horizon: 1.0\$/  horizon: 2.0/' | exec "$launch" "\$@"
+EOF
+  chmod +x "$work/mangle/bin/consensus-launch"
+  sed "s|ssh: h3}|ssh: h3, prefix: $work/mangle}|" "$work/s.yaml" >"$work/changed.yaml"
+  one_command changed "$work/changed.yaml"
+  finish changed 1
+  here=$(sha256sum <"$work/changed.yaml" | cut -d' ' -f1)
+  there=$(sed 's/^  horizon: 1.0$/  horizon: 2.0/' "$work/changed.yaml" | sha256sum | cut -d' ' -f1)
+  [[ $here != "$there" ]] || fail "the stand-in changes nothing"
+  grep -qF "pre-flight: host h3 ($subnet.3): the scenario arrived changed (SHA-256 $there there, $here here)" "$work/changed.log" ||
+    fail "no scenario-hash refusal naming h3 and both hashes: $(grep consensus-launch "$work/changed.log")"
+  grep -qF "nothing was started (1 of 2 host(s) refused)" "$work/changed.log" || fail "not 1 of 2 hosts refused"
+  [[ ! -e $work/changed ]] || fail "a refused run left a run folder"
+  echo "  changed scenario refused: $(grep -o 'host h3 .*: the scenario arrived changed' "$work/changed.log")"
+  settle
+
+  # 2. Too little room on h3: its temporary folder is a 512 kB tmpfs; the run's share of h3
+  # is the size bound of the CSVs of its two robots (plus its part of the run's own files).
+  df_there=$(ip netns exec "$prefix-h1" ssh -F "$work/ssh/config" -o BatchMode=yes h3 'df -B1 --output=avail "$TMPDIR" | tail -n 1')
+  ((df_there > 0 && df_there <= 524288)) || fail "h3's temporary folder is not the tiny tmpfs ($df_there bytes free)"
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/big-plain.yaml" 40.0 "[1, 2, 40]"
+  place "$work/big-plain.yaml" "$work/big.yaml" h1 h2 h3
+  one_command disk "$work/big.yaml"
+  finish disk 1
+  grep -qE "pre-flight: host h3 \($subnet\.3\): 0\.[0-9] MB free in $work/tmp-h3, its share of the run needs [0-9.]+ MB" "$work/disk.log" ||
+    fail "no free-disk refusal naming h3: $(grep consensus-launch "$work/disk.log")"
+  grep -q "pre-flight: host h2" "$work/disk.log" && fail "h2 (plenty of room) was refused too"
+  [[ ! -e $work/disk ]] || fail "a refused run left a run folder"
+  echo "  too little disk refused: $(grep -o 'host h3 .*MB free.*' "$work/disk.log")"
+  # The control: the short scenario fits in h3's 512 kB and runs.
+  one_command fits "$work/s.yaml"
+  finish fits 0
+  reference "$scenario_plain" "$work/plain.ref"
+  same_csvs "$work/plain.ref" "$work/fits" "the short run, which fits on h3's tmpfs"
+  settle
+  ;;
+esac
+
+echo "PASS: test_distributed_ssh_cases $mode ($(elapsed "$started") s)"
