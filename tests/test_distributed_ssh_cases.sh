@@ -118,7 +118,10 @@ settle() {
 case $mode in
 secure)
   # 1. A lab's folder (consensus-security init) named in the scenario: not on any command line.
-  shorten "$scenarios/paper-case2-T1.yaml" "$work/long-plain.yaml" 200.0 "[1, 2, 200]"
+  # Long enough to be looked at while it runs (one CSV row per second).
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/long-plain.yaml" 1500.0 "[1, 2, 1500]"
+  sed -i 's/^  every: 10 .*/  every: 1000/' "$work/long-plain.yaml"
+  grep -q '^  every: 1000$' "$work/long-plain.yaml" || fail "could not thin the CSV rows"
   place "$work/long-plain.yaml" "$work/long-base.yaml" h1 h2 h3
   "$security" init "$work/long-base.yaml" --out "$work/lab" >/dev/null
   { cat "$work/long-base.yaml"; printf 'security:\n  enabled: true\n  dir: %s\n' "$work/lab"; } \
@@ -130,6 +133,29 @@ secure)
   one_command labrun "$work/long.yaml"
   wait_until_ready "$work/labrun.log" "$run_pid" || fail "the secure run ended early: $(tail -n 20 "$work/labrun.log")"
   echo "  secure run over 3 hosts, robots ready after $(elapsed "$t0") s"
+
+  # Intruders from h1 with the run's own DDS config: unauthenticated, and robot 3's identity on
+  # an edge not its own, read nothing of robot 5's samples to robot 6; robot 3's identity on its
+  # own in-edge 5 -> 3 does receive (so the probes could see samples).
+  config=$(find "$work/tmp-h1" -path '*/run/dds-h1.xml' | head -n 1)
+  [[ -n $config ]] || fail "no dds-h1.xml of the running run on h1"
+  cp "$config" "$work/intruder-dds.xml"
+  domain=$(pgrep -af -- "consensus-clock .*--domain" | grep -F -- "$work" | grep -oE -- '--domain [0-9]+' | head -n 1 | cut -d' ' -f2)
+  [[ -n $domain ]] || fail "no domain on the clock's command line"
+  probe() {
+    local name=$1 to=$2
+    shift 2
+    timeout 40 ip netns exec "$prefix-h1" "$intruder" --dds-config "$work/intruder-dds.xml" \
+      --domain "$domain" --attack secure-read --robot 5 --to "$to" --linger 3 "$@" \
+      >"$work/probe.$name" 2>&1 &
+  }
+  probe unauth 6
+  p1=$!
+  probe robot3-other 6 --security "$work/lab" --as robot_3
+  p2=$!
+  probe robot3-own 3 --security "$work/lab" --as robot_3
+  p3=$!
+  # (the probes listen for 3 s while the checks below look at the hosts)
 
   # What landed on each host: its part folder (0700) holds security/ (0700) with exactly its
   # own participants' files (0600), never the CA key.
@@ -173,8 +199,9 @@ secure)
   for k in 1 2 3; do
     ip netns exec "$prefix-h$k" ps -eo pid=,args= >"$work/ps-h$k"
     if grep -F -f "$work/patterns" "$work/ps-h$k"; then fail "ps on h$k shows key material"; fi
-    # The run's own processes (their command lines name the test's folder).
-    grep -E -- "consensus-(launch|clock|agent)|$work" "$work/ps-h$k" >"$work/ps-run-h$k" || true
+    # The run's own processes (the test's probes, with the lab's folder, are not of the run).
+    grep -E -- "consensus-(launch|clock|agent)|$work" "$work/ps-h$k" | grep -v consensus-intruder \
+      >"$work/ps-run-h$k" || true
     scanned=$((scanned + $(wc -l <"$work/ps-run-h$k")))
   done
   ((scanned >= 3 * 10)) || fail "ps shows only $scanned lines of the run's processes on 3 hosts"
@@ -201,28 +228,9 @@ secure)
   ((exposed >= 7)) || fail "expected the 6 agents and the clock to name their material folders, found $exposed"
   echo "  ps -eo args on 3 hosts: $scanned lines of the run, no key material; the $exposed key paths named are in 0700 folders"
 
-  # Intruders from h1 with the run's own DDS config: unauthenticated, and robot 3's identity on
-  # an edge not its own, read nothing of robot 5's samples to robot 6; robot 3's identity on its
-  # own in-edge 5 -> 3 does receive (so the probes could see samples).
-  config=$(find "$work/tmp-h1" -path '*/run/dds-h1.xml' | head -n 1)
-  [[ -n $config ]] || fail "no dds-h1.xml of the running run on h1"
-  cp "$config" "$work/intruder-dds.xml"
-  domain=$(pgrep -af -- "consensus-clock .*--domain" | grep -F -- "$work" | grep -oE -- '--domain [0-9]+' | head -n 1 | cut -d' ' -f2)
-  [[ -n $domain ]] || fail "no domain on the clock's command line"
-  probe() {
-    local name=$1 to=$2
-    shift 2
-    timeout 40 ip netns exec "$prefix-h1" "$intruder" --dds-config "$work/intruder-dds.xml" \
-      --domain "$domain" --attack secure-read --robot 5 --to "$to" --linger 3 "$@" \
-      >"$work/probe.$name" 2>&1 &
-  }
-  probe unauth 6
-  p1=$!
-  probe robot3-other 6 --security "$work/lab" --as robot_3
-  p2=$!
-  probe robot3-own 3 --security "$work/lab" --as robot_3
-  p3=$!
-  wait $p1 $p2 $p3 || fail "a probe failed: $(tail -n 3 "$work"/probe.*)"
+  for p in $p1 $p2 $p3; do wait "$p" || fail "a probe failed: $(tail -n 3 "$work"/probe.*)"; done
+  # The run outlived the probes: their zero samples are not those of a run that had ended.
+  kill -0 "$run_pid" 2>/dev/null || fail "the secure run ended before the probes did"
   result() { grep -oE "received [0-9]+ samples, wrote [0-9]+, matched [0-9]+" "$work/probe.$1" || fail "probe $1 printed no result: $(cat "$work/probe.$1")"; }
   for name in unauth robot3-other; do
     r=$(result $name)
@@ -235,6 +243,7 @@ secure)
   [[ $r =~ ^received\ ([0-9]+) ]] && ((BASH_REMATCH[1] > 0)) ||
     fail "robot 3's identity received nothing on its own in-edge 5 -> 3 across hosts ($r)"
   echo "  control, robot 3's identity on its own in-edge 5 -> 3 (h3 -> h2): $r"
+
 
   finish labrun 0
   for k in 1 2 3; do
