@@ -119,7 +119,7 @@ case $mode in
 secure)
   # 1. A lab's folder (consensus-security init) named in the scenario: not on any command line.
   # Long enough to be looked at while it runs (one CSV row per second).
-  shorten "$scenarios/paper-case2-T1.yaml" "$work/long-plain.yaml" 1500.0 "[1, 2, 1500]"
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/long-plain.yaml" 1000.0 "[1, 2, 1000]"
   sed -i 's/^  every: 10 .*/  every: 1000/' "$work/long-plain.yaml"
   grep -q '^  every: 1000$' "$work/long-plain.yaml" || fail "could not thin the CSV rows"
   place "$work/long-plain.yaml" "$work/long-base.yaml" h1 h2 h3
@@ -303,6 +303,8 @@ for name in ("h2", "h3"):
     c = hosts[name]["clock_offset"]
     assert c["time_base"] == "CLOCK_MONOTONIC" and c["against"] == "h1" and c["rounds"] == 8, c
     assert abs(c["offset_s"]) <= c["uncertainty_s"] and 0 < c["round_trip_s"] == 2 * c["uncertainty_s"], c
+    # CLOCK_REALTIME, stamped next to it in the same round: one kernel clock too.
+    assert abs(c["realtime_offset_s"]) <= c["uncertainty_s"] + 5e-5, c
 assert s["clock_offset_warnings"] == [], s["clock_offset_warnings"]
 assert s["status"] == "completed", s["status"]
 PY
@@ -351,6 +353,8 @@ w = s["clock_offset_warnings"]
 assert len(w) == 2 and all("ahead of h4's" in x for x in w), w
 c = {h["name"]: h for h in s["hosts"]}["h4"]["clock_offset"]
 assert abs(c["offset_s"] + 1) <= c["uncertainty_s"], c
+# A time namespace shifts CLOCK_MONOTONIC only: h4's CLOCK_REALTIME is still the others'.
+assert abs(c["realtime_offset_s"]) <= c["uncertainty_s"] + 5e-5, c
 PY
   echo "  1.5 s delays: warned ($(grep -c 'warning: real time' "$work/slow.log") edges), the run completed"
   settle

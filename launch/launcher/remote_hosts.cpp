@@ -53,8 +53,9 @@ constexpr const char* kScenarioHeader = "consensus-scenario ";
 constexpr const char* kDoneMarker = "consensus-part-done ";
 /// A secure run's material for one host follows its scenario on stdin (security_message).
 constexpr const char* kSecurityHeader = "consensus-security ";
-/// --realtime pre-flight: the launcher's line, and the host's answer "clock-probe T2 T3" with
-/// its CLOCK_MONOTONIC at the probe's arrival and at the answer's departure [ns].
+/// --realtime pre-flight: the launcher's line, and the host's answer "clock-probe T2 T3 W2 W3"
+/// with its CLOCK_MONOTONIC (T) and CLOCK_REALTIME (W) at the probe's arrival and at the
+/// answer's departure [ns].
 constexpr const char* kClockProbe = "clock-probe";
 /// Round trips per host; the one with the shortest round trip gives the offset (NTP's rule).
 constexpr int kClockProbeRounds = 8;
@@ -530,7 +531,17 @@ struct ClockOffset {
   double uncertainty_s = 0.0;  ///< half the kept round trip: |true offset - offset_s| <= this
   double round_trip_s = 0.0;
   int rounds = 0;
+  /// The same for CLOCK_REALTIME, from the same round: what chrony or PTP keep together
+  /// across machines, reported for the lab's information (the run does not use it).
+  double wall_offset_s = 0.0;
 };
+
+/// CLOCK_REALTIME in nanoseconds (what NTP and PTP discipline), for the pre-flight's report.
+std::int64_t wall_clock_ns() {
+  timespec now{};
+  clock_gettime(CLOCK_REALTIME, &now);
+  return std::int64_t(now.tv_sec) * 1000000000 + now.tv_nsec;
+}
 
 struct PreflightResult {
   std::vector<std::string> refusals;
@@ -551,6 +562,7 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
     int status = 0;
     std::size_t scanned = 0;       ///< how much of `out` was read as lines
     std::int64_t probe_sent = -1;  ///< t1 of the probe in flight, -1 = none
+    std::int64_t probe_sent_wall = 0;
     ClockOffset clock;
     bool has_clock = false;
   };
@@ -570,6 +582,7 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
   auto send_probe = [](Probe& p) {
     if (p.child.in < 0) return;
     const std::string line = std::string(kClockProbe) + "\n";
+    p.probe_sent_wall = wall_clock_ns();
     p.probe_sent = plant::realtime::monotonic_ns();
     write_all(p.child.in, line);
   };
@@ -578,7 +591,7 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
     p.child.in = -1;
   };
   // Lines as they arrive: the end of the report starts the clock probes, each answer the next.
-  auto scan = [&](Probe& p, std::int64_t arrived) {
+  auto scan = [&](Probe& p, std::int64_t arrived, std::int64_t arrived_wall) {
     std::size_t newline;
     while ((newline = p.out.find('\n', p.scanned)) != std::string::npos) {
       const std::string line = p.out.substr(p.scanned, newline - p.scanned);
@@ -588,10 +601,10 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
         send_probe(p);
         continue;
       }
-      long long t2 = 0, t3 = 0;
+      long long t2 = 0, t3 = 0, w2 = 0, w3 = 0;
       char extra = 0;
-      if (p.probe_sent < 0 ||
-          std::sscanf(line.c_str(), "clock-probe %lld %lld%c", &t2, &t3, &extra) != 2)
+      if (p.probe_sent < 0 || std::sscanf(line.c_str(), "clock-probe %lld %lld %lld %lld%c", &t2,
+                                          &t3, &w2, &w3, &extra) != 4)
         continue;
       const std::int64_t t1 = p.probe_sent;
       p.probe_sent = -1;
@@ -601,6 +614,8 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
         p.clock.offset_s = offset;
         p.clock.round_trip_s = round_trip;
         p.clock.uncertainty_s = round_trip / 2;
+        p.clock.wall_offset_s =
+            (double(w2 - p.probe_sent_wall) + double(w3 - arrived_wall)) * 0.5e-9;
       }
       p.has_clock = true;
       if (++p.clock.rounds < kClockProbeRounds)
@@ -627,9 +642,10 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
         char buffer[4096];
         const ssize_t n = ::read(*fd, buffer, sizeof buffer);
         const std::int64_t arrived = plant::realtime::monotonic_ns();  // t4 of a probe's answer
+        const std::int64_t arrived_wall = wall_clock_ns();
         if (n > 0) {
           (fd == &p.child.out ? p.out : p.err).append(buffer, std::size_t(n));
-          if (fd == &p.child.out) scan(p, arrived);
+          if (fd == &p.child.out) scan(p, arrived, arrived_wall);
         } else if (n == 0 || (errno != EAGAIN && errno != EINTR)) {
           ::close(*fd);
           *fd = -1;
@@ -767,6 +783,7 @@ void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
       if (host.name != scenario.clock_host) {
         clock["round_trip_s"] = c.round_trip_s;
         clock["rounds"] = c.rounds;
+        clock["realtime_offset_s"] = c.wall_offset_s;  // CLOCK_REALTIME, for information
       }
       h["clock_offset"] = clock;
     }
@@ -903,8 +920,10 @@ class OverSsh {
                 << ": " << (c.offset_s >= 0 ? "+" : "-") << milliseconds_text(std::abs(c.offset_s))
                 << " ± " << milliseconds_text(c.uncertainty_s)
                 << " (CLOCK_MONOTONIC, the shortest of " << c.rounds
-                << " round trips over ssh: " << milliseconds_text(c.round_trip_s) << ")"
-                << std::endl;
+                << " round trips over ssh: " << milliseconds_text(c.round_trip_s)
+                << "; CLOCK_REALTIME, which chrony or PTP keep together: "
+                << (c.wall_offset_s >= 0 ? "+" : "-")
+                << milliseconds_text(std::abs(c.wall_offset_s)) << ")" << std::endl;
     const OffsetVerdict verdict = judge_clock_offsets(scenario_, clock_offsets_);
     offset_warnings_ = verdict.warnings;
     for (const std::string& w : verdict.warnings)
@@ -1308,11 +1327,14 @@ int run_remote_preflight() {
         read_stdin_line(Clock::now() + kScenarioReadTimeout, 64, "clock probe", problem);
     if (!line || *line != kClockProbe) break;
     const std::int64_t arrived = plant::realtime::monotonic_ns();
-    char answer[96];
+    const std::int64_t arrived_wall = wall_clock_ns();
+    char answer[128];
+    const std::int64_t departs_wall = wall_clock_ns();
     const std::int64_t departs = plant::realtime::monotonic_ns();
     const int size =
-        std::snprintf(answer, sizeof answer, "%s %lld %lld\n", kClockProbe,
-                      static_cast<long long>(arrived), static_cast<long long>(departs));
+        std::snprintf(answer, sizeof answer, "%s %lld %lld %lld %lld\n", kClockProbe,
+                      static_cast<long long>(arrived), static_cast<long long>(departs),
+                      static_cast<long long>(arrived_wall), static_cast<long long>(departs_wall));
     write_all(STDOUT_FILENO, std::string(answer, std::size_t(size)));
   }
   return kSuccess;
