@@ -10,11 +10,13 @@
 #              consensus-sim's and everything that landed is removed at the end.
 #   realtime   --realtime over h1..h3: each host's clock offset is measured over ssh and
 #              reported (live and in summary.json); the namespaces share one kernel clock, so the
-#              true offset is 0 and must lie within the reported bound. Then h4, whose sshd runs
-#              in a Linux time namespace with CLOCK_MONOTONIC shifted by -1 s (a real, injected
-#              offset, not a faked report): the measurement must find -1 s within its bound, a
-#              scenario with 150 ms delays is refused naming the host, the edge and the figures,
-#              and one with 1.5 s delays is warned about and runs.
+#              true offset is 0 and must lie within the reported bound. Then hosts whose sshd
+#              runs in a Linux time namespace with CLOCK_MONOTONIC shifted (a real, injected
+#              offset, not a faked report; time_namespaces(7)): h4 by -0.3 s, which the
+#              measurement must find within its bound; with 150 ms delays it is refused naming
+#              the host, the edge and the figures, with 0.5 s delays warned about, and the run
+#              completes; h5 (+1 s) is refused for the start instant, h6 (-2 s) for the clock's
+#              silence limit.
 #   preflight  the pre-flight refusals that had no test: a scenario that arrives changed on h3
 #              (a stand-in consensus-launch there edits its stdin before the real one reads it,
 #              as a corrupted transfer would) and too little free disk on h3 (its sshd runs in a
@@ -34,7 +36,7 @@ started=$(now_ms)
 prefix=cnsc$$
 case $mode in
 secure) subnet=10.216.0 hosts=3 ;;
-realtime) subnet=10.217.0 hosts=4 ;;
+realtime) subnet=10.217.0 hosts=6 ;;
 preflight) subnet=10.218.0 hosts=3 ;;
 *) fail "unknown case $mode" ;;
 esac
@@ -48,9 +50,25 @@ extra_cleanup=teardown
 unset SSH_AUTH_SOCK
 
 if [[ $mode == realtime ]]; then
-  command -v unshare >/dev/null || skip "unshare (util-linux) is not installed"
-  unshare --time --monotonic=-1 --fork true 2>/dev/null || skip "no time namespaces here"
-  sshd_wrapper[h4]="unshare --time --monotonic=-1 --fork"
+  # timens.py OFFSET_NS PROGRAM...: PROGRAM in a new time namespace whose CLOCK_MONOTONIC is
+  # shifted by OFFSET_NS (time_namespaces(7); util-linux's unshare takes whole seconds only).
+  cat >"$work/timens.py" <<'EOF'
+import ctypes, os, sys
+libc = ctypes.CDLL(None, use_errno=True)
+if libc.unshare(0x00000080) != 0:  # CLONE_NEWTIME: the children enter it
+    sys.exit("unshare(CLONE_NEWTIME): " + os.strerror(ctypes.get_errno()))
+seconds, nanoseconds = divmod(int(sys.argv[1]), 1000000000)
+with open("/proc/self/timens_offsets", "w") as offsets:
+    offsets.write("monotonic %d %d\n" % (seconds, nanoseconds))
+child = os.fork()
+if child == 0:
+    os.execv(sys.argv[2], sys.argv[2:])
+sys.exit(os.waitstatus_to_exitcode(os.waitpid(child, 0)[1]))
+EOF
+  python3 "$work/timens.py" -300000000 /bin/true 2>/dev/null || skip "no time namespaces here"
+  sshd_wrapper[h4]="python3 $work/timens.py -300000000"  # 0.3 s behind
+  sshd_wrapper[h5]="python3 $work/timens.py 1000000000"  # 1 s ahead
+  sshd_wrapper[h6]="python3 $work/timens.py -2000000000" # 2 s behind
 fi
 if [[ $mode == preflight ]]; then
   # h3's sessions see a 512 kB tmpfs as their temporary folder, in a mount namespace that
@@ -319,17 +337,17 @@ PY
   done
   settle
 
-  # h4's CLOCK_MONOTONIC is 1 s behind the others' (its sshd's time namespace).
+  # h4's CLOCK_MONOTONIC is 0.3 s behind the others' (its sshd's time namespace).
   place "$work/rt-plain.yaml" "$work/rt-h4.yaml" h1 h2 h4
   one_command shifted "$work/rt-h4.yaml" --realtime
   finish shifted 1
   read -r offset bound <<<"$(offset_of "$work/shifted.log" h4)"
   [[ -n $bound ]] || fail "no clock offset of h4 reported: $(tail -n 8 "$work/shifted.log")"
-  python3 -c 'import sys; o, b = map(float, sys.argv[1:]); sys.exit(0 if abs(o + 1000) <= b + 0.001 and b < 50 else 1)' \
-    "$offset" "$bound" || fail "h4: offset $offset ms ± $bound ms does not contain the injected -1000 ms"
-  echo "  h4 (time namespace, CLOCK_MONOTONIC - 1 s): measured ${offset} ms ± ${bound} ms"
-  # h4 is 1 s behind: h1 and h2 run its samples' cycles 1 s too early (edges 6 -> 1 and 5 -> 3).
-  grep -qE "pre-flight: real time refused: host h1's clock is (999|1000)\.[0-9]+ ms ± [0-9.]+ ms ahead of h4's: a sample on edge 6 -> 1 \(h4 -> h1, 150 steps of 1.000 ms = 150.000 ms to arrive\) loses up to (999|1000)\.[0-9]+ ms of that to the clocks, so every sample on it would be late" "$work/shifted.log" ||
+  python3 -c 'import sys; o, b = map(float, sys.argv[1:]); sys.exit(0 if abs(o + 300) <= b + 0.001 and b < 50 else 1)' \
+    "$offset" "$bound" || fail "h4: offset $offset ms ± $bound ms does not contain the injected -300 ms"
+  echo "  h4 (time namespace, CLOCK_MONOTONIC - 0.3 s): measured ${offset} ms ± ${bound} ms"
+  # h4 is behind: h1 and h2 run the cycles that use its samples too early (edges 6 -> 1, 5 -> 3).
+  grep -qE "pre-flight: real time refused: host h1's clock is (299|300)\.[0-9]+ ms ± [0-9.]+ ms ahead of h4's: a sample on edge 6 -> 1 \(h4 -> h1, 150 steps of 1.000 ms = 150.000 ms to arrive\) loses up to (299|300)\.[0-9]+ ms of that to the clocks, so every sample on it would be late" "$work/shifted.log" ||
     fail "no refusal naming h4, the edge and the figures: $(grep consensus-launch "$work/shifted.log")"
   grep -q "pre-flight: real time refused: host h2's clock is .* ahead of h4's: a sample on edge 5 -> 3 (h4 -> h2" "$work/shifted.log" ||
     fail "no refusal for edge 5 -> 3: $(grep consensus-launch "$work/shifted.log")"
@@ -338,25 +356,45 @@ PY
   echo "  refused: $(grep -m 1 -o 'real time refused: .\{0,150\}' "$work/shifted.log")..."
   settle
 
-  # 1.5 s delays: the same 1 s takes more than half of each edge's time, so warned; it runs.
-  realtime_scenario "$work/slow-plain.yaml" 3.0 1.5
+  # 0.5 s delays: the same 0.3 s takes more than half of each edge's time, and start lead +
+  # 0.3 s more than half the clock's silence limit: warned; it runs.
+  realtime_scenario "$work/slow-plain.yaml" 3.0 0.5
   place "$work/slow-plain.yaml" "$work/slow.yaml" h1 h2 h4
   one_command slow "$work/slow.yaml" --realtime
   finish slow 0
-  grep -q "warning: real time: host h1's clock is [0-9.]* ms ± .* ahead of h4's: .* (h4 -> h1, 1500 steps of 1.000 ms = 1500.000 ms to arrive) loses up to [0-9.]* ms of that to the clocks, half or more" "$work/slow.log" ||
-    fail "no warning for the slow scenario: $(grep consensus-launch "$work/slow.log")"
+  grep -q "warning: real time: host h1's clock is [0-9.]* ms ± .* ahead of h4's: .* (h4 -> h1, 500 steps of 1.000 ms = 500.000 ms to arrive) loses up to [0-9.]* ms of that to the clocks, half or more" "$work/slow.log" ||
+    fail "no edge warning for the slow scenario: $(grep consensus-launch "$work/slow.log")"
+  grep -q "warning: real time: host h4's clock is [0-9.]* ms ± .* behind h1's (the clock's): its robots begin their cycles up to [0-9.]* ms late, .* half or more of the 1500.000 ms" "$work/slow.log" ||
+    fail "no silence warning for the slow scenario: $(grep consensus-launch "$work/slow.log")"
   python3 - "$work/slow/summary.json" <<'PY' || fail "summary.json of the warned run: $(cat "$work/slow/summary.json")"
 import json, sys
 s = json.load(open(sys.argv[1]))
 assert s["status"] == "completed", s["status"]
 w = s["clock_offset_warnings"]
-assert len(w) == 2 and all("ahead of h4's" in x for x in w), w
+assert len(w) == 3 and sum("ahead of h4's" in x for x in w) == 2 and "behind h1's" in w[0], w
 c = {h["name"]: h for h in s["hosts"]}["h4"]["clock_offset"]
-assert abs(c["offset_s"] + 1) <= c["uncertainty_s"], c
+assert abs(c["offset_s"] + 0.3) <= c["uncertainty_s"], c
 # A time namespace shifts CLOCK_MONOTONIC only: h4's CLOCK_REALTIME is still the others'.
 assert abs(c["realtime_offset_s"]) <= c["uncertainty_s"] + 5e-5, c
 PY
-  echo "  1.5 s delays: warned ($(grep -c 'warning: real time' "$work/slow.log") edges), the run completed"
+  echo "  0.5 s delays: warned ($(grep -c 'warning: real time' "$work/slow.log") times), the run completed"
+  settle
+
+  # 2.5 s delays leave the edges room; the start and the clock's silence limit do not: h5 is
+  # 1 s ahead (the start instant, 0.5 s ahead of the clock's clock, has passed there), h6 2 s
+  # behind (its robots' first reports would come 2.5 s after their admission).
+  realtime_scenario "$work/long-delay-plain.yaml" 3.0 2.5
+  place "$work/long-delay-plain.yaml" "$work/ahead.yaml" h1 h2 h5
+  place "$work/long-delay-plain.yaml" "$work/behind.yaml" h1 h2 h6
+  one_command ahead "$work/ahead.yaml" --realtime
+  finish ahead 1
+  grep -qE "pre-flight: real time refused: host h5's clock is (999|1000)\.[0-9]+ ms ± [0-9.]+ ms ahead of h1's \(the clock's\): the start instant, which the clock sets 500.000 ms ahead of its own clock, is up to [0-9.]+ ms nearer on h5, so it has passed there" "$work/ahead.log" ||
+    fail "no start-instant refusal of h5: $(grep consensus-launch "$work/ahead.log")"
+  one_command behind "$work/behind.yaml" --realtime
+  finish behind 1
+  grep -qE "pre-flight: real time refused: host h6's clock is (1999|2000)\.[0-9]+ ms ± [0-9.]+ ms behind h1's \(the clock's\): its robots begin their cycles up to [0-9.]+ ms late, .* and the clock takes a robot silent for 1500.000 ms for dead" "$work/behind.log" ||
+    fail "no silence refusal of h6: $(grep consensus-launch "$work/behind.log")"
+  echo "  refused: h5 1 s ahead (the start instant), h6 2 s behind (the clock's silence limit)"
   settle
   ;;
 

@@ -36,6 +36,7 @@
 #include "consensus/dds/security.hpp"
 #include "consensus/plant/realtime.hpp"
 #include "consensus/run_output.hpp"
+#include "consensus/runtime/discovery.hpp"
 #include "consensus/runtime/process.hpp"
 #include "consensus/runtime/runtime.hpp"
 #include "security_material.hpp"
@@ -59,6 +60,9 @@ constexpr const char* kSecurityHeader = "consensus-security ";
 constexpr const char* kClockProbe = "clock-probe";
 /// Round trips per host; the one with the shortest round trip gives the offset (NTP's rule).
 constexpr int kClockProbeRounds = 8;
+/// consensus-clock's --start-lead, which the launcher leaves at its default (ClockOptions): the
+/// start instant of a real-time run is this far ahead of the clock's own clock.
+constexpr auto kClockStartLead = 500ms;
 /// Longest scenario text accepted on a part's stdin.
 constexpr std::size_t kMaxScenarioBytes = 16u << 20;
 /// A part that does not receive its scenario within this long gives up.
@@ -797,14 +801,19 @@ void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
   fs::rename(dir / "summary.json.tmp", file);
 }
 
-/// What the clocks' offsets do to a real-time run. Cycle k of every host starts when its own
-/// clock reads start + kT, so if a receiver's clock runs d ahead of a sender's, the receiver's
-/// cycle k begins d earlier in true time, and a sample on an edge of n steps, due there n T
-/// after it was sent, has n T - d left to arrive (docs/hardware.md, "Several hosts"). Per pair
-/// of hosts, the tightest edge between them (the smallest n T > 0; zero-delay edges are late in
-/// real time anyway) is judged with the worst offset the measurement allows: refused when that
-/// takes the whole n T (every sample on the edge would be late by the clocks alone), warned
-/// when it takes half or more (the network and the sender's computation get the rest).
+/// What the clocks' offsets do to a real-time run (docs/hardware.md, "Several hosts"), each
+/// judged with the worst offset the measurement allows; refused when the offset takes a whole
+/// margin, warned when it takes half or more (the network and the computation get the rest):
+/// - edges: cycle k of every host starts when its own clock reads start + kT, so if a
+///   receiver's clock runs d ahead of a sender's, the receiver's cycle k begins d earlier in true
+///   time, and a sample on an edge of n steps, due there n T after it was sent, has n T - d left
+///   to arrive. Per pair of hosts the tightest edge between them counts (the smallest n T > 0;
+///   zero-delay edges are late in real time anyway). Refused: every sample on it would be late.
+/// - the start: the clock sends a start instant kClockStartLead ahead of its own clock; a host
+///   ahead of the clock's by that much finds it passed and runs its first cycles late.
+/// - silence: a host behind the clock's by d begins d late, so its robots' first reports reach
+///   the clock start lead + d after their admission; the clock takes a robot that long silent
+///   (its silence limit) for dead.
 struct OffsetVerdict {
   std::vector<std::string> refusals, warnings;
 };
@@ -817,6 +826,52 @@ std::string milliseconds_text(double seconds) {
 
 OffsetVerdict judge_clock_offsets(const Scenario& scenario,
                                   const std::map<std::string, ClockOffset>& offsets) {
+  OffsetVerdict verdict;
+  const double lead = std::chrono::duration<double>(kClockStartLead).count();
+  const double silence =
+      std::chrono::duration<double>(
+          std::max(Timeouts{}.silence, scaled_silence_limit(int(scenario.robots.size()))))
+          .count();
+  const ClockOffset& reference = offsets.at(scenario.clock_host);
+  for (const auto& [name, c] : offsets) {
+    const bool has_robots = std::any_of(scenario.robots.begin(), scenario.robots.end(),
+                                        [&](const RobotSpec& r) { return r.host == name; });
+    if (name == scenario.clock_host || !has_robots) continue;
+    const double ahead = c.offset_s - reference.offset_s;
+    const double bound = c.uncertainty_s + reference.uncertainty_s;
+    std::ostringstream text;
+    text << "host " << name << "'s clock is " << milliseconds_text(std::abs(ahead)) << " ± "
+         << milliseconds_text(bound) << (ahead >= 0 ? " ahead of " : " behind ")
+         << scenario.clock_host << "'s (the clock's): ";
+    if (ahead + bound >= lead / 2) {
+      text << "the start instant, which the clock sets " << milliseconds_text(lead)
+           << " ahead of its own clock, is up to " << milliseconds_text(ahead + bound)
+           << " nearer on " << name;
+      if (ahead + bound >= lead) {
+        text << ", so it has passed there before the grant arrives and " << name
+             << "'s robots would run their first cycles late; synchronise the hosts' clocks "
+                "(docs/hardware.md, \"Several hosts\")";
+        verdict.refusals.push_back(text.str());
+      } else {
+        text << ", half or more of that lead";
+        verdict.warnings.push_back(text.str());
+      }
+    } else if (bound - ahead + lead >= silence / 2) {
+      text << "its robots begin their cycles up to " << milliseconds_text(bound - ahead)
+           << " late, so their first reports reach the clock up to "
+           << milliseconds_text(bound - ahead + lead) << " after it admitted them (with the "
+           << milliseconds_text(lead) << " start lead)";
+      if (bound - ahead + lead >= silence) {
+        text << ", and the clock takes a robot silent for " << milliseconds_text(silence)
+             << " for dead; synchronise the hosts' clocks (docs/hardware.md, \"Several hosts\")";
+        verdict.refusals.push_back(text.str());
+      } else {
+        text << ", half or more of the " << milliseconds_text(silence)
+             << " after which the clock takes a silent robot for dead";
+        verdict.warnings.push_back(text.str());
+      }
+    }
+  }
   std::map<int, std::string> host_of;
   for (const RobotSpec& r : scenario.robots) host_of[r.id] = r.host;
   std::map<std::pair<std::string, std::string>, const EdgeSpec*> tightest;
@@ -827,7 +882,6 @@ OffsetVerdict judge_clock_offsets(const Scenario& scenario,
     const EdgeSpec*& kept = tightest[{from, to}];
     if (!kept || e.delay < kept->delay) kept = &e;
   }
-  OffsetVerdict verdict;
   for (const auto& [hosts, edge] : tightest) {
     const auto& [sender, receiver] = hosts;
     const ClockOffset& a = offsets.at(sender);
