@@ -352,6 +352,9 @@ PY
   grep -q "pre-flight: real time refused: host h2's clock is .* ahead of h4's: a sample on edge 5 -> 3 (h4 -> h2" "$work/shifted.log" ||
     fail "no refusal for edge 5 -> 3: $(grep consensus-launch "$work/shifted.log")"
   grep -q "nothing was started (the hosts' clocks are too far apart" "$work/shifted.log" || fail "no summary of the refusal"
+  # A time namespace shifts CLOCK_MONOTONIC only, as two synchronised machines differ.
+  grep -q "host h4's CLOCK_REALTIME agrees with h1's within [0-9.]* ms, its CLOCK_MONOTONIC does not" "$work/shifted.log" ||
+    fail "the refusal does not say that CLOCK_REALTIME agrees: $(grep consensus-launch "$work/shifted.log")"
   [[ ! -e $work/shifted ]] || fail "a refused run left a run folder"
   echo "  refused: $(grep -m 1 -o 'real time refused: .\{0,150\}' "$work/shifted.log")..."
   settle

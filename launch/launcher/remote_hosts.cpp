@@ -985,6 +985,16 @@ class OverSsh {
     for (const std::string& r : verdict.refusals)
       log_line("consensus-launch: pre-flight: real time refused: " + r);
     if (verdict.refusals.empty()) return true;
+    // Synchronised machines whose CLOCK_MONOTONIC still differ (it counts from each one's
+    // boot): the advice to synchronise would not help; say what would.
+    for (const auto& [name, c] : measured)
+      if (std::abs(c.wall_offset_s) + c.uncertainty_s < std::abs(c.offset_s) / 2)
+        log_line("consensus-launch: host " + name + "'s CLOCK_REALTIME agrees with " +
+                 scenario_.clock_host + "'s within " +
+                 milliseconds_text(std::abs(c.wall_offset_s) + c.uncertainty_s) +
+                 ", its CLOCK_MONOTONIC does not: a run's time base is CLOCK_MONOTONIC, which "
+                 "counts from each machine's boot, so real time runs only across hosts that "
+                 "share one kernel clock (docs/hardware.md, \"Several hosts\")");
     log_line(
         "consensus-launch: nothing was started (the hosts' clocks are too far apart for "
         "this scenario's delays)");
