@@ -258,9 +258,9 @@ std::string scenario_message(const std::string& text) {
   return kScenarioHeader + std::to_string(text.size()) + "\n" + text;
 }
 
-/// Reads from fd 0 until `done` says the data is complete, never past what it asks for: one
-/// byte at a time while `want` is 1 (a header line), up to `want` bytes otherwise, so that the
-/// launcher's later lines stay for the part's reader thread. "" and a reason on failure.
+/// Reads from fd 0 into `data` until `want(data)` asks for no more, never past what it asks
+/// for (one byte at a time for a header line), so that what the launcher sends later stays for
+/// the next reader (the part's reader thread). False and a reason on failure.
 template <class Want>
 bool read_stdin_until(std::string& data, Clock::time_point deadline, const std::string& what,
                       Want want, std::string& problem) {
