@@ -196,7 +196,7 @@ if(CONSENSUS_WITH_DDS)
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh_cases.sh
         ${consensus_distributed_args} ${mode} $<TARGET_FILE:consensus-intruder>
         $<TARGET_FILE:consensus-security>)
-    set_tests_properties(distributed_ssh_${mode} PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
+    set_tests_properties(distributed_ssh_${mode} PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77
       RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
   set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill

@@ -112,7 +112,7 @@ place() {
 one_command() {
   local name=$1 file=$2
   shift 2
-  TMPDIR=$work/tmp-h1 timeout --kill-after=5 150 ip netns exec "$prefix-h1" "$launch" "$file" \
+  TMPDIR=$work/tmp-h1 timeout --kill-after=5 250 ip netns exec "$prefix-h1" "$launch" "$file" \
     --ssh-config "$work/ssh/config" --out "$work/$name" "$@" >"$work/$name.log" 2>&1 &
   run_pid=$!
 }
@@ -137,7 +137,7 @@ case $mode in
 secure)
   # 1. A lab's folder (consensus-security init) named in the scenario: not on any command line.
   # Long enough to be looked at while it runs (one CSV row per second).
-  shorten "$scenarios/paper-case2-T1.yaml" "$work/long-plain.yaml" 1000.0 "[1, 2, 1000]"
+  shorten "$scenarios/paper-case2-T1.yaml" "$work/long-plain.yaml" 2000.0 "[1, 2, 2000]"
   sed -i 's/^  every: 10 .*/  every: 1000/' "$work/long-plain.yaml"
   grep -q '^  every: 1000$' "$work/long-plain.yaml" || fail "could not thin the CSV rows"
   place "$work/long-plain.yaml" "$work/long-base.yaml" h1 h2 h3
@@ -161,17 +161,17 @@ secure)
   domain=$(pgrep -af -- "consensus-clock .*--domain" | grep -F -- "$work" | grep -oE -- '--domain [0-9]+' | head -n 1 | cut -d' ' -f2)
   [[ -n $domain ]] || fail "no domain on the clock's command line"
   probe() {
-    local name=$1 to=$2
-    shift 2
+    local name=$1 attack=$2 to=$3
+    shift 3
     timeout 40 ip netns exec "$prefix-h1" "$intruder" --dds-config "$work/intruder-dds.xml" \
-      --domain "$domain" --attack secure-read --robot 5 --to "$to" --linger 3 "$@" \
+      --domain "$domain" --attack "$attack" --robot 5 --to "$to" --linger 3 "$@" \
       >"$work/probe.$name" 2>&1 &
   }
-  probe unauth 6
+  probe unauth secure-read 6
   p1=$!
-  probe robot3-other 6 --security "$work/lab" --as robot_3
+  probe robot3-other secure-read 6 --security "$work/lab" --as robot_3
   p2=$!
-  probe robot3-own 3 --security "$work/lab" --as robot_3
+  probe robot3-own secure-read 3 --security "$work/lab" --as robot_3
   p3=$!
   # (the probes listen for 3 s while the checks below look at the hosts)
 
@@ -261,6 +261,28 @@ secure)
   [[ $r =~ ^received\ ([0-9]+) ]] && ((BASH_REMATCH[1] > 0)) ||
     fail "robot 3's identity received nothing on its own in-edge 5 -> 3 across hosts ($r)"
   echo "  control, robot 3's identity on its own in-edge 5 -> 3 (h3 -> h2): $r"
+  # Writers (a group of their own: readers of the probes would match them): unauthenticated,
+  # robot 3's identity forging robot 5's samples on 5 -> 3 (which it may only read) and a
+  # claim of robot 5 in robot 5's partition. No reader of the run matches any of them.
+  probe unauth-write secure-write 6
+  p1=$!
+  probe robot3-write secure-write 3 --security "$work/lab" --as robot_3
+  p2=$!
+  probe robot3-claim secure-claim 6 --security "$work/lab" --as robot_3
+  p3=$!
+  for p in $p1 $p2 $p3; do wait "$p" || fail "a probe failed: $(tail -n 3 "$work"/probe.*)"; done
+  kill -0 "$run_pid" 2>/dev/null || fail "the secure run ended before the writing probes did"
+  for name in unauth-write robot3-write robot3-claim; do
+    r=$(result $name)
+    [[ $r =~ ^received\ 0\ samples,\ wrote\ [0-9]+,\ matched\ 0$ ]] || fail "$name: $r"
+    echo "  intruder $name: $r"
+  done
+  grep -q "refused: a writer of robot 5's samples (edge 5 -> 3): .*Not Allowed By Security" "$work/probe.robot3-write" ||
+    fail "robot 3's identity was allowed a writer of robot 5's samples: $(cat "$work/probe.robot3-write")"
+  for what in Hello Progress; do
+    grep -q "refused: a $what writer in robot 5's partition: .*Not Allowed By Security" "$work/probe.robot3-claim" ||
+      fail "robot 3's identity was allowed a $what writer in robot 5's partition: $(cat "$work/probe.robot3-claim")"
+  done
 
 
   finish labrun 0
@@ -271,6 +293,23 @@ secure)
   if grep -rlE "PRIVATE KEY|BEGIN CERTIFICATE" "$work/labrun/" "$work/labrun.log"; then fail "key material in the run folder"; fi
   settle
   echo "  every part folder, with its keys, removed at the end"
+
+  # Fail closed before anything starts: the launcher checks the lab's folder for every
+  # participant of every host (a key others may read, a missing key).
+  cp -a "$work/lab" "$work/openkey" && chmod 644 "$work/openkey/robot_4.key.pem"
+  cp -a "$work/lab" "$work/nokey" && rm "$work/nokey/robot_6.key.pem"
+  for bad in openkey:"robot_4.key.pem is readable by others" nokey:"has no private key of robot_6"; do
+    folder=${bad%%:*}
+    sed "s|^  dir: .*|  dir: $work/$folder|" "$work/long.yaml" >"$work/$folder.yaml"
+    one_command "refused-$folder" "$work/$folder.yaml"
+    finish "refused-$folder" 1
+    grep -q "secure run refused: .*${bad#*:}" "$work/refused-$folder.log" ||
+      fail "$folder: no '${bad#*:}' in: $(cat "$work/refused-$folder.log")"
+    grep -q "pre-flight of" "$work/refused-$folder.log" && fail "$folder: the hosts were contacted"
+    [[ ! -e $work/refused-$folder ]] || fail "$folder: a refused run left a run folder"
+    echo "  refused before any host was contacted: $(grep -o 'secure run refused: .\{0,90\}' "$work/refused-$folder.log")"
+  done
+  settle
 
   # 2. No folder given: the launcher makes a CA for this run on h1 and removes it afterwards.
   shorten "$scenarios/paper-case2-T1.yaml" "$work/short-plain.yaml" 10.0 "[1, 2, 10]"
