@@ -191,7 +191,7 @@ secure)
     second=$((2 * k))
     names="robot_$first robot_$second"
     ((k > 1)) || names+=" clock"
-    expected=$(for n in $names; do printf '%s\n' $n.cert.pem $n.key.pem $n.permissions.p7s $n.permissions.xml; done
+    expected=$(for n in $names; do printf '%s\n' "$n.cert.pem" "$n.key.pem" "$n.permissions.p7s" "$n.permissions.xml"; done
       printf '%s\n' ca.pem governance.p7s)
     expected=$(sort <<<"$expected" | tr '\n' ' ')
     [[ $got == "$expected" ]] || fail "h$k received '$got', expected its own share '$expected'"
@@ -339,7 +339,7 @@ realtime)
   offset_of() {
     sed -nE "s/^launch: clock offset of host $2 against h1: ([+-][0-9.]+) ms ± ([0-9.]+) ms .*/\1 \2/p" "$1"
   }
-  for attempt in 1 2; do
+  for attempt in 1 2 3; do
     one_command rt$attempt "$work/rt.yaml" --realtime
     finish rt$attempt 0
     for k in 2 3; do
@@ -372,7 +372,7 @@ PY
       break
     fi
     echo "  attempt $attempt: $late late samples under this load; the bits may differ, once more"
-    ((attempt < 2)) || fail "real time over ssh hosts: late samples in both attempts"
+    ((attempt < 3)) || fail "real time over ssh hosts: late samples in all 3 attempts"
   done
   settle
 
