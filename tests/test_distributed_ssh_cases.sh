@@ -366,6 +366,7 @@ assert s["clock_offset_warnings"] == [], s["clock_offset_warnings"]
 assert s["status"] == "completed", s["status"]
 PY
     grep -q "^\[h3\] launch: run .*, real time" "$work/rt$attempt.log" || fail "h3's part did not run in real time"
+    echo "  with 8 clock probes per host: $(grep -o 'pre-flight of 2 ssh host(s) passed in [0-9.]* s' "$work/rt$attempt.log")"
     late=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["realtime"]["late_samples"])' "$work/rt$attempt/summary.json")
     if ((late == 0)); then
       same_csvs "$work/rt.ref" "$work/rt$attempt" "real time over 3 ssh hosts, no sample late (attempt $attempt)"
