@@ -34,16 +34,24 @@
 #include <thread>
 
 #include "consensus/dds/security.hpp"
-#include "consensus/plant/realtime.hpp"
-#include "consensus/run_output.hpp"
-#include "consensus/runtime/discovery.hpp"
-#include "consensus/runtime/process.hpp"
-#include "consensus/runtime/runtime.hpp"
+#include "consensus/exit_code/exit_code.hpp"
+#include "consensus/realtime/realtime.hpp"
+#include "consensus/run/discovery.hpp"
+#include "consensus/run/process.hpp"
+#include "consensus/run/run_output.hpp"
+#include "consensus/run/timeouts.hpp"
+#include "consensus/run/window.hpp"
 #include "security_material.hpp"
+
+using consensus::scenario::EdgeSpec;
+using consensus::scenario::HostSpec;
+using consensus::scenario::kDefaultMaxSteps;
+using consensus::scenario::RobotSpec;
+using consensus::scenario::Scenario;
 
 namespace fs = std::filesystem;
 
-namespace consensus::runtime {
+namespace consensus::run {
 
 namespace {
 
@@ -587,7 +595,7 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
     if (p.child.in < 0) return;
     const std::string line = std::string(kClockProbe) + "\n";
     p.probe_sent_wall = wall_clock_ns();
-    p.probe_sent = plant::realtime::monotonic_ns();
+    p.probe_sent = realtime::monotonic_ns();
     write_all(p.child.in, line);
   };
   auto close_input = [](Probe& p) {
@@ -645,7 +653,7 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
         if (*fd < 0) continue;
         char buffer[4096];
         const ssize_t n = ::read(*fd, buffer, sizeof buffer);
-        const std::int64_t arrived = plant::realtime::monotonic_ns();  // t4 of a probe's answer
+        const std::int64_t arrived = realtime::monotonic_ns();  // t4 of a probe's answer
         const std::int64_t arrived_wall = wall_clock_ns();
         if (n > 0) {
           (fd == &p.child.out ? p.out : p.err).append(buffer, std::size_t(n));
@@ -920,7 +928,7 @@ class OverSsh {
   int run() {
     if (const std::string refusal = refusal_of_scenario(); !refusal.empty()) {
       log_line("consensus-launch: " + refusal);
-      return kBadInput;
+      return exit_code::kBadInput;
     }
     run_id_ = options_.run_id;
     if (run_id_ == 0) {
@@ -937,13 +945,14 @@ class OverSsh {
     if (!checked.refusals.empty()) {
       log_line("consensus-launch: nothing was started (" + std::to_string(checked.refusals.size()) +
                " of " + std::to_string(remote.size()) + " host(s) refused)");
-      return kFailure;
+      return exit_code::kFailure;
     }
     std::cout << "launch: pre-flight of " << remote.size() << " ssh host(s) passed in "
               << seconds_text(
                      std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0))
               << " (" << build_identity() << ")" << std::endl;
-    if (options_.realtime && !admit_clock_offsets(checked.clock_offsets)) return kFailure;
+    if (options_.realtime && !admit_clock_offsets(checked.clock_offsets))
+      return exit_code::kFailure;
 
     const std::string out = strip_trailing_slashes(
         options_.out_dir.empty() ? "runs/" + scenario_.name : options_.out_dir);
@@ -1116,7 +1125,7 @@ class OverSsh {
       drain(part, part.child.err, true);
       start_gathering(part);
       if (part.local) stop_deadline_ = std::min(stop_deadline_, Clock::now() + kStopLimit);
-      if (*part.code != 0 && !(part.stop_sent && *part.code == kInterrupted))
+      if (*part.code != 0 && !(part.stop_sent && *part.code == exit_code::kInterrupted))
         fail(host_label(*part.host),
              part.run_failed.empty() ? "its part exited with code " + std::to_string(*part.code)
                                      : part.run_failed,
@@ -1311,7 +1320,8 @@ class OverSsh {
         folder.commit();
         log_line("consensus-launch: run failed: " + failure_text);
         log_line("consensus-launch: partial run folder (what the surviving hosts wrote): " + out);
-        return failure_ && failure_->reason == "interrupted" ? kInterrupted : kFailure;
+        return failure_ && failure_->reason == "interrupted" ? exit_code::kInterrupted
+                                                             : exit_code::kFailure;
       }
       const RunSummary summary = summarize_run(dir_, scenario_, "");
       add_hosts_to_summary(dir_, scenario_, parts_, std::nullopt, run_id_, clock_offsets_,
@@ -1320,10 +1330,10 @@ class OverSsh {
       std::cout << summary.one_line(scenario_) << "\n"
                 << "run folder: " << out << " (" << parts_.size() << " hosts gathered)"
                 << std::endl;
-      return kSuccess;
+      return exit_code::kSuccess;
     } catch (const std::exception& e) {
       log_line(std::string("consensus-launch: run failed: ") + e.what() + " (no run folder kept)");
-      return kFailure;
+      return exit_code::kFailure;
     }
   }
 
@@ -1363,7 +1373,7 @@ int run_over_ssh(const LaunchOptions& options, const Scenario& scenario) {
     return run.run();
   } catch (const std::exception& e) {
     log_line(std::string("consensus-launch: ") + e.what());
-    return kFailure;
+    return exit_code::kFailure;
   }
 }
 
@@ -1374,7 +1384,7 @@ int run_remote_preflight() {
   const std::optional<std::string> text = read_scenario_from_stdin(problem);
   if (!text) {
     log_line("consensus-launch --remote-preflight: " + problem);
-    return kBadInput;
+    return exit_code::kBadInput;
   }
   const fs::path folder = temporary_root();
   std::error_code error;
@@ -1390,18 +1400,18 @@ int run_remote_preflight() {
     const std::optional<std::string> line =
         read_stdin_line(Clock::now() + kScenarioReadTimeout, 64, "clock probe", problem);
     if (!line || *line != kClockProbe) break;
-    const std::int64_t arrived = plant::realtime::monotonic_ns();
+    const std::int64_t arrived = realtime::monotonic_ns();
     const std::int64_t arrived_wall = wall_clock_ns();
     char answer[128];
     const std::int64_t departs_wall = wall_clock_ns();
-    const std::int64_t departs = plant::realtime::monotonic_ns();
+    const std::int64_t departs = realtime::monotonic_ns();
     const int size =
         std::snprintf(answer, sizeof answer, "%s %lld %lld %lld %lld\n", kClockProbe,
                       static_cast<long long>(arrived), static_cast<long long>(departs),
                       static_cast<long long>(arrived_wall), static_cast<long long>(departs_wall));
     write_all(STDOUT_FILENO, std::string(answer, std::size_t(size)));
   }
-  return kSuccess;
+  return exit_code::kSuccess;
 }
 
 int run_remote_part(LaunchOptions options) {
@@ -1410,14 +1420,14 @@ int run_remote_part(LaunchOptions options) {
   const std::optional<std::string> text = read_scenario_from_stdin(problem);
   if (!text) {
     log_line("consensus-launch --remote: " + problem);
-    return kBadInput;
+    return exit_code::kBadInput;
   }
   // A private folder (0700) for the scenario and the part's run folder; removed at the end.
   std::string pattern = (temporary_root() / "consensus-part-XXXXXX").string();
   if (!::mkdtemp(pattern.data())) {
     log_line("consensus-launch --remote: cannot make a folder in " + temporary_root().string() +
              ": " + std::strerror(errno));
-    return kFailure;
+    return exit_code::kFailure;
   }
   const fs::path folder = pattern;
   write_text_file((folder / "owner").string(), std::to_string(::getpid()) + "\n");
@@ -1433,7 +1443,7 @@ int run_remote_part(LaunchOptions options) {
       log_line("consensus-launch --remote: " + problem);
       std::error_code ignored;
       fs::remove_all(folder, ignored);
-      return kBadInput;
+      return exit_code::kBadInput;
     }
     options.security_dir = material.string();
   }
@@ -1503,4 +1513,4 @@ int run_remote_part(LaunchOptions options) {
   return code;
 }
 
-}  // namespace consensus::runtime
+}  // namespace consensus::run
