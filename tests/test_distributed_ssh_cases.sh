@@ -387,7 +387,7 @@ PY
     "$offset" "$bound" || fail "h4: offset $offset ms ± $bound ms does not contain the injected -300 ms"
   echo "  h4 (time namespace, CLOCK_MONOTONIC - 0.3 s): measured ${offset} ms ± ${bound} ms"
   # h4 is behind: h1 and h2 run the cycles that use its samples too early (edges 6 -> 1, 5 -> 3).
-  grep -qE "pre-flight: real time refused: host h1's clock is (299|300)\.[0-9]+ ms ± [0-9.]+ ms ahead of h4's: a sample on edge 6 -> 1 \(h4 -> h1, 150 steps of 1.000 ms = 150.000 ms to arrive\) loses up to (299|300)\.[0-9]+ ms of that to the clocks, so every sample on it would be late" "$work/shifted.log" ||
+  grep -qE "pre-flight: real time refused: host h1's clock is [0-9.]+ ms ± [0-9.]+ ms ahead of h4's: a sample on edge 6 -> 1 \(h4 -> h1, 150 steps of 1.000 ms = 150.000 ms to arrive\) loses up to [0-9.]+ ms of that to the clocks, so every sample on it would be late" "$work/shifted.log" ||
     fail "no refusal naming h4, the edge and the figures: $(grep consensus-launch "$work/shifted.log")"
   grep -q "pre-flight: real time refused: host h2's clock is .* ahead of h4's: a sample on edge 5 -> 3 (h4 -> h2" "$work/shifted.log" ||
     fail "no refusal for edge 5 -> 3: $(grep consensus-launch "$work/shifted.log")"
@@ -431,11 +431,21 @@ PY
   place "$work/long-delay-plain.yaml" "$work/behind.yaml" h1 h2 h6
   one_command ahead "$work/ahead.yaml" --realtime
   finish ahead 1
-  grep -qE "pre-flight: real time refused: host h5's clock is (999|1000)\.[0-9]+ ms ± [0-9.]+ ms ahead of h1's \(the clock's\): the start instant, which the clock sets 500.000 ms ahead of its own clock, is up to [0-9.]+ ms nearer on h5, so it has passed there" "$work/ahead.log" ||
+  grep -qE "pre-flight: real time refused: host h5's clock is [0-9.]+ ms ± [0-9.]+ ms ahead of h1's \(the clock's\): the start instant, which the clock sets 500.000 ms ahead of its own clock, is up to [0-9.]+ ms nearer on h5, so it has passed there" "$work/ahead.log" ||
     fail "no start-instant refusal of h5: $(grep consensus-launch "$work/ahead.log")"
+  # within_bound LOG HOST INJECTED_MS: the measured offset contains the injected one.
+  within_bound() {
+    local offset bound
+    read -r offset bound <<<"$(offset_of "$1" "$2")"
+    python3 -c 'import sys; o, b, i = map(float, sys.argv[1:]); sys.exit(0 if abs(o - i) <= b + 0.001 and b < 50 else 1)' \
+      "$offset" "$bound" "$3" || fail "$2: offset $offset ms ± $bound ms does not contain the injected $3 ms"
+    echo "  $2 (CLOCK_MONOTONIC shifted by $3 ms): measured $offset ms ± $bound ms"
+  }
+  within_bound "$work/ahead.log" h5 1000
   one_command behind "$work/behind.yaml" --realtime
   finish behind 1
-  grep -qE "pre-flight: real time refused: host h6's clock is (1999|2000)\.[0-9]+ ms ± [0-9.]+ ms behind h1's \(the clock's\): its robots begin their cycles up to [0-9.]+ ms late, .* and the clock takes a robot silent for 1500.000 ms for dead" "$work/behind.log" ||
+  within_bound "$work/behind.log" h6 -2000
+  grep -qE "pre-flight: real time refused: host h6's clock is [0-9.]+ ms ± [0-9.]+ ms behind h1's \(the clock's\): its robots begin their cycles up to [0-9.]+ ms late, .* and the clock takes a robot silent for 1500.000 ms for dead" "$work/behind.log" ||
     fail "no silence refusal of h6: $(grep consensus-launch "$work/behind.log")"
   echo "  refused: h5 1 s ahead (the start instant), h6 2 s behind (the clock's silence limit)"
   settle
