@@ -113,6 +113,13 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_concurrent.sh ${consensus_distributed_args}
             same-domain)
   consensus_test(test_runtime consensus_session consensus_dds)
+  # The agent's stepping (lockstep) and pacing (real time) over a fake transport: no process,
+  # no DDS (fake_transport.hpp); the reference simulator gives the expected bits.
+  consensus_test(test_sample_stream consensus_process)
+  consensus_test(test_stepper consensus_process consensus_sim)
+  consensus_test(test_pacer consensus_process consensus_sim)
+  # The clock master's supervision over a fake transport: no process, no DDS.
+  consensus_test(test_clock_supervisor consensus_clock)
   consensus_test(test_sample_batches consensus_run)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
@@ -175,6 +182,12 @@ if(CONSENSUS_WITH_DDS)
     set_tests_properties(distributed_realtime_${mode} PROPERTIES TIMEOUT 200
       SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
+  # Every scenario of launch/scenarios/ (by glob), run as its header says, checked for what it
+  # claims (the two-hosts run needs root and ip netns, else only that run is skipped).
+  add_test(NAME shipped_scenarios
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_examples.sh ${consensus_distributed_args})
+  set_tests_properties(shipped_scenarios PROPERTIES TIMEOUT 300 LABELS "examples;distributed"
+    RESOURCE_LOCK consensus_distributed_runs)
   # Needs root and ip netns (skipped with 77 otherwise); removes its namespaces on every exit.
   add_test(NAME distributed_multihost
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_multihost.sh ${consensus_distributed_args})
@@ -256,7 +269,14 @@ if(CONSENSUS_WITH_DDS)
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_live.sh $<TARGET_FILE:consensus-launch>
               ${PROJECT_SOURCE_DIR} ${consensus_js} ${mode})
   endforeach()
+  # A distributed run killed mid-way: an agent, or the launcher itself (test_recording_kill.sh).
+  foreach(mode agent launcher)
+    add_test(NAME recording_kill_${mode}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_recording_kill.sh ${consensus_distributed_args}
+              ${consensus_js} ${mode})
+  endforeach()
   set_tests_properties(recording_distributed recording_realtime live_view_clients live_view_stuck
+    recording_kill_agent recording_kill_launcher
     PROPERTIES TIMEOUT 400 FIXTURES_REQUIRED consensus_js RESOURCE_LOCK consensus_distributed_runs)
 endif()
 

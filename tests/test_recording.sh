@@ -33,14 +33,37 @@ case "$mode" in
     # The same values as the reference simulator's file, message for message.
     "$sim" "$root/launch/scenarios/paper-case2-T0.02.yaml" --out "$work/sim" --quiet
     for f in "$work"/sim/robot_*.csv; do cmp "$f" "$work/launch/$(basename "$f")"; done
+    node "$js/mcap_compare.mjs" "$work/sim" "$work/launch" --min 2001
+    # With a network model the agents write what their in-edges did at their CSV rows
+    # (robot_<id>_edges.csv, or network.csv's parts with output.network_trace), the launcher
+    # records it, and the /edge channels equal consensus-sim's message for message.
+    sed -e "s/^graph:.*/graph:\n  network: {jitter: {distribution: uniform, max: 0.01}, loss: {model: bernoulli, p: 0.2}}/" \
+      -e '/checkpoints:/d' -e 's/horizon: 20.0/horizon: 2.0/' \
+      "$root/launch/scenarios/paper-case2-T0.02.yaml" >"$work/network.yaml"
+    sed -e "s/^output:.*/output:\n  network_trace: true/" "$work/network.yaml" >"$work/network-trace.yaml"
+    grep -q "^  network: {jitter" "$work/network.yaml" && grep -q "network_trace: true" "$work/network-trace.yaml"
+    for net in network network-trace; do
+      "$sim" "$work/$net.yaml" --out "$work/sim-$net" --quiet --ignore-check 2>/dev/null
+      timeout 300 "$launch" "$work/$net.yaml" --out "$work/launch-$net" --ignore-check >/dev/null
+      node "$js/mcap_compare.mjs" "$work/sim-$net" "$work/launch-$net" --min 201
+      if compgen -G "$work/launch-$net/robot_*_edges.csv" >/dev/null; then
+        echo "$net: robot_<id>_edges.csv left in the run folder"; exit 1
+      fi
+    done
+    check "$work/launch-network-trace" --cuts 2 --step 0.001
     ;;
   realtime)
     # Case 2 as a 1 kHz sampled-data run against the wall clock, 2 s.
     sed -E -e 's/^  horizon: [0-9.]+/  horizon: 2.0/' -e 's/^  checkpoints: .*/  checkpoints: [1, 2]/' \
       -e 's/^gravity: ([0-9.]*).*/gravity: \1\ncontrol: {mode: sampled}\nhardware: {backend: analytic}/' \
+      -e "s/^output:.*/output:\n  network_trace: true/" \
       "$root/launch/scenarios/paper-case2-T0.02.yaml" >"$work/rt.yaml"
+    grep -q "network_trace: true" "$work/rt.yaml"
     timeout 300 "$launch" "$work/rt.yaml" --out "$work/rt" --realtime
-    check "$work/rt" --cuts 2 --time-base wall
+    # Each edge says what the run's network did at its receiver's rows (the age of the sample
+    # used, as network.csv has it), not the scenario's constant delay. (Where no sample was
+    # late the two agree.)
+    check "$work/rt" --cuts 2 --time-base wall --edges-at receiver --step 0.001
     ;;
   *) echo "unknown mode $mode"; exit 2 ;;
 esac

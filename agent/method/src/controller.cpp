@@ -85,11 +85,13 @@ void ObserverController::evaluate(const Eigen::Ref<const Eigen::VectorXd>& q,
   evaluate(q.data(), xhat.data(), vhat.data(), ahat.data(), in, out);
 }
 
-bool ObserverController::share_configuration(const plant::AnalyticPlant& plant) {
+bool ObserverController::share_configuration(
+    const std::shared_ptr<plant::ArmConfiguration>& configuration) {
   // The trigonometry depends on q, the joint count and whether gravity is on (link angles).
-  if (plant.model().dof() != model_.dof() || plant.model().has_gravity() != model_.has_gravity())
+  if (!configuration || configuration->index() != configuration_->index() ||
+      !std::visit([&](const auto& data) { return data.fits(model_); }, *configuration))
     return false;
-  configuration_ = plant.configuration();
+  configuration_ = configuration;
   std::visit(
       [&](auto& work) {
         using Data = std::remove_pointer_t<decltype(work.data)>;
@@ -102,38 +104,18 @@ bool ObserverController::share_configuration(const plant::AnalyticPlant& plant) 
 void ObserverController::evaluate(const double* q, const double* xhat, const double* vhat,
                                   const double* ahat, const NeighbourInputs& in,
                                   ControllerOutput& out) {
-  std::visit(
-      [&](auto& work) {
-        work.evaluate(model_, gains_, q, xhat, vhat, ahat, in, out, out.dxhat.data(),
-                      out.dvhat.data(), out.dahat.data());
-      },
-      work_);
+  evaluate(q, xhat, vhat, ahat, in, out, out.dxhat.data(), out.dvhat.data(), out.dahat.data());
 }
 
-void ObserverController::evaluate_stage(plant::AnalyticPlant& plant, const double* x,
-                                        const NeighbourInputs& in, ControllerOutput& out,
-                                        double* dx) {
+void ObserverController::evaluate(const double* q, const double* xhat, const double* vhat,
+                                  const double* ahat, const NeighbourInputs& in,
+                                  ControllerOutput& out, double* dxhat, double* dvhat,
+                                  double* dahat) {
   std::visit(
       [&](auto& work) {
-        using Work = std::decay_t<decltype(work)>;
-        auto& plant_work = std::get<plant::AnalyticPlant::Workspace<Work::size>>(plant.workspace());
-        work.stage(model_, gains_, plant, plant_work, x, in, out, dx);
+        work.evaluate(model_, gains_, q, xhat, vhat, ahat, in, out, dxhat, dvhat, dahat);
       },
       work_);
-}
-
-template <int N>
-void ObserverController::Workspace<N>::stage(
-    const plant::PlanarArmModel& model, const ControllerGains& gains, plant::AnalyticPlant& plant,
-    typename plant::AnalyticPlant::Workspace<N>& plant_work, const double* x,
-    const NeighbourInputs& in, ControllerOutput& out, double* dx) {
-  const int n = N == Eigen::Dynamic ? model.dof() : N;
-  const double *q = x, *v = x + n;
-  plant_work.prepare(plant.model(), plant.parameters(), q);  // overlaps the controller's work
-  evaluate(model, gains, q, x + 2 * n, x + 3 * n, x + 4 * n, in, out, dx + 2 * n, dx + 3 * n,
-           dx + 4 * n);
-  plant_work.acceleration(plant.model(), plant.parameters(), q, v, out.tau.data(), dx + n);
-  std::copy_n(v, n, dx);  // dq = v
 }
 
 template <int N>
@@ -188,13 +170,17 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
   weighted_disagreement(alpha, q, in.weights, in_q, qdot_r);
   weighted_disagreement(alpha, vhat, in.weights, in_vhat, qddot_r_hat);
 
-  // (9) sliding term sigma = Lambda1 sgn_a(xhat - q).
-  for (int k = 0; k < n; ++k) sign[k] = sign_function(gains.sign, gains.sign_slope, xhat[k] - q[k]);
-  s_hat = vhat - qdot_r;  // (8)
-  if (gains.update_law == UpdateLaw::SlidingCorrected)
-    s_update = s_hat - gains.lambda1 * sign;  // s_bar of (9)
-  else
-    s_update = s_hat;
+  // (9) sliding term sigma = Lambda1 sgn_a(xhat - q), (8) s_hat, s_bar of (9) and the
+  // observer's dxhat of (12), joint by joint: each sign is used while in a register, not
+  // reloaded as a pair of freshly stored scalars (a stalled store-to-load forward).
+  const bool sliding_corrected = gains.update_law == UpdateLaw::SlidingCorrected;
+  for (int k = 0; k < n; ++k) {
+    const double sgn = sign_function(gains.sign, gains.sign_slope, xhat[k] - q[k]);
+    sign[k] = sgn;
+    s_hat[k] = vhat[k] - qdot_r[k];
+    s_update[k] = sliding_corrected ? s_hat[k] - gains.lambda1 * sgn : s_hat[k];
+    dxhat[k] = vhat[k] - gains.lambda1 * sgn;
+  }
 
   // (13) Y_di = Y(q, vhat, qdot_r, qddot_r_hat); (14) tau = Y_di ahat - K s_hat.
   plant::regressor(model, *data, vhat, qdot_r, qddot_r_hat, Y);
@@ -211,12 +197,13 @@ void ObserverController::Workspace<N>::evaluate(const plant::PlanarArmModel& mod
   }
 
   // (12) observer, tau-form: dvhat = Hs^{-1}(tau - C(q,vhat)vhat - g) - Lambda2 sgn.
-  dxhat = vhat - gains.lambda1 * sign;
   plant::coriolis_product(model, *data, ahat, vhat, vhat, coriolis);
   plant::gravity_torque(model, *data, ahat, gravity);
-  rhs = tau - coriolis - gravity;
+  // Elementwise as scalars: tau, the Coriolis product and the solution were just stored one
+  // joint at a time (the same operations as the vector expressions).
+  for (int k = 0; k < n; ++k) rhs[k] = tau[k] - coriolis[k] - gravity[k];
   plant::solve_factored<N>(H_hat, rhs, dvhat);
-  dvhat -= gains.lambda2 * sign;
+  for (int k = 0; k < n; ++k) dvhat[k] -= gains.lambda2 * sign[k];
 }
 
 }  // namespace consensus::method
