@@ -7,7 +7,7 @@
 #include "consensus/run/options.hpp"
 
 int main(int argc, char** argv) {
-  consensus::run::ClockOptions options;
+  consensus::clock::ClockOptions options;
   CLI::App app{"Clock master: admits the robots, grants simulated time, stops the run."};
   app.add_option("scenario", options.scenario_file, "Scenario YAML file")->required();
   app.add_flag("--quiet,-q", options.quiet, "No progress lines");
@@ -24,5 +24,5 @@ int main(int argc, char** argv) {
   app.add_flag("--per-robot", options.per_robot, "Real time: a progress line per robot too");
   CONSENSUS_CLI_PARSE(app, argc, argv);
   options.connection.security_participant = consensus::dds::clock_participant();
-  return consensus::run::run_clock(options);
+  return consensus::clock::run_clock(options);
 }

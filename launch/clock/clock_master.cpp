@@ -33,7 +33,20 @@ using consensus::scenario::RobotSpec;
 using consensus::scenario::Scenario;
 using consensus::scenario::scenario_hash;
 
-namespace consensus::run {
+namespace consensus::clock {
+
+using run::follow_parent;
+using run::install_stop_signals;
+using run::keep_freed_memory;
+using run::load_scenario_or_log;
+using run::log_line;
+using run::parent_alive;
+using run::resolve_window;
+using run::run_tag;
+using run::scaled_silence_limit;
+using run::seconds_text;
+using run::spread;
+using run::stop_requested;
 
 namespace {
 
@@ -526,4 +539,4 @@ int run_clock(const ClockOptions& options) {
   }
 }
 
-}  // namespace consensus::run
+}  // namespace consensus::clock

@@ -8,14 +8,14 @@
 #include "consensus/run/timeouts.hpp"
 #include "consensus/scenario/scenario.hpp"
 
-namespace consensus::run {
+namespace consensus::clock {
 
 struct ClockOptions {
   std::int64_t max_steps = scenario::kDefaultMaxSteps;  ///< --max-steps
   std::string scenario_file;
-  Connection connection;
+  run::Connection connection;
   std::int64_t window = 0;
-  Timeouts timeouts;
+  run::Timeouts timeouts;
   bool quiet = false;   ///< no progress lines
   long parent_pid = 0;  ///< consensus-launch's pid: exit when it dies (0: started by hand)
   int report_fd = -1;   ///< the reason a run stopped early goes here too (the launcher's pipe)
@@ -27,4 +27,4 @@ struct ClockOptions {
 };
 int run_clock(const ClockOptions& options);
 
-}  // namespace consensus::run
+}  // namespace consensus::clock

@@ -10,7 +10,7 @@
 #include "remote_hosts.hpp"
 
 int main(int argc, char** argv) {
-  consensus::run::LaunchOptions options;
+  consensus::launcher::LaunchOptions options;
   CLI::App app{"Starts the clock and one process per robot, supervises them, writes the run."};
   app.add_option("scenario", options.scenario_file, "Scenario YAML file");
   bool version = false, remote = false, remote_preflight = false;
@@ -70,20 +70,20 @@ int main(int argc, char** argv) {
   options.stall_timeout_given = app.count("--stall-timeout") > 0;
   options.command_line = consensus::run::join_command_line(argc, argv);
   if (version) {
-    std::cout << "consensus-launch: " << consensus::run::build_identity() << std::endl;
+    std::cout << "consensus-launch: " << consensus::launcher::build_identity() << std::endl;
     return 0;
   }
-  if (remote_preflight) return consensus::run::run_remote_preflight();
+  if (remote_preflight) return consensus::launcher::run_remote_preflight();
   if (remote) {
     if (options.host.empty() || !options.scenario_file.empty()) {
       std::cerr << "consensus-launch: --remote needs --host and reads the scenario from stdin\n";
       return consensus::exit_code::kBadInput;
     }
-    return consensus::run::run_remote_part(options);
+    return consensus::launcher::run_remote_part(options);
   }
   if (options.scenario_file.empty()) {
     std::cerr << "consensus-launch: a scenario file is required (see --help)\n";
     return consensus::exit_code::kBadInput;
   }
-  return consensus::run::run_launch(options);
+  return consensus::launcher::run_launch(options);
 }

@@ -46,7 +46,39 @@ using consensus::scenario::Scenario;
 
 namespace fs = std::filesystem;
 
-namespace consensus::run {
+namespace consensus::launcher {
+
+using run::check_robot_files;
+using run::check_run_folder_name;
+using run::check_run_target;
+using run::install_stop_signals;
+using run::load_scenario_or_log;
+using run::log_line;
+using run::PortReservation;
+using run::process_config;
+using run::ProcessPorts;
+using run::require_room_for_run;
+using run::resolve_window;
+using run::robot_csv_name;
+using run::robot_link_name;
+using run::robot_metrics_name;
+using run::run_tag;
+using run::RunFolder;
+using run::RunSummary;
+using run::RunTargetRefused;
+using run::scaled_default_timeout;
+using run::scaled_lease_duration;
+using run::seconds_text;
+using run::stop_requested;
+using run::strip_trailing_slashes;
+using run::summarize_run;
+using run::Timeouts;
+using run::tool_config;
+using run::trace;
+using run::TransportInfo;
+using run::write_failed_run_summary;
+using run::write_run_metadata;
+using run::write_text_file;
 
 namespace {
 
@@ -496,7 +528,7 @@ class Launch {
     auto launch = [&](const std::string& name, std::vector<std::string> argv,
                       const std::vector<std::pair<int, int>>& inherit = {}) {
       argv.insert(argv.end(), common.begin(), common.end());
-      children_.push_back(Child{name, run::spawn(name, argv, inherit), true, 0, -1, {}});
+      children_.push_back(Child{name, launcher::spawn(name, argv, inherit), true, 0, -1, {}});
     };
     if (runs_clock_) {
       int ends[2];
@@ -546,7 +578,7 @@ class Launch {
       Pipe port = make_pipe();
       pid_t pid = -1;
       try {
-        pid = run::spawn(name, argv, {{key_fd, kLinkKeyFd}, {port.write, kRobotPortFd}});
+        pid = launcher::spawn(name, argv, {{key_fd, kLinkKeyFd}, {port.write, kRobotPortFd}});
       } catch (...) {
         close_fd(key_fd);
         close_fd(port.read);
@@ -942,4 +974,4 @@ int run_launch(const LaunchOptions& options) {
   }
 }
 
-}  // namespace consensus::run
+}  // namespace consensus::launcher

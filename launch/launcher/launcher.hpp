@@ -9,7 +9,7 @@
 #include "consensus/run/timeouts.hpp"
 #include "consensus/scenario/scenario.hpp"
 
-namespace consensus::run {
+namespace consensus::launcher {
 
 struct LaunchOptions {
   std::int64_t max_steps = scenario::kDefaultMaxSteps;  ///< --max-steps
@@ -26,7 +26,7 @@ struct LaunchOptions {
   bool secure = false;              ///< --secure (or the scenario's security.enabled)
   std::string security_dir;         ///< --security-dir (or security.dir); "" = a new CA per run
   std::chrono::seconds timeout{0};  ///< whole-run wall limit; 0 = automatic
-  Timeouts timeouts;
+  run::Timeouts timeouts;
   /// Given on the command line; otherwise discovery and stall timeouts scale with the robots.
   bool discovery_timeout_given = false;
   bool stall_timeout_given = false;
@@ -44,4 +44,4 @@ struct LaunchOptions {
 };
 int run_launch(const LaunchOptions& options);
 
-}  // namespace consensus::run
+}  // namespace consensus::launcher

@@ -44,7 +44,21 @@ using consensus::scenario::Scenario;
 
 namespace fs = std::filesystem;
 
-namespace consensus::run {
+namespace consensus::launcher {
+
+using run::check_robot_files;
+using run::log_line;
+using run::require_room_for_run;
+using run::run_size_bound;
+using run::run_tag;
+using run::RunFolder;
+using run::RunSummary;
+using run::seconds_text;
+using run::stop_requested;
+using run::strip_trailing_slashes;
+using run::summarize_run;
+using run::write_failed_run_summary;
+using run::write_text_file;
 
 namespace {
 
@@ -1032,4 +1046,4 @@ int run_remote_part(LaunchOptions options) {
   return code;
 }
 
-}  // namespace consensus::run
+}  // namespace consensus::launcher

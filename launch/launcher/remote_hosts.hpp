@@ -15,7 +15,7 @@
 #include "consensus/scenario/scenario.hpp"
 #include "launcher.hpp"
 
-namespace consensus::run {
+namespace consensus::launcher {
 
 /// "consensus 0.1.0 (build-id 3f2a...)": this program's version and its ELF build id, what
 /// --version prints and what the pre-flight compares across hosts.
@@ -34,4 +34,4 @@ int run_remote_part(LaunchOptions options);
 /// scenario's hash and the free space of the folder a part would write to.
 int run_remote_preflight();
 
-}  // namespace consensus::run
+}  // namespace consensus::launcher

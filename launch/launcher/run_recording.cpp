@@ -9,7 +9,9 @@ using consensus::method::RobotSetup;
 using consensus::scenario::resolve_robots;
 using consensus::scenario::Scenario;
 
-namespace consensus::run {
+namespace consensus::launcher {
+
+using run::robot_csv_name;
 
 namespace {
 /// A live recording writes its open chunk at least this often, so a launcher killed with
@@ -70,4 +72,4 @@ void LaunchRecording::finish(const std::string& failure) {
   recorder_->finish();
 }
 
-}  // namespace consensus::run
+}  // namespace consensus::launcher

@@ -11,7 +11,7 @@
 #include "consensus/recording/run_recorder.hpp"
 #include "consensus/scenario/scenario.hpp"
 
-namespace consensus::run {
+namespace consensus::launcher {
 
 class LaunchRecording {
  public:
@@ -41,4 +41,4 @@ class LaunchRecording {
   std::chrono::steady_clock::time_point last_flush_;
 };
 
-}  // namespace consensus::run
+}  // namespace consensus::launcher

@@ -92,14 +92,14 @@ int main(int argc, char** argv) {
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (long(getppid()) != parent_pid) {
       std::fprintf(stderr, "%s: the launcher (pid %ld) is gone\n", me.c_str(), parent_pid);
-      return plant::kRobotExitFailed;
+      return robot::kRobotExitFailed;
     }
   }
   // On its own clock the robot is a real-time loop: SCHED_FIFO and locked memory where the host
   // permits (the launcher says once what it does not), before any other thread exists.
   std::string host;
   if (free_run) host = realtime::apply_host_settings({}).summary();
-  std::unique_ptr<plant::RobotServer> server;
+  std::unique_ptr<robot::RobotServer> server;
   try {
     if (key_fd < 0 && key_file.empty())
       throw std::runtime_error(
@@ -119,14 +119,14 @@ int main(int argc, char** argv) {
       arm = std::make_unique<plant::AnalyticSampledArm>(setup.model, setup.true_parameters,
                                                         setup.q0, setup.v0, substeps);
     plant::UdpEndpoint endpoint(plant::UdpAddress::loopback(std::uint16_t(port)));
-    server = std::make_unique<plant::RobotServer>(std::move(arm), id, setup.step, hw,
+    server = std::make_unique<robot::RobotServer>(std::move(arm), id, setup.step, hw,
                                                   std::move(endpoint), key);
     std::fprintf(stderr, "%s: %s physics, %d substeps of %g s, listening on %s%s\n", me.c_str(),
                  plant::backend_name(hw.physics), substeps, setup.step / substeps,
                  server->local().to_string().c_str(), free_run ? " (free run)" : " (lockstep)");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: %s\n", me.c_str(), e.what());
-    return plant::kRobotExitFailed;
+    return robot::kRobotExitFailed;
   }
   if (port_fd >= 0) {
     const std::string text = std::to_string(server->local().port) + "\n";
@@ -134,13 +134,13 @@ int main(int argc, char** argv) {
     ::close(port_fd);
     if (!written) {
       std::fprintf(stderr, "%s: cannot report the port on --port-fd %d\n", me.c_str(), port_fd);
-      return plant::kRobotExitFailed;
+      return robot::kRobotExitFailed;
     }
   }
   if (!port_file.empty() &&
       !write_atomically(port_file, std::to_string(server->local().port) + "\n")) {
     std::fprintf(stderr, "%s: cannot write the port file %s\n", me.c_str(), port_file.c_str());
-    return plant::kRobotExitFailed;
+    return robot::kRobotExitFailed;
   }
 
   struct sigaction action {};

@@ -6,7 +6,26 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
-namespace consensus::plant {
+namespace consensus::robot {
+
+using plant::HardwareSettings;
+using plant::LinkCounters;
+using plant::LinkDecodeResult;
+using plant::LinkFaultCode;
+using plant::LinkHeader;
+using plant::LinkKey;
+using plant::LinkRefusal;
+using plant::RobotInterface;
+using plant::RobotStatus;
+using plant::SequenceTracker;
+using plant::UdpAddress;
+using plant::UdpEndpoint;
+using plant::UdpResult;
+using plant::UdpStatus;
+namespace command_flags = plant::command_flags;
+using plant::kLinkDecodeResultCount;
+namespace state_flags = plant::state_flags;
+using plant::to_string;
 
 namespace {
 
@@ -397,4 +416,4 @@ std::string RobotServer::counters_json() const {
   return j.dump(2);
 }
 
-}  // namespace consensus::plant
+}  // namespace consensus::robot

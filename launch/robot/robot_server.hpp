@@ -35,7 +35,7 @@
 #include "consensus/plant/robot_interface.hpp"
 #include "consensus/plant/udp_link.hpp"
 
-namespace consensus::plant {
+namespace consensus::robot {
 
 /// Exit codes of RobotServer::run (and of consensus-robot), from the project's one table:
 /// stopped (a stop command, or SIGINT/SIGTERM), failed (setup or a socket error), watchdog
@@ -49,8 +49,9 @@ class RobotServer {
   /// `arm` is not yet configured; `period` [s] the control period; `endpoint` the bound
   /// socket; `key` the link key shared with the agent. Throws std::invalid_argument for a null
   /// arm or bad period.
-  RobotServer(std::unique_ptr<RobotInterface> arm, int robot_id, double period,
-              HardwareSettings hardware, UdpEndpoint endpoint, const LinkKey& key);
+  RobotServer(std::unique_ptr<plant::RobotInterface> arm, int robot_id, double period,
+              plant::HardwareSettings hardware, plant::UdpEndpoint endpoint,
+              const plant::LinkKey& key);
 
   /// Serves until a stop command, the watchdog, an error, or *stop becoming nonzero (a signal
   /// handler's flag; polled at least every 100 ms). Returns an exit code (kRobotExit*).
@@ -61,7 +62,7 @@ class RobotServer {
   std::string counters_json() const;
   /// Why run() returned, in words.
   const std::string& exit_message() const { return exit_message_; }
-  const UdpAddress& local() const { return endpoint_.local(); }
+  const plant::UdpAddress& local() const { return endpoint_.local(); }
 
   /// Recorded in the counters as "host" (the real-time settings the host granted).
   void set_host_note(std::string note) { host_note_ = std::move(note); }
@@ -70,13 +71,13 @@ class RobotServer {
   enum class Incoming { Nothing, Step, Duplicate, Query, Stop };
 
   /// Decodes one datagram and classifies it (counting every rejection).
-  Incoming classify(std::size_t size, const UdpAddress& from, bool free_run);
+  Incoming classify(std::size_t size, const plant::UdpAddress& from, bool free_run);
   /// Clamps, applies the command's torque (or held_tau_) and advances one period.
   void advance(const Eigen::VectorXd& tau);
   /// Measures the arm (quantisation, noise) and encodes the State of the current step.
   void encode_current_state();
   void send_state();
-  void set_fault(std::uint16_t flag, LinkFaultCode code);
+  void set_fault(std::uint16_t flag, plant::LinkFaultCode code);
   double gaussian();
   void log(const std::string& text) const;
 
@@ -85,31 +86,31 @@ class RobotServer {
   int stop_on_command(const std::string& me);
   int run_free(const volatile std::sig_atomic_t* stop);
 
-  std::unique_ptr<RobotInterface> arm_;
+  std::unique_ptr<plant::RobotInterface> arm_;
   int robot_id_;
   int dof_;
   double period_;
-  HardwareSettings hardware_;
-  UdpEndpoint endpoint_;
-  LinkMac mac_;
-  LinkGuard guard_;
+  plant::HardwareSettings hardware_;
+  plant::UdpEndpoint endpoint_;
+  plant::LinkMac mac_;
+  plant::LinkGuard guard_;
   std::uint64_t counter_ = 0;  ///< the last state datagram's counter
   bool state_fresh_ = false;   ///< state_buffer_ not sent yet
 
   bool has_session_ = false;
   std::uint64_t session_id_ = 0;
   std::int64_t step_ = 0;
-  SequenceTracker tracker_{0};
+  plant::SequenceTracker tracker_{0};
   std::uint16_t fault_flags_ = 0;
-  LinkFaultCode fault_ = LinkFaultCode::None;
+  plant::LinkFaultCode fault_ = plant::LinkFaultCode::None;
 
   Eigen::VectorXd held_tau_, clamped_;
-  JointMeasurement measurement_;
-  LinkCommandPacket command_;
-  LinkStatePacket state_;
-  std::array<std::uint8_t, kLinkMaxPacketSize> state_buffer_{};
+  plant::JointMeasurement measurement_;
+  plant::LinkCommandPacket command_;
+  plant::LinkStatePacket state_;
+  std::array<std::uint8_t, plant::kLinkMaxPacketSize> state_buffer_{};
   std::size_t state_size_ = 0;
-  std::array<std::uint8_t, kLinkMaxPacketSize> receive_buffer_{};
+  std::array<std::uint8_t, plant::kLinkMaxPacketSize> receive_buffer_{};
   std::mt19937_64 rng_;
 
   std::uint64_t datagrams_ = 0;      ///< every datagram received
@@ -124,4 +125,4 @@ class RobotServer {
   std::string exit_message_;
 };
 
-}  // namespace consensus::plant
+}  // namespace consensus::robot
