@@ -875,7 +875,7 @@ TEST(Wire, ForEachSampleRejectsWrongLengthsByName) {
     try {
       wire::for_each_sample(m, dof, [&](const wire::SampleView&) { ++calls; });
       ADD_FAILURE() << "accepted a message that should name " << what;
-    } catch (const std::invalid_argument& e) {
+    } catch (const wire::Malformed& e) {
       const std::string message = e.what();
       EXPECT_NE(message.find("malformed sample message from robot 7 at step 100"),
                 std::string::npos)

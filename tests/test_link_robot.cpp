@@ -320,9 +320,9 @@ TEST(LinkRobot, SilentRobotTimesOutNamingIt) {
   const RobotStatus r = link.activate();
   const double took = std::chrono::duration<double>(Clock::now() - start).count();
   EXPECT_EQ(r.code, RobotStatusCode::Timeout);
-  EXPECT_NE(r.message.find("robot 3"), std::string::npos) << r.message;
-  EXPECT_NE(r.message.find(silent.local().to_string()), std::string::npos) << r.message;
-  EXPECT_NE(r.message.find("0.3 s"), std::string::npos) << r.message;
+  // The status says what happened; the agent names the robot (describe(): where it is).
+  EXPECT_EQ(r.message, "sent no state for 0.3 s");
+  EXPECT_EQ(link.describe(), silent.local().to_string());
   EXPECT_GE(took, 0.29);
   EXPECT_LT(took, 1.5);
   EXPECT_GE(link.retransmissions(), 1u);
@@ -345,8 +345,8 @@ TEST(LinkRobot, KilledRobotMidRunTimesOutNamingIt) {
   const RobotStatus r = link.write(tau);
   const double took = std::chrono::duration<double>(Clock::now() - start).count();
   EXPECT_EQ(r.code, RobotStatusCode::Timeout);
-  EXPECT_NE(r.message.find("robot 1 (127.0.0.1:" + std::to_string(port) + ")"), std::string::npos)
-      << r.message;
+  EXPECT_EQ(r.message, "sent no state for 0.5 s");
+  EXPECT_EQ(link.describe(), "127.0.0.1:" + std::to_string(port));
   EXPECT_LT(took, 2.0);
 }
 

@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
+#include "consensus/error/error.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/scenario/preflight.hpp"
 #include "consensus/scenario/scenario.hpp"
@@ -26,9 +27,9 @@ int main(int argc, char** argv) {
         consensus::scenario::preflight(scenario, realtime);
     std::cout << consensus::scenario::format_report(report);
     return report.ok() ? consensus::exit_code::kSuccess : consensus::exit_code::kPreflightFailed;
-  } catch (const consensus::scenario::ScenarioError& e) {
+  } catch (const consensus::error::Error& e) {  // a scenario that does not load: kBadInput
     std::cerr << "consensus-check: " << e.what() << "\n";
-    return consensus::exit_code::kBadInput;
+    return e.exit_status();
   } catch (const std::exception& e) {  // a defect of the check itself: say so, never abort
     std::cerr << "consensus-check: " << scenario_path << ": the check failed: " << e.what() << "\n";
     return consensus::exit_code::kFailure;

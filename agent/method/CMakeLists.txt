@@ -14,4 +14,4 @@ add_library(consensus_method
 add_library(consensus::method ALIAS consensus_method)
 target_include_directories(consensus_method PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
-target_link_libraries(consensus_method PUBLIC consensus_plant Eigen3::Eigen)
+target_link_libraries(consensus_method PUBLIC consensus_plant consensus_error Eigen3::Eigen)

@@ -687,7 +687,7 @@ class AgentProcess {
       if (link_ && Clock::now() - last_alive > 100ms) {
         last_alive = Clock::now();
         const plant::RobotStatus alive = link_->keep_alive();
-        if (!alive.ok()) throw Stopped{exit_code::kFailure, alive.message};
+        if (!alive.ok()) throw method::RobotFailure(id(), link_->describe(), alive.message);
       }
       waitset_.wait(5ms);
       wake_.take();
@@ -1002,12 +1002,10 @@ int run_agent(const AgentOptions& options) {
     process.host_ = host;
     return process.run();
   } catch (const std::exception& e) {
-    const std::string name = "robot " + std::to_string(options.robot);
-    const std::string what = e.what();
-    const std::string reason = what.rfind(name + " ", 0) == 0 ? what : name + ": " + what;
+    const std::string reason = error::naming_robot(e, options.robot);
     log_line("consensus-agent: " + reason);
     tell_launcher(options.report_fd, reason);
-    return exit_code::kFailure;
+    return error::exit_status_of(e);
   }
 }
 

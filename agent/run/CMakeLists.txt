@@ -15,6 +15,6 @@ add_library(consensus_run STATIC
 )
 add_library(consensus::run ALIAS consensus_run)
 target_include_directories(consensus_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(consensus_run PUBLIC consensus_scenario consensus_dds_config
+target_link_libraries(consensus_run PUBLIC consensus_scenario consensus_dds_config consensus_error
   PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(consensus_run PRIVATE CONSENSUS_VERSION="${PROJECT_VERSION}")

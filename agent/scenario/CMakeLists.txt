@@ -8,5 +8,5 @@ add_library(consensus_scenario
 )
 add_library(consensus::scenario ALIAS consensus_scenario)
 target_include_directories(consensus_scenario PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(consensus_scenario PUBLIC consensus_method consensus_exit_code
+target_link_libraries(consensus_scenario PUBLIC consensus_method consensus_exit_code consensus_error
   PRIVATE consensus_dds_config yaml-cpp)

@@ -40,4 +40,4 @@ add_library(consensus_dds STATIC
   src/trust.cpp
 )
 target_include_directories(consensus_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(consensus_dds PUBLIC consensus_dds_config consensus_idl CycloneDDS::ddsc)
+target_link_libraries(consensus_dds PUBLIC consensus_dds_config consensus_idl consensus_error CycloneDDS::ddsc)

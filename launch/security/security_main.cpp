@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
+#include "consensus/error/error.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/scenario/scenario.hpp"
 #include "security_material.hpp"
@@ -26,11 +27,8 @@ int main(int argc, char** argv) {
     std::cout << "consensus-security: " << out << ": CA, governance and the material of the clock"
               << " and " << scenario.robots.size() << " robots, valid " << days << " days\n";
     return consensus::exit_code::kSuccess;
-  } catch (const consensus::scenario::ScenarioError& e) {
+  } catch (const std::exception& e) {  // a scenario that does not load: kBadInput
     std::cerr << "consensus-security: " << e.what() << "\n";
-    return consensus::exit_code::kBadInput;
-  } catch (const std::exception& e) {
-    std::cerr << "consensus-security: " << e.what() << "\n";
-    return consensus::exit_code::kFailure;
+    return consensus::error::exit_status_of(e);
   }
 }

@@ -7,6 +7,7 @@
 #include <iostream>
 #include <optional>
 
+#include "consensus/error/error.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/recording/run_recorder.hpp"
 #include "consensus/run/run_output.hpp"
@@ -105,14 +106,8 @@ int main(int argc, char** argv) {
     std::cout << summary.one_line(scenario) << "\n";
     if (!quiet) std::cout << "run folder: " << folder.target() << "\n";
     return outcome.failure.empty() ? exit_code::kSuccess : exit_code::kFailure;
-  } catch (const consensus::scenario::ScenarioError& e) {
+  } catch (const std::exception& e) {  // a bad scenario or --out: kBadInput (error::Kind)
     std::cerr << "consensus-sim: " << e.what() << "\n";
-    return exit_code::kBadInput;
-  } catch (const consensus::run::RunTargetRefused& e) {
-    std::cerr << "consensus-sim: " << e.what() << "\n";
-    return exit_code::kBadInput;
-  } catch (const std::exception& e) {
-    std::cerr << "consensus-sim: " << e.what() << "\n";
-    return exit_code::kFailure;
+    return consensus::error::exit_status_of(e);
   }
 }

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "consensus/exit_code/exit_code.hpp"
 #include "consensus/run/run_output.hpp"
 #include "consensus/sweep/runner.hpp"
 #include "consensus/sweep/slurm.hpp"
@@ -15,6 +16,8 @@
 #include "consensus/sweep/table.hpp"
 
 namespace {
+
+namespace exit_code = consensus::exit_code;
 
 std::atomic<bool> g_stop{false};
 extern "C" void on_stop_signal(int) { g_stop.store(true); }
@@ -60,15 +63,15 @@ int main(int argc, char** argv) {
   app.add_option("--points", points_range,
                  "Only points FIRST:LAST (LAST excluded) and no table: one Slurm task's chunk")
       ->group("");
-  CLI11_PARSE(app, argc, argv);
+  CONSENSUS_CLI_PARSE(app, argc, argv);
 
   if (schema) {
     std::cout << consensus::sweep::sweep_schema_markdown();
-    return 0;
+    return exit_code::kSuccess;
   }
   if (sweep_path.empty() || out.empty()) {
     std::cerr << "consensus-sweep: a SWEEP file and --out DIR are required (see --help)\n";
-    return 2;
+    return exit_code::kBadInput;
   }
   out = consensus::run::strip_trailing_slashes(out);
   consensus::sweep::LoadOptions load;
@@ -84,10 +87,10 @@ int main(int argc, char** argv) {
     plan = consensus::sweep::load_sweep_file(sweep_path, load);
   } catch (const consensus::scenario::ScenarioError& e) {
     std::cerr << "consensus-sweep: " << e.what() << "\n";
-    return 2;
+    return exit_code::kBadInput;
   } catch (const std::exception& e) {  // e.g. a YAML value of an unexpected shape
     std::cerr << "consensus-sweep: " << sweep_path << ": " << e.what() << "\n";
-    return 2;
+    return exit_code::kBadInput;
   }
   consensus::sweep::RunOptions options;
   options.out = out;
@@ -104,20 +107,20 @@ int main(int argc, char** argv) {
                                                 : std::stoll(points_range.substr(colon + 1));
     } catch (const std::exception&) {
       std::cerr << "consensus-sweep: --points expects FIRST:LAST, got '" << points_range << "'\n";
-      return 2;
+      return exit_code::kBadInput;
     }
   }
   if (slurm && consensus::sweep::run_program({"sbatch", "--version"}).status != 0) {
     std::cerr << "consensus-sweep: --slurm needs Slurm's sbatch, squeue and sacct on PATH "
                  "(Debian's slurm-client)\n";
-    return 2;
+    return exit_code::kBadInput;
   }
   try {
     // Slurm tasks share one folder the submitter prepared: each checks it holds this plan.
     consensus::sweep::prepare_sweep_folder(plan, out, resume || chunk);
   } catch (const std::exception& e) {
     std::cerr << "consensus-sweep: " << e.what() << "\n";
-    return 2;
+    return exit_code::kBadInput;
   }
 
   struct sigaction action {};
@@ -140,14 +143,16 @@ int main(int argc, char** argv) {
       outcome = consensus::sweep::run_on_slurm(plan, slurm_options, g_stop);
     } catch (const std::exception& e) {
       std::cerr << "consensus-sweep: " << e.what() << "\n";
-      return 1;
+      return exit_code::kFailure;
     }
   } else {
     outcome = consensus::sweep::run_points(plan, options, g_stop);
   }
   if (chunk) {
     if (!outcome.error.empty()) std::cerr << "consensus-sweep: " << outcome.error << "\n";
-    return !outcome.error.empty() ? 1 : outcome.interrupted ? 130 : 0;
+    return !outcome.error.empty() ? exit_code::kFailure
+           : outcome.interrupted  ? exit_code::kInterrupted
+                                  : exit_code::kSuccess;
   }
   try {
     const auto counts = consensus::sweep::write_tables(plan, out);
@@ -159,10 +164,10 @@ int main(int argc, char** argv) {
               << " points (" << outcome.skipped << " from before), " << counts.converged
               << " converged, " << counts.failed << " not completed; " << outcome.wall_s
               << " s\ntable: " << out << "/sweep.csv\n";
-    if (!outcome.error.empty()) return 1;
-    return outcome.interrupted ? 130 : 0;
+    if (!outcome.error.empty()) return exit_code::kFailure;
+    return outcome.interrupted ? exit_code::kInterrupted : exit_code::kSuccess;
   } catch (const std::exception& e) {
     std::cerr << "consensus-sweep: " << e.what() << "\n";
-    return 1;
+    return exit_code::kFailure;
   }
 }

@@ -73,9 +73,7 @@ UdpResult LinkRobot::send_command() noexcept {
   return endpoint_->send_to(robot_, command_buffer_.data(), command_size_);
 }
 
-std::string LinkRobot::who() const {
-  return "robot " + std::to_string(robot_id_) + " (" + robot_.to_string() + ")";
-}
+std::string LinkRobot::describe() const { return robot_.to_string(); }
 
 UdpAddress LinkRobot::local_address() const {
   return endpoint_ ? endpoint_->local() : UdpAddress{};
@@ -92,7 +90,7 @@ RobotStatus LinkRobot::configure(double period) {
   } catch (const std::exception& e) {
     return RobotStatus::failure(
         RobotStatusCode::Failed,
-        "link robot: cannot bind the agent's socket for " + who() + ": " + e.what());
+        std::string("link robot: cannot bind the agent's socket: ") + e.what());
   }
   period_ = period;
   lifecycle_.configured_ok();
@@ -122,9 +120,8 @@ RobotStatus LinkRobot::deactivate() {
   ++commands_sent_;
   lifecycle_.stop();
   if (!sent.ok())
-    return RobotStatus::failure(
-        RobotStatusCode::Failed,
-        "link robot: cannot send the stop command to " + who() + ": " + sent.message());
+    return RobotStatus::failure(RobotStatusCode::Failed,
+                                "link robot: cannot send the stop command: " + sent.message());
   return RobotStatus::success();
 }
 
@@ -157,12 +154,11 @@ RobotStatus LinkRobot::write(const Eigen::Ref<const Eigen::VectorXd>& tau) noexc
   command_size_ = encode_next_command();
   if (!free_run_) return exchange(latest_.sequence + 1);
   if (command_size_ == 0)
-    return fail(RobotStatusCode::Failed, "link robot: cannot encode the command for " + who());
+    return fail(RobotStatusCode::Failed, "link robot: cannot encode the command");
   const UdpResult sent = send_command();
   command_sent_ns_ = realtime::monotonic_ns();
   if (sent.status == UdpStatus::Error)
-    return fail(RobotStatusCode::Failed,
-                "link robot: cannot send to " + who() + ": " + sent.message());
+    return fail(RobotStatusCode::Failed, "link robot: cannot send the command: " + sent.message());
   ++commands_sent_;
   awaiting_ = latest_.sequence + 1;
   return RobotStatus::success();
@@ -208,8 +204,7 @@ LinkRobot::Taken LinkRobot::receive_state(Clock::duration wait, std::uint64_t mi
     return Taken::Ignored;
   }
   if (got.status == UdpStatus::Error) {
-    failure =
-        fail(RobotStatusCode::Failed, "link robot: receiving from " + who() + ": " + got.message());
+    failure = fail(RobotStatusCode::Failed, "link robot: receiving a state: " + got.message());
     return Taken::SocketFailed;
   }
   return take_state(got.size, from, min_sequence);
@@ -222,7 +217,7 @@ RobotStatus LinkRobot::await_state() noexcept {
     const auto now = Clock::now();
     if (now >= deadline)
       return fail(RobotStatusCode::Timeout,
-                  who() + " sent no state for " + seconds_text(link_timeout_) + " s");
+                  "sent no state for " + seconds_text(link_timeout_) + " s");
     RobotStatus failure = RobotStatus::success();
     switch (receive_state(deadline - now, awaiting_, failure)) {
       case Taken::Ignored:
@@ -231,12 +226,12 @@ RobotStatus LinkRobot::await_state() noexcept {
         return failure;
       case Taken::Faulted:
         return fail(RobotStatusCode::Fault,
-                    who() + " stopped the arm: " + to_string(latest_.fault));
+                    std::string("stopped the arm: ") + to_string(latest_.fault));
       case Taken::Accepted:
         if (latest_.sequence != awaiting_)
-          return fail(RobotStatusCode::Failed,
-                      who() + ": the states of steps " + std::to_string(awaiting_) + ".." +
-                          std::to_string(latest_.sequence - 1) + " never arrived");
+          return fail(RobotStatusCode::Failed, "the states of steps " + std::to_string(awaiting_) +
+                                                   ".." + std::to_string(latest_.sequence - 1) +
+                                                   " never arrived");
         return RobotStatus::success();
     }
   }
@@ -244,7 +239,7 @@ RobotStatus LinkRobot::await_state() noexcept {
 
 RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
   if (command_size_ == 0)
-    return fail(RobotStatusCode::Failed, "link robot: cannot encode the command for " + who());
+    return fail(RobotStatusCode::Failed, "link robot: cannot encode the command");
   const auto start = Clock::now();
   const auto deadline = start + std::chrono::duration_cast<Clock::duration>(
                                     std::chrono::duration<double>(link_timeout_));
@@ -256,7 +251,7 @@ RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
       const UdpResult sent = send_command();  // a retransmission too: a new counter
       if (sent.status == UdpStatus::Error)
         return fail(RobotStatusCode::Failed,
-                    "link robot: cannot send to " + who() + ": " + sent.message());
+                    "link robot: cannot send the command: " + sent.message());
       ++commands_sent_;
       if (!first) ++retransmissions_;
       first = false;
@@ -264,7 +259,7 @@ RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
     }
     if (now >= deadline)
       return fail(RobotStatusCode::Timeout,
-                  who() + " sent no state for " + seconds_text(link_timeout_) + " s");
+                  "sent no state for " + seconds_text(link_timeout_) + " s");
     const auto wait = std::min(next_send, deadline) - now;
     // An older State answers a retransmission: counted (duplicate or late) and ignored.
     RobotStatus failure = RobotStatus::success();
@@ -272,7 +267,8 @@ RobotStatus LinkRobot::exchange(std::uint64_t min_sequence) noexcept {
     if (taken == Taken::Ignored) continue;
     if (taken == Taken::SocketFailed) return failure;
     if (taken == Taken::Faulted)
-      return fail(RobotStatusCode::Fault, who() + " stopped the arm: " + to_string(latest_.fault));
+      return fail(RobotStatusCode::Fault,
+                  std::string("stopped the arm: ") + to_string(latest_.fault));
     return RobotStatus::success();
   }
 }

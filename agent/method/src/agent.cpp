@@ -72,14 +72,12 @@ Agent::Agent(const RobotSetup& setup, std::unique_ptr<plant::RobotInterface> rob
                                 ": the robot interface does not match the robot");
   plant::RobotStatus status = robot_->configure(h_);
   if (status.ok()) status = robot_->activate();
-  if (!status.ok()) throw RobotFailure(robot_failure(status.message));
+  if (!status.ok()) throw robot_failure(status.message);
   measure();
 }
 
-std::string Agent::robot_failure(const std::string& message) const {
-  const std::string name = "robot " + std::to_string(id_);
-  if (message.rfind(name + " ", 0) == 0) return message;  // the backend named it already
-  return name + " (" + robot_->backend() + "): " + message;
+RobotFailure Agent::robot_failure(const std::string& message) const {
+  return RobotFailure(id_, robot_->describe(), message);
 }
 
 Agent::~Agent() {
@@ -88,10 +86,10 @@ Agent::~Agent() {
 
 void Agent::measure() {
   const plant::RobotStatus status = robot_->read(measurement_);
-  if (!status.ok()) throw RobotFailure(robot_failure(status.message));
+  if (!status.ok()) throw robot_failure(status.message);
   if (measurement_.sequence != k_)
-    throw RobotFailure(robot_failure("measured step " + std::to_string(measurement_.sequence) +
-                                     " where the controller is at step " + std::to_string(k_)));
+    throw robot_failure("measured step " + std::to_string(measurement_.sequence) +
+                        " where the controller is at step " + std::to_string(k_));
   x_.segment(0, dof_) = measurement_.q;
   // The robot's own velocity, for the CSV and metrics only: the controller never reads it.
   x_.segment(dof_, dof_) =
@@ -264,7 +262,7 @@ const AgentRecord& Agent::sampled_step() {
   controller_derivative(x_, in_start_, k1_);
   make_record(out_);
   const plant::RobotStatus status = robot_->write(out_.tau);  // tau_k, held over the period
-  if (!status.ok()) throw RobotFailure(robot_failure(status.message));
+  if (!status.ok()) throw robot_failure(status.message);
 
   // The controller's own states over [t_k, t_k+1): classic RK4 in substeps, its inputs held.
   const double dt = h_ / double(observer_substeps_);
@@ -306,8 +304,8 @@ void Agent::finish_step() {
   ++k_;
   if (robot_) measure();  // q_k+1: in lockstep the robot reached it with the write of step k
   if (!x_.allFinite())
-    throw NumericalFailure("robot " + std::to_string(id_) + ": state became non-finite at t = " +
-                           std::to_string(time()) + " s (step " + std::to_string(k_) + ")");
+    throw NumericalFailure(id_, "state became non-finite at t = " + std::to_string(time()) +
+                                    " s (step " + std::to_string(k_) + ")");
   // Samples that no later step can read are released, keeping memory bounded.
   for (std::size_t j = 0; j < queues_.size(); ++j) {
     if (channels_[j].constant())

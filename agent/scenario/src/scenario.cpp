@@ -44,13 +44,8 @@ namespace consensus::scenario {
 
 ScenarioError::ScenarioError(std::string file, int line, int column, std::string field,
                              std::string problem)
-    : std::runtime_error(
-          file + (line > 0 ? ":" + std::to_string(line) + ":" + std::to_string(column) : "") +
-          ": " + (field.empty() ? std::string() : field + ": ") + problem),
-      file_(std::move(file)),
-      field_(std::move(field)),
-      problem_(std::move(problem)),
-      line_(line) {}
+    : error::Error(error::Kind::BadInput, std::move(problem),
+                   {-1, "", {std::move(file), line, column, std::move(field)}}) {}
 
 namespace {
 

@@ -21,7 +21,8 @@ static_assert(retcode::kIllegalOperation == DDS_RETCODE_ILLEGAL_OPERATION);
 std::string retcode_text(std::int32_t code) { return dds_strretcode(code); }
 
 Error::Error(std::int32_t code, std::string operation)
-    : std::runtime_error(operation + ": " + retcode_text(code) + " (" + std::to_string(code) + ")"),
+    : error::Error(error::Kind::Failure,
+                   operation + ": " + retcode_text(code) + " (" + std::to_string(code) + ")"),
       code_(code),
       operation_(std::move(operation)),
       code_text_(retcode_text(code)) {}

@@ -63,6 +63,8 @@ class LinkRobot final : public RobotInterface {
   void set_free_run(bool free_run) { free_run_ = free_run; }
   /// Free run, before the first command: a query that tells the robot the agent is alive.
   RobotStatus keep_alive() noexcept;
+  /// The robot's address ("127.0.0.1:7400"): its failures read "robot N (127.0.0.1:7400): ...".
+  std::string describe() const override;
   /// CLOCK_MONOTONIC [ns] at which the newest State arrived, and the last command was sent.
   std::int64_t state_arrival_ns() const { return state_arrival_ns_; }
   std::int64_t command_sent_ns() const { return command_sent_ns_; }
@@ -98,7 +100,6 @@ class LinkRobot final : public RobotInterface {
   /// datagram is Ignored, a socket error SocketFailed with its fail() status in `failure`.
   Taken receive_state(std::chrono::steady_clock::duration wait, std::uint64_t min_sequence,
                       RobotStatus& failure) noexcept;
-  std::string who() const;
 
   int robot_id_;
   int dof_;

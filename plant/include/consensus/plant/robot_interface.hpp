@@ -8,6 +8,11 @@
 //
 // The cycle never throws: every call returns a RobotStatus, and a failed cycle says why in
 // words that name the true cause (a silent robot, a rejected command, a fault the arm raised).
+// A status, not an exception, because the cycle is a real-time loop's body (as
+// ros2_control's read/write return a status): consensus-robot's serving loop latches a failure
+// into the State it sends and goes on, where an exception would unwind past the arm's stop.
+// The agent turns a failed status into one method::RobotFailure (consensus::error::Error) that
+// names the robot; so a status never names the robot itself (describe() says where it is).
 #include <Eigen/Core>
 #include <cstdint>
 #include <string>
@@ -49,6 +54,9 @@ class RobotInterface {
   virtual int dof() const = 0;
   /// "analytic", "mujoco", "link".
   virtual const char* backend() const = 0;
+  /// What the agent says in brackets after the robot's name when a cycle fails ("robot 2
+  /// (analytic): ..."): the backend, or where the robot is (a link robot's address).
+  virtual std::string describe() const { return backend(); }
 
   /// Prepares the robot for control period `period` [s] (allocates, connects, builds models).
   virtual RobotStatus configure(double period) = 0;

@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "consensus/error/error.hpp"
 #include "consensus/method/controller.hpp"
 #include "consensus/method/delay_queue.hpp"
 #include "consensus/method/network_model.hpp"
@@ -20,16 +21,19 @@
 
 namespace consensus::method {
 
-/// The state of one robot became non-finite: the run cannot go on.
-class NumericalFailure : public std::runtime_error {
+/// The state of one robot became non-finite: the run cannot go on. what() is "robot N: detail".
+class NumericalFailure : public error::Error {
  public:
-  using std::runtime_error::runtime_error;
+  NumericalFailure(int robot, std::string detail)
+      : error::Error(error::Kind::Failure, std::move(detail), {robot, "", {}}) {}
 };
 
 /// The robot behind a sampled-data agent failed a read or a write (silent, faulted, rejected).
-class RobotFailure : public std::runtime_error {
+/// what() is "robot N (<the robot interface's description>): detail".
+class RobotFailure : public error::Error {
  public:
-  using std::runtime_error::runtime_error;
+  RobotFailure(int robot, std::string subject, std::string detail)
+      : error::Error(error::Kind::Failure, std::move(detail), {robot, std::move(subject), {}}) {}
 };
 
 /// One CSV row: the state at t_k and the torque the controller applied at t_k.
@@ -133,7 +137,8 @@ class Agent {
                              Eigen::VectorXd& dx);
   void measure();
   /// "robot N (backend): message", unless the backend's message names the robot already.
-  std::string robot_failure(const std::string& message) const;
+  /// `message` of the robot interface, said of this robot (context added here, once).
+  RobotFailure robot_failure(const std::string& message) const;
   void fill_inputs(Stage stage, NeighbourInputs& inputs);
   void derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs, Eigen::VectorXd& dx);
   void make_record(const ControllerOutput& at_tk);

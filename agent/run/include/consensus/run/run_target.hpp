@@ -7,12 +7,16 @@
 #include <stdexcept>
 #include <string>
 
+#include "consensus/error/error.hpp"
+
 namespace consensus::run {
 
-/// A --out that is refused before anything runs; the programs exit with exit_code::kBadInput.
-class RunTargetRefused : public std::runtime_error {
+/// A --out that is refused before anything runs (error::Kind::BadInput: the programs exit with
+/// exit_code::kBadInput).
+class RunTargetRefused : public error::Error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit RunTargetRefused(std::string what)
+      : error::Error(error::Kind::BadInput, std::move(what)) {}
 };
 
 /// What the file system says of an existing target (from lstat and a look inside), so that

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "consensus/error/error.hpp"
 #include "consensus/method/controller.hpp"
 #include "consensus/method/graph.hpp"
 #include "consensus/method/robot_setup.hpp"
@@ -15,18 +16,15 @@
 
 namespace consensus::scenario {
 
-/// A scenario file that cannot be used. what() is "file:line:column: field: problem".
-class ScenarioError : public std::runtime_error {
+/// A scenario file that cannot be used (error::Kind::BadInput). what() is
+/// "file:line:column: field: problem".
+class ScenarioError : public error::Error {
  public:
   ScenarioError(std::string file, int line, int column, std::string field, std::string problem);
-  const std::string& file() const { return file_; }
-  int line() const { return line_; }
-  const std::string& field() const { return field_; }
-  const std::string& problem() const { return problem_; }
-
- private:
-  std::string file_, field_, problem_;
-  int line_;
+  const std::string& file() const { return context().position.file; }
+  int line() const { return context().position.line; }
+  const std::string& field() const { return context().position.field; }
+  const std::string& problem() const { return detail(); }
 };
 
 struct RobotSpec {

@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "consensus/error/error.hpp"
+
 namespace consensus::dds {
 
 /// Cyclone return codes (dds_return_t), mirrored so that callers need not include dds.h.
@@ -28,8 +30,8 @@ inline constexpr std::int32_t kIllegalOperation = -12;
 std::string retcode_text(std::int32_t code);
 
 /// A failed Cyclone call: the return code, its text and what was being done.
-/// what() reads "<operation>: <text> (<code>)".
-class Error : public std::runtime_error {
+/// what() reads "<operation>: <text> (<code>)". A run failure (error::Kind::Failure).
+class Error : public error::Error {
  public:
   Error(std::int32_t code, std::string operation);
 

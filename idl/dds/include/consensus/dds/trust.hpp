@@ -17,6 +17,7 @@
 
 #include "consensus/dds/domain.hpp"
 #include "consensus/dds/topic.hpp"
+#include "consensus/error/error.hpp"
 
 namespace consensus::dds {
 
@@ -52,8 +53,8 @@ std::optional<WriterIdentity> matched_publication(const detail::ReaderBase& read
 
 /// Another process publishes where only a genuine peer may (thrown by SoleWriter and
 /// ParticipantPins). what() says "another process is publishing as <claimed>: ...".
-struct Intruder : std::runtime_error {
-  using std::runtime_error::runtime_error;
+struct Intruder : error::Error {
+  explicit Intruder(std::string what) : error::Error(error::Kind::Failure, std::move(what)) {}
 };
 
 /// The one writer a reader accepts on a topic that has exactly one genuine writer (a robot's
