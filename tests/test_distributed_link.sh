@@ -87,13 +87,13 @@ chmod 600 "$work/robot3.key"
 status=0
 timeout --kill-after=5 60 "$launch" "$work/silent.yaml" --out "$work/silent" >"$work/silent.log" 2>&1 || status=$?
 ((status != 0)) || fail "the run succeeded without robot 3's driver"
-grep -q "consensus-agent: robot 3 (127.0.0.1:$silent_port) sent no state for 0.5 s" "$work/silent.log" ||
+grep -q "consensus-agent: robot 3 (127.0.0.1:$silent_port): sent no state for 0.5 s" "$work/silent.log" ||
   fail "the silent robot was not named: $(tail -n 8 "$work/silent.log")"
 echo "  silent driver: $(grep -m1 'sent no state' "$work/silent.log")"
 python3 - "$work/silent/summary.json" "$silent_port" <<'PY' || fail "summary.json does not give the agent's own reason"
 import json, sys
 s = json.load(open(sys.argv[1]))
-want = "robot 3 (127.0.0.1:%s) sent no state for 0.5 s" % sys.argv[2]
+want = "robot 3 (127.0.0.1:%s): sent no state for 0.5 s" % sys.argv[2]
 assert s["status"] == "failed" and want in s["failure"] and "interrupted" not in s["failure"], s["failure"]
 print("  summary.json: " + s["failure"])
 PY

@@ -148,7 +148,7 @@ robotkill | robotfreeze | agentkill)
       cause="consensus-robot 3 \(pid $victim\) was killed by signal 9"
     else
       kill -STOP "$victim"
-      cause="robot 3 \(127\.0\.0\.1:[0-9]+\) sent no state for 1 s"
+      cause="robot 3 \(127\.0\.0\.1:[0-9]+\): sent no state for 1 s"
     fi
     ;;
   agentkill)
