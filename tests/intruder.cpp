@@ -95,7 +95,7 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
   const std::string edge = std::to_string(victim) + " -> " + std::to_string(receiver);
   if (!claim)
     attempt("the sample topic of edge " + edge, [&] {
-      topic.emplace(session->participant, Session::sample_topic_name(victim, receiver));
+      topic.emplace(session->participant, dds::wire::sample_topic_name(victim, receiver));
     });
   if (claim) {
     const dds::Qos in_victims = Session::robot_control_writer_qos(victim);
@@ -300,7 +300,7 @@ int main(int argc, char** argv) {
     say("robot " + std::to_string(victim) + " has " + std::to_string(dof) + " joints");
 
     const dds::Topic<wire::AgentSample> topic(session.participant,
-                                              Session::sample_topic_name(victim, receiver));
+                                              dds::wire::sample_topic_name(victim, receiver));
     const dds::Qos sample_qos = dds::qos::sample_stream_lossless_writer();
     std::vector<dds::Writer<wire::AgentSample>> writers;
     writers.reserve(4);  // sample_writer() hands out references

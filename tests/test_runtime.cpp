@@ -85,9 +85,11 @@ TEST(Runtime, DefaultConnectionStaysOnLoopbackAndIsTaggedByRun) {
 }
 
 TEST(Runtime, SampleTopicsArePerEdgeAndSecuredAsSampleTopics) {
-  EXPECT_EQ(Session::sample_topic_name(5, 6), "consensus_AgentSample_r5_to_r6");
-  EXPECT_NE(Session::sample_topic_name(1, 2), Session::sample_topic_name(2, 1));
-  EXPECT_NE(Session::sample_topic_name(1, 23), Session::sample_topic_name(12, 3));
+  EXPECT_EQ(consensus::dds::wire::sample_topic_name(5, 6), "consensus_AgentSample_r5_to_r6");
+  EXPECT_NE(consensus::dds::wire::sample_topic_name(1, 2),
+            consensus::dds::wire::sample_topic_name(2, 1));
+  EXPECT_NE(consensus::dds::wire::sample_topic_name(1, 23),
+            consensus::dds::wire::sample_topic_name(12, 3));
   // A secure run's governance gives the sample topics their own rule (no submessage MAC); it
   // must still match them, or they would fall under the control topics' "*" rule.
   const std::string governance = consensus::dds::governance_xml();
@@ -96,7 +98,8 @@ TEST(Runtime, SampleTopicsArePerEdgeAndSecuredAsSampleTopics) {
   ASSERT_NE(at, std::string::npos) << governance;
   const std::string first_rule =
       governance.substr(at + open.size(), governance.find(close, at) - at - open.size());
-  EXPECT_EQ(fnmatch(first_rule.c_str(), Session::sample_topic_name(12, 3).c_str(), 0), 0)
+  EXPECT_EQ(fnmatch(first_rule.c_str(), consensus::dds::wire::sample_topic_name(12, 3).c_str(), 0),
+            0)
       << first_rule;
   EXPECT_NE(fnmatch(first_rule.c_str(), consensus::dds::wire::kGrantTopic, 0), 0) << first_rule;
 }

@@ -892,7 +892,7 @@ class AgentProcess {
     Inbound(Session& session, int from, int self, const dds::Qos& qos,
             const dds::PeerDirectory& peers)
         : sender(from),
-          topic(session.participant, Session::sample_topic_name(from, self)),
+          topic(session.participant, dds::wire::sample_topic_name(from, self)),
           reader(session.participant, topic, qos),
           writer("robot " + std::to_string(from), peers) {}
     int sender;
@@ -912,7 +912,7 @@ class AgentProcess {
     Outbound(Session& session, int self, int to, std::int32_t steps, const dds::Qos& qos)
         : receiver(to),
           batch(steps),
-          topic(session.participant, Session::sample_topic_name(self, to)),
+          topic(session.participant, dds::wire::sample_topic_name(self, to)),
           writer(session.participant, topic, qos) {}
     int receiver;
     std::int32_t batch;  ///< steps per message (sample_batch; 1 in real time)

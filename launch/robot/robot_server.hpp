@@ -60,8 +60,6 @@ class RobotServer {
   /// The counters as a JSON object text (received, accepted, rejected by reason, lost, late,
   /// duplicated, clamps, refused by sender and reason with their warnings, ...).
   std::string counters_json() const;
-  /// Why run() returned, in words.
-  const std::string& exit_message() const { return exit_message_; }
   const plant::UdpAddress& local() const { return endpoint_.local(); }
 
   /// Recorded in the counters as "host" (the real-time settings the host granted).

@@ -14,12 +14,6 @@ double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H) {
   return lo;
 }
 
-double symmetric_max_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H) {
-  double lo, hi;
-  symmetric_extreme_eigenvalues(H, lo, hi);
-  return hi;
-}
-
 Property1Set::Property1Set(const plant::PlanarArmModel& model, double lambda_lo, double lambda_hi)
     : model_(model),
       lambda_lo_(lambda_lo),

@@ -4,6 +4,7 @@
 #include <optional>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 
 #include "consensus/dds/dds.hpp"
 #include "consensus/run/discovery.hpp"
@@ -38,15 +39,16 @@ dds::Domain open_domain(const Connection& connection, std::uint64_t run) {
   try {
     return dds::Domain(connection.domain_id, xml);
   } catch (const dds::Error& e) {
-    const auto open = xml.find("<ParticipantIndex>");
+    const std::string_view open_tag = "<ParticipantIndex>", base_tag = "<Base>";
+    const auto open = xml.find(open_tag);
     const auto close = xml.find("</ParticipantIndex>");
     if (open == std::string::npos || close == std::string::npos) throw;
-    const std::string text = xml.substr(open + 18, close - open - 18);
+    const std::string text = xml.substr(open + open_tag.size(), close - open - open_tag.size());
     if (text.empty() || text.find_first_not_of("0123456789") != std::string::npos) throw;
     // A port of its own (Ports/Base, local runs) or the default mapping of a fixed index.
-    const auto base = xml.find("<Base>");
+    const auto base = xml.find(base_tag);
     const int port = base != std::string::npos
-                         ? std::stoi(xml.substr(base + 6))
+                         ? std::stoi(xml.substr(base + base_tag.size()))
                          : dds::discovery_port(connection.domain_id, std::stoi(text));
     // Name who holds them now (the true cause), or say that nobody does.
     std::string holders;
@@ -100,10 +102,6 @@ Session::Session(const Connection& connection, std::uint64_t run)
       stop(entities_->stop) {}
 
 Session::~Session() = default;
-
-std::string Session::sample_topic_name(int from, int to) {
-  return dds::wire::sample_topic_name(from, to);
-}
 
 dds::Qos Session::robot_control_writer_qos(int robot) {
   return dds::qos::in_partitions(dds::qos::control(), {dds::wire::robot_partition(robot)});

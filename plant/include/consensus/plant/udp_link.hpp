@@ -27,7 +27,6 @@ struct UdpAddress {
   static UdpAddress loopback(std::uint16_t port) { return {0x7F000001u, port}; }
   /// Parses "a.b.c.d:port" with a port in 1..65535; nothing for anything else.
   static std::optional<UdpAddress> parse_endpoint(const std::string& text);
-  bool is_loopback() const { return (ip >> 24) == 127; }
   /// "a.b.c.d:port".
   std::string to_string() const;
   bool operator==(const UdpAddress& other) const { return ip == other.ip && port == other.port; }

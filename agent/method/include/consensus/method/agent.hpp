@@ -103,7 +103,6 @@ class Agent {
   /// in time computes exactly the lockstep bits. ready() then needs only each in-neighbour's
   /// initial sample. Throws std::logic_error in continuous mode.
   void hold_late_samples();
-  bool holds_late_samples() const { return hold_late_; }
   /// Late samples per in-neighbour, in the order of in_neighbours() (zeros in lockstep).
   const std::vector<std::int64_t>& late_samples() const { return late_; }
 

@@ -33,8 +33,6 @@ void symmetric_extreme_eigenvalues(const typename plant::ArmSizes<N>::MatrixIn& 
 
 /// Smallest eigenvalue of a symmetric matrix (closed form for 2x2, as SPEC 6.1).
 double symmetric_min_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
-/// Largest eigenvalue of a symmetric matrix.
-double symmetric_max_eigenvalue(const Eigen::Ref<const Eigen::MatrixXd>& H);
 
 /// SPEC 6.1: if lambda_min(H) < floor, shift H by (floor - lambda_min) I. Returns whether the
 /// floor was active.

@@ -33,9 +33,6 @@ class Session {
   Session(const Session&) = delete;
   Session& operator=(const Session&) = delete;
 
-  /// One sample topic per directed edge `from` -> `to` (dds::wire::sample_topic_name): one
-  /// writer (robot `from`), one reader (robot `to`).
-  static std::string sample_topic_name(int from, int to);
   /// Robot `robot`'s Hello and Progress writers: the control profile in its own partition
   /// (dds::wire::robot_partition), where a secure run's permissions let only that robot write.
   static dds::Qos robot_control_writer_qos(int robot);
