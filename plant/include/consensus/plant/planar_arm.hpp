@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 #include <vector>
 
 #include "consensus/plant/sizes.hpp"
@@ -92,14 +93,20 @@ struct PlanarArmDataT {
         link_cos(Sizes::Vector::Zero(model.dof())),
         scratch_a(Sizes::Vector::Zero(model.dof())),
         scratch_b(Sizes::Vector::Zero(model.dof())),
-        configured_q(Sizes::Vector::Zero(model.dof())) {}
+        configured_q(Sizes::Vector::Zero(model.dof())),
+        with_gravity(model.has_gravity()) {}
   /// Joint count: N, or the model's for the general workspace.
   int dof() const { return int(link_cos.size()); }
+  /// Whether this trigonometry fits `model`: link_cos is computed only for an arm in gravity.
+  bool fits(const PlanarArmModel& model) const {
+    return model.dof() == dof() && model.has_gravity() == with_gravity;
+  }
   typename Sizes::PairVector pair_cos, pair_sin;  ///< cos/sin of the relative angle of each pair
   typename Sizes::Vector link_cos;                ///< cos of the absolute angle of each link
   typename Sizes::Vector scratch_a, scratch_b;
   typename Sizes::Vector configured_q;  ///< the q of the trigonometry above, once configured
   bool configured = false;
+  bool with_gravity;
 };
 using PlanarArmData = PlanarArmDataT<Eigen::Dynamic>;
 
@@ -143,6 +150,26 @@ void inertia(const PlanarArmModel& model, const PlanarArmDataT<N>& data,
              const Eigen::Ref<const Eigen::VectorXd>& a, typename ArmSizes<N>::MatrixOut H) {
   (void)model;
   const int n = data.dof();
+  if constexpr (N != Eigen::Dynamic) {
+    // Each entry summed in a register and stored once, where the general code below stores
+    // the diagonal parameters entry by entry and reloads them as pairs to add the couplings
+    // (a stalled store-to-load forward). The same additions in the same order.
+    constexpr int pairs = N * (N - 1) / 2;
+    double scale[pairs > 0 ? pairs : 1];
+    int p = 0;
+    for (int k = 0; k < N; ++k)
+      for (int l = k + 1; l < N; ++l, ++p)
+        scale[p] = a[pair_parameter_index(N, k, l)] * data.pair_cos[p];
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) {
+        double entry = a[diagonal_parameter_index(N, std::max(i, j))];
+        int q = 0;
+        for (int k = 0; k < N; ++k)
+          for (int l = k + 1; l < N; ++l, ++q) entry += scale[q] * coupling_pattern(i, j, k, l);
+        H(i, j) = entry;
+      }
+    return;
+  }
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) H(i, j) = a[diagonal_parameter_index(n, std::max(i, j))];
   int p = 0;
@@ -171,6 +198,34 @@ void pattern_product(int k, int l, const V& v, Out& out) {
 template <class Vec, class Scratch, class Out>
 void add_pair_coriolis(int k, int l, double scale, double sin_phi, const Vec& x, const Vec& y,
                        Scratch& Sx, Scratch& Sy, Out&& out) {
+  if constexpr (std::decay_t<Vec>::SizeAtCompileTime == 2) {
+    // Two joints: the same operations on values kept in registers, where the general code
+    // below stores S x and S y one entry at a time and reloads them as a pair (a stalled
+    // store-to-load forward). Eigen's dot of two entries is x0 y0 + x1 y1, as here.
+    (void)Sx, (void)Sy;
+    double sx[2], sy[2];
+    for (int i = 0; i < 2; ++i) {
+      double sum_x = 0.0, sum_y = 0.0;
+      for (int j = 0; j < 2; ++j) {
+        sum_x += coupling_pattern(i, j, k, l) * x[j];
+        sum_y += coupling_pattern(i, j, k, l) * y[j];
+      }
+      sx[i] = sum_x;
+      sy[i] = sum_y;
+    }
+    double chi_x = 0.0, chi_y = 0.0;
+    for (int m = k + 1; m <= l; ++m) {
+      chi_x += x[m];
+      chi_y += y[m];
+    }
+    const double ySx = y[0] * sx[0] + y[1] * sx[1];
+    const double f = -0.5 * scale * sin_phi;
+    for (int i = 0; i < 2; ++i) {
+      const double chi_i = (i > k && i <= l) ? 1.0 : 0.0;
+      out[i] += f * (sy[i] * chi_x + sx[i] * chi_y - chi_i * ySx);
+    }
+    return;
+  }
   pattern_product(k, l, x, Sx);
   pattern_product(k, l, y, Sy);
   double chi_x = 0.0, chi_y = 0.0;
@@ -244,8 +299,13 @@ void regressor(const PlanarArmModel& model, PlanarArmDataT<N>& data,
   for (int k = 0; k < n; ++k)
     for (int l = k + 1; l < n; ++l, ++p) {
       auto column = Y.col(pair_parameter_index(n, k, l));
-      detail::pattern_product(k, l, psi, data.scratch_a);
-      column = data.pair_cos[p] * data.scratch_a;
+      // cos(phi) S psi, each entry scaled as it is summed (not reloaded from a scratch vector
+      // stored one entry at a time): pattern_product's operations.
+      for (int i = 0; i < n; ++i) {
+        double sum = 0.0;
+        for (int j = 0; j < n; ++j) sum += coupling_pattern(i, j, k, l) * psi[j];
+        column[i] = data.pair_cos[p] * sum;
+      }
       detail::add_pair_coriolis(k, l, 1.0, data.pair_sin[p], x, zeta, data.scratch_a,
                                 data.scratch_b, column);
     }
