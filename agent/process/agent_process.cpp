@@ -136,10 +136,10 @@ int run_agent(const AgentOptions& options) {
   try {
     return run_robot(options, *scenario, host);
   } catch (const std::exception& e) {
-    const std::string reason = named(options.robot, e.what());
+    const std::string reason = error::naming_robot(e, options.robot);
     log_line("consensus-agent: " + reason);
     tell_launcher(options.report_fd, reason);
-    return exit_code::kFailure;
+    return error::exit_status_of(e);
   }
 }
 

@@ -10,7 +10,7 @@ struct DdsTransport::Inbound {
   Inbound(session::Session& session, int from, int self, const dds::Qos& qos,
           const dds::PeerDirectory& peers)
       : sender(from),
-        topic(session.participant, session::Session::sample_topic_name(from, self)),
+        topic(session.participant, dds::wire::sample_topic_name(from, self)),
         reader(session.participant, topic, qos),
         writer("robot " + std::to_string(from), peers) {}
   int sender;
@@ -23,7 +23,7 @@ struct DdsTransport::Inbound {
 struct DdsTransport::Outbound {
   Outbound(session::Session& session, int self, int to, const dds::Qos& qos)
       : receiver(to),
-        topic(session.participant, session::Session::sample_topic_name(self, to)),
+        topic(session.participant, dds::wire::sample_topic_name(self, to)),
         writer(session.participant, topic, qos) {}
   int receiver;
   dds::Topic<wire::AgentSample> topic;

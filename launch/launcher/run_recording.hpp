@@ -12,7 +12,7 @@
 #include "consensus/recording/run_recorder.hpp"
 #include "consensus/scenario/scenario.hpp"
 
-namespace consensus::run {
+namespace consensus::launcher {
 
 class LaunchRecording {
  public:
@@ -46,4 +46,4 @@ class LaunchRecording {
   std::chrono::steady_clock::time_point last_flush_;
 };
 
-}  // namespace consensus::run
+}  // namespace consensus::launcher

@@ -77,7 +77,7 @@ std::int64_t Pacer::await_start() {
     if (link_ && Clock::now() - last_alive > timing::kLinkKeepAliveEvery) {
       last_alive = Clock::now();
       const plant::RobotStatus alive = link_->keep_alive();
-      if (!alive.ok()) throw Stopped{exit_code::kFailure, alive.message};
+      if (!alive.ok()) throw method::RobotFailure(id(), link_->describe(), alive.message);
     }
     transport_.wait(timing::kStartPoll);
   }

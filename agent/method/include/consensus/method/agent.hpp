@@ -10,6 +10,7 @@
 #include <variant>
 #include <vector>
 
+#include "consensus/error/error.hpp"
 #include "consensus/method/controller.hpp"
 #include "consensus/method/delay_queue.hpp"
 #include "consensus/method/network_model.hpp"
@@ -20,16 +21,19 @@
 
 namespace consensus::method {
 
-/// The state of one robot became non-finite: the run cannot go on.
-class NumericalFailure : public std::runtime_error {
+/// The state of one robot became non-finite: the run cannot go on. what() is "robot N: detail".
+class NumericalFailure : public error::Error {
  public:
-  using std::runtime_error::runtime_error;
+  NumericalFailure(int robot, std::string detail)
+      : error::Error(error::Kind::Failure, std::move(detail), {robot, "", {}}) {}
 };
 
 /// The robot behind a sampled-data agent failed a read or a write (silent, faulted, rejected).
-class RobotFailure : public std::runtime_error {
+/// what() is "robot N (<the robot interface's description>): detail".
+class RobotFailure : public error::Error {
  public:
-  using std::runtime_error::runtime_error;
+  RobotFailure(int robot, std::string subject, std::string detail)
+      : error::Error(error::Kind::Failure, std::move(detail), {robot, std::move(subject), {}}) {}
 };
 
 /// One CSV row: the state at t_k and the torque the controller applied at t_k.
@@ -101,7 +105,6 @@ class Agent {
   /// in time computes exactly the lockstep bits. ready() then needs only each in-neighbour's
   /// initial sample. Throws std::logic_error in continuous mode.
   void hold_late_samples();
-  bool holds_late_samples() const { return hold_late_; }
   /// Late samples per in-neighbour, in the order of in_neighbours() (zeros in lockstep).
   const std::vector<std::int64_t>& late_samples() const { return late_; }
 
@@ -139,7 +142,8 @@ class Agent {
   class StageTorque;
   void measure();
   /// "robot N (backend): message", unless the backend's message names the robot already.
-  std::string robot_failure(const std::string& message) const;
+  /// `message` of the robot interface, said of this robot (context added here, once).
+  RobotFailure robot_failure(const std::string& message) const;
   void fill_inputs(Stage stage, NeighbourInputs& inputs);
   void derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs, Eigen::VectorXd& dx);
   void make_record(const ControllerOutput& at_tk);
