@@ -27,7 +27,6 @@ using run::resolve_window;
 using run::run_tag;
 using run::scaled_silence_limit;
 using run::seconds_text;
-using run::spread;
 using run::stop_requested;
 
 namespace {

@@ -5,9 +5,10 @@
 #include "consensus/run/process.hpp"
 #include "consensus/scenario/scenario.hpp"
 
-namespace consensus::run {
+namespace consensus::clock {
 
 namespace wire = dds::wire;
+using run::run_tag;
 
 namespace {
 
@@ -20,7 +21,7 @@ dds::Qos robots_qos(const scenario::Scenario& scenario) {
 
 }  // namespace
 
-DdsClockTransport::DdsClockTransport(const Connection& connection,
+DdsClockTransport::DdsClockTransport(const run::Connection& connection,
                                      const scenario::Scenario& scenario)
     : last_step_(scenario.steps),
       session_(connection, resolve_run_id(connection, scenario)),
@@ -56,9 +57,9 @@ void DdsClockTransport::trusted(Check&& check) {
   try {
     check();
   } catch (const dds::Intruder& e) {
-    throw clock::Refused(std::string(e.what()) +
-                         " (unless that is an intruder: another launch uses run id " +
-                         run_tag(session_.run_id) + ", i.e. the same --run-id)");
+    throw Refused(std::string(e.what()) +
+                  " (unless that is an intruder: another launch uses run id " +
+                  run_tag(session_.run_id) + ", i.e. the same --run-id)");
   }
 }
 
@@ -66,11 +67,11 @@ void DdsClockTransport::refuse_other_protocol(const wire::Hello& h) {
   try {
     wire::check_protocol(h.robot, h.protocol_version, "the clock");
   } catch (const wire::Malformed& e) {
-    throw clock::Refused(std::string(e.what()) + ": refused");
+    throw Refused(std::string(e.what()) + ": refused");
   }
 }
 
-void DdsClockTransport::take_hellos(const std::function<void(const clock::Hello&)>& each) {
+void DdsClockTransport::take_hellos(const std::function<void(const Hello&)>& each) {
   if (unpartitioned_hellos_)
     unpartitioned_hellos_->take([&](const wire::Hello& h, const dds::SampleInfo& info) {
       if (h.run_id != session_.run_id) return;  // a stray process of another run
@@ -87,16 +88,16 @@ void DdsClockTransport::take_hellos(const std::function<void(const clock::Hello&
       try {
         wire::check_hello(h, session_.run_id, dof->second);
       } catch (const wire::Malformed& e) {
-        throw clock::Refused(std::string(e.what()) + ": refused");
+        throw Refused(std::string(e.what()) + ": refused");
       }
     }
-    each(clock::Hello{h.robot, h.ready, h.scenario_hash ? h.scenario_hash : ""});
+    each(Hello{h.robot, h.ready, h.scenario_hash ? h.scenario_hash : ""});
   });
 }
 
-void DdsClockTransport::take_progress(const std::function<void(const clock::Progress&)>& each) {
+void DdsClockTransport::take_progress(const std::function<void(const Progress&)>& each) {
   progress_reader_.take([&](const wire::Progress& p, const dds::SampleInfo& info) {
-    clock::Progress progress;
+    Progress progress;
     progress.robot = p.robot;
     const auto dof = dofs_.find(p.robot);
     if (dof == dofs_.end()) {  // counted by the supervisor
@@ -112,10 +113,10 @@ void DdsClockTransport::take_progress(const std::function<void(const clock::Prog
       return;
     }
     progress.completed_step = p.completed_step;
-    progress.status = p.status == wire::kProgressDone     ? clock::RobotStatus::Done
-                      : p.status == wire::kProgressFailed ? clock::RobotStatus::Failed
-                                                          : clock::RobotStatus::Running;
-    if (progress.status == clock::RobotStatus::Failed) progress.message = wire::quoted(p.message);
+    progress.status = p.status == wire::kProgressDone     ? RobotStatus::Done
+                      : p.status == wire::kProgressFailed ? RobotStatus::Failed
+                                                          : RobotStatus::Running;
+    if (progress.status == RobotStatus::Failed) progress.message = wire::quoted(p.message);
     progress.q = wire::progress_q(p);
     if (p.sent_ns > 0) {
       progress.deadline_misses = p.deadline_misses;
@@ -132,7 +133,7 @@ void DdsClockTransport::check_other_clocks() {
   trusted([&] { clocks_.check(grant_monitor_); });
 }
 
-void DdsClockTransport::listen(clock::ClockEvents* events) {
+void DdsClockTransport::listen(ClockEvents* events) {
   if (!events) {
     progress_listener_.reset();  // waits for a call in progress
     return;
@@ -149,13 +150,13 @@ void DdsClockTransport::grant(std::int64_t until_step, std::int64_t start_ns) {
   grant_writer_.write(message);
 }
 
-void DdsClockTransport::stop(clock::StopReason reason, const std::string& text,
+void DdsClockTransport::stop(StopReason reason, const std::string& text,
                              std::chrono::milliseconds delivery) {
   wire::Stop message{};
   message.run_id = session_.run_id;
-  message.reason = reason == clock::StopReason::Horizon       ? wire::kStopHorizon
-                   : reason == clock::StopReason::Interrupted ? wire::kStopInterrupted
-                                                              : wire::kStopFailure;
+  message.reason = reason == StopReason::Horizon       ? wire::kStopHorizon
+                   : reason == StopReason::Interrupted ? wire::kStopInterrupted
+                                                       : wire::kStopFailure;
   message.reason_text = wire::borrow(text);
   stop_writer_.write(message);
   if (delivery.count() > 0) dds::wait_for_acks(stop_writer_, delivery);
@@ -168,4 +169,4 @@ void DdsClockTransport::wait(std::chrono::milliseconds limit) {
 
 void DdsClockTransport::wake() { wake_.set(); }
 
-}  // namespace consensus::run
+}  // namespace consensus::clock

@@ -13,19 +13,19 @@
 #include "consensus/dds/dds.hpp"
 #include "consensus/session/session.hpp"
 
-namespace consensus::run {
+namespace consensus::clock {
 
-class DdsClockTransport final : public clock::ClockTransport {
+class DdsClockTransport final : public ClockTransport {
  public:
-  DdsClockTransport(const Connection& connection, const scenario::Scenario& scenario);
+  DdsClockTransport(const run::Connection& connection, const scenario::Scenario& scenario);
   ~DdsClockTransport() override;
 
-  void take_hellos(const std::function<void(const clock::Hello&)>& each) override;
-  void take_progress(const std::function<void(const clock::Progress&)>& each) override;
+  void take_hellos(const std::function<void(const Hello&)>& each) override;
+  void take_progress(const std::function<void(const Progress&)>& each) override;
   void check_other_clocks() override;
-  void listen(clock::ClockEvents* events) override;
+  void listen(ClockEvents* events) override;
   void grant(std::int64_t until_step, std::int64_t start_ns) override;
-  void stop(clock::StopReason reason, const std::string& text,
+  void stop(StopReason reason, const std::string& text,
             std::chrono::milliseconds delivery) override;
   void wait(std::chrono::milliseconds limit) override;
   void wake() override;
@@ -59,4 +59,4 @@ class DdsClockTransport final : public clock::ClockTransport {
   std::vector<std::intptr_t> triggered_;
 };
 
-}  // namespace consensus::run
+}  // namespace consensus::clock

@@ -852,7 +852,7 @@ OffsetVerdict judge_clock_offsets(const Scenario& scenario,
   const double lead = std::chrono::duration<double>(kClockStartLead).count();
   const double silence =
       std::chrono::duration<double>(
-          std::max(Timeouts{}.silence, scaled_silence_limit(int(scenario.robots.size()))))
+          std::max(run::Timeouts{}.silence, run::scaled_silence_limit(int(scenario.robots.size()))))
           .count();
   const ClockOffset& reference = offsets.at(scenario.clock_host);
   for (const auto& [name, c] : offsets) {

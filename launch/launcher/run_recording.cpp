@@ -41,7 +41,7 @@ LaunchRecording::LaunchRecording(const Scenario& scenario, const std::string& di
     f.id = robot.id;
     f.csv = std::make_unique<recording::CsvFollower>(
         (std::filesystem::path(dir) / robot_csv_name(robot.id)).string());
-    const std::string edges = robot_edge_rows_file(scenario, robot.id, realtime);
+    const std::string edges = run::robot_edge_rows_file(scenario, robot.id, realtime);
     if (edge_rows && !edges.empty())
       f.edges =
           std::make_unique<recording::CsvFollower>((std::filesystem::path(dir) / edges).string());
@@ -89,7 +89,7 @@ void LaunchRecording::edge_row(const Follower& f, std::string_view row) {
   if (cells[2] != f.id)
     throw std::runtime_error("robot " + std::to_string(f.id) + "'s edge rows: a row of robot " +
                              std::to_string(cells[2]) + ": '" + std::string(row) + "'");
-  if (!is_output_step(scenario_, cells[0])) return;  // network.csv has every step
+  if (!run::is_output_step(scenario_, cells[0])) return;  // network.csv has every step
   recorder_->edge_step(recorder_->edge_index(int(cells[1]), f.id), cells[0], cells[4],
                        cells[5] != 0);
 }
