@@ -21,6 +21,7 @@ import tempfile
 # Bottom up: (layer, folders). A folder may include its own headers and those of lower layers.
 LAYERS = [
     ("base", ["base/exit_code", "base/realtime"]),
+    ("errors", ["base/error"]),
     ("robot", ["plant"]),
     ("wire and DDS", ["idl"]),
     ("method core", ["agent/method"]),

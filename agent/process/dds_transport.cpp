@@ -151,9 +151,10 @@ void DdsTransport::take_samples(std::size_t in_edge,
     batch.robot = m.robot;
     batch.first_step = m.step;
     batch.count = m.count;
-    batch.q = m.q._buffer;
-    batch.vhat = m.vhat._buffer;
-    batch.qdot_r = m.qdot_r._buffer;
+    const wire::SampleView values = wire::batch_view(m);
+    batch.q = values.q;
+    batch.vhat = values.vhat;
+    batch.qdot_r = values.qdot_r;
     batch.sent_ns = m.sent_ns;
     each(batch);
   });

@@ -86,6 +86,12 @@ struct SampleView {
   const double* qdot_r;
 };
 
+/// The whole batch of an AgentSample from its first step, borrowed like SampleView: the
+/// message's `count` samples of `dof` values each, step after step.
+inline SampleView batch_view(const AgentSample& m) {
+  return {m.step, m.q._buffer, m.vhat._buffer, m.qdot_r._buffer};
+}
+
 /// A message that fails validation: what() names the sender and what is wrong with it.
 struct Malformed : error::Error {
   explicit Malformed(std::string what) : error::Error(error::Kind::Failure, std::move(what)) {}
