@@ -63,7 +63,18 @@ case "$mode" in
     # Each edge says what the run's network did at its receiver's rows (the age of the sample
     # used, as network.csv has it), not the scenario's constant delay. (Where no sample was
     # late the two agree.)
-    check "$work/rt" --cuts 2 --time-base wall --edges-at receiver --step 0.001
+    # And the one-way latency measured of that sample, as network.csv's latency_ns has it:
+    # under 0.5 s on one host (the run's largest is milliseconds).
+    check "$work/rt" --cuts 2 --time-base wall --edges-at receiver --step 0.001 --latency 0.5
+    # Without output.network_trace the agents write the same rows for the launcher only
+    # (robot_<id>_edges.csv, removed by the summary).
+    sed -e '/network_trace: true/d' "$work/rt.yaml" >"$work/rt-rows.yaml"
+    ! grep -q "network_trace" "$work/rt-rows.yaml"
+    timeout 300 "$launch" "$work/rt-rows.yaml" --out "$work/rt-rows" --realtime >/dev/null
+    check "$work/rt-rows" --time-base wall --edges-at receiver --latency 0.5
+    if compgen -G "$work/rt-rows/robot_*_edges.csv" >/dev/null; then
+      echo "robot_<id>_edges.csv left in the real-time run folder"; exit 1
+    fi
     ;;
   *) echo "unknown mode $mode"; exit 2 ;;
 esac

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <filesystem>
+#include <optional>
 #include <stdexcept>
 
 #include "consensus/run/network_output.hpp"
@@ -32,6 +33,7 @@ LaunchRecording::LaunchRecording(const Scenario& scenario, const std::string& di
   // CSV rows, followed here; otherwise each edge's constant delay is recorded at its sender's
   // rows.
   const bool realtime = info.time_base == recording::TimeBase::Wall;
+  realtime_ = realtime;
   const bool edge_rows = scenario.has_network_model() || realtime;
   info.constant_edge_delays = !edge_rows;
   recorder_ = std::make_unique<recording::RunRecorder>(scenario, std::move(info), path, live);
@@ -75,15 +77,22 @@ void LaunchRecording::poll() {
 }
 
 void LaunchRecording::edge_row(const Follower& f, std::string_view row) {
-  std::int64_t cells[6];  // step, from, to, used, delay, lost (kNetworkTraceHeader)
+  // step, from, to, used, delay, lost (kNetworkTraceHeader), and in real time the latency [ns]
+  // (kLatencyColumn: empty where none was measured)
+  std::int64_t cells[7] = {};
   const char* at = row.data();
   const char* end = row.data() + row.size();
-  for (int c = 0; c < 6; ++c) {
+  const int columns = realtime_ ? 7 : 6;
+  bool latency = false;
+  for (int c = 0; c < columns; ++c) {
+    const bool last = c + 1 == columns;
+    if (c == 6 && at == end) break;  // no latency measured
     const auto [next, error] = std::from_chars(at, end, cells[c]);
-    if (error != std::errc() || (c < 5 ? next == end || *next != ',' : next != end))
+    if (error != std::errc() || (last ? next != end : next == end || *next != ','))
       throw std::runtime_error("robot " + std::to_string(f.id) + "'s edge rows: column " +
                                std::to_string(c + 1) + " of '" + std::string(row) +
                                "' is not a whole number");
+    latency = c == 6;
     at = next + 1;
   }
   if (cells[2] != f.id)
@@ -91,7 +100,8 @@ void LaunchRecording::edge_row(const Follower& f, std::string_view row) {
                              std::to_string(cells[2]) + ": '" + std::string(row) + "'");
   if (!run::is_output_step(scenario_, cells[0])) return;  // network.csv has every step
   recorder_->edge_step(recorder_->edge_index(int(cells[1]), f.id), cells[0], cells[4],
-                       cells[5] != 0);
+                       cells[5] != 0,
+                       latency ? std::optional<std::int64_t>(cells[6]) : std::nullopt);
 }
 
 void LaunchRecording::finish(const std::string& failure) {

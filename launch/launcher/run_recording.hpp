@@ -42,6 +42,7 @@ class LaunchRecording {
   const scenario::Scenario& scenario_;
   std::unique_ptr<recording::RunRecorder> recorder_;
   std::vector<Follower> followers_;
+  bool realtime_ = false;  ///< the edge rows carry the measured latency
   bool ready_ = false, finished_ = false;
   std::chrono::steady_clock::time_point last_flush_;
 };

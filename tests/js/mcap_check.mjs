@@ -1,5 +1,6 @@
 // Checks a run folder's run.mcap with the reference reader @mcap/core (docs/recording.md):
 //   node mcap_check.mjs RUN_DIR [--cuts N] [--time-base wall] [--step H] [--edges-at receiver]
+//                       [--latency BOUND]
 // - the indexed reader opens it (magic at both ends, footer, summary and its CRC, statistics,
 //   chunk indexes) and reads every message with chunk CRCs checked; the data section CRC is
 //   recomputed here;
@@ -8,6 +9,12 @@
 // - /consensus has one message per row, /log the run's start and stop, the metadata the run;
 // - log times: simulated time t (the default) or, with --time-base wall, Unix time of the run's
 //   start + t, as the metadata says;
+// - with --edges-at receiver --latency BOUND: every /edge message has a measured_latency in
+//   [0, BOUND) s;
+// - with --step H --latency BOUND (a real-time run's network.csv): every /edge message has a
+//   measured_latency in [0, BOUND) s equal to network.csv's latency_ns of that row / 1e9, no
+//   larger than the largest latency its receiver measured (robot_<id>.json), and the samples
+//   they name are among those the receiver counted;
 // - with --cuts N: the file cut at N random byte offsets is read by the streaming reader up
 //   to its last complete chunk, message for message.
 import { McapIndexedReader, McapStreamReader } from "@mcap/core";
@@ -117,6 +124,15 @@ if (edgesAt > 0) {
     const times = byTopic.get(topic).map((m) => m.value.t);
     if (times.length !== rowTimes.length || times.some((t, k) => t !== rowTimes[k]))
       fail(`${topic}: ${times.length} messages, not one at each of robot ${to}'s ${rowTimes.length} rows`);
+    const latencyAt = process.argv.indexOf("--latency");
+    if (latencyAt > 0) {
+      const bound = Number(process.argv[latencyAt + 1]);
+      for (const m of byTopic.get(topic)) {
+        const got = m.value.measured_latency;
+        if (!Number.isFinite(got) || got < 0 || got >= bound)
+          fail(`${topic} at t = ${m.value.t}: measured_latency ${got}, expected a latency in [0, ${bound}) s`);
+      }
+    }
   }
   console.log(`mcap_check: every /edge channel at its receiver's rows`);
 }
@@ -126,13 +142,27 @@ if (edgesAt > 0) {
 const stepAt = process.argv.indexOf("--step");
 if (stepAt > 0) {
   const h = Number(process.argv[stepAt + 1]);
+  const latencyAt = process.argv.indexOf("--latency");
+  const bound = latencyAt > 0 ? Number(process.argv[latencyAt + 1]) : undefined;
   const lines = readFileSync(join(dir, "network.csv"), "utf8").trim().split("\n");
-  if (lines[0] !== "step,from,to,used,delay,lost") fail(`network.csv header ${lines[0]}`);
+  const header = "step,from,to,used,delay,lost" + (bound === undefined ? "" : ",latency_ns");
+  if (lines[0] !== header) fail(`network.csv header ${lines[0]}, expected ${header}`);
   const trace = new Map();
   for (const line of lines.slice(1)) {
-    const [step, from, to, , delay, lost] = line.split(",");
-    trace.set(`${from}_to_${to}@${step}`, { delay: Number(delay), lost: lost === "1" });
+    const [step, from, to, used, delay, lost, latency] = line.split(",");
+    trace.set(`${from}_to_${to}@${step}`, { used: Number(used), delay: Number(delay), lost: lost === "1", latency });
   }
+  // What each receiver measured of each in-edge (its metrics file): the largest latency and how
+  // many samples it received.
+  const measured = new Map();
+  if (bound !== undefined)
+    for (const topic of edges) {
+      const [from, to] = topic.slice("/edge/".length).split("_to_");
+      const metrics = JSON.parse(readFileSync(join(dir, `robot_${to}.json`), "utf8"));
+      const e = metrics.realtime.edges.find((x) => String(x.from) === from);
+      if (!e) fail(`robot_${to}.json has no real-time figures of the edge from ${from}`);
+      measured.set(topic, { max: e.latency.max_s, received: e.latency.count, samples: new Set() });
+    }
   let compared = 0;
   for (const topic of edges) {
     const edge = topic.slice("/edge/".length);
@@ -142,11 +172,33 @@ if (stepAt > 0) {
       if (!row) fail(`${topic} at t = ${m.value.t}: no network.csv row for step ${step}`);
       if (Math.abs(m.value.applied_delay - row.delay * h) > 1e-12 || m.value.lost !== row.lost)
         fail(`${topic} at step ${step}: ${JSON.stringify(m.value)}, network.csv: ${JSON.stringify(row)}`);
+      if (bound !== undefined) {
+        const got = m.value.measured_latency;
+        if (!Number.isFinite(got) || got < 0 || got >= bound)
+          fail(`${topic} at step ${step}: measured_latency ${got}, expected a latency in [0, ${bound}) s`);
+        if (row.latency === "" || got !== Number(row.latency) / 1e9)
+          fail(`${topic} at step ${step}: measured_latency ${got}, network.csv latency_ns ${row.latency}`);
+        const edge = measured.get(topic);
+        if (got > edge.max + 1e-12) fail(`${topic} at step ${step}: ${got} s, above the receiver's largest ${edge.max} s`);
+        edge.samples.add(Math.max(0, row.used));
+      } else if ("measured_latency" in m.value) {
+        fail(`${topic} at step ${step}: a measured_latency where none is measured`);
+      }
       ++compared;
     }
   }
   if (compared !== edges.length * (rows / csvs.length))
     fail(`${compared} /edge messages for ${edges.length} edges x ${rows / csvs.length} rows`);
+  if (bound !== undefined) {
+    let received = 0;
+    for (const [topic, edge] of measured) {
+      if (edge.samples.size > edge.received || [...edge.samples].some((k) => k > edge.received))
+        fail(`${topic}: the rows name ${edge.samples.size} samples, its receiver received ${edge.received}`);
+      received += edge.received;
+    }
+    console.log(`mcap_check: ${compared} /edge messages with a measured_latency in [0, ${bound}) s, equal to network.csv's ` +
+      `latency_ns; ${received} samples received`);
+  }
   console.log(`mcap_check: ${compared} /edge messages equal to network.csv`);
 }
 const metadata = [];

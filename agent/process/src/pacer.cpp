@@ -1,5 +1,6 @@
 #include "consensus/process/pacer.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -17,7 +18,8 @@ Pacer::Pacer(const scenario::Scenario& scenario, int robot, method::Agent& agent
                std::vector<std::int32_t>(robot_edges(scenario, robot).receivers.size(), 1), true),
       time_(time),
       host_(std::move(host)),
-      inboxes_(inbound_.size()) {
+      inboxes_(inbound_.size()),
+      used_latency_(inbound_.size(), run::kNoLatency) {
   agent_.hold_late_samples();  // throws for continuous control, naming it
 }
 
@@ -28,16 +30,23 @@ void Pacer::on_samples(std::size_t in_edge) noexcept {
       transport_.drop_samples(in_edge);
       return;
     }
+    // One arrival stamp and one latency per message: its samples share one write.
     struct IntoInbox {
+      const Pacer& pacer;
       Inbox& in;
+      std::int64_t latency = run::kNoLatency;
       void message(std::int64_t arrived, std::int64_t sent) {
-        if (sent > 0) in.latency.add(arrived - sent);
+        latency = sent > 0 ? pacer.one_way_latency_ns(arrived, sent) : run::kNoLatency;
+        if (sent > 0) in.latency.add(latency);
       }
       method::Sample& slot() { return in.samples.emplace_back(); }
-      void filled(std::int64_t arrived) { in.arrived.push_back(arrived); }
+      void filled(std::int64_t arrived) {
+        in.arrived.push_back(arrived);
+        in.latency_of.push_back(latency);
+      }
     };
     take_checked_samples(
-        in_edge, [this] { return time_.now_ns(); }, IntoInbox{inboxes_[in_edge]});
+        in_edge, [this] { return time_.now_ns(); }, IntoInbox{*this, inboxes_[in_edge]});
   } catch (const Stopped& stopped) {
     fail(stopped);
   } catch (const std::exception& e) {
@@ -54,10 +63,29 @@ void Pacer::deliver_inbox(std::int64_t cutoff) {
   if (failure_) throw *failure_;
   for (auto& in : inboxes_) {
     std::size_t n = 0;
-    while (n < in.samples.size() && in.arrived[n] <= cutoff) agent_.receive(in.samples[n++]);
+    for (; n < in.samples.size() && in.arrived[n] <= cutoff; ++n) {
+      agent_.receive(in.samples[n]);
+      in.delivered.emplace_back(in.samples[n].step, in.latency_of[n]);
+    }
     in.samples.erase(in.samples.begin(), in.samples.begin() + std::ptrdiff_t(n));
     in.arrived.erase(in.arrived.begin(), in.arrived.begin() + std::ptrdiff_t(n));
+    in.latency_of.erase(in.latency_of.begin(), in.latency_of.begin() + std::ptrdiff_t(n));
   }
+}
+
+// The sample used never goes back (the newest arrived or the one due, docs/method.md §6.3), so
+// the samples below it are forgotten. The initial history is made of sample 0.
+const std::vector<std::int64_t>& Pacer::used_latencies() {
+  const std::vector<std::int64_t>& used = agent_.used_samples();
+  for (std::size_t j = 0; j < inboxes_.size(); ++j) {
+    auto& delivered = inboxes_[j].delivered;
+    const std::int64_t sample = std::max<std::int64_t>(0, used[j]);
+    while (!delivered.empty() && delivered.front().first < sample) delivered.pop_front();
+    used_latency_[j] = !delivered.empty() && delivered.front().first == sample
+                           ? delivered.front().second
+                           : run::kNoLatency;
+  }
+  return used_latency_;
 }
 
 // Admission may take a while: a link robot hears from this agent meanwhile. Sample 0 is the
@@ -123,12 +151,12 @@ void Pacer::compute() {
     deliver_inbox(begin);
     if (k == K) {
       csv_.write(agent_.record());
-      if (network_trace_) network_trace_->write(K, agent_);
+      if (network_trace_) network_trace_->write(K, agent_, &used_latencies());
       if (link_) link_->deactivate();  // the arm stops now, not at the robot's watchdog
     } else {
       const method::AgentRecord& record = agent_.step();  // a link robot: returns with State k + 1
       if (run::is_output_step(scenario_, record.step)) csv_.write(record);
-      if (network_trace_) network_trace_->write(record.step, agent_);
+      if (network_trace_) network_trace_->write(record.step, agent_, &used_latencies());
     }
     loop_->cycle(begin, wake, link_ && k < K ? link_->command_sent_ns() : time_.now_ns());
     const auto now = Clock::now();

@@ -47,7 +47,8 @@ std::unique_ptr<NetworkTraceWriter> make_edge_rows_writer(const Scenario& scenar
   if (name.empty()) return nullptr;
   return std::make_unique<NetworkTraceWriter>(
       (fs::path(dir) / name).string(), robot,
-      scenario.output.network_trace ? nullptr : &scenario);  // the trace has every step
+      scenario.output.network_trace ? nullptr : &scenario,  // the trace has every step
+      realtime);
 }
 
 void write_edge_usage(const std::string& dir, const RobotSetup& robot,
@@ -69,19 +70,21 @@ void write_edge_usage(const std::string& dir, const RobotSetup& robot,
 }
 
 NetworkTraceWriter::NetworkTraceWriter(const std::string& path, const RobotSetup& robot,
-                                       const Scenario* rows_of)
-    : path_(path), to_(robot.id), rows_of_(rows_of) {
+                                       const Scenario* rows_of, bool latency)
+    : path_(path), to_(robot.id), rows_of_(rows_of), latency_(latency) {
   for (const InEdge& e : robot.in_edges) from_.push_back(e.from);
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
   if (fd_ < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
-  buffer_ = std::string(kNetworkTraceHeader) + '\n';
+  buffer_ =
+      std::string(kNetworkTraceHeader) + (latency ? std::string(",") + kLatencyColumn : "") + '\n';
 }
 
 NetworkTraceWriter::~NetworkTraceWriter() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-void NetworkTraceWriter::write(std::int64_t step, const Agent& agent) {
+void NetworkTraceWriter::write(std::int64_t step, const Agent& agent,
+                               const std::vector<std::int64_t>* latency_ns) {
   if (rows_of_ && !is_output_step(*rows_of_, step)) return;
   const std::vector<std::int64_t>& used = agent.used_samples();
   for (std::size_t j = 0; j < from_.size(); ++j) {
@@ -94,7 +97,12 @@ void NetworkTraceWriter::write(std::int64_t step, const Agent& agent) {
     buffer_ += std::to_string(used[j]);
     buffer_ += ',';
     buffer_ += std::to_string(step - used[j]);
-    buffer_ += agent.due_lost(j) ? ",1\n" : ",0\n";
+    buffer_ += agent.due_lost(j) ? ",1" : ",0";
+    if (latency_) {
+      buffer_ += ',';
+      if (latency_ns && (*latency_ns)[j] != kNoLatency) buffer_ += std::to_string((*latency_ns)[j]);
+    }
+    buffer_ += '\n';
   }
   if (rows_of_ ? (++rows_ & 63) == 0 : buffer_.size() > (1u << 16)) flush();
 }
@@ -121,16 +129,22 @@ void merge_network_trace(const std::string& dir, const Scenario& scenario) {
   std::sort(ids.begin(), ids.end());
   std::vector<std::ifstream> parts;
   std::vector<std::size_t> degree;
+  // A real-time run's parts carry the measured latency; all parts of a run have one header.
+  const std::string with_latency = std::string(kNetworkTraceHeader) + "," + kLatencyColumn;
+  std::string run_header;
   for (int id : ids) {
     const fs::path path = fs::path(dir) / robot_network_trace_name(id);
     parts.emplace_back(path);
     std::string header;
-    if (!parts.back() || !std::getline(parts.back(), header) || header != kNetworkTraceHeader)
+    if (!parts.back() || !std::getline(parts.back(), header) ||
+        (header != kNetworkTraceHeader && header != with_latency) ||
+        (!run_header.empty() && header != run_header))
       throw std::runtime_error("missing or broken " + path.string());
+    run_header = header;
     degree.push_back(scenario.in_edges(id).size());
   }
   const std::string out_path = (fs::path(dir) / "network.csv").string();
-  std::string text = std::string(kNetworkTraceHeader) + '\n';
+  std::string text = (run_header.empty() ? std::string(kNetworkTraceHeader) : run_header) + '\n';
   // Step by step, every robot's rows of that step; a failed run ends at the last step every
   // robot reached.
   std::string line, block;
@@ -155,8 +169,8 @@ void remove_edge_rows(const std::string& dir, const Scenario& scenario) {
 std::uintmax_t network_output_bound(const Scenario& scenario) {
   constexpr std::uintmax_t kPerEdgeFigures = 512;  // one edge's entry in robot_<id>_network.json
   // A row: step (13 digits at most), from, to (10 each), used and delay (14 each, signed), the
-  // lost flag, five commas and the newline.
-  constexpr std::uintmax_t kRowBytes = 13 + 10 + 10 + 14 + 14 + 1 + 6;
+  // lost flag, a real-time run's latency (20, signed), six commas and the newline.
+  constexpr std::uintmax_t kRowBytes = 13 + 10 + 10 + 14 + 14 + 1 + 20 + 7;
   const std::uintmax_t edges = scenario.edges.size();
   std::uintmax_t bytes = edges * kPerEdgeFigures;
   if (scenario.output.network_trace)

@@ -48,7 +48,7 @@ const char* kEdgeSchema =
     R"js("t":{"type":"number","description":"time of the sample [s]"},)js"
     R"js("applied_delay":{"type":"number","description":"delay applied to it [s]"},)js"
     R"js("lost":{"type":"boolean","description":"the sample never arrived"},)js"
-    R"js("measured_latency":{"type":"number","description":"real time: one-way latency measured [s]"})js"
+    R"js("measured_latency":{"type":"number","description":"real time: one-way latency measured of the sample used, its arrival at the receiver minus its send stamp [s]; absent where not measured"})js"
     R"js(},"required":["t","applied_delay","lost"]})js";
 
 const char* kConsensusSchema =
@@ -372,7 +372,8 @@ std::size_t RunRecorder::edge_index(int from, int to) const {
   throw std::invalid_argument("no edge " + std::to_string(from) + " -> " + std::to_string(to));
 }
 
-void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost) {
+void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost,
+                            std::optional<std::int64_t> latency_ns) {
   const double t = double(step) * scenario_.step;
   if (step != step_text_of_) {
     step_text_.clear();
@@ -397,7 +398,12 @@ void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t ag
   json_ += step_text_;
   json_ += ",\"applied_delay\":";
   json_ += *delay;
-  json_ += lost ? ",\"lost\":true}" : ",\"lost\":false}";
+  json_ += lost ? ",\"lost\":true" : ",\"lost\":false";
+  if (latency_ns) {
+    json_ += ",\"measured_latency\":";
+    append_double(json_, double(*latency_ns) / 1e9);
+  }
+  json_.push_back('}');
   emit(edges_.at(edge).channel, t, json_);
 }
 

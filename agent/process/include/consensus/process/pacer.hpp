@@ -10,7 +10,9 @@
 // Threads: the transport's events only move arrived samples into each in-edge's inbox,
 // stamped; the main thread runs the loop and alone touches the agent.
 #include <cstdint>
+#include <deque>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "consensus/process/agent_run.hpp"
@@ -45,10 +47,25 @@ class Pacer final : public AgentRun {
 
  private:
   struct Inbox {
-    std::vector<method::Sample> samples;  ///< arrived, not yet given to the agent
-    std::vector<std::int64_t> arrived;    ///< when each of them arrived [ns]
-    realtime::Distribution latency;       ///< one-way latency of the in-edge's messages [ns]
+    std::vector<method::Sample> samples;   ///< arrived, not yet given to the agent
+    std::vector<std::int64_t> arrived;     ///< when each of them arrived [ns]
+    std::vector<std::int64_t> latency_of;  ///< the one-way latency of each of them [ns]
+    realtime::Distribution latency;        ///< one-way latency of the in-edge's messages [ns]
+    /// (step, latency) of the samples given to the agent that a later row may still use
+    /// (main thread only).
+    std::deque<std::pair<std::int64_t, std::int64_t>> delivered;
   };
+
+  /// The one-way latency of a message [ns]: its arrival here (`arrived_ns`, this loop's time
+  /// base) minus the sender's stamp at its write (`sent_ns`, AgentSample.sent_ns). The one place
+  /// where a receive instant meets a send stamp: on one host both are its CLOCK_MONOTONIC; a
+  /// translation between hosts' time bases belongs here.
+  std::int64_t one_way_latency_ns(std::int64_t arrived_ns, std::int64_t sent_ns) const {
+    return arrived_ns - sent_ns;
+  }
+  /// Per in-edge, the latency of the sample the agent used at its last step (the initial
+  /// history: sample 0's), run::kNoLatency if not measured; for the edge rows (docs/recording.md).
+  const std::vector<std::int64_t>& used_latencies();
 
   void compute() override;
   std::optional<run::RealtimeReport> realtime_report() const override;
@@ -64,6 +81,7 @@ class Pacer final : public AgentRun {
   Timebase& time_;
   realtime::HostGrant host_;
   std::vector<Inbox> inboxes_;               ///< per in-edge
+  std::vector<std::int64_t> used_latency_;   ///< used_latencies()' result
   std::optional<realtime::LoopStats> loop_;  ///< the loop's figures
 };
 

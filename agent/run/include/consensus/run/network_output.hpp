@@ -4,6 +4,7 @@
 // output.network_trace, the per-step trace of its in-edges (robot_<id>_network.csv, merged into
 // the run's network.csv once every robot is done). consensus-sim and every consensus-agent write
 // them the same way, so a distributed run's files equal the simulator's byte for byte.
+#include <climits>
 #include <cstdint>
 #include <cstdlib>
 #include <memory>
@@ -36,22 +37,30 @@ void write_edge_usage(const std::string& dir, const method::RobotSetup& robot,
 
 /// Header of network.csv and of each robot's part.
 inline constexpr const char* kNetworkTraceHeader = "step,from,to,used,delay,lost";
+/// The column a real-time run adds to those rows (docs/recording.md, "Edges"): the one-way
+/// latency [ns] measured of the sample used, empty where none was measured.
+inline constexpr const char* kLatencyColumn = "latency_ns";
+/// A latency that was not measured (the sender did not stamp its sample).
+inline constexpr std::int64_t kNoLatency = INT64_MIN;
 
 /// One robot's part of the network trace: after every step (and the final record), one row per
 /// in-edge: step, from, to, the sample used (below 0: the initial history), its age in steps,
-/// and 1 if the sample its base delay made due was lost. Errors throw std::runtime_error.
+/// and 1 if the sample its base delay made due was lost; with `latency`, the kLatencyColumn too.
+/// Errors throw std::runtime_error.
 class NetworkTraceWriter {
  public:
   /// With `rows_of`, only the steps of its robot CSV rows are written (is_output_step), and
   /// they reach the file as the CSV's rows do (every 64), for the launcher to follow;
   /// `rows_of` must outlive the writer.
   NetworkTraceWriter(const std::string& path, const method::RobotSetup& robot,
-                     const scenario::Scenario* rows_of = nullptr);
+                     const scenario::Scenario* rows_of = nullptr, bool latency = false);
   ~NetworkTraceWriter();
   NetworkTraceWriter(const NetworkTraceWriter&) = delete;
   NetworkTraceWriter& operator=(const NetworkTraceWriter&) = delete;
-  /// The rows of `step`, read off `agent` right after it computed or recorded that step.
-  void write(std::int64_t step, const method::Agent& agent);
+  /// The rows of `step`, read off `agent` right after it computed or recorded that step;
+  /// `latency_ns` (per in-edge, kNoLatency: none; null: none at all) fills kLatencyColumn.
+  void write(std::int64_t step, const method::Agent& agent,
+             const std::vector<std::int64_t>* latency_ns = nullptr);
   void close();
 
  private:
@@ -62,10 +71,12 @@ class NetworkTraceWriter {
   int fd_ = -1;
   std::string buffer_;
   const scenario::Scenario* rows_of_ = nullptr;
+  bool latency_ = false;
   std::int64_t rows_ = 0;
 };
 
-/// The writer of robot_edge_rows_file() for an agent of `scenario` in `dir`; null if none.
+/// The writer of robot_edge_rows_file() for an agent of `scenario` in `dir`; null if none. A
+/// `realtime` one writes kLatencyColumn.
 std::unique_ptr<NetworkTraceWriter> make_edge_rows_writer(const scenario::Scenario& scenario,
                                                           const std::string& dir,
                                                           const method::RobotSetup& robot,
@@ -76,7 +87,8 @@ std::unique_ptr<NetworkTraceWriter> make_edge_rows_writer(const scenario::Scenar
 std::uintmax_t network_output_bound(const scenario::Scenario& scenario);
 
 /// Merges the robots' parts into `dir`/network.csv (rows by step, then receiver, then sender)
-/// and removes the parts. Throws std::runtime_error naming a missing or broken part.
+/// and removes the parts; the parts share one header (with kLatencyColumn or without). Throws
+/// std::runtime_error naming a missing or broken part.
 void merge_network_trace(const std::string& dir, const scenario::Scenario& scenario);
 
 /// Removes the robots' robot_<id>_edges.csv from `dir` (those present).

@@ -82,8 +82,10 @@ class RunRecorder {
   /// real-time run's figures, docs/networks.md): the sample used was `age` steps old, and `lost`
   /// says whether the sample due then was lost. t = step x the scenario's step and applied_delay =
   /// age x step, the message edge_sample() would write, but each step's and each age's text is made
-  /// once: a row's edges share its step, and ages repeat.
-  void edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost);
+  /// once: a row's edges share its step, and ages repeat. In real time `latency_ns` is the
+  /// one-way latency measured of the sample used (measured_latency = latency_ns / 1e9 s).
+  void edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost,
+                 std::optional<std::int64_t> latency_ns = std::nullopt);
   /// A run event at run time t [s] (start, ready, a fault, stop).
   void log(double t, LogLevel level, const std::string& message);
   /// The latest time every robot has reached [s] (0 before the first complete row).
