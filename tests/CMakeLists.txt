@@ -206,12 +206,14 @@ if(CONSENSUS_WITH_DDS)
   # One command over hosts reached by real SSH (sshd in namespaces; root, ip netns and
   # openssh-server needed, skipped with 77 otherwise): the 24-robot run and the faults.
   add_test(NAME distributed_ssh
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh.sh ${consensus_distributed_args})
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh.sh ${consensus_distributed_args}
+      ${PROJECT_BINARY_DIR}/js)
   add_test(NAME distributed_ssh_faults
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh_faults.sh
       ${consensus_distributed_args})
   set_tests_properties(distributed_ssh distributed_ssh_faults PROPERTIES TIMEOUT 400
     SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
+  set_tests_properties(distributed_ssh PROPERTIES FIXTURES_REQUIRED consensus_js)
   # Over the same SSH hosts: a secure run (each host only its own keys, none in ps), --realtime
   # with measured clock offsets (an offset injected with a time namespace is refused or warned
   # about), and the pre-flight's changed-scenario and free-disk refusals.

@@ -5,10 +5,13 @@
 # start, watch and gathering make one run folder whose CSVs equal consensus-sim's; nothing is
 # left running or lying in the hosts' temporary folders. Prints the time to "robots ready".
 # Needs root, ip netns and openssh-server; otherwise skipped with status 77.
-# Usage: test_distributed_ssh.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR
+# run.mcap lists every host's robots: read by @mcap/core (tests/js), each robot's messages equal
+# its CSV, and every robot, edge and /consensus channel equals consensus-sim's message for message.
+# Usage: test_distributed_ssh.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR [JS_DIR]
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/namespace_hosts.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/ssh_hosts.sh"
+js=${6:-}
 
 require_namespace_hosts
 
@@ -65,6 +68,15 @@ for k in 2 3 4; do
     fail "h$k did not run its 6 robots over ssh: $(grep "^\[h$k\]" "$work/run.log" | head)"
 done
 same_csvs "$work/ref" "$out" "$robots robots over 4 ssh hosts"
+if [[ -n $js ]]; then
+  # The clock's host saw its own robots only; the launcher rebuilt run.mcap from every host's
+  # gathered files, keeping the clock host's events.
+  node "$js/mcap_check.mjs" "$out" >"$work/mcap.log" 2>&1 || fail "run.mcap: $(cat "$work/mcap.log")"
+  grep -Eq "24 robots x [0-9]+ rows equal to their CSVs" "$work/mcap.log" || fail "run.mcap: $(cat "$work/mcap.log")"
+  node "$js/mcap_compare.mjs" "$work/ref" "$out" --min 2 >"$work/compare.log" 2>&1 ||
+    fail "run.mcap differs from consensus-sim's: $(cat "$work/compare.log")"
+  echo "  run.mcap: $(tail -n 1 "$work/mcap.log"); every channel equals consensus-sim's"
+fi
 python3 - "$out/summary.json" <<'PY' || fail "summary.json does not list the hosts: $(cat "$out/summary.json")"
 import json, sys
 s = json.load(open(sys.argv[1]))

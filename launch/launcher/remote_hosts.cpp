@@ -41,6 +41,7 @@
 #include "consensus/run/run_output.hpp"
 #include "consensus/run/timeouts.hpp"
 #include "consensus/run/window.hpp"
+#include "run_recording.hpp"
 #include "security_material.hpp"
 
 using consensus::scenario::EdgeSpec;
@@ -1306,6 +1307,16 @@ class OverSsh {
 
   int finish(RunFolder& folder, const std::string& out) {
     merge_parts(dir_, parts_, scenario_.clock_host);
+    // The clock host recorded the robots it saw; with every host's files here, run.mcap gets
+    // all of them (docs/recording.md, "Who writes it, and why").
+    std::string recording_error;
+    try {
+      LaunchRecording::rebuild(scenario_, dir_);
+    } catch (const std::exception& e) {
+      recording_error = e.what();
+      log_line("consensus-launch: run.mcap could not be rebuilt from the gathered files: " +
+               recording_error);
+    }
     for (Part& p : parts_)
       if (p.tar.pid >= 0 && !(WIFEXITED(p.tar_status) && WEXITSTATUS(p.tar_status) == 0)) {
         log_line("consensus-launch: host " + host_label(*p.host) +
@@ -1326,6 +1337,8 @@ class OverSsh {
           break;
         }
       }
+    if (failure_text.empty() && !recording_error.empty())
+      failure_text = "run.mcap could not be rebuilt from the gathered files: " + recording_error;
     try {
       if (!failure_text.empty()) {
         write_failed_run_summary(dir_, scenario_, failure_text);

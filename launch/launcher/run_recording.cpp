@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <charconv>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 
+#include "consensus/recording/mcap_reader.hpp"
 #include "consensus/run/network_output.hpp"
 #include "consensus/run/run_output.hpp"
 
@@ -25,10 +27,10 @@ constexpr auto kChunkAge = std::chrono::seconds(2);
 
 LaunchRecording::LaunchRecording(const Scenario& scenario, const std::string& dir,
                                  const std::vector<int>& robots, recording::RunInfo info,
-                                 recording::LiveSink* live)
+                                 recording::LiveSink* live, const std::string& mcap_name)
     : scenario_(scenario), last_flush_(std::chrono::steady_clock::now()) {
   const std::string path =
-      scenario.output.mcap ? (std::filesystem::path(dir) / "run.mcap").string() : "";
+      scenario.output.mcap ? (std::filesystem::path(dir) / mcap_name).string() : "";
   // With a network model, and in real time, each agent writes what its in-edges did at its
   // CSV rows, followed here; otherwise each edge's constant delay is recorded at its sender's
   // rows.
@@ -63,8 +65,9 @@ void LaunchRecording::poll() {
     f.csv->poll([&](std::string_view row) { recorder_->robot_row(f.id, row); });
     if (f.edges) f.edges->poll([&](std::string_view row) { edge_row(f, row); });
   }
-  if (!ready_ && std::all_of(followers_.begin(), followers_.end(),
-                             [](const Follower& f) { return f.csv->rows_read() > 0; })) {
+  if (!ready_ && !rebuilding_ &&
+      std::all_of(followers_.begin(), followers_.end(),
+                  [](const Follower& f) { return f.csv->rows_read() > 0; })) {
     ready_ = true;
     recorder_->log(recorder_->time_reached(), recording::LogLevel::Info,
                    "ready: every robot is stepping");
@@ -102,6 +105,42 @@ void LaunchRecording::edge_row(const Follower& f, std::string_view row) {
   recorder_->edge_step(recorder_->edge_index(int(cells[1]), f.id), cells[0], cells[4],
                        cells[5] != 0,
                        latency ? std::optional<std::int64_t>(cells[6]) : std::nullopt);
+}
+
+void LaunchRecording::rebuild(const Scenario& scenario, const std::string& dir) {
+  namespace fs = std::filesystem;
+  const fs::path file = fs::path(dir) / "run.mcap";
+  if (!scenario.output.mcap || !fs::exists(file)) return;
+  const recording::RecordedFile old = recording::read_recorded_file(file.string(), {"/log"});
+  const auto found = old.metadata.find("consensus.run");
+  if (found == old.metadata.end())
+    throw std::runtime_error(file.string() + " has no consensus.run metadata");
+  const auto& m = found->second;
+  auto value = [&](const std::string& key) {
+    const auto v = m.find(key);
+    if (v == m.end()) throw std::runtime_error(file.string() + ": its metadata has no " + key);
+    return v->second;
+  };
+  recording::RunInfo info;
+  info.writer = value("writer");
+  info.command_line = value("command_line");
+  info.hosts = nlohmann::json::parse(value("hosts")).get<std::vector<std::string>>();
+  info.time_base = value("time_base").rfind("wall", 0) == 0 ? recording::TimeBase::Wall
+                                                            : recording::TimeBase::Simulated;
+  info.wall_start_ns = std::stoull(value("time_origin_ns"));
+  std::vector<int> ids;
+  for (const RobotSetup& robot : resolve_robots(scenario)) ids.push_back(robot.id);
+  const std::string rebuilt = "run.mcap.rebuilt";
+  {
+    LaunchRecording recording(scenario, dir, ids, info, nullptr, rebuilt);
+    recording.rebuilding_ = true;
+    for (const recording::RecordedMessage& event : old.messages)
+      recording.recorder_->log_recorded(event.log_time, event.data);
+    recording.poll();
+    recording.finished_ = true;
+    recording.recorder_->finish();
+  }
+  fs::rename(fs::path(dir) / rebuilt, file);
 }
 
 void LaunchRecording::finish(const std::string& failure) {

@@ -20,7 +20,13 @@ class LaunchRecording {
   /// (may be null); `robots` are the ids whose CSVs appear in `dir`.
   LaunchRecording(const scenario::Scenario& scenario, const std::string& dir,
                   const std::vector<int>& robots, recording::RunInfo info,
-                  recording::LiveSink* live);
+                  recording::LiveSink* live, const std::string& mcap_name = "run.mcap");
+  /// A run over hosts that do not share the run folder: once every host's files are gathered
+  /// into `dir`, rebuilds `dir`/run.mcap (which the clock host's launcher wrote with the robots
+  /// it saw) from every robot's CSV and edge rows, with that file's metadata and /log events.
+  /// Nothing without a run.mcap; throws std::runtime_error naming the problem (the old file
+  /// then stays).
+  static void rebuild(const scenario::Scenario& scenario, const std::string& dir);
   ~LaunchRecording();
   const std::vector<recording::ChannelSpec>& channels() const { return recorder_->channels(); }
   void set_live(recording::LiveSink* live) { recorder_->set_live(live); }
@@ -42,7 +48,8 @@ class LaunchRecording {
   const scenario::Scenario& scenario_;
   std::unique_ptr<recording::RunRecorder> recorder_;
   std::vector<Follower> followers_;
-  bool realtime_ = false;  ///< the edge rows carry the measured latency
+  bool realtime_ = false;    ///< the edge rows carry the measured latency
+  bool rebuilding_ = false;  ///< rebuild(): the events are the first recording's
   bool ready_ = false, finished_ = false;
   std::chrono::steady_clock::time_point last_flush_;
 };

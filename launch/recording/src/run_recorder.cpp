@@ -190,6 +190,8 @@ RunRecorder::RunRecorder(const Scenario& scenario, RunInfo info, const std::stri
          {"robots", std::to_string(scenario.robots.size())},
          {"step_s", format_double(scenario.step)},
          {"steps", std::to_string(scenario.steps)},
+         {"time_origin_ns",
+          std::to_string(info_.time_base == TimeBase::Wall ? info_.wall_start_ns : 0)},
          {"time_base", info_.time_base == TimeBase::Simulated
                            ? "simulated: log time = simulated time t, lockstep"
                            : "wall: log time = Unix time of the run's start + t, real time"}});
@@ -417,6 +419,10 @@ void RunRecorder::log(double t, LogLevel level, const std::string& message) {
   j["file"] = "";
   j["line"] = 0;
   emit(log_channel_, t, j.dump());
+}
+
+void RunRecorder::log_recorded(std::uint64_t log_time, std::string_view json) {
+  if (mcap_) mcap_->write_message(log_channel_, log_time, log_time, json);
 }
 
 void RunRecorder::flush() {

@@ -88,6 +88,9 @@ class RunRecorder {
                  std::optional<std::int64_t> latency_ns = std::nullopt);
   /// A run event at run time t [s] (start, ready, a fault, stop).
   void log(double t, LogLevel level, const std::string& message);
+  /// A /log message as an earlier recording of this run has it (log time [ns], its JSON): a
+  /// file rebuilt from the run's files keeps the events its first writer saw.
+  void log_recorded(std::uint64_t log_time, std::string_view json);
   /// The latest time every robot has reached [s] (0 before the first complete row).
   double time_reached() const { return time_reached_; }
   /// Writes the open chunk (a live recording stays close to the run).
