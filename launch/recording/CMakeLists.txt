@@ -10,6 +10,7 @@ add_library(consensus_recording
   src/run_recorder.cpp
   src/csv_follower.cpp
   src/mcap_reader.cpp
+  src/recorder_thread.cpp
 )
 target_include_directories(consensus_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_recording PUBLIC consensus_run

@@ -9,6 +9,7 @@
 
 #include "consensus/error/error.hpp"
 #include "consensus/exit_code/exit_code.hpp"
+#include "consensus/recording/recorder_thread.hpp"
 #include "consensus/recording/run_recorder.hpp"
 #include "consensus/run/run_output.hpp"
 #include "consensus/scenario/preflight.hpp"
@@ -78,19 +79,27 @@ int main(int argc, char** argv) {
                      "start: " + std::to_string(scenario.robots.size()) +
                          " robots in one process (consensus-sim)");
     }
+    // The simulating thread only copies each row's text; the recorder's thread makes the
+    // messages (docs/recording.md, "Cost").
+    std::optional<consensus::recording::RecorderThread> recorder;
+    if (recording) recorder.emplace(*recording);
     std::function<void(int, std::string_view)> on_row;
-    if (recording) on_row = [&](int id, std::string_view row) { recording->robot_row(id, row); };
+    if (recorder) on_row = [&](int id, std::string_view row) { recorder->robot_row(id, row); };
     consensus::sim::EdgeRowCallback on_edges;
-    if (recording && scenario.has_network_model())
+    if (recorder && scenario.has_network_model())
       on_edges = [&](const consensus::method::RobotSetup& robot, std::int64_t step,
                      const std::vector<std::int64_t>& used, const std::vector<bool>& lost) {
         for (std::size_t j = 0; j < used.size(); ++j)
-          recording->edge_step(recording->edge_index(robot.in_edges[j].from, robot.id), step,
-                               step - used[j], lost[j]);
+          recorder->edge_step(recording->edge_index(robot.in_edges[j].from, robot.id), step,
+                              step - used[j], lost[j]);
       };
     const auto outcome =
         consensus::sim::simulate(scenario, folder.staging(), progress, 2000, on_row, on_edges);
     if (show_progress) std::cerr << "\r";
+    if (recorder) {
+      recorder->drain();  // from here on this thread records
+      recorder.reset();
+    }
     if (recording) {
       using consensus::recording::LogLevel;
       const double t = recording->time_reached();

@@ -195,12 +195,17 @@ void McapWriter::write_message(std::uint16_t channel_id, std::uint64_t log_time,
     throw std::logic_error("MCAP message on unknown channel " + std::to_string(channel_id));
   const bool first_in_chunk = chunk_.empty();
   chunk_messages_[channel_id].emplace_back(log_time, chunk_.size());
-  chunk_.push_back(char(kMessage));
-  put<std::uint64_t>(chunk_, 2 + 4 + 8 + 8 + data.size());
-  put<std::uint16_t>(chunk_, channel_id);
-  put<std::uint32_t>(chunk_, ++sequences_[channel_id]);
-  put<std::uint64_t>(chunk_, log_time);
-  put<std::uint64_t>(chunk_, publish_time);
+  // The record's 31 bytes before its data in one append: this runs once per message.
+  char head[1 + 8 + 2 + 4 + 8 + 8];
+  const std::uint64_t length = 2 + 4 + 8 + 8 + data.size();
+  const std::uint32_t sequence = ++sequences_[channel_id];
+  head[0] = char(kMessage);
+  std::memcpy(head + 1, &length, 8);
+  std::memcpy(head + 9, &channel_id, 2);
+  std::memcpy(head + 11, &sequence, 4);
+  std::memcpy(head + 15, &log_time, 8);
+  std::memcpy(head + 23, &publish_time, 8);
+  chunk_.append(head, sizeof head);
   chunk_.append(data);
   if (first_in_chunk || log_time < chunk_start_) chunk_start_ = log_time;
   if (first_in_chunk || log_time > chunk_end_) chunk_end_ = log_time;

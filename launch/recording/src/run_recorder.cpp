@@ -1,6 +1,7 @@
 #include "consensus/recording/run_recorder.hpp"
 
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -91,6 +92,14 @@ bool is_number_text(std::string_view cell) {
       return false;
   return !cell.empty();
 }
+
+/// The characters std::to_chars writes for a finite double: digits . e - +.
+constexpr auto kNumberChar = [] {
+  std::array<bool, 256> table{};
+  for (const char c : std::string_view("0123456789.e-+"))
+    table[static_cast<unsigned char>(c)] = true;
+  return table;
+}();
 
 /// ,"key":[c0,c1,...] from CSV cells, each the shortest text of its double; nan and inf
 /// (std::to_chars' spellings) become null.
@@ -300,17 +309,21 @@ bool RunRecorder::row_json(Robot& r, std::string_view row) {
   r.cell_starts.assign(std::size_t(r.dof) + 2, 0);
   std::size_t column = 0;
   put(r.prefixes[0]);
-  for (std::size_t i = 0; i < row.size(); ++i) {
-    const char c = row[i];
-    if (c == ',') {
-      if (++column == columns) return false;
-      if (column < r.cell_starts.size()) r.cell_starts[column] = i + 1;
-      put(r.prefixes[column]);
-    } else if ((c >= '0' && c <= '9') || c == '.' || c == 'e' || c == '-' || c == '+') {
-      *out++ = c;
-    } else {
-      return false;  // nan, inf or not a number
-    }
+  // Cell by cell: its characters checked against a table (one load each), then copied whole.
+  const char* const begin = row.data();
+  const char* const end = begin + row.size();
+  for (const char* cell = begin;;) {
+    const char* c = cell;
+    while (c != end && kNumberChar[static_cast<unsigned char>(*c)]) ++c;
+    if (c == cell) return false;  // an empty cell, or one that does not start as a number
+    std::memcpy(out, cell, std::size_t(c - cell));
+    out += c - cell;
+    if (c == end) break;
+    if (*c != ',') return false;  // nan, inf or not a number
+    if (++column == columns) return false;
+    if (column < r.cell_starts.size()) r.cell_starts[column] = std::size_t(c - begin) + 1;
+    put(r.prefixes[column]);
+    cell = c + 1;
   }
   if (column + 1 != columns || r.dof < 1) return false;
   put(r.suffix);
