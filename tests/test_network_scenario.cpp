@@ -375,6 +375,56 @@ TEST_F(Runs, AnAgentsEdgeRowsAreTheTracesRowsAtItsCsvRows) {
   EXPECT_TRUE(fs::exists(fs::path(out) / "summary.json"));
 }
 
+// A real-time agent's rows carry the measured latency (docs/recording.md, "Edges"): a column of
+// its own, empty where none was measured; network.csv merges parts of one header only.
+TEST_F(Runs, RealTimeEdgeRowsCarryTheLatencyColumn) {
+  const Scenario traced = load_scenario_string(
+      scenario_text("", "\"1 -> 2\"", "0.01", "output: {every: 1, network_trace: true}\n"));
+  const std::vector<RobotSetup> setups = resolve_robots(traced);
+  const fs::path out = dir_ / "latency";
+  fs::create_directories(out);
+  std::vector<std::unique_ptr<Agent>> agents;
+  for (const RobotSetup& r : setups) agents.push_back(std::make_unique<Agent>(r));
+  std::vector<std::unique_ptr<run::NetworkTraceWriter>> writers;
+  for (const RobotSetup& r : setups)
+    writers.push_back(make_edge_rows_writer(traced, out.string(), r, true));
+  Sample sample;
+  auto publish = [&] {
+    for (std::size_t i = 0; i < agents.size(); ++i) {
+      agents[i]->sample_into(sample);
+      agents[(i + 1) % agents.size()]->receive(sample);
+    }
+  };
+  publish();
+  const std::vector<std::int64_t> measured = {1234}, none = {run::kNoLatency};
+  for (std::int64_t k = 0; k < traced.steps; ++k) {
+    for (std::size_t i = 0; i < agents.size(); ++i) {
+      agents[i]->step();
+      writers[i]->write(k, *agents[i], k % 2 ? &none : &measured);
+    }
+    publish();
+  }
+  for (auto& w : writers) w->close();
+  std::ifstream part(out / "robot_2_network.csv");
+  std::string line;
+  std::getline(part, line);
+  EXPECT_EQ(line, "step,from,to,used,delay,lost,latency_ns");
+  std::getline(part, line);
+  EXPECT_EQ(line.substr(line.rfind(',')), ",1234") << line;
+  std::getline(part, line);
+  EXPECT_EQ(line.back(), ',') << "no latency measured: an empty cell, " << line;
+  run::merge_network_trace(out.string(), traced);
+  std::ifstream merged(out / "network.csv");
+  std::getline(merged, line);
+  EXPECT_EQ(line, "step,from,to,used,delay,lost,latency_ns");
+  // Parts of different headers are not one run's.
+  for (const RobotSetup& r : setups)
+    run::NetworkTraceWriter((out / run::robot_network_trace_name(r.id)).string(), r, nullptr,
+                            r.id != 2)
+        .close();
+  EXPECT_THROW(run::merge_network_trace(out.string(), traced), std::runtime_error);
+}
+
 TEST_F(Runs, AReplayedTraceGivesTheBitsOfTheRunItCameFrom) {
   const std::string model =
       "  network: {jitter: {distribution: uniform, max: 0.01}, loss: {model: gilbert_elliott, "

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdio>
+#include <map>
 #include <regex>
 #include <thread>
 
@@ -185,6 +187,63 @@ TEST_F(PacerTest, ALateSampleIsCountedAndChangesTheRowsFromTheCycleThatLackedIt)
   EXPECT_NE(testing::file_text(robot.out.path() + "/robot_2.json").find("\"late_samples\": 5"),
             std::string::npos)
       << testing::file_text(robot.out.path() + "/robot_2.json");
+}
+
+// The edge rows run.mcap records (docs/recording.md, "Edges") carry the latency of the sample
+// used at each row, arrival stamp minus send stamp: a late sample's own latency where it is
+// used, the held sample's while one is missing, sample 0's for the initial history.
+TEST_F(PacerTest, EachEdgeRowCarriesTheLatencyOfTheSampleUsed) {
+  scenario::Scenario every_step = *scenario_;
+  every_step.output.every = 1;
+  PacedRobot robot(every_step);
+  // Sent at its cycle's deadline (sample 0 three periods before the start), arriving half a
+  // period later, seen at the next deadline: one period. Samples 100..102 arrive 25 periods
+  // after they were sent, each alone, so cycles 125..127 use them (their due samples 105..107
+  // are held up behind them); 103 and those behind it arrive together at 128.
+  std::vector<FakeMessage> samples = *samples_;
+  for (FakeMessage& m : samples)
+    m.sent_ns = m.first_step == 0 ? kStart - 3 * kPeriod : kStart + m.first_step * kPeriod;
+  robot.arrive(samples, kPeriod / 2,
+               {{100, 25 * kPeriod - kPeriod / 2},
+                {101, 25 * kPeriod - kPeriod / 2},
+                {102, 25 * kPeriod - kPeriod / 2},
+                {103, 25 * kPeriod - kPeriod / 2}});
+  robot.transport.grant(scenario_->steps, kStart);
+  const Outcome o = robot.run();
+  ASSERT_EQ(o.exit_code, exit_code::kSuccess) << o.failure;
+  const auto rows =
+      lines(testing::file_text(robot.out.path() + "/" + run::robot_edge_rows_name(2)));
+  ASSERT_EQ(rows.size(), std::size_t(1 + scenario_->steps + 1));
+  EXPECT_EQ(rows[0], "step,from,to,used,delay,lost,latency_ns");
+  // What each sample's latency is: seen at the first deadline at or after its arrival (the
+  // virtual clock moves from deadline to deadline; sample 0 arrives while it polls), minus its
+  // send stamp. Those held up behind 103 arrive with it.
+  std::map<std::int64_t, std::int64_t> expected;
+  for (const auto& [at, m] : robot.script) {
+    const std::int64_t seen =
+        at < kStart ? at : kStart + (at - kStart + kPeriod - 1) / kPeriod * kPeriod;
+    expected[m.first_step] = seen - m.sent_ns;
+  }
+  EXPECT_EQ(expected.at(0), kPeriod);
+  EXPECT_EQ(expected.at(99), kPeriod);
+  EXPECT_EQ(expected.at(100), 25 * kPeriod);
+  EXPECT_EQ(expected.at(104), 24 * kPeriod);
+  int late_used = 0;
+  for (std::size_t r = 1; r < rows.size(); ++r) {
+    long long step = 0, used = 0, delay = 0, latency = 0;
+    int from = 0, to = 0, lost = 0;
+    ASSERT_EQ(std::sscanf(rows[r].c_str(), "%lld,%d,%d,%lld,%lld,%d,%lld", &step, &from, &to, &used,
+                          &delay, &lost, &latency),
+              7)
+        << rows[r];
+    late_used += used >= 100 && used <= 102;
+    EXPECT_EQ(latency, expected.at(std::max<long long>(0, used))) << rows[r];
+    if (step >= 125 && step <= 127) {
+      EXPECT_EQ(used, step - 25) << rows[r];
+      EXPECT_EQ(latency, 25 * kPeriod) << rows[r];
+    }
+  }
+  EXPECT_EQ(late_used, 3);
 }
 
 TEST_F(PacerTest, NamesAMissingInitialSample) {
