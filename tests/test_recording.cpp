@@ -99,13 +99,16 @@ TEST_F(Recording, ItsThreadWritesTheFileADirectRecorderWrites) {
         a.edge_step(edge, k, 2 + k % 3, k % 7 == 0);
         thread.edge_step(edge, k, 2 + k % 3, k % 7 == 0);
       }
+    // The last event and the summary on the recorder's thread, as consensus-sim does.
+    thread.then([](RunRecorder& r) {
+      r.log(r.time_reached(), LogLevel::Info, "stop: test");
+      r.finish();
+    });
     thread.drain();
     EXPECT_EQ(b.time_reached(), a.time_reached());
   }
   a.log(a.time_reached(), LogLevel::Info, "stop: test");
-  b.log(b.time_reached(), LogLevel::Info, "stop: test");
   a.finish();
-  b.finish();
   const std::string file = bytes_of(direct);
   EXPECT_GT(file.size(), 3 * small.chunk_size / 2);
   EXPECT_EQ(bytes_of(threaded), file);

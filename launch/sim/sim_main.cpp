@@ -96,20 +96,22 @@ int main(int argc, char** argv) {
     const auto outcome =
         consensus::sim::simulate(scenario, folder.staging(), progress, 2000, on_row, on_edges);
     if (show_progress) std::cerr << "\r";
-    if (recorder) {
-      recorder->drain();  // from here on this thread records
-      recorder.reset();
-    }
-    if (recording) {
-      using consensus::recording::LogLevel;
-      const double t = recording->time_reached();
-      if (!outcome.failure.empty()) recording->log(t, LogLevel::Error, "fault: " + outcome.failure);
-      recording->log(t, outcome.failure.empty() ? LogLevel::Info : LogLevel::Error,
-                     outcome.failure.empty() ? "stop: horizon reached" : "stop: run failed");
-      recording->finish();
-    }
+    // The last events and the summary section are written while this thread summarizes the run.
+    if (recorder)
+      recorder->then([&failure = outcome.failure](consensus::recording::RunRecorder& r) {
+        using consensus::recording::LogLevel;
+        const double t = r.time_reached();
+        if (!failure.empty()) r.log(t, LogLevel::Error, "fault: " + failure);
+        r.log(t, failure.empty() ? LogLevel::Info : LogLevel::Error,
+              failure.empty() ? "stop: horizon reached" : "stop: run failed");
+        r.finish();
+      });
     consensus::run::write_run_metadata(folder.staging(), scenario, command_line);
     const auto summary = consensus::run::summarize_run(folder.staging(), scenario, outcome.failure);
+    if (recorder) {
+      recorder->drain();  // run.mcap is whole before the run folder is
+      recorder.reset();
+    }
     folder.commit();
     std::cout << summary.one_line(scenario) << "\n";
     if (!quiet) std::cout << "run folder: " << folder.target() << "\n";

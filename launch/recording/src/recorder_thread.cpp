@@ -34,7 +34,7 @@ RecorderThread::~RecorderThread() {
 
 void RecorderThread::robot_row(int robot_id, std::string_view csv_row) {
   Op op;
-  op.row = true;
+  op.kind = Kind::Row;
   op.edge = std::size_t(robot_id);
   op.step = std::int64_t(csv_row.size());
   open_.ops.push_back(op);
@@ -44,12 +44,22 @@ void RecorderThread::robot_row(int robot_id, std::string_view csv_row) {
 
 void RecorderThread::edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost) {
   Op op;
+  op.kind = Kind::EdgeStep;
   op.edge = edge;
   op.step = step;
   op.age = age;
   op.lost = lost;
   open_.ops.push_back(op);
   if (open_.ops.size() >= kBatchOps) hand_over();
+}
+
+void RecorderThread::then(std::function<void(RunRecorder&)> call) {
+  Op op;
+  op.kind = Kind::Call;
+  op.edge = open_.calls.size();
+  open_.calls.push_back(std::move(call));
+  open_.ops.push_back(op);
+  hand_over();
 }
 
 void RecorderThread::hand_over() {
@@ -88,12 +98,14 @@ void RecorderThread::work() {
       try {
         std::size_t at = 0;
         for (const Op& op : batch.ops)
-          if (op.row) {
+          if (op.kind == Kind::Row) {
             recorder_.robot_row(int(op.edge),
                                 std::string_view(batch.text).substr(at, std::size_t(op.step)));
             at += std::size_t(op.step);
-          } else {
+          } else if (op.kind == Kind::EdgeStep) {
             recorder_.edge_step(op.edge, op.step, op.age, op.lost);
+          } else {
+            batch.calls[op.edge](recorder_);
           }
       } catch (const std::exception& e) {
         failure = e.what();
@@ -101,6 +113,7 @@ void RecorderThread::work() {
     }
     batch.ops.clear();
     batch.text.clear();
+    batch.calls.clear();
     lock.lock();
     if (!failure.empty() && error_.empty()) error_ = failure;
     spare_.push_back(std::move(batch));

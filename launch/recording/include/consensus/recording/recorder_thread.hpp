@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <mutex>
 #include <string>
 #include <string_view>
@@ -30,19 +31,25 @@ class RecorderThread {
   void robot_row(int robot_id, std::string_view csv_row);
   /// RunRecorder::edge_step, later (`edge`: RunRecorder::edge_index, which may be called now).
   void edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost);
+  /// `call(recorder)` on the recorder's thread, after everything given so far: e.g. the run's
+  /// last events and RunRecorder::finish, while the caller goes on with other work.
+  void then(std::function<void(RunRecorder&)> call);
   /// Returns once everything given is recorded: then the caller may use the recorder again.
   /// Throws the recorder's first failure (std::runtime_error with its text).
   void drain();
 
  private:
+  enum class Kind : std::uint8_t { Row, EdgeStep, Call };
   struct Op {
     std::int64_t step = 0, age = 0;  ///< an edge step; a row: step = its text's length
-    std::size_t edge = 0;            ///< an edge step; a row: its robot's id
-    bool row = false, lost = false;
+    std::size_t edge = 0;            ///< an edge step; a row: its robot's id; a call: its index
+    Kind kind = Kind::Row;
+    bool lost = false;
   };
   struct Batch {
     std::vector<Op> ops;
     std::string text;  ///< the rows' text, one after the other
+    std::vector<std::function<void(RunRecorder&)>> calls;
   };
   void hand_over();  ///< the open batch to the thread (waits while two are queued)
   void work();
