@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
     if (show_progress) std::cerr << "\r";
     // The last events and the summary section are written while this thread summarizes the run.
     if (recorder)
-      recorder->then([&failure = outcome.failure](consensus::recording::RunRecorder& r) {
+      recorder->then([failure = outcome.failure](consensus::recording::RunRecorder& r) {
         using consensus::recording::LogLevel;
         const double t = r.time_reached();
         if (!failure.empty()) r.log(t, LogLevel::Error, "fault: " + failure);
