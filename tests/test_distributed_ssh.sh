@@ -71,7 +71,7 @@ same_csvs "$work/ref" "$out" "$robots robots over 4 ssh hosts"
 if [[ -n $js ]]; then
   # The clock's host saw its own robots only; the launcher rebuilt run.mcap from every host's
   # gathered files, keeping the clock host's events.
-  node "$js/mcap_check.mjs" "$out" >"$work/mcap.log" 2>&1 || fail "run.mcap: $(cat "$work/mcap.log")"
+  node "$js/mcap_check.mjs" "$out" --ready >"$work/mcap.log" 2>&1 || fail "run.mcap: $(cat "$work/mcap.log")"
   grep -Eq "24 robots x [0-9]+ rows equal to their CSVs" "$work/mcap.log" || fail "run.mcap: $(cat "$work/mcap.log")"
   node "$js/mcap_compare.mjs" "$work/ref" "$out" --min 2 >"$work/compare.log" 2>&1 ||
     fail "run.mcap differs from consensus-sim's: $(cat "$work/compare.log")"

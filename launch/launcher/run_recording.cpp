@@ -134,9 +134,16 @@ void LaunchRecording::rebuild(const Scenario& scenario, const std::string& dir) 
   {
     LaunchRecording recording(scenario, dir, ids, info, nullptr, rebuilt);
     recording.rebuilding_ = true;
-    for (const recording::RecordedMessage& event : old.messages)
+    bool ready = false;
+    for (const recording::RecordedMessage& event : old.messages) {
       recording.recorder_->log_recorded(event.log_time, event.data);
+      ready = ready || event.data.find("\"message\":\"ready:") != std::string::npos;
+    }
     recording.poll();
+    // The clock host never saw the other hosts' rows: every robot stepped from its first row.
+    if (!ready && std::all_of(recording.followers_.begin(), recording.followers_.end(),
+                              [](const Follower& f) { return f.csv->rows_read() > 0; }))
+      recording.recorder_->log(0.0, recording::LogLevel::Info, "ready: every robot is stepping");
     recording.finished_ = true;
     recording.recorder_->finish();
   }

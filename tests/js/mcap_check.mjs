@@ -1,12 +1,13 @@
 // Checks a run folder's run.mcap with the reference reader @mcap/core (docs/recording.md):
 //   node mcap_check.mjs RUN_DIR [--cuts N] [--time-base wall] [--step H] [--edges-at receiver]
-//                       [--latency BOUND]
+//                       [--latency BOUND] [--ready]
 // - the indexed reader opens it (magic at both ends, footer, summary and its CRC, statistics,
 //   chunk indexes) and reads every message with chunk CRCs checked; the data section CRC is
 //   recomputed here;
 // - every message decodes as JSON and fits its channel's JSON Schema;
 // - every robot's /robot_<id>/state messages equal its CSV row by row, value by value;
-// - /consensus has one message per row, /log the run's start and stop, the metadata the run;
+// - /consensus has one message per row, /log the run's start and stop (with --ready, its ready
+//   event too), the metadata the run;
 // - log times: simulated time t (the default) or, with --time-base wall, Unix time of the run's
 //   start + t, as the metadata says;
 // - with --edges-at receiver --latency BOUND: every /edge message has a measured_latency in
@@ -110,6 +111,8 @@ if (consensus.length !== rows / csvs.length) fail(`/consensus has ${consensus.le
 const logs = byTopic.get("/log").map((m) => m.value.message);
 if (!logs.some((m) => m.startsWith("start"))) fail("no start event in /log");
 if (!logs.some((m) => m.startsWith("stop"))) fail("no stop event in /log");
+if (process.argv.includes("--ready") && !logs.some((m) => m.startsWith("ready")))
+  fail("no ready event in /log");
 const edges = [...byTopic.keys()].filter((t) => t.startsWith("/edge/"));
 if (edges.length === 0 || edges.some((t) => byTopic.get(t).length === 0)) fail("an /edge channel is missing or empty");
 // With --edges-at receiver (a network model's or a real-time run's edges), each edge's messages
