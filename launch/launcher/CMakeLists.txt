@@ -1,7 +1,8 @@
 # consensus-launch: plans a run, starts the clock and one agent per robot, supervises them and
 # turns their files into a run folder. No DDS library: it only writes the Cyclone config.
 # remote_hosts.cpp starts, watches and gathers the other hosts of a run over OpenSSH's client;
-# run_recording.cpp follows the agents' CSVs into run.mcap and the live view.
+# run_recording.cpp follows the agents' CSVs into run.mcap and the live view (and rebuilds
+# run.mcap from the files gathered from ssh hosts).
 find_package(OpenSSL 3 REQUIRED)
 add_library(consensus_launcher STATIC launcher.cpp remote_hosts.cpp run_recording.cpp)
 target_include_directories(consensus_launcher PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -2,7 +2,8 @@
 // The launcher's side of run.mcap (docs/recording.md): it follows the CSVs its agents write
 // (flushed as they go, so what a killed agent reached is there), and with a network model or in
 // real time each agent's rows of what its in-edges did (network_output.hpp), records them with the
-// run's events as it supervises, and feeds the live view when one is asked for.
+// run's events as it supervises, and feeds the live view when one is asked for. After a run over
+// ssh hosts it rebuilds run.mcap from every host's gathered files.
 #include <chrono>
 #include <memory>
 #include <string>

@@ -1,6 +1,7 @@
 # Recording (docs/recording.md): a streaming MCAP writer and the run's channels (robot state,
-# edges, spread, events, metadata), fed by consensus-sim and consensus-launch. No transport:
-# the live view plugs in as a LiveSink.
+# edges, spread, events, metadata), fed by consensus-sim (on a thread of its own) and
+# consensus-launch; a reader of its own files for rebuilding one. No transport: the live view
+# plugs in as a LiveSink.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 find_package(ZLIB REQUIRED)
