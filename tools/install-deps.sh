@@ -12,7 +12,8 @@ packages=(
   iproute2 procps openssh-client
   libssl-dev openssl clang-14 libclang-rt-14-dev
   python3-pandas slurm-client  # sweep tables; consensus-sweep --slurm submits with sbatch
-  libzstd-dev zlib1g-dev libboost-dev
+  libzstd-dev libboost-dev
+  libisal-dev  # run.mcap's CRC32s (Intel ISA-L: the zlib CRC, with the CPU's carry-less multiply)
 )
 # Daemons the tests start themselves, inside their own network namespaces (sshd for the SSH
 # runs, a one-node Slurm cluster): the systems' own services are not used (in containers

@@ -4,7 +4,9 @@
 # plugs in as a LiveSink.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
-find_package(ZLIB REQUIRED)
+# The CRC32s of chunks and of the data section: ISA-L's crc32_gzip_refl is zlib's crc32,
+# several times faster (carry-less multiply), which the writer's thread feels.
+pkg_check_modules(ISAL REQUIRED IMPORTED_TARGET libisal)
 find_package(Threads REQUIRED)
 add_library(consensus_recording
   src/mcap_writer.cpp
@@ -15,5 +17,5 @@ add_library(consensus_recording
 )
 target_include_directories(consensus_recording PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_recording PUBLIC consensus_run
-  PRIVATE PkgConfig::ZSTD ZLIB::ZLIB Threads::Threads nlohmann_json::nlohmann_json)
+  PRIVATE PkgConfig::ZSTD PkgConfig::ISAL Threads::Threads nlohmann_json::nlohmann_json)
 target_compile_definitions(consensus_recording PRIVATE CONSENSUS_VERSION="${PROJECT_VERSION}")

@@ -1,8 +1,8 @@
 #include "consensus/recording/mcap_writer.hpp"
 
 #include <fcntl.h>
+#include <isa-l/crc.h>
 #include <unistd.h>
-#include <zlib.h>
 #include <zstd.h>
 
 #include <cerrno>
@@ -67,9 +67,11 @@ std::string record(Opcode op, const std::string& content) {
   r += content;
   return r;
 }
+/// The CRC32 of MCAP (zlib's crc32: reflected IEEE 802.3, pre- and post-inverted), continued
+/// from `running` (0 to start).
 std::uint32_t crc(std::uint32_t running, const std::string& bytes) {
-  return std::uint32_t(
-      crc32_z(running, reinterpret_cast<const Bytef*>(bytes.data()), bytes.size()));
+  return crc32_gzip_refl(running, reinterpret_cast<const unsigned char*>(bytes.data()),
+                         bytes.size());
 }
 }  // namespace
 
