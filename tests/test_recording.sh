@@ -69,7 +69,7 @@ case "$mode" in
     # Without output.network_trace the agents write the same rows for the launcher only
     # (robot_<id>_edges.csv, removed by the summary).
     sed -e '/network_trace: true/d' "$work/rt.yaml" >"$work/rt-rows.yaml"
-    ! grep -q "network_trace" "$work/rt-rows.yaml"
+    if grep -q "network_trace" "$work/rt-rows.yaml"; then echo "could not drop network_trace"; exit 1; fi
     timeout 300 "$launch" "$work/rt-rows.yaml" --out "$work/rt-rows" --realtime >/dev/null
     check "$work/rt-rows" --time-base wall --edges-at receiver --latency 0.5
     if compgen -G "$work/rt-rows/robot_*_edges.csv" >/dev/null; then
