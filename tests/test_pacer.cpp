@@ -253,6 +253,26 @@ TEST_F(PacerTest, EndsTheRunNamingForgedAndDuplicatedSamples) {
   }
 }
 
+// On a PC whose CLOCK_MONOTONIC is 1000 s ahead of the clock host's, the loop's clock reads
+// the reference (the host's clock - 1000 s), sleeps to a reference deadline on the host's
+// clock (+ 1000 s: not 1000 s early, which would return at once), and a stamp of the host's
+// own clock (a link robot's) is brought to the reference the same way.
+TEST(Pacer, TheHostTimebaseRunsOnTheReferenceClock) {
+  constexpr std::int64_t kAhead = 1000'000'000'000;
+  HostTimebase time(realtime::ReferenceTime(kAhead, 100'000));
+  const std::int64_t local = realtime::monotonic_ns();
+  const std::int64_t now = time.now_ns();
+  EXPECT_GE(now, local - kAhead);
+  EXPECT_LT(now, local - kAhead + 1'000'000'000);
+  const std::int64_t deadline = now + 20'000'000;  // 20 ms on the reference clock
+  time.sleep_until_ns(deadline);
+  EXPECT_GE(realtime::monotonic_ns(), deadline + kAhead);
+  EXPECT_GE(time.now_ns(), deadline);
+  EXPECT_LT(time.now_ns() - deadline, 1'000'000'000);
+  EXPECT_EQ(time.from_host_clock(local), local - kAhead);
+  EXPECT_EQ(HostTimebase().from_host_clock(local), local);  // the clock's host itself
+}
+
 TEST(Pacer, RefusesContinuousControl) {
   TempDir out;
   const scenario::Scenario scenario = testing::case2(0.3);

@@ -20,6 +20,27 @@ TEST(Realtime, SleepUntilAnAbsoluteDeadlineNeverReturnsEarly) {
   EXPECT_LT(monotonic_ns() - before, 50000000);
 }
 
+// A PC booted 1000 s after the clock's host (its CLOCK_MONOTONIC 1000 s behind): the start
+// instant it is given is 1000 s earlier on its own clock, its stamps 1000 s later on the
+// reference, and the two conversions undo each other.
+TEST(Realtime, ReferenceTimeConvertsBetweenTheHostClockAndTheReference) {
+  const std::int64_t behind = -1000 * std::int64_t(1000000000);
+  const ReferenceTime base(behind, 250000);
+  EXPECT_EQ(base.offset_ns(), behind);
+  EXPECT_EQ(base.uncertainty_ns(), 250000);
+  const std::int64_t start_reference = 5000 * std::int64_t(1000000000);
+  EXPECT_EQ(base.to_local(start_reference), start_reference + behind);
+  EXPECT_EQ(base.to_reference(base.to_local(start_reference)), start_reference);
+  const std::int64_t before = monotonic_ns();
+  const std::int64_t now = base.now_ns();
+  const std::int64_t after = monotonic_ns();
+  EXPECT_GE(now, before - behind);
+  EXPECT_LE(now, after - behind);
+  const ReferenceTime reference;  // the clock's host itself
+  EXPECT_EQ(reference.to_local(start_reference), start_reference);
+  EXPECT_EQ(reference.to_reference(start_reference), start_reference);
+}
+
 TEST(Realtime, QuantilesByNearestRank) {
   Distribution d;
   EXPECT_EQ(d.quantile(0.5), 0);

@@ -25,6 +25,11 @@ int main(int argc, char** argv) {
   app.add_flag("--realtime", options.realtime,
                "Run against the wall clock from the clock's start instant (sampled mode)");
   app.add_option("--cpu", options.cpu, "Real time: pin this process to CPU N");
+  app.add_option("--clock-offset-ns", options.clock_offset_ns,
+                 "Real time: this host's CLOCK_MONOTONIC minus the clock host's [ns] (the "
+                 "launcher measures it; docs/hardware.md, \"Several hosts\")");
+  app.add_option("--clock-uncertainty-ns", options.clock_uncertainty_ns,
+                 "Real time: the uncertainty of --clock-offset-ns [ns]");
   CONSENSUS_CLI_PARSE(app, argc, argv);
   options.connection.security_participant = consensus::dds::robot_participant(options.robot);
   return consensus::run::run_agent(options);

@@ -93,7 +93,8 @@ int run_robot(const AgentOptions& options, const scenario::Scenario& scenario,
   settings.timeouts = options.timeouts;
   settings.secure = transport.secure();
   settings.parent_pid = options.parent_pid;
-  process::HostTimebase host_time;
+  process::HostTimebase host_time(
+      realtime::ReferenceTime(options.clock_offset_ns, options.clock_uncertainty_ns));
   const process::Outcome outcome =
       options.realtime
           ? process::Pacer(scenario, options.robot, agent, link, transport, settings, host_time,

@@ -32,6 +32,10 @@ struct AgentOptions {
   /// instant instead of lockstep grants (docs/hardware.md, "Real-time mode").
   bool realtime = false;
   int cpu = -1;  ///< real time: pin the process to this CPU (-1: no affinity)
+  /// Real time over several hosts: this host's CLOCK_MONOTONIC minus the clock host's, as the
+  /// launcher measured it, and its uncertainty [ns] (realtime::ReferenceTime; 0 on the clock's
+  /// host).
+  std::int64_t clock_offset_ns = 0, clock_uncertainty_ns = 0;
 };
 int run_agent(const AgentOptions& options);
 

@@ -114,7 +114,8 @@ void Pacer::compute() {
   for (std::int64_t k = 0; k <= K; ++k) {
     std::int64_t begin = start + k * period, wake;
     if (link_ && k > 0) {
-      begin = wake = link_->state_arrival_ns();  // read at the end of the last cycle
+      // read at the end of the last cycle, on this host's clock
+      begin = wake = time_.from_host_clock(link_->state_arrival_ns());
     } else {
       time_.sleep_until_ns(begin);
       wake = time_.now_ns();
@@ -130,7 +131,8 @@ void Pacer::compute() {
       if (run::is_output_step(scenario_, record.step)) csv_.write(record);
       if (network_trace_) network_trace_->write(record.step, agent_);
     }
-    loop_->cycle(begin, wake, link_ && k < K ? link_->command_sent_ns() : time_.now_ns());
+    loop_->cycle(begin, wake,
+                 link_ && k < K ? time_.from_host_clock(link_->command_sent_ns()) : time_.now_ns());
     const auto now = Clock::now();
     if (now - last_check > timing::kRealtimeCheckEvery) {  // not every cycle: checks cost
       last_check = now;

@@ -19,6 +19,8 @@ std::int64_t monotonic_ns() {
   return std::int64_t(now.tv_sec) * 1000000000 + now.tv_nsec;
 }
 
+std::int64_t ReferenceTime::now_ns() const { return to_reference(monotonic_ns()); }
+
 void sleep_until_ns(std::int64_t deadline_ns, const volatile int* stop) {
   timespec when{};
   when.tv_sec = time_t(deadline_ns / 1000000000);

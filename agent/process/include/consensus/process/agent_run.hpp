@@ -150,7 +150,7 @@ class AgentRun : protected TransportEvents {
   std::unique_ptr<run::NetworkTraceWriter> network_trace_;  ///< output.network_trace
 
   std::int64_t granted_ = 0;   ///< the clock's grant: steps up to this one may be computed
-  std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (CLOCK_MONOTONIC)
+  std::int64_t start_ns_ = 0;  ///< real time: the clock's start instant (reference clock)
   std::vector<double> last_q_;
   method::Sample incoming_, outgoing_;
   using Clock = std::chrono::steady_clock;

@@ -18,20 +18,37 @@
 
 namespace consensus::process {
 
-/// The time the loop runs on (CLOCK_MONOTONIC nanoseconds): the host's, or a test's.
+/// The time the loop runs on: the run's reference clock (realtime::ReferenceTime, the clock
+/// host's CLOCK_MONOTONIC) in nanoseconds, the base of the start instant, the deadlines, the
+/// send stamps and the receive stamps alike, so that latencies and lateness compare instants
+/// of one clock whatever host the sender ran on. The host's clock, or a test's.
 class Timebase {
  public:
   virtual ~Timebase() = default;
   virtual std::int64_t now_ns() = 0;
-  /// Returns at `deadline_ns` at the earliest.
+  /// Returns at the reference instant `deadline_ns` at the earliest.
   virtual void sleep_until_ns(std::int64_t deadline_ns) = 0;
+  /// A stamp taken on this host's own CLOCK_MONOTONIC (a link robot's state arrival and
+  /// command departure, realtime::monotonic_ns()) on the reference clock.
+  virtual std::int64_t from_host_clock(std::int64_t host_ns) { return host_ns; }
 };
 
-/// The host's CLOCK_MONOTONIC, the clock's start instant's base on every process of a run.
+/// This host's CLOCK_MONOTONIC converted to the run's reference clock by the offset the
+/// launcher measured (0 on the clock's host, or a run on one host).
 class HostTimebase final : public Timebase {
  public:
-  std::int64_t now_ns() override { return realtime::monotonic_ns(); }
-  void sleep_until_ns(std::int64_t deadline_ns) override { realtime::sleep_until_ns(deadline_ns); }
+  explicit HostTimebase(realtime::ReferenceTime reference = {}) : reference_(reference) {}
+  std::int64_t now_ns() override { return reference_.now_ns(); }
+  void sleep_until_ns(std::int64_t deadline_ns) override {
+    realtime::sleep_until_ns(reference_.to_local(deadline_ns));
+  }
+  std::int64_t from_host_clock(std::int64_t host_ns) override {
+    return reference_.to_reference(host_ns);
+  }
+  const realtime::ReferenceTime& reference() const { return reference_; }
+
+ private:
+  realtime::ReferenceTime reference_;
 };
 
 class Pacer final : public AgentRun {

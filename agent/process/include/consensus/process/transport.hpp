@@ -29,11 +29,12 @@ struct SampleBatch {
   const double* q = nullptr;
   const double* vhat = nullptr;
   const double* qdot_r = nullptr;
-  std::int64_t sent_ns = 0;  ///< real time: the sender's CLOCK_MONOTONIC at the send (0: none)
+  /// Real time: the send instant on the run's reference clock (realtime::ReferenceTime; 0: none).
+  std::int64_t sent_ns = 0;
 };
 
 /// The clock lets the agents step up to `until_step`; in real time it also names the start
-/// instant (CLOCK_MONOTONIC, 0 in lockstep).
+/// instant (on the run's reference clock, realtime::ReferenceTime; 0 in lockstep).
 struct Grant {
   std::int64_t until_step = 0;
   std::int64_t start_ns = 0;
@@ -61,7 +62,7 @@ struct ProgressReport {
   std::int64_t deadline_misses = 0;
   std::int64_t worst_jitter_ns = 0;
   std::int64_t late_samples = 0;
-  std::int64_t sent_ns = 0;
+  std::int64_t sent_ns = 0;  ///< the report's send instant on the reference clock
 };
 
 /// Called by the transport when something arrived (from its own thread).

@@ -10,9 +10,36 @@
 
 namespace consensus::realtime {
 
-/// CLOCK_MONOTONIC in nanoseconds: the one time base of a real-time run on one host (the start
-/// instant, deadlines and the send stamps that latencies are measured against).
+/// CLOCK_MONOTONIC in nanoseconds: this host's clock, which a real-time run's reference time
+/// (ReferenceTime) is converted from and to.
 std::int64_t monotonic_ns();
+
+/// The run's time base seen from one host. A real-time run times everything (the start
+/// instant, the deadlines, the send stamps on the wire) on one reference clock: the
+/// CLOCK_MONOTONIC of the clock's host. Another PC's CLOCK_MONOTONIC counts from its own boot,
+/// so it differs from the reference by an offset, which the launcher measures (docs/hardware.md,
+/// "Several hosts") and hands to every process of that host; each then converts through this
+/// one type: the reference instants it is given into its own clock (to_local) and its own
+/// instants into the reference (to_reference). On the clock's host the offset is 0.
+class ReferenceTime {
+ public:
+  ReferenceTime() = default;
+  /// `offset_ns`: this host's CLOCK_MONOTONIC minus the reference's, known to within
+  /// +-`uncertainty_ns`.
+  ReferenceTime(std::int64_t offset_ns, std::int64_t uncertainty_ns)
+      : offset_ns_(offset_ns), uncertainty_ns_(uncertainty_ns) {}
+  std::int64_t offset_ns() const { return offset_ns_; }
+  std::int64_t uncertainty_ns() const { return uncertainty_ns_; }
+  /// The instant of this host's CLOCK_MONOTONIC that is `reference_ns` on the reference clock.
+  std::int64_t to_local(std::int64_t reference_ns) const { return reference_ns + offset_ns_; }
+  /// The reference clock's reading at this host's CLOCK_MONOTONIC instant `local_ns`.
+  std::int64_t to_reference(std::int64_t local_ns) const { return local_ns - offset_ns_; }
+  /// The reference clock now.
+  std::int64_t now_ns() const;
+
+ private:
+  std::int64_t offset_ns_ = 0, uncertainty_ns_ = 0;
+};
 
 /// Sleeps until the absolute CLOCK_MONOTONIC instant `deadline_ns` (clock_nanosleep with
 /// TIMER_ABSTIME, so a late wake-up never shifts the later deadlines); returns at once for a
