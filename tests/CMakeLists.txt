@@ -122,6 +122,8 @@ if(CONSENSUS_WITH_DDS)
   consensus_test(test_pacer consensus_process consensus_sim)
   # The clock master's supervision over a fake transport: no process, no DDS.
   consensus_test(test_clock_supervisor consensus_clock)
+  # The launcher's clock-offset rules for real time over several hosts.
+  consensus_test(test_clock_offsets consensus_launcher)
   consensus_test(test_sample_batches consensus_run)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
@@ -213,8 +215,9 @@ if(CONSENSUS_WITH_DDS)
   set_tests_properties(distributed_ssh distributed_ssh_faults PROPERTIES TIMEOUT 400
     SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
   # Over the same SSH hosts: a secure run (each host only its own keys, none in ps), --realtime
-  # with measured clock offsets (an offset injected with a time namespace is refused or warned
-  # about), and the pre-flight's changed-scenario and free-disk refusals.
+  # with measured clock offsets (hosts whose CLOCK_MONOTONIC a time namespace shifts by -300 s
+  # and +1000 s run; an offset known too roughly for the delays is refused), and the
+  # pre-flight's changed-scenario and free-disk refusals.
   foreach(mode secure realtime preflight)
     add_test(NAME distributed_ssh_${mode}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh_cases.sh

@@ -10,13 +10,16 @@
 #              consensus-sim's and everything that landed is removed at the end.
 #   realtime   --realtime over h1..h3: each host's clock offset is measured over ssh and
 #              reported (live and in summary.json); the namespaces share one kernel clock, so the
-#              true offset is 0 and must lie within the reported bound. Then hosts whose sshd
-#              runs in a Linux time namespace with CLOCK_MONOTONIC shifted (a real, injected
-#              offset, not a faked report; time_namespaces(7)): h4 by -0.3 s, which the
-#              measurement must find within its bound; with 150 ms delays it is refused naming
-#              the host, the edge and the figures, with 0.5 s delays warned about, and the run
-#              completes; h5 (+1 s) is refused for the start instant, h6 (-2 s) for the clock's
-#              silence limit.
+#              true offset is 0 and must lie within the reported bound. Then separate PCs, as
+#              their clocks really differ: the sshds of h4 and h5 run in Linux time namespaces
+#              whose CLOCK_MONOTONIC is shifted by -300 s and +1000 s (time_namespaces(7); a
+#              real shift, not a faked report). Every process converts by the measured offset,
+#              so that run completes as on one machine: offsets found within their bounds, the
+#              drift over the run reported (0 within its bound), the clock's view of every
+#              robot's reports and every edge's latency small and positive, no late sample,
+#              the CSVs consensus-sim's and the run's replay its own. Last, h6 is reached over
+#              a slow link (an ssh ProxyCommand that holds every byte 50 ms): its offset is
+#              known to +- 50 ms or worse, and 30 ms delays are refused naming host and edge.
 #   preflight  the pre-flight refusals that had no test: a scenario that arrives changed on h3
 #              (a stand-in consensus-launch there edits its stdin before the real one reads it,
 #              as a corrupted transfer would) and too little free disk on h3 (its sshd runs in a
@@ -65,10 +68,46 @@ if child == 0:
     os.execv(sys.argv[2], sys.argv[2:])
 sys.exit(os.waitstatus_to_exitcode(os.waitpid(child, 0)[1]))
 EOF
-  python3 "$work/timens.py" -300000000 /bin/true 2>/dev/null || skip "no time namespaces here"
-  sshd_wrapper[h4]="python3 $work/timens.py -300000000"  # 0.3 s behind
-  sshd_wrapper[h5]="python3 $work/timens.py 1000000000"  # 1 s ahead
-  sshd_wrapper[h6]="python3 $work/timens.py -2000000000" # 2 s behind
+  python3 "$work/timens.py" -300000000000 /bin/true 2>/dev/null || skip "no time namespaces here"
+  # PCs booted at different times: h4's CLOCK_MONOTONIC 300 s behind h1's, h5's 1000 s ahead.
+  sshd_wrapper[h4]="python3 $work/timens.py -300000000000"
+  sshd_wrapper[h5]="python3 $work/timens.py 1000000000000"
+  # slow_proxy.py DELAY HOST PORT [AFTER]: ssh's ProxyCommand to h6, every byte held DELAY s
+  # in each direction (a slow link without tc/netem), from AFTER s after its start on (0): the
+  # clock probes' round trips over it are at least 2 DELAY, so h6's offset is known to no
+  # better than +- DELAY.
+  cat >"$work/slow_proxy.py" <<'PROXY'
+import os, queue, socket, sys, threading, time
+delay, host, port = float(sys.argv[1]), sys.argv[2], int(sys.argv[3])
+slow_from = time.monotonic() + (float(sys.argv[4]) if len(sys.argv) > 4 else 0.0)
+peer = socket.create_connection((host, port))
+def relay(read, write, done):
+    held = queue.Queue()
+    def reader():
+        while True:
+            data = read()
+            now = time.monotonic()
+            held.put((now + (delay if now >= slow_from else 0.0), data))
+            if not data:
+                return
+    threading.Thread(target=reader, daemon=True).start()
+    while True:
+        due, data = held.get()
+        time.sleep(max(0.0, due - time.monotonic()))
+        if not data:
+            done()
+            return
+        write(data)
+def to_peer():
+    relay(lambda: os.read(0, 65536), peer.sendall, lambda: peer.shutdown(socket.SHUT_WR))
+def to_ssh():
+    def write(data):
+        while data:
+            data = data[os.write(1, data):]
+    relay(lambda: peer.recv(65536), write, lambda: os._exit(0))
+threading.Thread(target=to_peer, daemon=True).start()
+to_ssh()
+PROXY
 fi
 if [[ $mode == preflight ]]; then
   # h3's sessions see a 512 kB tmpfs as their temporary folder, in a mount namespace that
@@ -87,6 +126,20 @@ make_ssh_hosts "$prefix" $subnet $hosts || status=$?
 ((status == 0)) || fail "the ssh hosts did not come up"
 mkdir -m 700 "$work/tmp-h1"
 echo "  $hosts namespace hosts with sshd up after $(elapsed "$started") s"
+if [[ $mode == realtime ]]; then
+  # h6 over the slow link (ssh_config takes the first value it finds: this block comes first),
+  # and h6late, the same host over a link that turns slow (200 ms each way) 4 s after each
+  # connection began.
+  {
+    printf 'Host h6\n  ProxyCommand python3 %s 0.05 %%h %%p\n' "$work/slow_proxy.py"
+    cat "$work/ssh/config"
+    sed -n '/^Host h6$/,/^Host /p' "$work/ssh/config" |
+      sed -e "1i Host h6late\n  ProxyCommand python3 $work/slow_proxy.py 0.2 %h %p 4" \
+        -e '/^Host h[0-9]*$/d'
+  } >"$work/ssh/config.new"
+  mv "$work/ssh/config.new" "$work/ssh/config"
+  grep -q "^Host h6late" "$work/ssh/config" || fail "could not write h6late's ssh config"
+fi
 
 # place SOURCE DEST H_A H_B H_C: robots 1-2 (and the clock) on H_A, 3-4 on H_B, 5-6 on H_C.
 place() {
@@ -339,6 +392,15 @@ realtime)
   offset_of() {
     sed -nE "s/^launch: clock offset of host $2 against h1: ([+-][0-9.]+) ms ± ([0-9.]+) ms .*/\1 \2/p" "$1"
   }
+  # within_bound LOG HOST INJECTED_MS: the measured offset contains the injected one.
+  within_bound() {
+    local offset bound
+    read -r offset bound <<<"$(offset_of "$1" "$2")"
+    [[ -n $bound ]] || fail "no clock offset of $2 reported: $(grep '^launch' "$1")"
+    python3 -c 'import sys; o, b, i = map(float, sys.argv[1:]); sys.exit(0 if abs(o - i) <= b + 0.001 and b < 50 else 1)' \
+      "$offset" "$bound" "$3" || fail "$2: offset $offset ms ± $bound ms does not contain the injected $3 ms"
+    echo "  $2 (CLOCK_MONOTONIC shifted by $3 ms): measured $offset ms ± $bound ms"
+  }
   for attempt in 1 2 3; do
     one_command rt$attempt "$work/rt.yaml" --realtime
     finish rt$attempt 0
@@ -377,77 +439,119 @@ PY
   done
   settle
 
-  # h4's CLOCK_MONOTONIC is 0.3 s behind the others' (its sshd's time namespace).
-  place "$work/rt-plain.yaml" "$work/rt-h4.yaml" h1 h2 h4
-  one_command shifted "$work/rt-h4.yaml" --realtime
-  finish shifted 1
-  read -r offset bound <<<"$(offset_of "$work/shifted.log" h4)"
-  [[ -n $bound ]] || fail "no clock offset of h4 reported: $(tail -n 8 "$work/shifted.log")"
-  python3 -c 'import sys; o, b = map(float, sys.argv[1:]); sys.exit(0 if abs(o + 300) <= b + 0.001 and b < 50 else 1)' \
-    "$offset" "$bound" || fail "h4: offset $offset ms ± $bound ms does not contain the injected -300 ms"
-  echo "  h4 (time namespace, CLOCK_MONOTONIC - 0.3 s): measured ${offset} ms ± ${bound} ms"
-  # h4 is behind: h1 and h2 run the cycles that use its samples too early (edges 6 -> 1, 5 -> 3).
-  grep -qE "pre-flight: real time refused: host h1's clock is [0-9.]+ ms ± [0-9.]+ ms ahead of h4's: a sample on edge 6 -> 1 \(h4 -> h1, 150 steps of 1.000 ms = 150.000 ms to arrive\) loses up to [0-9.]+ ms of that to the clocks, so every sample on it would be late" "$work/shifted.log" ||
-    fail "no refusal naming h4, the edge and the figures: $(grep consensus-launch "$work/shifted.log")"
-  grep -q "pre-flight: real time refused: host h2's clock is .* ahead of h4's: a sample on edge 5 -> 3 (h4 -> h2" "$work/shifted.log" ||
-    fail "no refusal for edge 5 -> 3: $(grep consensus-launch "$work/shifted.log")"
-  grep -q "nothing was started (the hosts' clocks are too far apart" "$work/shifted.log" || fail "no summary of the refusal"
-  # A time namespace shifts CLOCK_MONOTONIC only, as two synchronised machines differ.
-  grep -q "host h4's CLOCK_REALTIME agrees with h1's within [0-9.]* ms, its CLOCK_MONOTONIC does not" "$work/shifted.log" ||
-    fail "the refusal does not say that CLOCK_REALTIME agrees: $(grep consensus-launch "$work/shifted.log")"
-  [[ ! -e $work/shifted ]] || fail "a refused run left a run folder"
-  echo "  refused: $(grep -m 1 -o 'real time refused: .\{0,150\}' "$work/shifted.log")..."
-  settle
-
-  # 0.5 s delays: the same 0.3 s takes more than half of each edge's time, and start lead +
-  # 0.3 s more than half the clock's silence limit: warned; it runs.
-  realtime_scenario "$work/slow-plain.yaml" 3.0 0.5
-  place "$work/slow-plain.yaml" "$work/slow.yaml" h1 h2 h4
-  one_command slow "$work/slow.yaml" --realtime
-  finish slow 0
-  grep -q "warning: real time: host h1's clock is [0-9.]* ms ± .* ahead of h4's: .* (h4 -> h1, 500 steps of 1.000 ms = 500.000 ms to arrive) loses up to [0-9.]* ms of that to the clocks, half or more" "$work/slow.log" ||
-    fail "no edge warning for the slow scenario: $(grep consensus-launch "$work/slow.log")"
-  grep -q "warning: real time: host h4's clock is [0-9.]* ms ± .* behind h1's (the clock's): its robots begin their cycles up to [0-9.]* ms late, .* half or more of the 1500.000 ms" "$work/slow.log" ||
-    fail "no silence warning for the slow scenario: $(grep consensus-launch "$work/slow.log")"
-  python3 - "$work/slow/summary.json" <<'PY' || fail "summary.json of the warned run: $(cat "$work/slow/summary.json")"
-import json, sys
+  # Separate PCs: h4's CLOCK_MONOTONIC is 300 s behind h1's, h5's 1000 s ahead (their sshds'
+  # time namespaces). Every process there converts by the measured offset, so the run goes
+  # as on one machine: it completes, the offsets found are the shifts, the clock sees each
+  # remote robot's reports a small positive time after their sending (not -300 s or +1000 s),
+  # the edges' latencies are small and positive, no sample is late (as in the run over
+  # h1..h3 above) and the run's replay in consensus-sim gives its CSVs.
+  sed "s/^output:.*/output:\n  network_trace: true/" "$work/rt-plain.yaml" >"$work/pcs-plain.yaml"
+  grep -q '^  network_trace: true$' "$work/pcs-plain.yaml" || fail "could not add network_trace"
+  place "$work/pcs-plain.yaml" "$work/pcs.yaml" h1 h4 h5
+  for attempt in 1 2 3; do
+    one_command pcs$attempt "$work/pcs.yaml" --realtime --per-robot
+    finish pcs$attempt 0
+    within_bound "$work/pcs$attempt.log" h4 -300000
+    within_bound "$work/pcs$attempt.log" h5 1000000
+    if grep -q "warning: real time" "$work/pcs$attempt.log"; then
+      fail "offsets known to a fraction of a millisecond were warned about: $(grep 'warning: real time' "$work/pcs$attempt.log")"
+    fi
+    python3 - "$work/pcs$attempt/summary.json" "$work/pcs$attempt.log" <<'PY' || fail "the run across shifted clocks: $(grep -E '^launch|consensus-launch' "$work/pcs$attempt.log")"
+import json, re, sys
 s = json.load(open(sys.argv[1]))
 assert s["status"] == "completed", s["status"]
-w = s["clock_offset_warnings"]
-assert len(w) == 3 and sum("ahead of h4's" in x for x in w) == 2 and "behind h1's" in w[0], w
-c = {h["name"]: h for h in s["hosts"]}["h4"]["clock_offset"]
-assert abs(c["offset_s"] + 0.3) <= c["uncertainty_s"], c
-# A time namespace shifts CLOCK_MONOTONIC only: h4's CLOCK_REALTIME is still the others'.
-assert abs(c["realtime_offset_s"]) <= c["uncertainty_s"] + 5e-5, c
+hosts = {h["name"]: h for h in s["hosts"]}
+for name, shift in (("h4", -300.0), ("h5", 1000.0)):
+    c = hosts[name]["clock_offset"]
+    assert abs(c["offset_s"] - shift) <= c["uncertainty_s"] + 1e-6, c
+    # The namespaces share one kernel clock: the true drift is 0, within the measured bound.
+    d = c["drift"]
+    assert d["probes"] >= 1 and abs(d["change_s"]) <= d["change_uncertainty_s"] + 1e-6, d
+    assert abs(d["end_offset_s"] - shift) <= d["end_uncertainty_s"] + 1e-6, d
+assert s["clock_offset_warnings"] == [], s["clock_offset_warnings"]
+host_of = {r: h["name"] for h in s["hosts"] for r in h["robots"]}
+for robot in s["robots"]:
+    for e in robot["realtime"]["edges"]:
+        lat = e["latency"]
+        # A wrong conversion would put hundreds of seconds here.
+        assert 0 < lat["p50_s"] < 0.15 and 0 < lat["max_s"] < 1.0, (robot["id"], e)
+# The clock's view (per robot, the least of its receive time minus Progress.sent_ns).
+seen = {}
+for line in open(sys.argv[2]):
+    m = re.match(r"\[h1\] clock:   robot (\d): .*offset\+latency (-?[0-9.]+) ms", line)
+    if m:
+        seen[int(m.group(1))] = float(m.group(2))
+assert sorted(seen) == [1, 2, 3, 4, 5, 6], seen
+for robot, ms in seen.items():
+    assert 0 < ms < 100, (robot, host_of[robot], ms)
+rt = s["realtime"]
+print("  across shifted clocks: the clock sees robots 3-6 at %s ms; %d late samples, %d of %d cycles missed"
+      % (", ".join("%.3f" % seen[r] for r in (3, 4, 5, 6)), rt["late_samples"], rt["deadline_misses"], rt["cycles"]))
+# What one host gets on this shared machine (0.5 % in bench/bench_realtime.sh): a start
+# instant taken on the wrong clock misses every cycle or never starts.
+assert rt["deadline_misses"] <= 0.05 * rt["cycles"], rt
 PY
-  echo "  0.5 s delays: warned ($(grep -c 'warning: real time' "$work/slow.log") times), the run completed"
+    grep -E "^launch: clock drift of host h[45] against h1 over the run: [+-][0-9.]+ ms ± [0-9.]+ ms in [0-9.]+ s \([+-][0-9.]+ ppm ± [0-9.]+ ppm; [0-9]+ probes over its connection\)" "$work/pcs$attempt.log" | sed 's/^/  /'
+    [[ $(grep -c "^launch: clock drift of host h[45] against h1 over the run" "$work/pcs$attempt.log") == 2 ]] ||
+      fail "no drift reported for h4 and h5: $(grep '^launch' "$work/pcs$attempt.log")"
+    sed -e "s|^graph:.*|graph:\n  network: {trace: pcs$attempt}|" -e '/^  network_trace: true$/d' \
+      "$work/pcs.yaml" >"$work/pcs-replay$attempt.yaml"
+    grep -q "network: {trace: pcs$attempt}" "$work/pcs-replay$attempt.yaml" || fail "could not write the replay scenario"
+    reference "$work/pcs-replay$attempt.yaml" "$work/pcs-replayed$attempt"
+    same_csvs "$work/pcs$attempt" "$work/pcs-replayed$attempt" "the replay of the run across shifted clocks"
+    late=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["realtime"]["late_samples"])' "$work/pcs$attempt/summary.json")
+    if ((late == 0)); then
+      same_csvs "$work/rt.ref" "$work/pcs$attempt" "real time across clocks 300 s behind and 1000 s ahead"
+      break
+    fi
+    echo "  attempt $attempt: $late late samples under this load; once more"
+    ((attempt < 3)) || fail "real time across shifted clocks: late samples in all 3 attempts"
+    settle
+  done
   settle
 
-  # 2.5 s delays leave the edges room; the start and the clock's silence limit do not: h5 is
-  # 1 s ahead (the start instant, 0.5 s ahead of the clock's clock, has passed there), h6 2 s
-  # behind (its robots' first reports would come 2.5 s after their admission).
-  realtime_scenario "$work/long-delay-plain.yaml" 3.0 2.5
-  place "$work/long-delay-plain.yaml" "$work/ahead.yaml" h1 h2 h5
-  place "$work/long-delay-plain.yaml" "$work/behind.yaml" h1 h2 h6
-  one_command ahead "$work/ahead.yaml" --realtime
-  finish ahead 1
-  grep -qE "pre-flight: real time refused: host h5's clock is [0-9.]+ ms ± [0-9.]+ ms ahead of h1's \(the clock's\): the start instant, which the clock sets 500.000 ms ahead of its own clock, is up to [0-9.]+ ms nearer on h5, so it has passed there" "$work/ahead.log" ||
-    fail "no start-instant refusal of h5: $(grep consensus-launch "$work/ahead.log")"
-  # within_bound LOG HOST INJECTED_MS: the measured offset contains the injected one.
-  within_bound() {
-    local offset bound
-    read -r offset bound <<<"$(offset_of "$1" "$2")"
-    python3 -c 'import sys; o, b, i = map(float, sys.argv[1:]); sys.exit(0 if abs(o - i) <= b + 0.001 and b < 50 else 1)' \
-      "$offset" "$bound" "$3" || fail "$2: offset $offset ms ± $bound ms does not contain the injected $3 ms"
-    echo "  $2 (CLOCK_MONOTONIC shifted by $3 ms): measured $offset ms ± $bound ms"
-  }
-  within_bound "$work/ahead.log" h5 1000
-  one_command behind "$work/behind.yaml" --realtime
-  finish behind 1
-  within_bound "$work/behind.log" h6 -2000
-  grep -qE "pre-flight: real time refused: host h6's clock is [0-9.]+ ms ± [0-9.]+ ms behind h1's \(the clock's\): its robots begin their cycles up to [0-9.]+ ms late, .* and the clock takes a robot silent for 1500.000 ms for dead" "$work/behind.log" ||
-    fail "no silence refusal of h6: $(grep consensus-launch "$work/behind.log")"
-  echo "  refused: h5 1 s ahead (the start instant), h6 2 s behind (the clock's silence limit)"
+  # The rule stays: h6 is reached over a slow link (50 ms each way), so its offset is known
+  # to no better than +- 50 ms, and 30 ms delays are refused naming the host, the edge and the
+  # figures; nothing starts.
+  realtime_scenario "$work/tight-plain.yaml" 3.0 0.03
+  place "$work/tight-plain.yaml" "$work/tight.yaml" h1 h2 h6
+  one_command tight "$work/tight.yaml" --realtime
+  finish tight 1
+  read -r offset bound <<<"$(offset_of "$work/tight.log" h6)"
+  [[ -n $bound ]] || fail "no clock offset of h6 reported: $(tail -n 8 "$work/tight.log")"
+  python3 -c 'import sys; o, b = map(float, sys.argv[1:]); sys.exit(0 if abs(o) <= b + 0.001 and b >= 50 else 1)' \
+    "$offset" "$bound" || fail "h6 over the slow link: offset $offset ms ± $bound ms (0 within a bound of 50 ms or more expected)"
+  grep -qE "pre-flight: real time refused: host h6's clock offset against h1's \(the clock's\) is known to ± [0-9.]+ ms: a sample on edge [0-9] -> [0-9] \((h6 -> h[12]|h[12] -> h6), 30 steps of 1.000 ms = 30.000 ms to arrive\) may lose up to [0-9.]+ ms of that to the clocks, so every sample on it may be late by the clocks alone" "$work/tight.log" ||
+    fail "no refusal naming h6, the edge and the figures: $(grep consensus-launch "$work/tight.log")"
+  grep -q "nothing was started (the hosts' clock offsets are not known well enough" "$work/tight.log" || fail "no summary of the refusal"
+  [[ ! -e $work/tight ]] || fail "a refused run left a run folder"
+  echo "  h6 over a slow link: offset ${offset} ms ± ${bound} ms, refused: $(grep -m 1 -o 'real time refused: .\{0,120\}' "$work/tight.log")..."
+  settle
+
+  # While it runs: h6's link turns slow (200 ms each way) 4 s after the connection began
+  # (after the pre-flight, which passes). Once the launcher's last 8 probes all came over the
+  # slow link, h6's offset is known to no better than +- 200 ms, which the 150 ms edges cannot
+  # afford: the run fails about 8 s after the slowdown, naming h6, instead of going on with
+  # samples it cannot vouch for. (A busy host's answers are late too, tens of ms under this
+  # load: the 150 ms edges leave room for that on h2.)
+  shorten "$work/rt-plain.yaml" "$work/late-plain.yaml" 40.0 "[1, 2, 40]"
+  place "$work/late-plain.yaml" "$work/late.yaml" h1 h2 h6
+  sed -i 's/ssh: h6}/ssh: h6late}/' "$work/late.yaml"
+  grep -q 'ssh: h6late}' "$work/late.yaml" || fail "could not point h6 at h6late"
+  t0=$(now_ms)
+  one_command late "$work/late.yaml" --realtime
+  finish late 1
+  grep -qE "host h6 \($subnet\.6\) failed: real time: its clock's conversion is no longer good enough \(drift or a slower connection\): host h6's clock offset moved by [+-][0-9.]+ ms in [0-9.]+ s \(known to ± [0-9.]+ ms now\): a sample on edge" "$work/late.log" ||
+    fail "no failure naming h6's clock conversion: $(grep -E '^launch|consensus-launch' "$work/late.log")"
+  python3 - "$work/late/summary.json" <<'PY' || fail "the failed run's summary: $(cat "$work/late/summary.json")"
+import json, sys
+s = json.load(open(sys.argv[1]))
+assert s["status"] == "failed" and s["failed_host"].startswith("h6 "), s
+d = {h["name"]: h for h in s["hosts"]}["h6"]["clock_offset"]["drift"]
+# The rule that failed it: |change| + the uncertainty now reached the 150 ms edge.
+assert d["probes"] >= 8 and abs(d["change_s"]) + d["end_uncertainty_s"] >= 0.15, d
+PY
+  echo "  h6's link slowed mid-run: failed after $(elapsed "$t0") s: $(grep -m 1 -o "its clock's conversion .\{0,100\}" "$work/late.log")..."
   settle
   ;;
 

@@ -22,8 +22,8 @@ struct ClockOptions {
   /// Real time: grant the whole run at once with a common start instant this long after
   /// admission, then only monitor (docs/hardware.md, "Real-time mode").
   bool realtime = false;
-  double start_lead = 0.5;  ///< [s]
-  bool per_robot = false;   ///< real time: a progress line per robot too
+  double start_lead = std::chrono::duration<double>(run::kDefaultStartLead).count();  ///< [s]
+  bool per_robot = false;  ///< real time: a progress line per robot too
 };
 int run_clock(const ClockOptions& options);
 

@@ -3,7 +3,8 @@
 # remote_hosts.cpp starts, watches and gathers the other hosts of a run over OpenSSH's client;
 # run_recording.cpp follows the agents' CSVs into run.mcap and the live view.
 find_package(OpenSSL 3 REQUIRED)
-add_library(consensus_launcher STATIC launcher.cpp remote_hosts.cpp run_recording.cpp)
+add_library(consensus_launcher STATIC launcher.cpp remote_hosts.cpp run_recording.cpp
+  clock_offsets.cpp)
 target_include_directories(consensus_launcher PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(consensus_launcher PUBLIC consensus_run consensus_security
   consensus_recording consensus_live PRIVATE consensus_realtime OpenSSL::Crypto nlohmann_json::nlohmann_json)

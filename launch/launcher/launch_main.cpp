@@ -22,6 +22,9 @@ int main(int argc, char** argv) {
   app.add_flag("--remote", remote)->group("");
   app.add_flag("--remote-preflight", remote_preflight)->group("");
   app.add_flag("--security-stdin", options.security_on_stdin)->group("");
+  // --realtime: this host's measured clock offset against the clock's host [ns].
+  app.add_option("--clock-offset-ns", options.clock_offset_ns)->group("");
+  app.add_option("--clock-uncertainty-ns", options.clock_uncertainty_ns)->group("");
   app.add_option("--out,-o", options.out_dir, "Run folder (default: runs/<scenario name>)");
   consensus::run::add_max_steps_option(app, options.max_steps);
   app.add_option("--host", options.host,

@@ -311,8 +311,9 @@ class Launch {
   std::optional<int> plan() {
     const HostSpec* host = nullptr;
     if (multi_host_ && options_.realtime && !options_.clock_offsets_bounded) {
-      // The start instant and the send stamps are CLOCK_MONOTONIC of each host: only the
-      // one-command run over ssh measures and bounds their offsets (remote_hosts.cpp).
+      // The start instant and the send stamps are on the clock host's CLOCK_MONOTONIC, which
+      // each host's processes reach by its measured offset: only the one-command run over ssh
+      // measures and bounds the offsets (clock_offsets.hpp, docs/hardware.md "Several hosts").
       log_line(
           "consensus-launch: real time over hosts started by hand is refused: several hosts "
           "need their clock offsets measured, which the one-command run over ssh does "
@@ -620,6 +621,11 @@ class Launch {
       argv.push_back("--report-fd");
       argv.push_back(std::to_string(kClockReportFd));
       if (options_.realtime) argv.push_back("--realtime");
+      if (options_.realtime &&
+          (options_.clock_offset_ns != 0 || options_.clock_uncertainty_ns != 0))
+        argv.insert(argv.end(),
+                    {"--clock-offset-ns", std::to_string(options_.clock_offset_ns),
+                     "--clock-uncertainty-ns", std::to_string(options_.clock_uncertainty_ns)});
       if (options_.realtime && options_.pin_cpus) {
         argv.push_back("--cpu");
         argv.push_back(std::to_string(next_cpu++ % std::max(1L, sysconf(_SC_NPROCESSORS_ONLN))));

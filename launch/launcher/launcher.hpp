@@ -44,6 +44,10 @@ struct LaunchOptions {
   /// A part of a run over ssh: the launcher measured every host's clock offset and found it
   /// within what the run's delays allow, so real time over several hosts may run.
   bool clock_offsets_bounded = false;
+  /// A part of a real-time run over ssh: this host's CLOCK_MONOTONIC minus the clock host's and
+  /// its uncertainty [ns], as the launcher measured them; every agent here converts its times
+  /// by them (realtime::ReferenceTime).
+  std::int64_t clock_offset_ns = 0, clock_uncertainty_ns = 0;
   /// --live [ADDR:PORT]: serve the run over the Foxglove WebSocket protocol ("" = no live view;
   /// docs/recording.md).
   std::string live;

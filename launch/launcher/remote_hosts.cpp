@@ -27,12 +27,14 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <random>
 #include <sstream>
 #include <thread>
 
+#include "clock_offsets.hpp"
 #include "consensus/dds/security.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/realtime/realtime.hpp"
@@ -82,9 +84,6 @@ constexpr const char* kSecurityHeader = "consensus-security ";
 constexpr const char* kClockProbe = "clock-probe";
 /// Round trips per host; the one with the shortest round trip gives the offset (NTP's rule).
 constexpr int kClockProbeRounds = 8;
-/// consensus-clock's --start-lead, which the launcher leaves at its default (ClockOptions): the
-/// start instant of a real-time run is this far ahead of the clock's own clock.
-constexpr auto kClockStartLead = 500ms;
 /// Longest scenario text accepted on a part's stdin.
 constexpr std::size_t kMaxScenarioBytes = 16u << 20;
 /// A part that does not receive its scenario within this long gives up.
@@ -529,6 +528,19 @@ struct Part {
   int tar_status = 0;
   fs::path unpack;
   std::ofstream log;
+  // --realtime, a host reached by ssh: clock probes over its connection while it runs (the
+  // offset's drift, docs/hardware.md "Several hosts").
+  ClockProbe probe;                 ///< the one in flight: t1 > 0
+  std::vector<ClockOffset> recent;  ///< the last kClockProbeRounds answers, one round each
+  int run_probes = 0;               ///< answers during the run
+  std::int64_t read_at = 0, read_at_wall = 0;  ///< when its stdout was last read
+  /// The offset now: the shortest round trip of the recent answers (the pre-flight's rule).
+  std::optional<ClockOffset> current_offset() const {
+    if (recent.empty()) return std::nullopt;
+    return *std::min_element(recent.begin(), recent.end(), [](const auto& a, const auto& b) {
+      return a.round_trip_s < b.round_trip_s;
+    });
+  }
   bool finished() const {
     return exited && child.out < 0 && child.err < 0 && (tar.pid < 0 || tar_exited);
   }
@@ -546,27 +558,43 @@ std::string describe_status(int status) {
   return "status " + std::to_string(WEXITSTATUS(status));
 }
 
-/// A host's CLOCK_MONOTONIC (the time base of a real-time run) against this one's, measured
-/// over its ssh connection as NTP does (RFC 5905's on-wire rule): the launcher stamps t1 and
-/// sends a probe, the host stamps its arrival t2 and its answer's departure t3, the launcher
-/// stamps the answer's arrival t4. offset = ((t2 - t1) + (t3 - t4)) / 2 and, whatever the
-/// split of the round trip between the two directions, the true offset lies within half the
-/// round trip (t4 - t1) - (t3 - t2) of it; of several rounds the shortest round trip is kept.
-struct ClockOffset {
-  double offset_s = 0.0;       ///< the host's clock minus this one's (positive: it is ahead)
-  double uncertainty_s = 0.0;  ///< half the kept round trip: |true offset - offset_s| <= this
-  double round_trip_s = 0.0;
-  int rounds = 0;
-  /// The same for CLOCK_REALTIME, from the same round: what chrony or PTP keep together
-  /// across machines, reported for the lab's information (the run does not use it).
-  double wall_offset_s = 0.0;
-};
-
 /// CLOCK_REALTIME in nanoseconds (what NTP and PTP discipline), for the pre-flight's report.
 std::int64_t wall_clock_ns() {
   timespec now{};
   clock_gettime(CLOCK_REALTIME, &now);
   return std::int64_t(now.tv_sec) * 1000000000 + now.tv_nsec;
+}
+
+/// A host's answer to a probe that arrived at `arrived` (CLOCK_MONOTONIC) and `arrived_wall`
+/// (CLOCK_REALTIME): "clock-probe T2 T3 W2 W3", the departure stamped last, in one write()
+/// (a pipe keeps a write of up to PIPE_BUF bytes whole among the part's other output lines).
+void answer_clock_probe(std::int64_t arrived, std::int64_t arrived_wall) {
+  char answer[128];
+  const std::int64_t departs_wall = wall_clock_ns();
+  const std::int64_t departs = realtime::monotonic_ns();
+  const int size =
+      std::snprintf(answer, sizeof answer, "%s %lld %lld %lld %lld\n", kClockProbe,
+                    static_cast<long long>(arrived), static_cast<long long>(departs),
+                    static_cast<long long>(arrived_wall), static_cast<long long>(departs_wall));
+  write_all(STDOUT_FILENO, std::string(answer, std::size_t(size)));
+}
+
+/// Reads a probe's answer line into `probe` (t2, t3, w2, w3), stamped as arrived at `t4` and
+/// `w4`; false if the line is not one.
+bool read_probe_answer(const std::string& line, std::int64_t t4, std::int64_t w4,
+                       ClockProbe& probe) {
+  long long t2 = 0, t3 = 0, w2 = 0, w3 = 0;
+  char extra = 0;
+  if (std::sscanf(line.c_str(), "clock-probe %lld %lld %lld %lld%c", &t2, &t3, &w2, &w3, &extra) !=
+      4)
+    return false;
+  probe.t2 = t2;
+  probe.t3 = t3;
+  probe.w2 = w2;
+  probe.w3 = w3;
+  probe.t4 = t4;
+  probe.w4 = w4;
+  return true;
 }
 
 struct PreflightResult {
@@ -586,11 +614,9 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
     std::string out, err;
     bool exited = false;
     int status = 0;
-    std::size_t scanned = 0;       ///< how much of `out` was read as lines
-    std::int64_t probe_sent = -1;  ///< t1 of the probe in flight, -1 = none
-    std::int64_t probe_sent_wall = 0;
+    std::size_t scanned = 0;  ///< how much of `out` was read as lines
+    ClockProbe probe;         ///< the one in flight: t1 > 0
     ClockOffset clock;
-    bool has_clock = false;
   };
   std::vector<Probe> probes;
   for (const HostSpec* host : hosts) {
@@ -608,8 +634,8 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
   auto send_probe = [](Probe& p) {
     if (p.child.in < 0) return;
     const std::string line = std::string(kClockProbe) + "\n";
-    p.probe_sent_wall = wall_clock_ns();
-    p.probe_sent = realtime::monotonic_ns();
+    p.probe.w1 = wall_clock_ns();
+    p.probe.t1 = realtime::monotonic_ns();
     write_all(p.child.in, line);
   };
   auto close_input = [](Probe& p) {
@@ -627,24 +653,10 @@ PreflightResult preflight(const LaunchOptions& options, const Scenario& scenario
         send_probe(p);
         continue;
       }
-      long long t2 = 0, t3 = 0, w2 = 0, w3 = 0;
-      char extra = 0;
-      if (p.probe_sent < 0 || std::sscanf(line.c_str(), "clock-probe %lld %lld %lld %lld%c", &t2,
-                                          &t3, &w2, &w3, &extra) != 4)
-        continue;
-      const std::int64_t t1 = p.probe_sent;
-      p.probe_sent = -1;
-      const double round_trip = double((arrived - t1) - (t3 - t2)) * 1e-9;
-      const double offset = (double(t2 - t1) + double(t3 - arrived)) * 0.5e-9;
-      if (!p.has_clock || round_trip < p.clock.round_trip_s) {
-        p.clock.offset_s = offset;
-        p.clock.round_trip_s = round_trip;
-        p.clock.uncertainty_s = round_trip / 2;
-        p.clock.wall_offset_s =
-            (double(w2 - p.probe_sent_wall) + double(w3 - arrived_wall)) * 0.5e-9;
-      }
-      p.has_clock = true;
-      if (++p.clock.rounds < kClockProbeRounds)
+      if (p.probe.t1 <= 0 || !read_probe_answer(line, arrived, arrived_wall, p.probe)) continue;
+      p.clock.add(p.probe);
+      p.probe.t1 = 0;
+      if (p.clock.rounds < kClockProbeRounds)
         send_probe(p);
       else
         close_input(p);
@@ -810,6 +822,22 @@ void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
         clock["round_trip_s"] = c.round_trip_s;
         clock["rounds"] = c.rounds;
         clock["realtime_offset_s"] = c.wall_offset_s;  // CLOCK_REALTIME, for information
+        for (const Part& part : parts)
+          if (part.host == &host) {
+            nlohmann::ordered_json drift;
+            drift["probes"] = part.run_probes;
+            if (const std::optional<ClockOffset> end = part.current_offset()) {
+              const ClockDrift d = drift_between(c, *end);
+              drift["end_offset_s"] = end->offset_s;
+              drift["end_uncertainty_s"] = end->uncertainty_s;
+              drift["change_s"] = d.change_s;
+              drift["change_uncertainty_s"] = d.uncertainty_s;
+              drift["interval_s"] = d.interval_s;
+              drift["ppm"] = d.ppm();
+              drift["ppm_uncertainty"] = d.ppm_uncertainty();
+            }
+            clock["drift"] = drift;
+          }
       }
       h["clock_offset"] = clock;
     }
@@ -821,114 +849,6 @@ void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
   if (failure) summary["failed_host"] = failure->host;
   write_text_file((dir / "summary.json.tmp").string(), summary.dump(2) + "\n");
   fs::rename(dir / "summary.json.tmp", file);
-}
-
-/// What the clocks' offsets do to a real-time run (docs/hardware.md, "Several hosts"), each
-/// judged with the worst offset the measurement allows; refused when the offset takes a whole
-/// margin, warned when it takes half or more (the network and the computation get the rest):
-/// - edges: cycle k of every host starts when its own clock reads start + kT, so if a
-///   receiver's clock runs d ahead of a sender's, the receiver's cycle k begins d earlier in true
-///   time, and a sample on an edge of n steps, due there n T after it was sent, has n T - d left
-///   to arrive. Per pair of hosts the tightest edge between them counts (the smallest n T > 0;
-///   zero-delay edges are late in real time anyway). Refused: every sample on it would be late.
-/// - the start: the clock sends a start instant kClockStartLead ahead of its own clock; a host
-///   ahead of the clock's by that much finds it passed and runs its first cycles late.
-/// - silence: a host behind the clock's by d begins d late, so its robots' first reports reach
-///   the clock start lead + d after their admission; the clock takes a robot that long silent
-///   (its silence limit) for dead.
-struct OffsetVerdict {
-  std::vector<std::string> refusals, warnings;
-};
-
-std::string milliseconds_text(double seconds) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.3f ms", seconds * 1e3);
-  return text;
-}
-
-OffsetVerdict judge_clock_offsets(const Scenario& scenario,
-                                  const std::map<std::string, ClockOffset>& offsets) {
-  OffsetVerdict verdict;
-  const double lead = std::chrono::duration<double>(kClockStartLead).count();
-  const double silence =
-      std::chrono::duration<double>(
-          std::max(run::Timeouts{}.silence, run::scaled_silence_limit(int(scenario.robots.size()))))
-          .count();
-  const ClockOffset& reference = offsets.at(scenario.clock_host);
-  for (const auto& [name, c] : offsets) {
-    const bool has_robots = std::any_of(scenario.robots.begin(), scenario.robots.end(),
-                                        [&](const RobotSpec& r) { return r.host == name; });
-    if (name == scenario.clock_host || !has_robots) continue;
-    const double ahead = c.offset_s - reference.offset_s;
-    const double bound = c.uncertainty_s + reference.uncertainty_s;
-    std::ostringstream text;
-    text << "host " << name << "'s clock is " << milliseconds_text(std::abs(ahead)) << " ± "
-         << milliseconds_text(bound) << (ahead >= 0 ? " ahead of " : " behind ")
-         << scenario.clock_host << "'s (the clock's): ";
-    if (ahead + bound >= lead / 2) {
-      text << "the start instant, which the clock sets " << milliseconds_text(lead)
-           << " ahead of its own clock, is up to " << milliseconds_text(ahead + bound)
-           << " nearer on " << name;
-      if (ahead + bound >= lead) {
-        text << ", so it has passed there before the grant arrives and " << name
-             << "'s robots would run their first cycles late; synchronise the hosts' clocks "
-                "(docs/hardware.md, \"Several hosts\")";
-        verdict.refusals.push_back(text.str());
-      } else {
-        text << ", half or more of that lead";
-        verdict.warnings.push_back(text.str());
-      }
-    } else if (bound - ahead + lead >= silence / 2) {
-      text << "its robots begin their cycles up to " << milliseconds_text(bound - ahead)
-           << " late, so their first reports reach the clock up to "
-           << milliseconds_text(bound - ahead + lead) << " after it admitted them (with the "
-           << milliseconds_text(lead) << " start lead)";
-      if (bound - ahead + lead >= silence) {
-        text << ", and the clock takes a robot silent for " << milliseconds_text(silence)
-             << " for dead; synchronise the hosts' clocks (docs/hardware.md, \"Several hosts\")";
-        verdict.refusals.push_back(text.str());
-      } else {
-        text << ", half or more of the " << milliseconds_text(silence)
-             << " after which the clock takes a silent robot for dead";
-        verdict.warnings.push_back(text.str());
-      }
-    }
-  }
-  std::map<int, std::string> host_of;
-  for (const RobotSpec& r : scenario.robots) host_of[r.id] = r.host;
-  std::map<std::pair<std::string, std::string>, const EdgeSpec*> tightest;
-  for (const EdgeSpec& e : scenario.edges) {
-    const std::string& from = host_of[e.from];
-    const std::string& to = host_of[e.to];
-    if (from == to || e.delay_steps == 0 || !offsets.count(from) || !offsets.count(to)) continue;
-    const EdgeSpec*& kept = tightest[{from, to}];
-    if (!kept || e.delay < kept->delay) kept = &e;
-  }
-  for (const auto& [hosts, edge] : tightest) {
-    const auto& [sender, receiver] = hosts;
-    const ClockOffset& a = offsets.at(sender);
-    const ClockOffset& b = offsets.at(receiver);
-    const double ahead = b.offset_s - a.offset_s;  // the receiver's clock minus the sender's
-    const double bound = a.uncertainty_s + b.uncertainty_s;
-    const double taken = ahead + bound;
-    if (taken < edge->delay / 2) continue;
-    std::ostringstream text;
-    text << "host " << receiver << "'s clock is " << milliseconds_text(std::abs(ahead)) << " ± "
-         << milliseconds_text(bound) << (ahead >= 0 ? " ahead of " : " behind ") << sender
-         << "'s: a sample on edge " << edge->from << " -> " << edge->to << " (" << sender << " -> "
-         << receiver << ", " << edge->delay_steps << " steps of "
-         << milliseconds_text(scenario.step) << " = " << milliseconds_text(edge->delay)
-         << " to arrive) loses up to " << milliseconds_text(taken) << " of that to the clocks";
-    if (taken >= edge->delay) {
-      text << ", so every sample on it would be late by the clocks alone; synchronise the hosts' "
-              "clocks (docs/hardware.md, \"Several hosts\")";
-      verdict.refusals.push_back(text.str());
-    } else {
-      text << ", half or more: the network and the sender's computation get the rest";
-      verdict.warnings.push_back(text.str());
-    }
-  }
-  return verdict;
 }
 
 class OverSsh {
@@ -987,8 +907,9 @@ class OverSsh {
   }
 
  private:
-  /// Prints every host's measured clock offset and judges them (judge_clock_offsets): false
-  /// (nothing started) if real time is refused.
+  /// Prints every host's measured clock offset and judges what is left of it once every
+  /// process converts its times by it, the uncertainty (judge_clock_offsets): false (nothing
+  /// started) if real time is refused.
   bool admit_clock_offsets(const std::map<std::string, ClockOffset>& measured) {
     clock_offsets_ = measured;
     clock_offsets_[scenario_.clock_host] = ClockOffset{};  // the reference
@@ -1008,19 +929,9 @@ class OverSsh {
     for (const std::string& r : verdict.refusals)
       log_line("consensus-launch: pre-flight: real time refused: " + r);
     if (verdict.refusals.empty()) return true;
-    // Synchronised machines whose CLOCK_MONOTONIC still differ (it counts from each one's
-    // boot): the advice to synchronise would not help; say what would.
-    for (const auto& [name, c] : measured)
-      if (std::abs(c.wall_offset_s) + c.uncertainty_s < std::abs(c.offset_s) / 2)
-        log_line("consensus-launch: host " + name + "'s CLOCK_REALTIME agrees with " +
-                 scenario_.clock_host + "'s within " +
-                 milliseconds_text(std::abs(c.wall_offset_s) + c.uncertainty_s) +
-                 ", its CLOCK_MONOTONIC does not: a run's time base is CLOCK_MONOTONIC, which "
-                 "counts from each machine's boot, so real time runs only across hosts that "
-                 "share one kernel clock (docs/hardware.md, \"Several hosts\")");
     log_line(
-        "consensus-launch: nothing was started (the hosts' clocks are too far apart for "
-        "this scenario's delays)");
+        "consensus-launch: nothing was started (the hosts' clock offsets are not known well "
+        "enough for this scenario's delays)");
     return false;
   }
 
@@ -1081,6 +992,11 @@ class OverSsh {
     if (options_.ignore_check) words.push_back("--ignore-check");
     if (secure_) words.push_back("--security-stdin");  // the material follows the scenario
     if (options_.realtime) words.push_back("--realtime");
+    if (const auto c = clock_offsets_.find(host.name);
+        options_.realtime && c != clock_offsets_.end() && host.name != scenario_.clock_host)
+      words.insert(words.end(),
+                   {"--clock-offset-ns", std::to_string(c->second.offset_ns()),
+                    "--clock-uncertainty-ns", std::to_string(c->second.uncertainty_ns())});
     if (options_.per_robot) words.push_back("--per-robot");
     if (options_.pin_cpus) words.push_back("--pin-cpus");
     return words;
@@ -1131,6 +1047,11 @@ class OverSsh {
   }
 
   void on_line(Part& part, const std::string& line, bool is_err) {
+    if (!is_err && part.probe.t1 > 0 &&
+        read_probe_answer(line, part.read_at, part.read_at_wall, part.probe)) {
+      on_clock_probe(part);
+      return;
+    }
     part.log << line << "\n";
     part.log.flush();
     if (!is_err && line.rfind(kDoneMarker, 0) == 0) {
@@ -1164,6 +1085,117 @@ class OverSsh {
     }
   }
 
+  /// --realtime: a clock probe to every host reached by ssh that is running (not yet
+  /// reported), once a second with the launcher's "alive", one at a time: answers carry no
+  /// number, so a probe is never given up (a connection that lost it fails the run anyway).
+  /// Once a second: the offset's change over a run is what is measured, and chrony keeps it
+  /// small, so more would only load the hosts' connections.
+  void probe_clocks() {
+    if (!options_.realtime) return;
+    for (Part& p : parts_) {
+      if (p.local || p.exited || p.code || p.child.in < 0 || p.probe.t1 > 0) continue;
+      p.probe.w1 = wall_clock_ns();
+      p.probe.t1 = realtime::monotonic_ns();
+      send(p, kClockProbe);
+    }
+  }
+
+  /// The offset each host's processes convert by is the pre-flight's; the true one drifts.
+  /// Once a host has a full window of answers (as many as the pre-flight took), the error of
+  /// that conversion now, |offset now - offset at the start| + the uncertainty now, is judged
+  /// by the pre-flight's edge rule (judge_clock_errors): half an edge's delay or more is
+  /// warned about once; the whole delay fails the run, since from then on every sample on
+  /// that edge may be late by the clocks alone.
+  void on_clock_probe(Part& part) {
+    ClockOffset one;
+    one.add(part.probe);
+    part.probe = ClockProbe{};
+    ++part.run_probes;
+    part.recent.push_back(one);
+    if (part.recent.size() > std::size_t(kClockProbeRounds)) part.recent.erase(part.recent.begin());
+    if (part.recent.size() < std::size_t(kClockProbeRounds) || failure_) return;
+    const OffsetVerdict verdict = judge_drift();
+    for (const std::string& r : verdict.refusals) {
+      // The host the rule names first (an edge names both of its hosts).
+      const Part* named = &part;
+      std::size_t first = std::string::npos;
+      for (const Part& p : parts_)
+        if (const std::size_t at = r.find("host " + p.host->name + "'s clock offset"); at < first) {
+          first = at;
+          named = &p;
+        }
+      fail(host_label(*named->host),
+           "real time: its clock's conversion is no longer good enough (drift or a slower "
+           "connection): " +
+               r,
+           false);
+      return;
+    }
+    if (!verdict.warnings.empty() && !drift_warned_) {
+      drift_warned_ = true;  // once: the end's figures follow (report_drift)
+      for (const std::string& w : verdict.warnings) {
+        log_line("consensus-launch: warning: real time: the clocks drift apart: " + w);
+        offset_warnings_.push_back("drift: " + w);
+      }
+    }
+  }
+
+  /// The edge rule over every host's conversion error now (ClockDrift::error_s).
+  OffsetVerdict judge_drift() const {
+    std::map<std::string, double> error;
+    std::map<std::string, std::string> described;
+    for (const Part& p : parts_) {
+      const auto start = clock_offsets_.find(p.host->name);
+      const std::optional<ClockOffset> now = p.current_offset();
+      if (p.local || start == clock_offsets_.end() || !now) continue;
+      const ClockDrift d = drift_between(start->second, *now);
+      error[p.host->name] = d.error_s(*now);
+      described[p.host->name] =
+          "host " + p.host->name + "'s clock offset moved by " + (d.change_s >= 0 ? "+" : "-") +
+          milliseconds_text(std::abs(d.change_s)) + " in " +
+          seconds_text(std::chrono::milliseconds(std::llround(d.interval_s * 1e3))) +
+          " (known to ± " + milliseconds_text(now->uncertainty_s) + " now)";
+    }
+    return judge_clock_errors(scenario_, error, described, true);
+  }
+
+  /// At the end: each host's drift over the run (live output; summary.json has it too), and
+  /// what the edge rule says of it (judge_drift), as warnings: the run is over, and its
+  /// late-sample counts say what the clocks did to it.
+  void report_drift() {
+    if (!options_.realtime) return;
+    for (const Part& p : parts_) {
+      const auto start = clock_offsets_.find(p.host->name);
+      if (p.local || start == clock_offsets_.end()) continue;
+      const std::optional<ClockOffset> end = p.current_offset();
+      if (!end) {
+        std::cout << "launch: clock drift of host " << p.host->name
+                  << ": not measured (no clock probe answered during the run)" << std::endl;
+        continue;
+      }
+      const ClockDrift d = drift_between(start->second, *end);
+      char ppm[64];
+      std::snprintf(ppm, sizeof ppm, "%+.1f ppm ± %.1f ppm", d.ppm(), d.ppm_uncertainty());
+      std::cout << "launch: clock drift of host " << p.host->name << " against "
+                << scenario_.clock_host << " over the run: " << (d.change_s >= 0 ? "+" : "-")
+                << milliseconds_text(std::abs(d.change_s)) << " ± "
+                << milliseconds_text(d.uncertainty_s) << " in "
+                << seconds_text(std::chrono::milliseconds(std::llround(d.interval_s * 1e3))) << " ("
+                << ppm << "; " << p.run_probes << " probes over its connection)" << std::endl;
+    }
+    const OffsetVerdict verdict = judge_drift();
+    for (const auto* list : {&verdict.refusals, &verdict.warnings})
+      for (const std::string& w : *list) {
+        const std::string text = "drift: " + w;
+        if (std::find(offset_warnings_.begin(), offset_warnings_.end(), text) !=
+            offset_warnings_.end())
+          continue;
+        log_line("consensus-launch: warning: real time: the clocks drifted apart over the run: " +
+                 w);
+        offset_warnings_.push_back(text);
+      }
+  }
+
   void start_gathering(Part& part) {
     part.unpack = fs::path(dir_) / (".part-" + part.host->name);
     fs::create_directories(part.unpack);
@@ -1179,6 +1211,10 @@ class OverSsh {
       const ssize_t n = ::read(fd, buffer, sizeof buffer);
       if (n < 0 && errno == EINTR) continue;
       if (n < 0 && errno == EAGAIN) return;
+      if (!is_err && n > 0) {  // t4 of a clock probe's answer in it
+        part.read_at = realtime::monotonic_ns();
+        part.read_at_wall = wall_clock_ns();
+      }
       if (n <= 0) {
         ::close(fd);
         fd = -1;
@@ -1259,6 +1295,7 @@ class OverSsh {
       if (Clock::now() >= next_alive) {
         for (Part& p : parts_)
           if (!p.exited) send(p, "alive");
+        probe_clocks();
         next_alive = Clock::now() + kAlivePeriod;
       }
       std::vector<pollfd> fds;
@@ -1305,6 +1342,7 @@ class OverSsh {
   }
 
   int finish(RunFolder& folder, const std::string& out) {
+    report_drift();
     merge_parts(dir_, parts_, scenario_.clock_host);
     for (Part& p : parts_)
       if (p.tar.pid >= 0 && !(WIFEXITED(p.tar_status) && WEXITSTATUS(p.tar_status) == 0)) {
@@ -1365,6 +1403,7 @@ class OverSsh {
   std::optional<security::RunSecurityFolder> run_security_;  ///< a new CA for this run only
   std::map<std::string, ClockOffset> clock_offsets_;         ///< --realtime, by host name
   std::vector<std::string> offset_warnings_;
+  bool drift_warned_ = false;
 };
 
 }  // namespace
@@ -1415,15 +1454,7 @@ int run_remote_preflight() {
         read_stdin_line(Clock::now() + kScenarioReadTimeout, 64, "clock probe", problem);
     if (!line || *line != kClockProbe) break;
     const std::int64_t arrived = realtime::monotonic_ns();
-    const std::int64_t arrived_wall = wall_clock_ns();
-    char answer[128];
-    const std::int64_t departs_wall = wall_clock_ns();
-    const std::int64_t departs = realtime::monotonic_ns();
-    const int size =
-        std::snprintf(answer, sizeof answer, "%s %lld %lld %lld %lld\n", kClockProbe,
-                      static_cast<long long>(arrived), static_cast<long long>(departs),
-                      static_cast<long long>(arrived_wall), static_cast<long long>(departs_wall));
-    write_all(STDOUT_FILENO, std::string(answer, std::size_t(size)));
+    answer_clock_probe(arrived, wall_clock_ns());
   }
   return exit_code::kSuccess;
 }
@@ -1468,6 +1499,10 @@ int run_remote_part(LaunchOptions options) {
   // The launcher's later lines: "stop" ends the run now, "send" asks for the files, and the
   // end of input means the launcher (or its connection) is gone: end everything.
   static std::atomic<int> request{0};  // 1 = send, 2 = the launcher is gone
+  // Clock probes are answered on stdout until the done marker: after it, stdout is the tar
+  // stream of the run folder.
+  static std::mutex stdout_lines;
+  static bool probes_answered = true;
   static std::atomic<std::int64_t> last_heard{Clock::now().time_since_epoch().count()};
   std::thread([] {
     while (request != 2) {
@@ -1498,6 +1533,12 @@ int run_remote_part(LaunchOptions options) {
       while ((newline = pending.find('\n')) != std::string::npos) {
         const std::string line = pending.substr(0, newline);
         pending.erase(0, newline + 1);
+        if (line == kClockProbe) {
+          const std::int64_t arrived = realtime::monotonic_ns();
+          const std::int64_t arrived_wall = wall_clock_ns();
+          std::lock_guard<std::mutex> lock(stdout_lines);
+          if (probes_answered) answer_clock_probe(arrived, arrived_wall);
+        }
         if (line == "stop") stop_requested = true;
         if (line == "send" && request == 0) request = 1;
       }
@@ -1505,7 +1546,11 @@ int run_remote_part(LaunchOptions options) {
   }).detach();
 
   const int code = run_launch(options);
-  std::cout << kDoneMarker << code << std::endl;
+  {
+    std::lock_guard<std::mutex> lock(stdout_lines);
+    probes_answered = false;
+    std::cout << kDoneMarker << code << std::endl;
+  }
   while (request == 0) std::this_thread::sleep_for(10ms);
   if (request == 1) {
     std::cout.flush();

@@ -42,9 +42,10 @@ struct SupervisorSettings {
   std::chrono::milliseconds silence_limit{1500};  ///< a robot silent this long has died
   bool quiet = false;                             ///< no progress lines
   bool realtime = false;
-  double start_lead = 0.5;  ///< real time: the start instant this long after admission [s]
-  bool per_robot = false;   ///< real time: a progress line per robot too
-  long parent_pid = 0;      ///< the launcher's pid (0: started by hand)
+  double start_lead = std::chrono::duration<double>(run::kDefaultStartLead)
+                          .count();  ///< real time: the start instant this long after admission [s]
+  bool per_robot = false;            ///< real time: a progress line per robot too
+  long parent_pid = 0;               ///< the launcher's pid (0: started by hand)
   /// When the process started: "robots ready after" counts from the run's spawn.
   std::chrono::steady_clock::time_point process_started = std::chrono::steady_clock::now();
   /// Told the reason of a run that ends other than at the horizon, before the stop is sent
