@@ -1140,14 +1140,17 @@ class OverSsh {
     }
   }
 
-  /// The edge rule over every host's conversion error now (ClockDrift::error_s).
+  /// The edge rule over every host's conversion error now (ClockDrift::error_s), for the hosts
+  /// with a full window of answers (fewer give no fair shortest round trip).
   OffsetVerdict judge_drift() const {
     std::map<std::string, double> error;
     std::map<std::string, std::string> described;
     for (const Part& p : parts_) {
       const auto start = clock_offsets_.find(p.host->name);
       const std::optional<ClockOffset> now = p.current_offset();
-      if (p.local || start == clock_offsets_.end() || !now) continue;
+      if (p.local || start == clock_offsets_.end() || !now ||
+          p.recent.size() < std::size_t(kClockProbeRounds))
+        continue;
       const ClockDrift d = drift_between(start->second, *now);
       error[p.host->name] = d.error_s(*now);
       described[p.host->name] =
@@ -1160,8 +1163,8 @@ class OverSsh {
   }
 
   /// At the end: each host's drift over the run (live output; summary.json has it too), and
-  /// what the edge rule says of it (judge_drift), as warnings: the run is over, and its
-  /// late-sample counts say what the clocks did to it.
+  /// what the edge rule says of it (judge_drift: hosts with a full window), as warnings: the
+  /// run is over, and its late-sample counts say what the clocks did to it.
   void report_drift() {
     if (!options_.realtime) return;
     for (const Part& p : parts_) {
