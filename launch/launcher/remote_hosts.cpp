@@ -84,6 +84,8 @@ constexpr const char* kSecurityHeader = "consensus-security ";
 constexpr const char* kClockProbe = "clock-probe";
 /// Round trips per host; the one with the shortest round trip gives the offset (NTP's rule).
 constexpr int kClockProbeRounds = 8;
+/// While a part runs: a probe not answered within this long is given up.
+constexpr std::int64_t kRunProbeLimitNs = 5'000'000'000;
 /// Longest scenario text accepted on a part's stdin.
 constexpr std::size_t kMaxScenarioBytes = 16u << 20;
 /// A part that does not receive its scenario within this long gives up.
@@ -531,6 +533,7 @@ struct Part {
   // --realtime, a host reached by ssh: clock probes over its connection while it runs (the
   // offset's drift, docs/hardware.md "Several hosts").
   ClockProbe probe;                 ///< the one in flight: t1 > 0
+  long long probe_id = 0;           ///< its number
   std::vector<ClockOffset> recent;  ///< the last kClockProbeRounds answers, one round each
   int run_probes = 0;               ///< answers during the run
   std::int64_t read_at = 0, read_at_wall = 0;  ///< when its stdout was last read
@@ -566,27 +569,32 @@ std::int64_t wall_clock_ns() {
 }
 
 /// A host's answer to a probe that arrived at `arrived` (CLOCK_MONOTONIC) and `arrived_wall`
-/// (CLOCK_REALTIME): "clock-probe T2 T3 W2 W3", the departure stamped last, in one write()
-/// (a pipe keeps a write of up to PIPE_BUF bytes whole among the part's other output lines).
-void answer_clock_probe(std::int64_t arrived, std::int64_t arrived_wall) {
-  char answer[128];
+/// (CLOCK_REALTIME): "clock-probe [ID] T2 T3 W2 W3" (a running part's probes carry the id the
+/// launcher gave them), the departure stamped last, in one write() (a pipe keeps a write of up
+/// to PIPE_BUF bytes whole among the part's other output lines).
+void answer_clock_probe(std::int64_t arrived, std::int64_t arrived_wall,
+                        const std::string& id = "") {
+  char answer[160];
   const std::int64_t departs_wall = wall_clock_ns();
   const std::int64_t departs = realtime::monotonic_ns();
-  const int size =
-      std::snprintf(answer, sizeof answer, "%s %lld %lld %lld %lld\n", kClockProbe,
-                    static_cast<long long>(arrived), static_cast<long long>(departs),
-                    static_cast<long long>(arrived_wall), static_cast<long long>(departs_wall));
+  const int size = std::snprintf(
+      answer, sizeof answer, "%s%s%s %lld %lld %lld %lld\n", kClockProbe, id.empty() ? "" : " ",
+      id.c_str(), static_cast<long long>(arrived), static_cast<long long>(departs),
+      static_cast<long long>(arrived_wall), static_cast<long long>(departs_wall));
   write_all(STDOUT_FILENO, std::string(answer, std::size_t(size)));
 }
 
 /// Reads a probe's answer line into `probe` (t2, t3, w2, w3), stamped as arrived at `t4` and
-/// `w4`; false if the line is not one.
-bool read_probe_answer(const std::string& line, std::int64_t t4, std::int64_t w4,
-                       ClockProbe& probe) {
-  long long t2 = 0, t3 = 0, w2 = 0, w3 = 0;
+/// `w4`; false if the line is not one, or (`id` > 0) not the answer to probe `id`.
+bool read_probe_answer(const std::string& line, std::int64_t t4, std::int64_t w4, ClockProbe& probe,
+                       long long id = 0) {
+  long long t2 = 0, t3 = 0, w2 = 0, w3 = 0, answered = 0;
   char extra = 0;
-  if (std::sscanf(line.c_str(), "clock-probe %lld %lld %lld %lld%c", &t2, &t3, &w2, &w3, &extra) !=
-      4)
+  if (id > 0 ? std::sscanf(line.c_str(), "clock-probe %lld %lld %lld %lld %lld%c", &answered, &t2,
+                           &t3, &w2, &w3, &extra) != 5 ||
+                   answered != id
+             : std::sscanf(line.c_str(), "clock-probe %lld %lld %lld %lld%c", &t2, &t3, &w2, &w3,
+                           &extra) != 4)
     return false;
   probe.t2 = t2;
   probe.t3 = t3;
@@ -1047,9 +1055,11 @@ class OverSsh {
   }
 
   void on_line(Part& part, const std::string& line, bool is_err) {
-    if (!is_err && part.probe.t1 > 0 &&
-        read_probe_answer(line, part.read_at, part.read_at_wall, part.probe)) {
-      on_clock_probe(part);
+    if (!is_err && line.rfind(std::string(kClockProbe) + " ", 0) == 0) {
+      // An answer to the probe in flight, or a late one to a probe given up (dropped).
+      if (part.probe.t1 > 0 &&
+          read_probe_answer(line, part.read_at, part.read_at_wall, part.probe, part.probe_id))
+        on_clock_probe(part);
       return;
     }
     part.log << line << "\n";
@@ -1086,17 +1096,20 @@ class OverSsh {
   }
 
   /// --realtime: a clock probe to every host reached by ssh that is running (not yet
-  /// reported), once a second with the launcher's "alive", one at a time: answers carry no
-  /// number, so a probe is never given up (a connection that lost it fails the run anyway).
-  /// Once a second: the offset's change over a run is what is measured, and chrony keeps it
-  /// small, so more would only load the hosts' connections.
+  /// reported), once a second with the launcher's "alive", one at a time, numbered: one not
+  /// answered within kRunProbeLimit is given up (its answer, if it comes, is dropped). Once a
+  /// second: the offset's change over a run is what is measured, and chrony keeps it small,
+  /// so more would only load the hosts' connections.
   void probe_clocks() {
     if (!options_.realtime) return;
+    const std::int64_t now = realtime::monotonic_ns();
     for (Part& p : parts_) {
-      if (p.local || p.exited || p.code || p.child.in < 0 || p.probe.t1 > 0) continue;
+      if (p.local || p.exited || p.code || p.child.in < 0) continue;
+      if (p.probe.t1 > 0 && now - p.probe.t1 < kRunProbeLimitNs) continue;
+      p.probe = ClockProbe{};
       p.probe.w1 = wall_clock_ns();
       p.probe.t1 = realtime::monotonic_ns();
-      send(p, kClockProbe);
+      send(p, std::string(kClockProbe) + " " + std::to_string(++p.probe_id));
     }
   }
 
@@ -1536,11 +1549,13 @@ int run_remote_part(LaunchOptions options) {
       while ((newline = pending.find('\n')) != std::string::npos) {
         const std::string line = pending.substr(0, newline);
         pending.erase(0, newline + 1);
-        if (line == kClockProbe) {
+        const std::string probe = std::string(kClockProbe) + " ";
+        if (line.rfind(probe, 0) == 0 && line.size() <= probe.size() + 20 &&
+            line.find_first_not_of("0123456789", probe.size()) == std::string::npos) {
           const std::int64_t arrived = realtime::monotonic_ns();
           const std::int64_t arrived_wall = wall_clock_ns();
           std::lock_guard<std::mutex> lock(stdout_lines);
-          if (probes_answered) answer_clock_probe(arrived, arrived_wall);
+          if (probes_answered) answer_clock_probe(arrived, arrived_wall, line.substr(probe.size()));
         }
         if (line == "stop") stop_requested = true;
         if (line == "send" && request == 0) request = 1;

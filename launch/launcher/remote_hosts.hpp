@@ -8,10 +8,10 @@
 //   launcher -> part: "consensus-scenario <bytes>\n" and the scenario's text; then lines "stop"
 //                     (end the run now), "send" (write the run folder as a tar stream on
 //                     stdout, then remove it), "alive" each second and, in real time,
-//                     "clock-probe" (answered at once with "clock-probe T2 T3 W2 W3", the
-//                     host's clocks at its arrival and departure, until the done marker). End of
-//                     input: the launcher or its connection is gone, so the part ends everything it
-//                     started and removes its folder.
+//                     "clock-probe ID" (answered at once with "clock-probe ID T2 T3 W2 W3",
+//                     the host's clocks at its arrival and departure, until the done marker). End
+//                     of input: the launcher or its connection is gone, so the part ends everything
+//                     it started and removes its folder.
 //   part -> launcher: its output lines; at the end "consensus-part-done <exit code>".
 #include <string>
 
