@@ -478,7 +478,7 @@ for robot in s["robots"]:
 # The clock's view (per robot, the least of its receive time minus Progress.sent_ns).
 seen = {}
 for line in open(sys.argv[2]):
-    m = re.match(r"\[h1\] clock:   robot (\d): .*offset\+latency (-?[0-9.]+) ms", line)
+    m = re.match(r"\[h1\] clock:   robot (\d): .*report latency (-?[0-9.]+) ms", line)
     if m:
         seen[int(m.group(1))] = float(m.group(2))
 assert sorted(seen) == [1, 2, 3, 4, 5, 6], seen

@@ -1147,7 +1147,7 @@ class OverSsh {
     if (!verdict.warnings.empty() && !drift_warned_) {
       drift_warned_ = true;  // once: the end's figures follow (report_drift)
       for (const std::string& w : verdict.warnings) {
-        log_line("consensus-launch: warning: real time: the clocks drift apart: " + w);
+        log_line("consensus-launch: warning: real time, while running: " + w);
         offset_warnings_.push_back("drift: " + w);
       }
     }
@@ -1206,8 +1206,7 @@ class OverSsh {
         if (std::find(offset_warnings_.begin(), offset_warnings_.end(), text) !=
             offset_warnings_.end())
           continue;
-        log_line("consensus-launch: warning: real time: the clocks drifted apart over the run: " +
-                 w);
+        log_line("consensus-launch: warning: real time, at the end of the run: " + w);
         offset_warnings_.push_back(text);
       }
   }

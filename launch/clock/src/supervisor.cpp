@@ -191,7 +191,8 @@ void Supervisor::take_progress() {
       state.late_samples = p.late_samples;
       state.worst_jitter_ns = p.worst_jitter_ns;
       const std::int64_t seen = realtime::monotonic_ns() - p.sent_ns;
-      state.offset_ns = state.offset_ns ? std::min(*state.offset_ns, seen) : seen;
+      state.report_latency_ns =
+          state.report_latency_ns ? std::min(*state.report_latency_ns, seen) : seen;
     }
     if (p.status == RobotStatus::Failed)
       throw Ended{{StopReason::Failure,  // the robot's words, as data
@@ -307,10 +308,10 @@ void Supervisor::print_progress(bool final) {
   for (const auto& [id, state] : robots_) {
     std::snprintf(figures, sizeof figures,
                   "clock:   robot %d: step %lld  misses %lld  worst jitter %.3f ms  late %lld"
-                  "  offset+latency %.3f ms",
+                  "  report latency %.3f ms",
                   id, (long long)state.completed, (long long)state.deadline_misses,
                   double(state.worst_jitter_ns) * 1e-6, (long long)state.late_samples,
-                  state.offset_ns ? double(*state.offset_ns) * 1e-6 : 0.0);
+                  state.report_latency_ns ? double(*state.report_latency_ns) * 1e-6 : 0.0);
     out_ << figures << std::endl;
   }
 }

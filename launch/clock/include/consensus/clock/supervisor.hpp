@@ -85,9 +85,10 @@ class Supervisor final : private ClockEvents {
     Clock::time_point last_heard;
     std::vector<double> q;
     // Real time: the agent's loop figures so far, and the least (receive - send) of its
-    // reports = the offset of its clock from this one plus the smallest latency.
+    // reports: their smallest latency, both stamps on the run's reference clock (this
+    // host's; realtime::ReferenceTime), so only as good as the agent host's conversion.
     std::int64_t deadline_misses = 0, late_samples = 0, worst_jitter_ns = 0;
-    std::optional<std::int64_t> offset_ns;
+    std::optional<std::int64_t> report_latency_ns;
   };
 
   void on_progress() noexcept override;
