@@ -4,7 +4,8 @@
 # run_recording.cpp follows the agents' CSVs into run.mcap and the live view (and rebuilds
 # run.mcap from the files gathered from ssh hosts).
 find_package(OpenSSL 3 REQUIRED)
-add_library(consensus_launcher STATIC launcher.cpp remote_hosts.cpp run_recording.cpp)
+add_library(consensus_launcher STATIC launcher.cpp remote_hosts.cpp run_recording.cpp
+  clock_offsets.cpp)
 target_include_directories(consensus_launcher PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(consensus_launcher PUBLIC consensus_run consensus_security
   consensus_recording consensus_live PRIVATE consensus_realtime OpenSSL::Crypto nlohmann_json::nlohmann_json)
