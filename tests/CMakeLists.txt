@@ -226,10 +226,11 @@ if(CONSENSUS_WITH_DDS)
     add_test(NAME distributed_ssh_${mode}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh_cases.sh
         ${consensus_distributed_args} ${mode} $<TARGET_FILE:consensus-intruder>
-        $<TARGET_FILE:consensus-security>)
+        $<TARGET_FILE:consensus-security> ${PROJECT_BINARY_DIR}/js)
     set_tests_properties(distributed_ssh_${mode} PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77
       RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
+  set_tests_properties(distributed_ssh_realtime PROPERTIES FIXTURES_REQUIRED consensus_js)
   set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
     distributed_backpressure

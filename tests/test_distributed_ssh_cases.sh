@@ -25,13 +25,14 @@
 #              as a corrupted transfer would) and too little free disk on h3 (its sshd runs in a
 #              mount namespace of its own whose temporary folder is a 512 kB tmpfs).
 # Needs root, ip netns and openssh-server; otherwise skipped with status 77.
-# Usage: test_distributed_ssh_cases.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR CASE [INTRUDER SECURITY]
+# Usage: test_distributed_ssh_cases.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR CASE [INTRUDER SECURITY [JS_DIR]]
 source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/namespace_hosts.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/ssh_hosts.sh"
 mode=${6:?case: secure, realtime or preflight}
 intruder=${7:-}
 security=${8:-}
+js=${9:-}  # the reference readers (tests/js): the real-time case reads run.mcap with them
 
 require_namespace_hosts
 
@@ -491,6 +492,15 @@ print("  across shifted clocks: the clock sees robots 3-6 at %s ms; %d late samp
 # instant taken on the wrong clock misses every cycle or never starts.
 assert rt["deadline_misses"] <= 0.05 * rt["cycles"], rt
 PY
+    if [[ -n $js ]]; then
+      # run.mcap, rebuilt from the three hosts' files, holds every robot, and each edge the
+      # latency of the sample used at each row, as network.csv has it: milliseconds, not the
+      # hosts' -300 s or +1000 s (a little below 0 at most, within the offsets' uncertainty).
+      node "$js/mcap_check.mjs" "$work/pcs$attempt" --time-base wall --edges-at receiver --step 0.001 \
+        --latency 1.0 --latency-floor 0.005 --ready >"$work/pcs$attempt.mcap.log" 2>&1 ||
+        fail "run.mcap across shifted clocks: $(cat "$work/pcs$attempt.mcap.log")"
+      grep -E "measured_latency|robots x" "$work/pcs$attempt.mcap.log" | sed 's/^/  /'
+    fi
     grep -E "^launch: clock drift of host h[45] against h1 over the run: [+-][0-9.]+ ms ± [0-9.]+ ms in [0-9.]+ s \([+-][0-9.]+ ppm ± [0-9.]+ ppm; [0-9]+ probes over its connection\)" "$work/pcs$attempt.log" | sed 's/^/  /'
     [[ $(grep -c "^launch: clock drift of host h[45] against h1 over the run" "$work/pcs$attempt.log") == 2 ]] ||
       fail "no drift reported for h4 and h5: $(grep '^launch' "$work/pcs$attempt.log")"

@@ -1,6 +1,6 @@
 // Checks a run folder's run.mcap with the reference reader @mcap/core (docs/recording.md):
 //   node mcap_check.mjs RUN_DIR [--cuts N] [--time-base wall] [--step H] [--edges-at receiver]
-//                       [--latency BOUND] [--ready]
+//                       [--latency BOUND [--latency-floor F]] [--ready]
 // - the indexed reader opens it (magic at both ends, footer, summary and its CRC, statistics,
 //   chunk indexes) and reads every message with chunk CRCs checked; the data section CRC is
 //   recomputed here;
@@ -114,6 +114,10 @@ if (!logs.some((m) => m.startsWith("stop"))) fail("no stop event in /log");
 if (process.argv.includes("--ready") && !logs.some((m) => m.startsWith("ready")))
   fail("no ready event in /log");
 const edges = [...byTopic.keys()].filter((t) => t.startsWith("/edge/"));
+// --latency-floor F: latencies down to -F s pass (hosts whose clocks are converted by a measured
+// offset: within its uncertainty a latency may come out a little below 0).
+const floorAt = process.argv.indexOf("--latency-floor");
+const floor = floorAt > 0 ? Number(process.argv[floorAt + 1]) : 0;
 if (edges.length === 0 || edges.some((t) => byTopic.get(t).length === 0)) fail("an /edge channel is missing or empty");
 // With --edges-at receiver (a network model's or a real-time run's edges), each edge's messages
 // are at its receiver's rows, one per row.
@@ -132,8 +136,8 @@ if (edgesAt > 0) {
       const bound = Number(process.argv[latencyAt + 1]);
       for (const m of byTopic.get(topic)) {
         const got = m.value.measured_latency;
-        if (!Number.isFinite(got) || got < 0 || got >= bound)
-          fail(`${topic} at t = ${m.value.t}: measured_latency ${got}, expected a latency in [0, ${bound}) s`);
+        if (!Number.isFinite(got) || got < -floor || got >= bound)
+          fail(`${topic} at t = ${m.value.t}: measured_latency ${got}, expected a latency in [${-floor}, ${bound}) s`);
       }
     }
   }
@@ -177,8 +181,8 @@ if (stepAt > 0) {
         fail(`${topic} at step ${step}: ${JSON.stringify(m.value)}, network.csv: ${JSON.stringify(row)}`);
       if (bound !== undefined) {
         const got = m.value.measured_latency;
-        if (!Number.isFinite(got) || got < 0 || got >= bound)
-          fail(`${topic} at step ${step}: measured_latency ${got}, expected a latency in [0, ${bound}) s`);
+        if (!Number.isFinite(got) || got < -floor || got >= bound)
+          fail(`${topic} at step ${step}: measured_latency ${got}, expected a latency in [${-floor}, ${bound}) s`);
         if (row.latency === "" || got !== Number(row.latency) / 1e9)
           fail(`${topic} at step ${step}: measured_latency ${got}, network.csv latency_ns ${row.latency}`);
         const edge = measured.get(topic);
@@ -199,7 +203,7 @@ if (stepAt > 0) {
         fail(`${topic}: the rows name ${edge.samples.size} samples, its receiver received ${edge.received}`);
       received += edge.received;
     }
-    console.log(`mcap_check: ${compared} /edge messages with a measured_latency in [0, ${bound}) s, equal to network.csv's ` +
+    console.log(`mcap_check: ${compared} /edge messages with a measured_latency in [${-floor}, ${bound}) s, equal to network.csv's ` +
       `latency_ns; ${received} samples received`);
   }
   console.log(`mcap_check: ${compared} /edge messages equal to network.csv`);
