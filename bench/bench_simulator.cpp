@@ -1,16 +1,21 @@
-// Real-time factor of the reference simulator (sim-seconds per wall-second, one core) on the
-// paper's 6-robot scenarios, including CSV output. Target (docs/scaling.md, "The
+// Speed of the reference simulator in x real time (simulated seconds per second, one core) on
+// the paper's 6-robot scenarios, including CSV output. Target (docs/scaling.md, "The
 // reference simulator"): >= 250x. BM_SimulateGenerated shows the cost is linear in the number
 // of edges up to 1000 robots (ns per agent step and per edge step stay flat).
-//   ./build/bin/bench_simulator --benchmark_repetitions=5
+//   ./build/bin/bench_simulator --benchmark_filter=BM_Simulate/ --benchmark_repetitions=15
+//       --benchmark_min_time=0.01
 // Figures and how they were taken: docs/scaling.md, "The reference simulator".
 #include <benchmark/benchmark.h>
+#include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "consensus/method/agent.hpp"
 #include "consensus/scenario/scenario.hpp"
@@ -20,23 +25,56 @@ namespace {
 
 const char* const kScenarios[] = {"paper-case1", "paper-case2-T0.02", "paper-case2-T1"};
 
+double thread_cpu_seconds() {
+  timespec now{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &now);
+  return double(now.tv_sec) + 1e-9 * double(now.tv_nsec);
+}
+
+// The simulator's speed, as consensus-sim sees it (docs/scaling.md, "The reference simulator"):
+// every iteration writes a fresh run folder, as the program does, not over the last
+// iteration's files (truncating files ext4 has just written makes a close start their
+// write-back, work the program does not do).
+// The time of an iteration is that of simulate() alone (manual time: the folder's removal is
+// not in it). Counters, in x real time (simulated seconds per second, no unit):
+// x_realtime by wall time, x_realtime_cpu by the thread's CPU time, which other load on a
+// shared machine inflates less. This VM's speed varies by up to 2x from minute to minute
+// (docs/scaling.md), so compare builds by the max of many short repetitions, alternated:
+//   bench_simulator --benchmark_filter=BM_Simulate/ --benchmark_repetitions=15
+//                   --benchmark_min_time=0.01
 void BM_Simulate(benchmark::State& state) {
   const std::string name = kScenarios[state.range(0)];
   const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(
       std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/" + name + ".yaml");
   const auto dir =
       std::filesystem::temp_directory_path() / ("consensus-bench-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  double wall = 0.0, cpu = 0.0;
   for (auto _ : state) {
+    std::filesystem::create_directories(dir);
+    const auto start = std::chrono::steady_clock::now();
+    const double cpu_start = thread_cpu_seconds();
     const auto outcome = consensus::sim::simulate(scenario, dir.string());
+    const double cpu_seconds = thread_cpu_seconds() - cpu_start;
+    const std::chrono::duration<double> seconds = std::chrono::steady_clock::now() - start;
+    state.SetIterationTime(seconds.count());
+    wall += seconds.count();
+    cpu += cpu_seconds;
     if (!outcome.failure.empty()) state.SkipWithError(outcome.failure.c_str());
+    std::filesystem::remove_all(dir);
   }
-  std::filesystem::remove_all(dir);
   state.SetLabel(name);
-  state.counters["realtime_factor"] = benchmark::Counter(
-      scenario.horizon() * double(state.iterations()), benchmark::Counter::kIsRate);
+  const double simulated = scenario.horizon() * double(state.iterations());
+  state.counters["x_realtime"] = simulated / wall;
+  state.counters["x_realtime_cpu"] = simulated / cpu;
 }
-BENCHMARK(BM_Simulate)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->UseRealTime();
+double smallest(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
+double largest(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
+BENCHMARK(BM_Simulate)
+    ->DenseRange(0, 2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseManualTime()
+    ->ComputeStatistics("min", smallest)
+    ->ComputeStatistics("max", largest);
 
 // A network model's cost (docs/networks.md, target: at most 10 %): case 2 as shipped (0) and
 // with uniform jitter 0..50 ms and 25 % Bernoulli loss on every edge (1). CPU time of the
