@@ -204,6 +204,39 @@ TEST(NetworkModel, TheNewestArrivedSampleIsUsed) {
   EXPECT_FALSE(channel.constant());
 }
 
+TEST(NetworkModel, UsedIsTheNewestArrivedOfEverySampleInFlight) {
+  // used() keeps the samples in flight by arrival step; here against the rule written out: at
+  // step k, the newest s <= k - n whose arrival s + n + e(s) <= k, never older than step k-1's
+  // (the initial history k - n while k < n), with e(s) from a second channel of the same spec.
+  NetworkSpec uniform_bernoulli;
+  uniform_bernoulli.jitter = {JitterDistribution::Uniform, 0.05, 0.0, 0.0};
+  uniform_bernoulli.loss.model = LossModel::Bernoulli;
+  uniform_bernoulli.loss.p = 0.25;
+  NetworkSpec bursts = uniform_bernoulli;
+  bursts.jitter = {JitterDistribution::Normal, 0.03, 0.01, 0.01};
+  bursts.loss = {LossModel::GilbertElliott, 0.1, 0.5, 0.2, 0.95};
+  bursts.variation.amplitude = 0.01;
+  bursts.variation.period = 0.5;
+  for (const NetworkSpec& spec : {uniform_bernoulli, bursts})
+    for (const std::int64_t base : {0, 1, 20}) {
+      EdgeChannel channel(spec, 7, 3, 4, base, 0.001), fates(spec, 7, 3, 4, base, 0.001);
+      std::vector<std::int64_t> arrival;  // per sample, kLost for a lost one
+      std::int64_t expected = 0;
+      for (std::int64_t k = 0; k < 5000; ++k) {
+        if (k - base < 0) {
+          expected = k - base;
+        } else {
+          const std::int64_t e = fates.extra_steps(k - base);
+          arrival.push_back(e == EdgeChannel::kLost ? e : k + e);
+          for (std::int64_t s = 0; s <= k - base; ++s)
+            if (arrival[std::size_t(s)] <= k) expected = std::max(expected, s);
+        }
+        ASSERT_EQ(channel.used(k), expected) << "step " << k << ", base delay " << base;
+      }
+      EXPECT_EQ(channel.lost(), fates.lost());
+    }
+}
+
 TEST(NetworkModel, ExactMultiplesOfTheStepAreNotRoundedUp) {
   EdgeChannel channel(trace_spec({0.02, 0.0201, 0.0199}), 1, 1, 2, 0, 0.001);
   EXPECT_EQ(channel.extra_steps(0), 20);

@@ -57,17 +57,22 @@ EdgeStream::EdgeStream(std::uint64_t seed, int from, int to)
     : key_(mix(mix(seed ^ 0x6e6574776f726b73ull) ^
                ((std::uint64_t(std::uint32_t(from)) << 32) | std::uint32_t(to)))) {}
 
-double EdgeStream::uniform(std::int64_t sample, std::uint64_t purpose) const {
-  const std::uint64_t word = mix(mix(key_ ^ std::uint64_t(sample)) ^ purpose);
+std::uint64_t EdgeStream::sample_word(std::int64_t sample) const {
+  return mix(key_ ^ std::uint64_t(sample));
+}
+
+double EdgeStream::uniform_of(std::uint64_t sample_word, std::uint64_t purpose) {
+  const std::uint64_t word = mix(sample_word ^ purpose);
   return double(word >> 11) * 0x1.0p-53;  // 53 random bits: [0, 1)
 }
 
-double EdgeStream::jitter(const JitterSpec& spec, std::int64_t sample) const {
+double EdgeStream::jitter_of(const JitterSpec& spec, std::uint64_t sample) {
+  const auto uniform = [sample](std::uint64_t purpose) { return uniform_of(sample, purpose); };
   switch (spec.distribution) {
     case JitterDistribution::None:
       return 0.0;
     case JitterDistribution::Uniform:
-      return uniform(sample, kJitter) * spec.max;
+      return uniform(kJitter) * spec.max;
     case JitterDistribution::Normal:
     case JitterDistribution::Pareto:
       break;
@@ -75,10 +80,10 @@ double EdgeStream::jitter(const JitterSpec& spec, std::int64_t sample) const {
   if (spec.sd == 0.0) return std::clamp(spec.mean, 0.0, spec.max);
   double x = 0.0;
   for (int a = 0; a < kJitterAttempts; ++a) {
-    const double u1 = uniform(sample, kJitter + 2 * std::uint64_t(a));
+    const double u1 = uniform(kJitter + 2 * std::uint64_t(a));
     double z = 0.0;
     if (spec.distribution == JitterDistribution::Normal) {  // Box-Muller
-      const double u2 = uniform(sample, kJitter + 2 * std::uint64_t(a) + 1);
+      const double u2 = uniform(kJitter + 2 * std::uint64_t(a) + 1);
       z = std::sqrt(-2.0 * std::log1p(-u1)) * std::cos(kTwoPi * u2);
     } else {
       // netem's pareto table: Pareto with shape 3 (scale 1: mean 3/2, variance 3/4), scaled to
@@ -101,6 +106,28 @@ EdgeChannel::EdgeChannel(const NetworkSpec& spec, std::uint64_t seed, int from, 
       constant_(spec.empty()) {
   if (base_steps < 0) throw std::invalid_argument("EdgeChannel: negative delay");
   if (!(step > 0.0)) throw std::invalid_argument("EdgeChannel: step must be positive");
+  // Longer than the largest extra delay in steps (rounded up, plus one for the rounding's
+  // tolerance): expect_arrival grows it only if a draw goes beyond (it cannot, by this bound).
+  // A power of two, so that a slot is a mask, not a division, away.
+  const double largest = spec.largest_extra_delay() / step;
+  resize_arrivals(std::int64_t(std::ceil(std::min(largest, 1e6))) + 2);
+}
+
+void EdgeChannel::resize_arrivals(std::int64_t at_least) {
+  std::size_t size = 2;
+  while (size < std::size_t(at_least)) size *= 2;
+  std::vector<Arrival> ring(size, {kNone, kNone});
+  for (const Arrival& a : arrivals_)  // the same arrivals, in their slots of the new ring
+    if (a.step != kNone) ring[std::size_t(a.step) & (size - 1)] = a;
+  arrivals_.swap(ring);
+  arrival_mask_ = size - 1;
+}
+
+void EdgeChannel::expect_arrival(std::int64_t sample, std::int64_t arrival, std::int64_t now) {
+  if (arrival - now > std::int64_t(arrival_mask_)) resize_arrivals(arrival - now + 1);
+  Arrival& slot = arrivals_[std::size_t(arrival) & arrival_mask_];
+  if (slot.step != arrival) slot = {arrival, sample};  // the first sample arriving then
+  slot.sample = std::max(slot.sample, sample);
 }
 
 std::int64_t EdgeChannel::extra_steps(std::int64_t s) {
@@ -110,15 +137,17 @@ std::int64_t EdgeChannel::extra_steps(std::int64_t s) {
   ++next_sample_;
   bool lost = false;
   const LossSpec& loss = spec_.loss;
+  const std::uint64_t word = stream_.sample_word(s);  // shared by this sample's draws
   if (loss.model == LossModel::Bernoulli) {
-    lost = stream_.uniform(s, kLoss) < loss.p;
+    lost = EdgeStream::uniform_of(word, kLoss) < loss.p;
   } else if (loss.model == LossModel::GilbertElliott) {
     // As netem's loss_gilbert_elliott: the state the sample meets decides its loss, then the
     // chain moves on.
-    lost = stream_.uniform(s, kLoss) < (bad_state_ ? 1.0 - loss.h : 1.0 - loss.k);
-    if (stream_.uniform(s, kTransition) < (bad_state_ ? loss.r : loss.p)) bad_state_ = !bad_state_;
+    lost = EdgeStream::uniform_of(word, kLoss) < (bad_state_ ? 1.0 - loss.h : 1.0 - loss.k);
+    if (EdgeStream::uniform_of(word, kTransition) < (bad_state_ ? loss.r : loss.p))
+      bad_state_ = !bad_state_;
   }
-  double extra = stream_.jitter(spec_.jitter, s);
+  double extra = EdgeStream::jitter_of(spec_.jitter, word);
   if (spec_.variation.amplitude > 0.0) {
     const double t = double(s) * step_;
     extra +=
@@ -167,21 +196,14 @@ std::int64_t EdgeChannel::used(std::int64_t k) {
       if (extra == kLost)
         due_lost_ = true;
       else
-        pending_.push_back({due, due + base_ + extra});
+        expect_arrival(due, step + extra, step);  // sent at due, arrives at due + n + extra
     }
     // The newest arrived sample is used; older ones still on their way are never needed.
-    std::size_t kept = 0;
-    for (const Pending& p : pending_) {
-      if (p.arrival <= step) {
-        used_ = std::max(used_, p.sample);
-      } else {
-        pending_[kept++] = p;
-      }
+    Arrival& now = arrivals_[std::size_t(step) & arrival_mask_];
+    if (now.step == step) {
+      used_ = std::max(used_, now.sample);
+      now = {kNone, kNone};
     }
-    pending_.resize(kept);
-    pending_.erase(std::remove_if(pending_.begin(), pending_.end(),
-                                  [this](const Pending& p) { return p.sample <= used_; }),
-                   pending_.end());
   }
   asked_ = k;
   return used_;

@@ -64,9 +64,18 @@ struct NetworkSpec {
 class EdgeStream {
  public:
   EdgeStream(std::uint64_t seed, int from, int to);
-  double uniform(std::int64_t sample, std::uint64_t purpose) const;
+  double uniform(std::int64_t sample, std::uint64_t purpose) const {
+    return uniform_of(sample_word(sample), purpose);
+  }
+  /// The part of every draw of `sample` that does not depend on the purpose: computed once, it
+  /// serves all of that sample's draws (uniform_of gives uniform()'s very values).
+  std::uint64_t sample_word(std::int64_t sample) const;
+  static double uniform_of(std::uint64_t sample_word, std::uint64_t purpose);
   /// Jitter draw [s] of `sample` (before rounding), in [0, spec.max].
-  double jitter(const JitterSpec& spec, std::int64_t sample) const;
+  double jitter(const JitterSpec& spec, std::int64_t sample) const {
+    return jitter_of(spec, sample_word(sample));
+  }
+  static double jitter_of(const JitterSpec& spec, std::uint64_t sample_word);
 
  private:
   std::uint64_t key_;
@@ -112,11 +121,20 @@ class EdgeChannel {
   std::int64_t lost_ = 0;
   std::int64_t asked_ = std::numeric_limits<std::int64_t>::min();  ///< last step asked
   std::int64_t used_ = 0;
-  struct Pending {
-    std::int64_t sample, arrival;
-  };
-  std::vector<Pending> pending_;  ///< sent, not yet arrived, newer than used_
   bool due_lost_ = false;
+  /// Samples sent and not yet arrived, by the step they arrive at: slot a % size holds the
+  /// newest sample arriving at step a (kNone if none). Every step's arrivals are taken at that
+  /// step, and only the newest of them can be used, so this gives what a scan of every sample
+  /// in flight gives, at a constant cost per step. The ring is longer than the largest extra
+  /// delay in steps, so two pending arrival steps never share a slot (it grows if one would).
+  struct Arrival {
+    std::int64_t step, sample;
+  };
+  static constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::min();
+  std::vector<Arrival> arrivals_;
+  std::size_t arrival_mask_ = 0;  ///< arrivals_.size() - 1, the size a power of two
+  void resize_arrivals(std::int64_t at_least);
+  void expect_arrival(std::int64_t sample, std::int64_t arrival, std::int64_t now);
 };
 
 /// What the controller used on one edge over a run: the age k - used(k) of the sample, per step.
