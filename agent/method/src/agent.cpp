@@ -232,7 +232,7 @@ void Agent::derivative(const Eigen::VectorXd& x, const NeighbourInputs& inputs,
   const int n = dof_;
   StageTorque torque(*this, x.data(), inputs, dx.data());
   std::get<Plant>(plant_)->stage(x.data(), x.data() + n, torque, dx.data() + n);
-  std::copy_n(x.data() + n, n, dx.data());  // dq = v
+  copy_doubles(x.data() + n, n, dx.data());  // dq = v
   if (out_.floor_active) ++metrics_.floor_activations;
 }
 
@@ -243,11 +243,11 @@ void Agent::make_record(const ControllerOutput& at_tk) {
   r.t = double(k_) * h_;
   // Plain copies into the vectors sized at construction: this runs at every step.
   const double* x = x_.data();
-  std::copy_n(x, n, r.q.data());
-  std::copy_n(x + n, n, r.qdot.data());
-  std::copy_n(x + 3 * n, n, r.vhat.data());
-  std::copy_n(at_tk.tau.data(), n, r.tau.data());
-  std::copy_n(x + 4 * n, num_parameters_, r.ahat.data());
+  copy_doubles(x, n, r.q.data());
+  copy_doubles(x + n, n, r.qdot.data());
+  copy_doubles(x + 3 * n, n, r.vhat.data());
+  copy_doubles(at_tk.tau.data(), n, r.tau.data());
+  copy_doubles(x + 4 * n, num_parameters_, r.ahat.data());
 
   const double torque = r.tau.lpNorm<Eigen::Infinity>();
   metrics_.peak_torque = std::max(metrics_.peak_torque, torque);
@@ -352,9 +352,13 @@ const AgentRecord& Agent::step() {
   require_ready("compute");
   for (std::size_t j = 0; j < queues_.size(); ++j) {
     const std::int64_t n = queues_[j].delay_steps();
+    // Column j of each stage's inputs (dof x count, column-major).
+    const std::size_t at = j * std::size_t(dof_);
+    double *q_start = in_start_.q.data() + at, *vhat_start = in_start_.vhat.data() + at;
+    double *q_middle = in_middle_.q.data() + at, *vhat_middle = in_middle_.vhat.data() + at;
+    double *q_end = in_end_.q.data() + at, *vhat_end = in_end_.vhat.data() + at;
     if (channels_[j].constant()) {
-      queues_[j].lookup_stages(k_, in_start_.q.col(j), in_start_.vhat.col(j), in_middle_.q.col(j),
-                               in_middle_.vhat.col(j), in_end_.q.col(j), in_end_.vhat.col(j));
+      queues_[j].lookup_stages(k_, q_start, vhat_start, q_middle, vhat_middle, q_end, vhat_end);
       used_now_[j] = k_ - n;
       continue;
     }
@@ -365,9 +369,8 @@ const AgentRecord& Agent::step() {
     due_lost_now_[j] = channels_[j].due_lost();
     const std::int64_t end = n == 0 ? start : channels_[j].used(k_ + 1);
     used_now_[j] = start;
-    queues_[j].lookup_used(start, end, n == 0, in_start_.q.col(j), in_start_.vhat.col(j),
-                           in_middle_.q.col(j), in_middle_.vhat.col(j), in_end_.q.col(j),
-                           in_end_.vhat.col(j));
+    queues_[j].lookup_used(start, end, n == 0, q_start, vhat_start, q_middle, vhat_middle, q_end,
+                           vhat_end);
   }
   count_usage();
 

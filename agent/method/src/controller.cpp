@@ -44,7 +44,17 @@ void weighted_disagreement(double alpha, const Own& own, const Eigen::VectorXd& 
 
 void reference_velocity(double alpha, const Eigen::Ref<const Eigen::VectorXd>& q,
                         const NeighbourInputs& in, Eigen::Ref<Eigen::VectorXd> out) {
-  weighted_disagreement(alpha, q, in.weights, in.q, out);
+  // weighted_disagreement's operations as plain loops: the agent's transmitted sample calls
+  // this at every step, where the dynamic-size expressions cost several times the arithmetic.
+  const Eigen::Index n = q.size();
+  const double* own = q.data();
+  double* result = out.data();
+  for (Eigen::Index i = 0; i < n; ++i) result[i] = 0.0;
+  for (int j = 0; j < in.count(); ++j) {
+    const double scale = alpha * in.weights[j];
+    const double* other = in.q.data() + j * n;
+    for (Eigen::Index i = 0; i < n; ++i) result[i] -= scale * (own[i] - other[i]);
+  }
 }
 
 ObserverController::ObserverController(plant::PlanarArmModel model, ControllerGains gains)

@@ -53,25 +53,24 @@ void DelayQueue::push(const Sample& sample) {
                              std::to_string(sample.step));
   if (std::size_t(sample.step - oldest_ + 1) > capacity_) grow();
   double* target = ring_.data() + (std::size_t(sample.step) % capacity_) * 2 * std::size_t(dof_);
-  std::copy_n(sample.q.data(), dof_, target);
-  std::copy_n(sample.vhat.data(), dof_, target + dof_);
+  copy_doubles(sample.q.data(), dof_, target);
+  copy_doubles(sample.vhat.data(), dof_, target + dof_);
   if (sample.step == 0) initial_q_ = sample.q;
   newest_ = sample.step;
 }
 
-void DelayQueue::fetch_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
-                              Eigen::Ref<Eigen::VectorXd> vhat) const {
-  // Plain loops: this runs for every edge at every step (lookup_stages), where Eigen's
+void DelayQueue::fetch_sample(std::int64_t s, double* q, double* vhat) const {
+  // Plain copies: this runs for every edge at every step (lookup_stages), where Eigen's
   // dynamic-size assignments cost more than the copy.
   const int n = dof_;
   if (s < 0) {  // initial history: at rest at the first transmitted position
-    std::copy_n(initial_q_.data(), n, q.data());
-    std::fill_n(vhat.data(), n, 0.0);
+    copy_doubles(initial_q_.data(), n, q);
+    std::fill_n(vhat, n, 0.0);
     return;
   }
   const double* p = grid_sample(s);
-  std::copy_n(p, n, q.data());
-  std::copy_n(p + n, n, vhat.data());
+  copy_doubles(p, n, q);
+  copy_doubles(p + n, n, vhat);
 }
 
 void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd> q,
@@ -81,24 +80,24 @@ void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd>
                            std::to_string(k) + " needs sample " + std::to_string(newest_needed(k)) +
                            ", newest is " + std::to_string(newest_));
   if (delay_steps_ == 0) {
-    fetch_sample(k, q, vhat);
+    fetch_sample(k, q.data(), vhat.data());
     return;
   }
   const std::int64_t first = k - delay_steps_;
   switch (stage) {
     case Stage::Start:
-      fetch_sample(first, q, vhat);
+      fetch_sample(first, q.data(), vhat.data());
       break;
     case Stage::End:
-      fetch_sample(first + 1, q, vhat);
+      fetch_sample(first + 1, q.data(), vhat.data());
       break;
     case Stage::Middle: {
       // Linear interpolation at the half step: the mean of the two grid samples.
       double buffer[2][64];
       if (dof_ > 64) throw std::logic_error("delay queue: dof above 64");
       Eigen::Map<Eigen::VectorXd> q_next(buffer[0], dof_), v_next(buffer[1], dof_);
-      fetch_sample(first, q, vhat);
-      fetch_sample(first + 1, q_next, v_next);
+      fetch_sample(first, q.data(), vhat.data());
+      fetch_sample(first + 1, q_next.data(), v_next.data());
       q = 0.5 * (q + q_next);
       vhat = 0.5 * (vhat + v_next);
       break;
@@ -106,21 +105,19 @@ void DelayQueue::lookup(std::int64_t k, Stage stage, Eigen::Ref<Eigen::VectorXd>
   }
 }
 
-void DelayQueue::lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_start,
-                               Eigen::Ref<Eigen::VectorXd> vhat_start,
-                               Eigen::Ref<Eigen::VectorXd> q_middle,
-                               Eigen::Ref<Eigen::VectorXd> vhat_middle,
-                               Eigen::Ref<Eigen::VectorXd> q_end,
-                               Eigen::Ref<Eigen::VectorXd> vhat_end) const {
+void DelayQueue::lookup_stages(std::int64_t k, double* q_start, double* vhat_start,
+                               double* q_middle, double* vhat_middle, double* q_end,
+                               double* vhat_end) const {
   // Called for every edge at every step: the two grid samples fetched once for the three
   // stages. The values are exactly lookup()'s for each stage.
-  if (!ready_for(k)) {
-    lookup(k, Stage::Start, q_start, vhat_start);  // throws, naming the missing sample
+  const int n = dof_;
+  if (!ready_for(k)) {  // throws, naming the missing sample
+    lookup(k, Stage::Start, Eigen::Map<Eigen::VectorXd>(q_start, n),
+           Eigen::Map<Eigen::VectorXd>(vhat_start, n));
     return;
   }
   const std::int64_t first = delay_steps_ == 0 ? k : k - delay_steps_;
   fetch_sample(first, q_start, vhat_start);
-  const int n = dof_;
   if (delay_steps_ == 0) {  // zero-order hold: one sample for every stage
     for (int i = 0; i < n; ++i) {
       q_middle[i] = q_end[i] = q_start[i];
@@ -135,15 +132,12 @@ void DelayQueue::lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_sta
   }
 }
 
-void DelayQueue::lookup_used(std::int64_t start, std::int64_t end, bool hold,
-                             Eigen::Ref<Eigen::VectorXd> q_start,
-                             Eigen::Ref<Eigen::VectorXd> vhat_start,
-                             Eigen::Ref<Eigen::VectorXd> q_middle,
-                             Eigen::Ref<Eigen::VectorXd> vhat_middle,
-                             Eigen::Ref<Eigen::VectorXd> q_end,
-                             Eigen::Ref<Eigen::VectorXd> vhat_end) const {
-  lookup_sample(start, q_start, vhat_start);
+void DelayQueue::lookup_used(std::int64_t start, std::int64_t end, bool hold, double* q_start,
+                             double* vhat_start, double* q_middle, double* vhat_middle,
+                             double* q_end, double* vhat_end) const {
   const int n = dof_;
+  lookup_sample(start, Eigen::Map<Eigen::VectorXd>(q_start, n),
+                Eigen::Map<Eigen::VectorXd>(vhat_start, n));
   if (hold) {
     for (int i = 0; i < n; ++i) {
       q_middle[i] = q_end[i] = q_start[i];
@@ -151,7 +145,8 @@ void DelayQueue::lookup_used(std::int64_t start, std::int64_t end, bool hold,
     }
     return;
   }
-  lookup_sample(end, q_end, vhat_end);
+  lookup_sample(end, Eigen::Map<Eigen::VectorXd>(q_end, n),
+                Eigen::Map<Eigen::VectorXd>(vhat_end, n));
   for (int i = 0; i < n; ++i) {  // the same expression as lookup_stages()
     q_middle[i] = 0.5 * (q_start[i] + q_end[i]);
     vhat_middle[i] = 0.5 * (vhat_start[i] + vhat_end[i]);
@@ -163,7 +158,7 @@ void DelayQueue::lookup_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
   if (s > newest_)
     throw std::logic_error("delay queue for robot " + std::to_string(sender_) + ": sample " +
                            std::to_string(s) + " asked, newest is " + std::to_string(newest_));
-  fetch_sample(s, q, vhat);
+  fetch_sample(s, q.data(), vhat.data());
 }
 
 void DelayQueue::release_before_sample(std::int64_t s) {
@@ -187,7 +182,7 @@ bool DelayQueue::lookup_held(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q,
                            ")");
   const std::int64_t wanted = k - delay_steps_;
   const bool on_time = wanted < 0 || newest_ >= wanted;
-  fetch_sample(on_time ? wanted : newest_, q, vhat);
+  fetch_sample(on_time ? wanted : newest_, q.data(), vhat.data());
   return on_time;
 }
 

@@ -7,6 +7,7 @@
 //   an index below 0 gives the initial history (q_j(0), vhat_j = 0).
 // Memory is bounded: samples older than what step k can still need are released.
 #include <Eigen/Core>
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -21,6 +22,23 @@ struct Sample {
   Eigen::VectorXd vhat;    ///< observed velocity vhat_j(t_k)
   Eigen::VectorXd qdot_r;  ///< reference velocity (monitoring only; neighbours do not use it)
 };
+
+/// Copies n doubles (a joint vector or a parameter vector). For the paper's two-joint arms
+/// (n = 2, 3 parameters) an inline copy: std::copy_n of a count known only at run time is a
+/// call to memmove, which costs more than the copy (docs/scaling.md, "The reference
+/// simulator").
+inline void copy_doubles(const double* from, Eigen::Index n, double* to) {
+  if (n == 2) {
+    to[0] = from[0];
+    to[1] = from[1];
+  } else if (n == 3) {
+    to[0] = from[0];
+    to[1] = from[1];
+    to[2] = from[2];
+  } else {
+    std::copy_n(from, n, to);
+  }
+}
 
 /// RK4 stage of a step: c = 0, 1/2, 1 (stages 2 and 3 of classic RK4 share c = 1/2).
 enum class Stage { Start, Middle, End };
@@ -50,20 +68,19 @@ class DelayQueue {
               Eigen::Ref<Eigen::VectorXd> vhat) const;
 
   /// The inputs of all three stages of step k at once, each exactly what lookup() gives
-  /// for it (the two grid samples are fetched once). Requires ready_for(k).
-  void lookup_stages(std::int64_t k, Eigen::Ref<Eigen::VectorXd> q_start,
-                     Eigen::Ref<Eigen::VectorXd> vhat_start, Eigen::Ref<Eigen::VectorXd> q_middle,
-                     Eigen::Ref<Eigen::VectorXd> vhat_middle, Eigen::Ref<Eigen::VectorXd> q_end,
-                     Eigen::Ref<Eigen::VectorXd> vhat_end) const;
+  /// for it (the two grid samples are fetched once), into dof entries at each pointer (the
+  /// agent's per-step call: raw columns, no Eigen::Ref built per edge and step).
+  /// Requires ready_for(k).
+  void lookup_stages(std::int64_t k, double* q_start, double* vhat_start, double* q_middle,
+                     double* vhat_middle, double* q_end, double* vhat_end) const;
 
   /// Network models (docs/networks.md): the inputs of step k when the start stage uses sample
   /// `start` and the end stage sample `end` (the newest arrived at t_k and at t_k+1); the middle
   /// stage is their mean, as lookup_stages() computes it. With `hold` (delay 0: zero-order hold)
   /// every stage uses `start`. Below 0: the initial history. Requires end <= newest().
-  void lookup_used(std::int64_t start, std::int64_t end, bool hold,
-                   Eigen::Ref<Eigen::VectorXd> q_start, Eigen::Ref<Eigen::VectorXd> vhat_start,
-                   Eigen::Ref<Eigen::VectorXd> q_middle, Eigen::Ref<Eigen::VectorXd> vhat_middle,
-                   Eigen::Ref<Eigen::VectorXd> q_end, Eigen::Ref<Eigen::VectorXd> vhat_end) const;
+  void lookup_used(std::int64_t start, std::int64_t end, bool hold, double* q_start,
+                   double* vhat_start, double* q_middle, double* vhat_middle, double* q_end,
+                   double* vhat_end) const;
   /// Sample s (below 0: the initial history). Requires s <= newest().
   void lookup_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
                      Eigen::Ref<Eigen::VectorXd> vhat) const;
@@ -89,8 +106,7 @@ class DelayQueue {
  private:
   /// Sample s (below 0: the initial history, at rest at the first position); throws if it was
   /// released.
-  void fetch_sample(std::int64_t s, Eigen::Ref<Eigen::VectorXd> q,
-                    Eigen::Ref<Eigen::VectorXd> vhat) const;
+  void fetch_sample(std::int64_t s, double* q, double* vhat) const;
   /// [q, vhat] of stored sample s >= 0; throws if it was released.
   const double* grid_sample(std::int64_t s) const;
   void grow();
