@@ -114,12 +114,16 @@ Sample Agent::sample() const {
   return s;
 }
 
-void Agent::sample_into(Sample& s) const {
+void Agent::state_sample_into(Sample& s) const {
   s.robot = id_;
   s.step = k_;
   s.t = double(k_) * h_;
   s.q = x_.segment(0, dof_);  // reuses s's storage when the size already matches
   s.vhat = x_.segment(3 * dof_, dof_);
+}
+
+void Agent::sample_into(Sample& s) const {
+  state_sample_into(s);
   // Monitoring value: the reference velocity at t_k with the neighbour data of the last RK4
   // stage of the step that led here (for zero-delay edges the zero-order-held sample k-1), so
   // it never depends on when neighbours' samples happen to arrive. Zero for k = 0.

@@ -25,6 +25,15 @@ constexpr int kJitterAttempts = 64;  // truncation by rejection; then the neares
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
+/// std::int64_t(std::ceil(v)). The x86-64 baseline has no rounding instruction, so std::ceil is
+/// a libm call, once per sample and edge here; below 2^52 in magnitude every double's
+/// truncation is exact, and one more where it fell below v is the ceiling.
+std::int64_t ceil_to_int(double v) {
+  if (!(std::abs(v) < 0x1p52)) return std::int64_t(std::ceil(v));
+  const std::int64_t truncated = std::int64_t(v);  // toward zero
+  return double(truncated) < v ? truncated + 1 : truncated;
+}
+
 }  // namespace
 
 double LossSpec::stationary_loss() const {
@@ -170,7 +179,7 @@ std::int64_t EdgeChannel::extra_steps(std::int64_t s) {
   }
   // Rounded up to whole steps; the tolerance keeps an exact multiple of h (0.02 / 0.001) from
   // becoming one step more through rounding of the division.
-  return std::max<std::int64_t>(0, std::int64_t(std::ceil(extra / step_ - 1e-9)));
+  return std::max<std::int64_t>(0, ceil_to_int(extra / step_ - 1e-9));
 }
 
 std::int64_t EdgeChannel::used(std::int64_t k) {

@@ -67,10 +67,10 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
     on_edges(setups[i], step, agent.used_samples(), lost);
   };
 
-  Sample sample;
+  Sample sample;  // robot to robot in memory: only what the delay queues read (no qdot_r)
   auto publish_all = [&] {
     for (std::size_t i = 0; i < count; ++i) {
-      agents[i]->sample_into(sample);
+      agents[i]->state_sample_into(sample);
       for (std::size_t r : receivers[i]) agents[r]->receive(sample);
     }
   };
