@@ -75,17 +75,14 @@ double EdgeStream::uniform_of(std::uint64_t sample_word, std::uint64_t purpose) 
   return double(word >> 11) * 0x1.0p-53;  // 53 random bits: [0, 1)
 }
 
-double EdgeStream::jitter_of(const JitterSpec& spec, std::uint64_t sample) {
-  const auto uniform = [sample](std::uint64_t purpose) { return uniform_of(sample, purpose); };
-  switch (spec.distribution) {
-    case JitterDistribution::None:
-      return 0.0;
-    case JitterDistribution::Uniform:
-      return uniform(kJitter) * spec.max;
-    case JitterDistribution::Normal:
-    case JitterDistribution::Pareto:
-      break;
-  }
+namespace {
+/// Normal and pareto jitter of the sample with `sample_word`: truncated to [0, max] by
+/// rejection. Apart from jitter_of so that its few lines for uniform jitter inline into
+/// EdgeChannel::extra_steps.
+[[gnu::noinline]] double truncated_jitter(const JitterSpec& spec, std::uint64_t sample) {
+  const auto uniform = [sample](std::uint64_t purpose) {
+    return EdgeStream::uniform_of(sample, purpose);
+  };
   if (spec.sd == 0.0) return std::clamp(spec.mean, 0.0, spec.max);
   double x = 0.0;
   for (int a = 0; a < kJitterAttempts; ++a) {
@@ -104,6 +101,20 @@ double EdgeStream::jitter_of(const JitterSpec& spec, std::uint64_t sample) {
     if (x >= 0.0 && x <= spec.max) return x;
   }
   return std::clamp(x, 0.0, spec.max);
+}
+}  // namespace
+
+double EdgeStream::jitter_of(const JitterSpec& spec, std::uint64_t sample) {
+  switch (spec.distribution) {
+    case JitterDistribution::None:
+      return 0.0;
+    case JitterDistribution::Uniform:
+      return uniform_of(sample, kJitter) * spec.max;
+    case JitterDistribution::Normal:
+    case JitterDistribution::Pareto:
+      break;
+  }
+  return truncated_jitter(spec, sample);
 }
 
 EdgeChannel::EdgeChannel(const NetworkSpec& spec, std::uint64_t seed, int from, int to,
@@ -182,8 +193,7 @@ std::int64_t EdgeChannel::extra_steps(std::int64_t s) {
   return std::max<std::int64_t>(0, ceil_to_int(extra / step_ - 1e-9));
 }
 
-std::int64_t EdgeChannel::used(std::int64_t k) {
-  if (k == asked_) return used_;
+std::int64_t EdgeChannel::advance_to(std::int64_t k) {
   if (k < asked_)
     throw std::logic_error("edge channel: step " + std::to_string(k) + " asked after step " +
                            std::to_string(asked_));

@@ -97,8 +97,9 @@ class EdgeChannel {
 
   /// Sample used at step k: the newest s <= k - n with s + n + e(s) <= k, or k - n (the initial
   /// history, below 0) while none has arrived; never below the previous step's. Steps must be
-  /// asked in non-decreasing order (repeats are free).
-  std::int64_t used(std::int64_t k);
+  /// asked in non-decreasing order (repeats are free: the agent asks every step twice, as the
+  /// end of one step and the start of the next, so a repeat returns inline).
+  std::int64_t used(std::int64_t k) { return k == asked_ ? used_ : advance_to(k); }
   /// Whether sample k - n, due at the step last asked, was lost.
   bool due_lost() const { return due_lost_; }
 
@@ -132,6 +133,8 @@ class EdgeChannel {
   };
   static constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::min();
   std::vector<Arrival> arrivals_;
+  /// used(k) for a step not asked yet.
+  std::int64_t advance_to(std::int64_t k);
   std::size_t arrival_mask_ = 0;  ///< arrivals_.size() - 1, the size a power of two
   void resize_arrivals(std::int64_t at_least);
   void expect_arrival(std::int64_t sample, std::int64_t arrival, std::int64_t now);
