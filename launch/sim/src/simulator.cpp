@@ -79,9 +79,11 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
   publish_all();  // sample 0
   try {
     for (std::int64_t k = 0; k < scenario.steps; ++k) {
+      // Every agent steps from t_k here (records of step k): one test (a division) per step.
+      const bool output = is_output_step(scenario, k);
       for (std::size_t i = 0; i < count; ++i) {
         const AgentRecord& record = agents[i]->step();
-        if (is_output_step(scenario, record.step)) {
+        if (output) {
           writers[i]->write(record);
           if (on_row) on_row(setups[i].id, writers[i]->last_row());
           report_edges(i, record.step);
