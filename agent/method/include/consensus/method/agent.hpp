@@ -90,7 +90,7 @@ class Agent {
   void sample_into(Sample& sample) const;
   /// What a neighbour's delay queue reads of the sample (robot, step, t, q, vhat), without the
   /// monitoring value qdot_r, which is left as it is: the in-process simulator's hand-over,
-  /// where nothing reads qdot_r and computing it was a tenth of the glue per step
+  /// where nothing reads qdot_r and computing it cost 2 % of a paper run's instructions
   /// (docs/scaling.md, "The reference simulator").
   void state_sample_into(Sample& sample) const;
   /// Feeds an in-neighbour's sample into its delay queue. Throws std::runtime_error for a

@@ -123,7 +123,7 @@ class EdgeChannel {
   std::int64_t asked_ = std::numeric_limits<std::int64_t>::min();  ///< last step asked
   std::int64_t used_ = 0;
   bool due_lost_ = false;
-  /// Samples sent and not yet arrived, by the step they arrive at: slot a % size holds the
+  /// Samples sent and not yet arrived, by the step they arrive at: slot a mod size holds the
   /// newest sample arriving at step a (kNone if none). Every step's arrivals are taken at that
   /// step, and only the newest of them can be used, so this gives what a scan of every sample
   /// in flight gives, at a constant cost per step. The ring is longer than the largest extra
@@ -133,9 +133,9 @@ class EdgeChannel {
   };
   static constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::min();
   std::vector<Arrival> arrivals_;
+  std::size_t arrival_mask_ = 0;  ///< arrivals_.size() - 1, the size a power of two
   /// used(k) for a step not asked yet.
   std::int64_t advance_to(std::int64_t k);
-  std::size_t arrival_mask_ = 0;  ///< arrivals_.size() - 1, the size a power of two
   void resize_arrivals(std::int64_t at_least);
   void expect_arrival(std::int64_t sample, std::int64_t arrival, std::int64_t now);
 };
