@@ -124,6 +124,8 @@ if(CONSENSUS_WITH_DDS)
   consensus_test(test_clock_supervisor consensus_clock)
   # The launcher's clock-offset rules for real time over several hosts.
   consensus_test(test_clock_offsets consensus_launcher)
+  # The launcher's plan and supervision rules over a fake process table, without processes.
+  consensus_test(test_launch_supervision consensus_launcher)
   consensus_test(test_sample_batches consensus_run)
   add_test(NAME distributed_interrupt
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_interrupt.sh ${consensus_distributed_args})
