@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
 #include <map>
+#include <sstream>
 
 #include "consensus/exit_code/exit_code.hpp"
 #include "launch_plan.hpp"
@@ -443,6 +445,40 @@ TEST(LaunchPlan, ALinkRobotGetsAStandInAndItsKeyOnlyOverDescriptors) {
       EXPECT_EQ(a.find("key="), std::string::npos) << a;
       EXPECT_LT(a.size(), 60u) << process.name << ": " << a;
     }
+}
+
+TEST(LaunchPlan, AHostOfATwoHostRunRunsOnlyItsOwnRobots) {
+  std::ifstream in(std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/two-hosts.yaml");
+  std::stringstream text;
+  text << in.rdbuf();
+  const scenario::Scenario s = scenario::load_scenario_string(text.str(), "two-hosts");
+  LaunchOptions o = local_options();
+  o.host = "lab-b";
+  const RunPlan plan = plan_of(o, s);
+  EXPECT_TRUE(plan.multi_host);
+  EXPECT_FALSE(plan.runs_clock);  // the clock is lab-a's
+  EXPECT_EQ(plan.robots, (std::vector<int>{4, 5, 6}));
+  EXPECT_EQ(plan.network.network_interface, "10.213.7.2");
+  EXPECT_EQ(plan.network.peers, (std::vector<std::string>{"10.213.7.1", "10.213.7.2"}));
+  const std::vector<PlannedProcess> p = plan_processes(o, s, plan, context_of(s, plan));
+  ASSERT_EQ(p.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(p[i].kind, PlannedProcess::Kind::Agent);
+    EXPECT_EQ(p[i].robot_id, int(4 + i));
+  }
+  // Without a shared run id the hosts could not find each other, and two launches would meet.
+  o.run_id = 0;
+  auto refused = plan_run(o, s, 0x777);
+  ASSERT_TRUE(std::holds_alternative<PlanRefusal>(refused));
+  EXPECT_NE(std::get<PlanRefusal>(refused).message.find("needs --run-id ID"), std::string::npos);
+  // Real time over hosts started by hand: refused, their clock offsets are unmeasured.
+  o = local_options();
+  o.host = "lab-a";
+  o.realtime = true;
+  refused = plan_run(o, s, 0x777);
+  ASSERT_TRUE(std::holds_alternative<PlanRefusal>(refused));
+  EXPECT_NE(std::get<PlanRefusal>(refused).message.find("real time over hosts started by hand"),
+            std::string::npos);
 }
 
 TEST(LaunchPlan, RefusalsNameWhatIsMissing) {
