@@ -99,7 +99,6 @@ class FakeProcessTable : public ProcessTable {
 SupervisionRules rules() {
   SupervisionRules r;  // the launcher's delays: 3 s to SIGTERM, 5 s more to SIGKILL
   r.limit = 60s;
-  r.stopped_by_other = exit_code::kStoppedByOther;
   return r;
 }
 

@@ -521,7 +521,6 @@ class Launch {
   std::string supervise() {
     SupervisionRules rules;
     rules.limit = run_time_limit(options_.timeout, scenario_.horizon());
-    rules.stopped_by_other = exit_code::kStoppedByOther;
     trace("spawned");
     const SupervisionResult result = launcher::supervise(table_.children(), table_, rules);
     for (const std::string& killed : result.killed) log_line("consensus-launch: " + killed);

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "consensus/exit_code/exit_code.hpp"
+
 namespace consensus::launcher {
 
 /// How a child ended: its exit status, or the signal that killed it.
@@ -71,10 +73,11 @@ struct SupervisionRules {
   std::chrono::milliseconds kill_delay{5000};
   /// How long the loop sleeps for a child's exit before it checks the clock again.
   std::chrono::milliseconds poll{10};
-  /// The whole run's wall-time limit.
+  /// The whole run's wall-time limit (the launcher's: run_time_limit()).
   std::chrono::steady_clock::duration limit = std::chrono::hours(1);
-  /// The exit status of a child the clock stopped because something else failed.
-  int stopped_by_other = 3;
+  /// The exit status of a child the clock stopped because something else failed (and of a
+  /// consensus-robot whose agent went silent).
+  int stopped_by_other = exit_code::kStoppedByOther;
 };
 
 struct SupervisionResult {
