@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "consensus/exit_code/exit_code.hpp"
+#include "consensus/plant/hardware_settings.hpp"
 #include "consensus/run/process.hpp"
 #include "consensus/run/run_output.hpp"
 #include "consensus/run/window.hpp"

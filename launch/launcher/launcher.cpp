@@ -15,19 +15,16 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <functional>
 #include <iostream>
 #include <map>
 #include <optional>
 #include <random>
-#include <thread>
 #include <variant>
 
 #include "consensus/dds/config.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/live/foxglove_server.hpp"
-#include "consensus/plant/hardware_settings.hpp"
 #include "consensus/plant/link_key.hpp"
 #include "consensus/realtime/realtime.hpp"
 #include "consensus/run/discovery.hpp"
