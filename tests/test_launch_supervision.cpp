@@ -2,14 +2,15 @@
 // docs/architecture.md, "The clock protocol"): over a fake process table with a fake clock, the
 // first failure stops everything and is named by its true cause (a robot's own failure, the
 // clock gone, the wall-time limit, an interrupt), a child that ignores SIGTERM is killed and
-// named; and the plan of a 3-robot run on one host lists exactly its processes and arguments,
-// keys only over inherited descriptors.
+// named; the plan of a 3-robot run on one host lists exactly its processes and arguments,
+// keys only over inherited descriptors; and a failed start leaves nothing running.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <stdexcept>
 
 #include "consensus/exit_code/exit_code.hpp"
 #include "launch_plan.hpp"
@@ -48,7 +49,30 @@ class FakeProcessTable : public ProcessTable {
   void interrupt_at(milliseconds at) { interrupt_at_ = at; }
   void clock_says_at(milliseconds at, const std::string& text) { clock_says_ = {at, text}; }
 
+  /// start() of a process named `name` throws `why`.
+  void refuse_start(const std::string& name, const std::string& why) { refusals_[name] = why; }
+  /// reported_address() of the consensus-robot of robot `id`: `address`, or throws `why`.
+  void robot_reports(int id, const std::string& address) { addresses_[id] = address; }
+  const std::vector<std::vector<std::string>>& started() const { return started_; }
+
   // ---- ProcessTable
+  void start(const PlannedProcess& process, const std::vector<std::string>& argv) override {
+    if (refusals_.count(process.name)) throw std::runtime_error(refusals_[process.name]);
+    Script s;
+    s.name = process.name;
+    scripts_.push_back(s);
+    children_.push_back(SupervisedChild{s.name, long(100 + children_.size()), true, {}});
+    reaped_.push_back(false);
+    reports_.emplace_back();
+    started_.push_back(argv);
+    started_ids_.push_back(process.robot_id);
+  }
+  std::string reported_address(std::size_t child) override {
+    const auto found = addresses_.find(started_ids_.at(child));
+    if (found == addresses_.end())
+      throw std::runtime_error(children_.at(child).name + " reported no port within 10 s");
+    return found->second;
+  }
   std::optional<Exit> reap() override {
     for (std::size_t i = 0; i < scripts_.size(); ++i)
       if (!reaped_[i] && scripts_[i].exits_at && *scripts_[i].exits_at <= now_) {
@@ -94,6 +118,10 @@ class FakeProcessTable : public ProcessTable {
   milliseconds now_{0};
   std::optional<milliseconds> interrupt_at_;
   std::pair<milliseconds, std::string> clock_says_;
+  std::map<std::string, std::string> refusals_;
+  std::map<int, std::string> addresses_;
+  std::vector<std::vector<std::string>> started_;
+  std::vector<int> started_ids_;
 };
 
 SupervisionRules rules() {
@@ -493,6 +521,76 @@ TEST(LaunchPlan, RefusalsNameWhatIsMissing) {
   o = local_options();
   o.run_id = 0;
   EXPECT_EQ(std::get<RunPlan>(plan_run(o, s, 0x777)).run_id, 0x777u);
+}
+
+}  // namespace
+}  // namespace consensus::launcher
+
+namespace consensus::launcher {
+namespace {
+
+// ---- Starting the plan
+
+TEST(LaunchStart, AnAgentGetsTheAddressItsConsensusRobotReported) {
+  const scenario::Scenario s = three_robots(true);
+  const LaunchOptions o = local_options();
+  const RunPlan plan = plan_of(o, s);
+  const std::vector<PlannedProcess> p = plan_processes(o, s, plan, context_of(s, plan));
+  FakeProcessTable table({});
+  table.robot_reports(3, "127.0.0.1:40123");
+  std::vector<std::string> killed;
+  start_all(p, table.children(), table, rules(), killed);
+  ASSERT_EQ(table.started().size(), 5u);
+  const std::vector<std::string>& agent3 = table.started()[4];
+  EXPECT_EQ(agent3[*p[4].robot_address_argument], "127.0.0.1:40123");
+  EXPECT_EQ(table.started()[1], p[1].argv);  // the consensus-robot as planned
+  EXPECT_TRUE(table.signals().empty());
+  EXPECT_TRUE(killed.empty());
+}
+
+TEST(LaunchStart, NothingOutlivesAFailedStart) {
+  const scenario::Scenario s = three_robots(false);
+  const LaunchOptions o = local_options();
+  const RunPlan plan = plan_of(o, s);
+  const std::vector<PlannedProcess> p = plan_processes(o, s, plan, context_of(s, plan));
+  FakeProcessTable table({});
+  table.refuse_start("robot 2",
+                     "cannot start robot 2: Resource temporarily unavailable (EAGAIN), program x");
+  std::vector<std::string> killed;
+  try {
+    start_all(p, table.children(), table, rules(), killed);
+    ADD_FAILURE() << "a refused start did not throw";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(),
+                 "cannot start robot 2: Resource temporarily unavailable (EAGAIN), program x; "
+                 "stopped the 2 process(es) already started");
+  }
+  EXPECT_EQ(table.started().size(), 2u);  // the clock and robot 1; robot 3 never started
+  const std::vector<std::string> expected = {"TERM clock at 0 ms", "TERM robot 1 at 0 ms"};
+  EXPECT_EQ(table.signals(), expected);
+  for (const SupervisedChild& c : table.children()) EXPECT_FALSE(c.running);
+}
+
+TEST(LaunchStart, AConsensusRobotThatNeverReportsStopsTheStart) {
+  const scenario::Scenario s = three_robots(true);
+  const LaunchOptions o = local_options();
+  const RunPlan plan = plan_of(o, s);
+  const std::vector<PlannedProcess> p = plan_processes(o, s, plan, context_of(s, plan));
+  FakeProcessTable table({});  // robot 3's consensus-robot reports nothing
+  std::vector<std::string> killed;
+  EXPECT_THROW(
+      {
+        try {
+          start_all(p, table.children(), table, rules(), killed);
+        } catch (const std::runtime_error& e) {
+          EXPECT_STREQ(e.what(),
+                       "consensus-robot 3 reported no port within 10 s; stopped the 2 process(es) "
+                       "already started");
+          throw;
+        }
+      },
+      std::runtime_error);
+  EXPECT_EQ(table.started().size(), 2u);  // no agent started without its robot
 }
 
 }  // namespace

@@ -198,6 +198,46 @@ void drain(int& fd, std::string& text, std::size_t limit) {
   }
 }
 
+/// Longest wait for a consensus-robot to report its port.
+constexpr auto kRobotBoxStartTimeout = 10s;
+
+/// The port a consensus-robot wrote to its --port-fd pipe (`fd`, the read end; closed here).
+/// Throws if the robot exits first (then reaped), closes the pipe without a port, or does not
+/// report within `timeout`.
+std::string await_port(int fd, SupervisedChild& robot, std::chrono::milliseconds timeout) {
+  const auto deadline = Clock::now() + timeout;
+  std::string text;
+  bool closed = false;
+  while (Clock::now() < deadline && !closed && text.find('\n') == std::string::npos) {
+    pollfd ready{fd, POLLIN, 0};
+    if (::poll(&ready, 1, 20) > 0) {
+      char buffer[32];
+      const ssize_t n = ::read(fd, buffer, sizeof buffer);
+      if (n > 0) text.append(buffer, std::size_t(n));
+      if (n == 0) closed = true;
+      if (n < 0 && errno != EINTR && errno != EAGAIN) closed = true;
+    }
+    if (text.size() > 16) break;  // no port is that long
+  }
+  ::close(fd);
+  const std::string port = text.substr(0, text.find('\n'));
+  const bool valid = !port.empty() && port.size() <= 5 &&
+                     port.find_first_not_of("0123456789") == std::string::npos &&
+                     std::stoi(port) > 0 && std::stoi(port) <= 65535;
+  if (valid && text.find('\n') != std::string::npos) return port;
+  int status = 0;
+  if (waitpid(pid_t(robot.pid), &status, closed ? 0 : WNOHANG) == pid_t(robot.pid)) {
+    robot.running = false;
+    robot.status = exit_status_of(status);
+    throw std::runtime_error(describe_exit(robot) + " before it reported its port");
+  }
+  if (!text.empty())
+    throw std::runtime_error(robot.name + " reported no valid port: '" + port + "'");
+  throw std::runtime_error(
+      robot.name + " reported no port within " +
+      seconds_text(std::chrono::duration_cast<std::chrono::milliseconds>(timeout)));
+}
+
 /// The real process table: children started with posix_spawn, their report pipes, waitpid
 /// and signals, the steady clock.
 class OsProcessTable final : public ProcessTable {
@@ -207,43 +247,70 @@ class OsProcessTable final : public ProcessTable {
   OsProcessTable& operator=(const OsProcessTable&) = delete;
   ~OsProcessTable() override {
     for (int& fd : report_fds_) close_fd(fd);
+    for (int& fd : port_fds_) close_fd(fd);
+    for (auto& [id, key] : link_keys_) key.fill(0);
   }
 
   std::vector<SupervisedChild>& children() { return children_; }
-  std::size_t running_count() const {
-    return std::size_t(std::count_if(children_.begin(), children_.end(),
-                                     [](const SupervisedChild& c) { return c.running; }));
-  }
-
-  /// Starts a child (see spawn) and returns its index. `report` is the read end of its
-  /// non-blocking report pipe (-1 if none), now owned here; `is_clock`: the clock's report.
-  std::size_t start(const std::string& name, const std::vector<std::string>& argv,
-                    const std::vector<std::pair<int, int>>& inherit, int report, bool is_clock) {
-    pid_t pid = -1;
-    try {
-      pid = launcher::spawn(name, argv, inherit);
-    } catch (...) {
-      close_fd(report);
-      throw;
-    }
-    children_.push_back(SupervisedChild{name, long(pid), true, {}});
-    report_fds_.push_back(report);
-    reports_.emplace_back();
-    if (is_clock) clock_ = children_.size() - 1;
-    return children_.size() - 1;
-  }
-
-  /// Reaps child `i` if it exited (waiting for its exit if `block`); true if it did.
-  bool reap_child(std::size_t i, bool block) {
-    int status = 0;
-    if (waitpid(pid_t(children_[i].pid), &status, block ? 0 : WNOHANG) != pid_t(children_[i].pid))
-      return false;
-    children_[i].running = false;
-    children_[i].status = exit_status_of(status);
-    return true;
-  }
 
   // ---- ProcessTable
+  void start(const PlannedProcess& planned, const std::vector<std::string>& argv) override {
+    if (!fs::exists(argv[0]))
+      throw std::runtime_error("cannot find " + fs::path(argv[0]).filename().string() +
+                               " next to " + fs::path(argv[0]).parent_path().string());
+    if (!planned.config_file.empty()) write_text_file(planned.config_file, planned.config_text);
+    std::vector<std::pair<int, int>> inherit;
+    int key_fd = -1;
+    Pipe port, report;
+    auto close_all = [&] {
+      close_fd(key_fd);
+      close_fd(port.read);
+      close_fd(port.write);
+      close_fd(report.read);
+      close_fd(report.write);
+    };
+    try {
+      if (planned.link_key_pipe) {
+        // A fresh key for each consensus-robot, and the same to its agent; then forgotten.
+        if (planned.kind == PlannedProcess::Kind::RobotStandIn)
+          link_keys_[planned.robot_id] = plant::generate_link_key();
+        key_fd = key_pipe(link_keys_.at(planned.robot_id));
+        inherit.emplace_back(key_fd, kLinkKeyFd);
+      }
+      if (planned.port_pipe) {
+        port = make_pipe();
+        inherit.emplace_back(port.write, kRobotPortFd);
+      }
+      if (planned.report_pipe) {
+        report = make_pipe();
+        fcntl(report.read, F_SETFL, O_NONBLOCK);
+        // A full pipe never stalls the clock: its write end is non-blocking too.
+        if (planned.kind == PlannedProcess::Kind::Clock) fcntl(report.write, F_SETFL, O_NONBLOCK);
+        inherit.emplace_back(report.write, kReportFd);
+      }
+      const pid_t pid = launcher::spawn(planned.name, argv, inherit);
+      children_.push_back(SupervisedChild{planned.name, long(pid), true, {}});
+      report_fds_.push_back(report.read);
+      report.read = -1;  // owned by the table now
+      reports_.emplace_back();
+      port_fds_.push_back(port.read);
+      port.read = -1;
+      if (planned.kind == PlannedProcess::Kind::Clock) clock_ = children_.size() - 1;
+      if (planned.kind == PlannedProcess::Kind::Agent && planned.link_key_pipe)
+        forget_key(planned.robot_id);
+    } catch (...) {
+      close_all();
+      throw;
+    }
+    close_fd(key_fd);
+    close_fd(report.write);
+    close_fd(port.write);  // the robot holds the only write end: end of file when it exits
+  }
+  std::string reported_address(std::size_t child) override {
+    const int fd = port_fds_.at(child);
+    port_fds_[child] = -1;  // await_port closes it
+    return "127.0.0.1:" + await_port(fd, children_.at(child), kRobotBoxStartTimeout);
+  }
   std::optional<Exit> reap() override {
     for (;;) {
       int status = 0;
@@ -282,50 +349,19 @@ class OsProcessTable final : public ProcessTable {
   }
 
  private:
+  void forget_key(int robot_id) {
+    link_keys_.at(robot_id).fill(0);
+    link_keys_.erase(robot_id);
+  }
+
   std::function<void()> each_turn_;
   std::vector<SupervisedChild> children_;
   std::vector<int> report_fds_;       ///< read ends of the children's report pipes, -1 if none
   std::vector<std::string> reports_;  ///< what each wrote there so far
   std::optional<std::size_t> clock_;  ///< the clock's index, if it runs here
+  std::vector<int> port_fds_;         ///< a consensus-robot's port pipe until it reported
+  std::map<int, plant::LinkKey> link_keys_;  ///< a consensus-robot's key until its agent has it
 };
-
-/// Longest wait for a consensus-robot to report its port.
-constexpr auto kRobotBoxStartTimeout = 10s;
-
-/// The port a consensus-robot (child `robot` of `table`) wrote to its --port-fd pipe (`fd`,
-/// the read end; closed here). Throws if the robot exits first, closes the pipe without a
-/// port, or does not report within `timeout`.
-std::string await_port(int fd, OsProcessTable& table, std::size_t robot,
-                       std::chrono::milliseconds timeout) {
-  const auto deadline = Clock::now() + timeout;
-  std::string text;
-  bool closed = false;
-  while (Clock::now() < deadline && !closed && text.find('\n') == std::string::npos) {
-    pollfd ready{fd, POLLIN, 0};
-    if (::poll(&ready, 1, 20) > 0) {
-      char buffer[32];
-      const ssize_t n = ::read(fd, buffer, sizeof buffer);
-      if (n > 0) text.append(buffer, std::size_t(n));
-      if (n == 0) closed = true;
-      if (n < 0 && errno != EINTR && errno != EAGAIN) closed = true;
-    }
-    if (text.size() > 16) break;  // no port is that long
-  }
-  ::close(fd);
-  const std::string port = text.substr(0, text.find('\n'));
-  const bool valid = !port.empty() && port.size() <= 5 &&
-                     port.find_first_not_of("0123456789") == std::string::npos &&
-                     std::stoi(port) > 0 && std::stoi(port) <= 65535;
-  if (valid && text.find('\n') != std::string::npos) return port;
-  const SupervisedChild& child = table.children()[robot];
-  if (table.reap_child(robot, closed))
-    throw std::runtime_error(describe_exit(child) + " before it reported its port");
-  if (!text.empty())
-    throw std::runtime_error(child.name + " reported no valid port: '" + port + "'");
-  throw std::runtime_error(
-      child.name + " reported no port within " +
-      seconds_text(std::chrono::duration_cast<std::chrono::milliseconds>(timeout)));
-}
 
 /// One launch in its phases: plan (launch_plan.hpp: which processes, run identity, DDS
 /// config), spawn (run folder, config files, the children in an OsProcessTable), supervise
@@ -426,91 +462,35 @@ class Launch {
     const std::vector<PlannedProcess> processes =
         plan_processes(options_, scenario_, plan_, context);
     block_child_exit_signal();
+    // Nothing of the run folder may go while a started process still reads its dds.xml:
+    // a failed start stops them all and waits for them first.
+    const std::string no_folder = folder_ ? ", no run folder kept" : "";
+    std::vector<std::string> killed;
+    auto log_killed = [&] {
+      for (const std::string& k : killed) log_line("consensus-launch: " + k);
+    };
     try {
-      start_children(processes);
-      if (recording_)
-        recording_->start(std::to_string(table_.children().size()) + " processes, run " +
-                          run_tag(plan_.run_id));
+      start_all(processes, table_.children(), table_, SupervisionRules{}, killed);
     } catch (const std::exception& e) {
-      // Nothing may outlive a failed start, and nothing of the run folder may go while a
-      // started process still reads its dds.xml: stop them all and wait for them first.
-      const std::size_t started = table_.running_count();
-      for (const std::string& killed : stop_all(table_.children(), table_, SupervisionRules{}))
-        log_line("consensus-launch: " + killed);
-      throw std::runtime_error(std::string(e.what()) + "; stopped the " + std::to_string(started) +
-                               " process(es) already started" +
-                               (folder_ ? ", no run folder kept" : ""));
+      log_killed();
+      throw std::runtime_error(e.what() + no_folder);
     }
-  }
-
-  /// Starts the planned processes in order: the clock, the consensus-robot stand-ins (each
-  /// reports its port before its agent starts) and the agents, with their pipes.
-  void start_children(const std::vector<PlannedProcess>& processes) {
-    std::map<int, std::string> robot_address;
-    std::map<int, plant::LinkKey> robot_key;
-    for (const PlannedProcess& planned : processes) {
-      if (!fs::exists(planned.argv[0]))
-        throw std::runtime_error("cannot find " + fs::path(planned.argv[0]).filename().string() +
-                                 " next to " + fs::path(planned.argv[0]).parent_path().string());
-      if (!planned.config_file.empty()) write_text_file(planned.config_file, planned.config_text);
-      std::vector<std::string> argv = planned.argv;
-      if (planned.robot_address_argument)
-        argv[*planned.robot_address_argument] = robot_address.at(planned.robot_id);
-      std::vector<std::pair<int, int>> inherit;
-      int key_fd = -1;
-      Pipe port, report;
-      auto close_all = [&] {
-        close_fd(key_fd);
-        close_fd(port.read);
-        close_fd(port.write);
-        close_fd(report.read);
-        close_fd(report.write);
-      };
-      try {
-        if (planned.link_key_pipe) {
-          // A fresh key for each stand-in, and the same to its agent.
-          if (planned.kind == PlannedProcess::Kind::RobotStandIn)
-            robot_key[planned.robot_id] = plant::generate_link_key();
-          key_fd = key_pipe(robot_key.at(planned.robot_id));
-          inherit.emplace_back(key_fd, kLinkKeyFd);
-        }
-        if (planned.port_pipe) {
-          port = make_pipe();
-          inherit.emplace_back(port.write, kRobotPortFd);
-        }
-        if (planned.report_pipe) {
-          report = make_pipe();
-          fcntl(report.read, F_SETFL, O_NONBLOCK);
-          // A full pipe never stalls the clock: its write end is non-blocking too.
-          if (planned.kind == PlannedProcess::Kind::Clock) fcntl(report.write, F_SETFL, O_NONBLOCK);
-          inherit.emplace_back(report.write, kReportFd);
-        }
-        const int report_read = report.read;
-        report.read = -1;  // the table owns it from here, also when the start fails
-        const std::size_t child = table_.start(planned.name, argv, inherit, report_read,
-                                               planned.kind == PlannedProcess::Kind::Clock);
-        close_fd(key_fd);
-        close_fd(report.write);
-        close_fd(port.write);  // the robot holds the only write end: end of file when it exits
-        if (planned.port_pipe) {
-          const int port_read = port.read;
-          port.read = -1;  // await_port closes it
-          robot_address[planned.robot_id] =
-              "127.0.0.1:" + await_port(port_read, table_, child, kRobotBoxStartTimeout);
-        }
-      } catch (...) {
-        close_all();
-        for (auto& [id, key] : robot_key) key.fill(0);
-        throw;
-      }
-    }
-    for (auto& [id, key] : robot_key) key.fill(0);
     const std::string window = std::to_string(resolve_window(scenario_, options_.window));
     std::cout << "launch: run " << run_tag(plan_.run_id) << ": "
               << (plan_.runs_clock ? "clock + " : "") << plan_.robots.size() << " robot process(es)"
               << (multi_host_ ? " on " + options_.host : "") << (plan_.secure ? ", secure" : "")
               << (options_.realtime ? ", real time" : ", window " + window + " steps")
               << ", run folder " << out_ << std::endl;
+    try {
+      if (recording_)
+        recording_->start(std::to_string(table_.children().size()) + " processes, run " +
+                          run_tag(plan_.run_id));
+    } catch (const std::exception& e) {
+      const std::string why =
+          stop_after_failed_start(table_.children(), table_, SupervisionRules{}, e.what(), killed);
+      log_killed();
+      throw std::runtime_error(why + no_folder);
+    }
   }
 
   /// Waits until every child exited; returns why the run failed ("" if it did not), by the

@@ -3,9 +3,12 @@
 #include "supervision.hpp"
 
 #include <algorithm>
+#include <map>
+#include <stdexcept>
 
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/run/process.hpp"
+#include "launch_plan.hpp"
 
 namespace consensus::launcher {
 
@@ -158,6 +161,34 @@ std::chrono::steady_clock::duration run_time_limit(std::chrono::seconds given, d
   const double limit_s = given.count() > 0 ? std::min(double(given.count()), kMax) : automatic_s;
   return std::chrono::duration_cast<std::chrono::steady_clock::duration>(
       std::chrono::duration<double>(limit_s));
+}
+
+std::string stop_after_failed_start(std::vector<SupervisedChild>& children, ProcessTable& table,
+                                    const SupervisionRules& rules, const std::string& why,
+                                    std::vector<std::string>& killed) {
+  const std::size_t started = std::size_t(std::count_if(
+      children.begin(), children.end(), [](const SupervisedChild& c) { return c.running; }));
+  const std::vector<std::string> stopped = stop_all(children, table, rules);
+  killed.insert(killed.end(), stopped.begin(), stopped.end());
+  return why + "; stopped the " + std::to_string(started) + " process(es) already started";
+}
+
+void start_all(const std::vector<PlannedProcess>& processes, std::vector<SupervisedChild>& children,
+               ProcessTable& table, const SupervisionRules& rules,
+               std::vector<std::string>& killed) {
+  std::map<int, std::string> robot_address;  ///< of each consensus-robot started, by robot id
+  try {
+    for (const PlannedProcess& process : processes) {
+      std::vector<std::string> argv = process.argv;
+      if (process.robot_address_argument)
+        argv.at(*process.robot_address_argument) = robot_address.at(process.robot_id);
+      table.start(process, argv);
+      if (process.port_pipe)
+        robot_address[process.robot_id] = table.reported_address(children.size() - 1);
+    }
+  } catch (const std::exception& e) {
+    throw std::runtime_error(stop_after_failed_start(children, table, rules, e.what(), killed));
+  }
 }
 
 int launch_exit_code(const std::string& failure) {

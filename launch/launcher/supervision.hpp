@@ -14,6 +14,8 @@
 
 namespace consensus::launcher {
 
+struct PlannedProcess;  // launch_plan.hpp
+
 /// How a child ended: its exit status, or the signal that killed it.
 struct ExitStatus {
   bool signaled = false;
@@ -44,6 +46,12 @@ class ProcessTable {
     ExitStatus status;
   };
   virtual ~ProcessTable() = default;
+  /// Starts `process` with `argv` (its planned command line, completed) and its pipes, and
+  /// appends it to the supervised children; throws std::runtime_error naming it if it cannot.
+  virtual void start(const PlannedProcess& process, const std::vector<std::string>& argv) = 0;
+  /// The address ("127.0.0.1:<port>") that the consensus-robot started as child `child`
+  /// reported; throws naming it if it exits first or does not report in time.
+  virtual std::string reported_address(std::size_t child) = 0;
   /// A child that exited since the last call (reaped), or nothing; never blocks.
   virtual std::optional<Exit> reap() = 0;
   /// Sleeps until a child may have exited, at most `timeout`.
@@ -101,6 +109,20 @@ std::vector<std::string> stop_all(std::vector<SupervisedChild>& children, Proces
 /// The wall-time limit of a run: `given` (--timeout, 0 = automatic), else start-up and
 /// discovery plus a generous rate for `horizon_s` simulated seconds; never over a year.
 std::chrono::steady_clock::duration run_time_limit(std::chrono::seconds given, double horizon_s);
+
+/// Starts `processes` in order, each consensus-robot's reported address given to its agent.
+/// Nothing may outlive a failed start: if one cannot start, stops every child already started
+/// and waits for them (stop_after_failed_start), then throws. `killed` gets the children that
+/// needed SIGKILL on the way.
+void start_all(const std::vector<PlannedProcess>& processes, std::vector<SupervisedChild>& children,
+               ProcessTable& table, const SupervisionRules& rules,
+               std::vector<std::string>& killed);
+
+/// Stops (stop_all) what a failed start left running; returns "<why>; stopped the N
+/// process(es) already started".
+std::string stop_after_failed_start(std::vector<SupervisedChild>& children, ProcessTable& table,
+                                    const SupervisionRules& rules, const std::string& why,
+                                    std::vector<std::string>& killed);
 
 /// The launcher's exit status for a run that failed with `failure` ("" = success).
 int launch_exit_code(const std::string& failure);
