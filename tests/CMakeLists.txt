@@ -24,6 +24,8 @@ consensus_test(test_graph consensus_method)
 consensus_test(test_delay_queue consensus_method)
 consensus_test(test_network_model consensus_method)
 consensus_test(test_network_scenario consensus_sim nlohmann_json::nlohmann_json)
+# The recording library: its thread writes the bytes a direct recorder writes; its reader.
+consensus_test(test_recording consensus_recording)
 consensus_test(test_controller consensus_scenario)
 consensus_test(test_observer consensus_method)
 consensus_test(test_scenario consensus_scenario)
@@ -210,12 +212,14 @@ if(CONSENSUS_WITH_DDS)
   # One command over hosts reached by real SSH (sshd in namespaces; root, ip netns and
   # openssh-server needed, skipped with 77 otherwise): the 24-robot run and the faults.
   add_test(NAME distributed_ssh
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh.sh ${consensus_distributed_args})
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh.sh ${consensus_distributed_args}
+      ${PROJECT_BINARY_DIR}/js)
   add_test(NAME distributed_ssh_faults
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh_faults.sh
       ${consensus_distributed_args})
   set_tests_properties(distributed_ssh distributed_ssh_faults PROPERTIES TIMEOUT 400
     SKIP_RETURN_CODE 77 RESOURCE_LOCK consensus_distributed_runs)
+  set_tests_properties(distributed_ssh PROPERTIES FIXTURES_REQUIRED consensus_js)
   # Over the same SSH hosts: a secure run (each host only its own keys, none in ps), --realtime
   # with measured clock offsets (hosts whose CLOCK_MONOTONIC a time namespace shifts by -300 s
   # and +1000 s run; an offset known too roughly for the delays is refused), and the
@@ -224,10 +228,11 @@ if(CONSENSUS_WITH_DDS)
     add_test(NAME distributed_ssh_${mode}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_ssh_cases.sh
         ${consensus_distributed_args} ${mode} $<TARGET_FILE:consensus-intruder>
-        $<TARGET_FILE:consensus-security>)
+        $<TARGET_FILE:consensus-security> ${PROJECT_BINARY_DIR}/js)
     set_tests_properties(distributed_ssh_${mode} PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77
       RESOURCE_LOCK consensus_distributed_runs)
   endforeach()
+  set_tests_properties(distributed_ssh_realtime PROPERTIES FIXTURES_REQUIRED consensus_js)
   set_tests_properties(distributed_paper distributed_sampled distributed_twelve distributed_kill
     distributed_concurrent distributed_concurrent_same_domain distributed_missing
     distributed_backpressure

@@ -4,7 +4,8 @@
 # the OS work (posix_spawn, pipes, waitpid) behind supervision.hpp's
 # ProcessTable. No DDS library: it only writes the Cyclone config.
 # remote_hosts.cpp starts, watches and gathers the other hosts of a run over OpenSSH's client;
-# run_recording.cpp follows the agents' CSVs into run.mcap and the live view.
+# run_recording.cpp follows the agents' CSVs into run.mcap and the live view (and rebuilds
+# run.mcap from the files gathered from ssh hosts).
 find_package(OpenSSL 3 REQUIRED)
 add_library(consensus_launcher STATIC launcher.cpp launch_plan.cpp supervision.cpp
   remote_hosts.cpp run_recording.cpp clock_offsets.cpp)

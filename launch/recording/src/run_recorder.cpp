@@ -1,6 +1,7 @@
 #include "consensus/recording/run_recorder.hpp"
 
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -48,7 +49,7 @@ const char* kEdgeSchema =
     R"js("t":{"type":"number","description":"time of the sample [s]"},)js"
     R"js("applied_delay":{"type":"number","description":"delay applied to it [s]"},)js"
     R"js("lost":{"type":"boolean","description":"the sample never arrived"},)js"
-    R"js("measured_latency":{"type":"number","description":"real time: one-way latency measured [s]"})js"
+    R"js("measured_latency":{"type":"number","description":"real time: one-way latency measured of the sample used, its arrival at the receiver minus its send stamp [s]; absent where not measured"})js"
     R"js(},"required":["t","applied_delay","lost"]})js";
 
 const char* kConsensusSchema =
@@ -91,6 +92,14 @@ bool is_number_text(std::string_view cell) {
       return false;
   return !cell.empty();
 }
+
+/// The characters std::to_chars writes for a finite double: digits . e - +.
+constexpr auto kNumberChar = [] {
+  std::array<bool, 256> table{};
+  for (const char c : std::string_view("0123456789.e-+"))
+    table[static_cast<unsigned char>(c)] = true;
+  return table;
+}();
 
 /// ,"key":[c0,c1,...] from CSV cells, each the shortest text of its double; nan and inf
 /// (std::to_chars' spellings) become null.
@@ -190,6 +199,8 @@ RunRecorder::RunRecorder(const Scenario& scenario, RunInfo info, const std::stri
          {"robots", std::to_string(scenario.robots.size())},
          {"step_s", format_double(scenario.step)},
          {"steps", std::to_string(scenario.steps)},
+         {"time_origin_ns",
+          std::to_string(info_.time_base == TimeBase::Wall ? info_.wall_start_ns : 0)},
          {"time_base", info_.time_base == TimeBase::Simulated
                            ? "simulated: log time = simulated time t, lockstep"
                            : "wall: log time = Unix time of the run's start + t, real time"}});
@@ -298,17 +309,21 @@ bool RunRecorder::row_json(Robot& r, std::string_view row) {
   r.cell_starts.assign(std::size_t(r.dof) + 2, 0);
   std::size_t column = 0;
   put(r.prefixes[0]);
-  for (std::size_t i = 0; i < row.size(); ++i) {
-    const char c = row[i];
-    if (c == ',') {
-      if (++column == columns) return false;
-      if (column < r.cell_starts.size()) r.cell_starts[column] = i + 1;
-      put(r.prefixes[column]);
-    } else if ((c >= '0' && c <= '9') || c == '.' || c == 'e' || c == '-' || c == '+') {
-      *out++ = c;
-    } else {
-      return false;  // nan, inf or not a number
-    }
+  // Cell by cell: its characters checked against a table (one load each), then copied whole.
+  const char* const begin = row.data();
+  const char* const end = begin + row.size();
+  for (const char* cell = begin;;) {
+    const char* c = cell;
+    while (c != end && kNumberChar[static_cast<unsigned char>(*c)]) ++c;
+    if (c == cell) return false;  // an empty cell, or one that does not start as a number
+    std::memcpy(out, cell, std::size_t(c - cell));
+    out += c - cell;
+    if (c == end) break;
+    if (*c != ',') return false;  // nan, inf or not a number
+    if (++column == columns) return false;
+    if (column < r.cell_starts.size()) r.cell_starts[column] = std::size_t(c - begin) + 1;
+    put(r.prefixes[column]);
+    cell = c + 1;
   }
   if (column + 1 != columns || r.dof < 1) return false;
   put(r.suffix);
@@ -372,7 +387,8 @@ std::size_t RunRecorder::edge_index(int from, int to) const {
   throw std::invalid_argument("no edge " + std::to_string(from) + " -> " + std::to_string(to));
 }
 
-void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost) {
+void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost,
+                            std::optional<std::int64_t> latency_ns) {
   const double t = double(step) * scenario_.step;
   if (step != step_text_of_) {
     step_text_.clear();
@@ -397,7 +413,12 @@ void RunRecorder::edge_step(std::size_t edge, std::int64_t step, std::int64_t ag
   json_ += step_text_;
   json_ += ",\"applied_delay\":";
   json_ += *delay;
-  json_ += lost ? ",\"lost\":true}" : ",\"lost\":false}";
+  json_ += lost ? ",\"lost\":true" : ",\"lost\":false";
+  if (latency_ns) {
+    json_ += ",\"measured_latency\":";
+    append_double(json_, double(*latency_ns) / 1e9);
+  }
+  json_.push_back('}');
   emit(edges_.at(edge).channel, t, json_);
 }
 
@@ -411,6 +432,10 @@ void RunRecorder::log(double t, LogLevel level, const std::string& message) {
   j["file"] = "";
   j["line"] = 0;
   emit(log_channel_, t, j.dump());
+}
+
+void RunRecorder::log_recorded(std::uint64_t log_time, std::string_view json) {
+  if (mcap_) mcap_->write_message(log_channel_, log_time, log_time, json);
 }
 
 void RunRecorder::flush() {
