@@ -128,6 +128,12 @@ class FakeTransport : public Transport {
     std::lock_guard<std::mutex> lock(mutex_);
     full_[out_edge(receiver)] = full;
   }
+  /// While set, take_samples calls `thrower` instead of handing anything on: a transport
+  /// that fails (an intruder, a malformed message, a failed read) throws from there.
+  void fail_takes(std::function<void()> thrower) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    take_failure_ = std::move(thrower);
+  }
   /// Sends the clock's horizon stop when this robot reports Done (what the clock does once
   /// every robot reached the horizon).
   void stop_when_done(bool on) { stop_when_done_ = on; }
@@ -201,10 +207,13 @@ class FakeTransport : public Transport {
   void take_samples(std::size_t in_edge,
                     const std::function<void(const SampleBatch&)>& each) override {
     std::vector<FakeMessage> arrived;
+    std::function<void()> failure;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       arrived.swap(inbox_.at(in_edge));
+      failure = take_failure_;
     }
+    if (failure && !arrived.empty()) failure();
     for (const auto& m : arrived) each(m.view());
   }
   void drop_samples(std::size_t in_edge) override {
@@ -299,6 +308,7 @@ class FakeTransport : public Transport {
   std::vector<FakeReport> reports_;
   std::vector<bool> hellos_;
   std::string unmatched_;
+  std::function<void()> take_failure_;
   bool clock_present_ = true;
   bool woken_ = false, stop_arrived_ = false;
   bool stop_when_done_ = false;

@@ -6,6 +6,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <functional>
+#include <stdexcept>
 #include <thread>
 
 #include "consensus/process/stepper.hpp"
@@ -394,6 +396,71 @@ TEST(Stepper, AnInterruptEndsTheRunAsInterrupted) {
   run::stop_requested = false;
   EXPECT_EQ(o.exit_code, exit_code::kInterrupted);
   EXPECT_EQ(o.failure, "robot 2: interrupted");
+}
+
+// What the transport throws reaches the launcher naming this robot exactly once: an Error
+// about this robot as it is (DdsTransport's intruders and malformed messages are such), an
+// Error about another robot and any other exception after this robot's name.
+TEST(Stepper, ATransportsFailureNamesTheRobotExactlyOnce) {
+  const auto failure_of = [](std::function<void()> thrower) {
+    LoneRobot robot(testing::case2(0.3));
+    robot.transport.fail_takes(std::move(thrower));
+    robot.start();
+    robot.transport.grant(robot.scenario.steps);
+    robot.samples(0, 5);
+    return robot.finish();
+  };
+  const auto intruder = [] {
+    throw error::Error(error::Kind::Failure, "another process is publishing as robot 1",
+                       error::Context{2, {}, {}});
+  };
+  const auto dds_fault = [] { throw std::runtime_error("dds_take: out of resources"); };
+  const auto about_robot_1 = [] { throw method::RobotFailure(1, "link", "sent no state"); };
+  const auto about_robot_2 = [] { throw method::RobotFailure(2, "link", "sent no state"); };
+  const std::pair<std::function<void()>, std::string> cases[] = {
+      {intruder, "robot 2: another process is publishing as robot 1"},
+      {dds_fault, "robot 2: dds_take: out of resources"},
+      {about_robot_1, "robot 2: robot 1 (link): sent no state"},
+      {about_robot_2, "robot 2 (link): sent no state"},
+  };
+  for (const auto& [thrower, expected] : cases) {
+    const Outcome o = failure_of(thrower);
+    EXPECT_EQ(o.exit_code, exit_code::kFailure);
+    EXPECT_EQ(o.failure, expected);
+  }
+}
+
+// Every other way a run fails (the tests above) says "robot 2" once, at the start.
+TEST(Stepper, EveryFailureKindNamesTheRobotOnce) {
+  std::vector<std::string> failures = {
+      run_with_forged(FakeMessage::constant(1, 4, 1, 2)).failure,    // duplicated
+      run_with_forged(FakeMessage::constant(4, 5, 1, 2)).failure,    // forged sender
+      run_with_forged(FakeMessage::constant(1, 9, 1, 2)).failure,    // gap
+      run_with_forged(FakeMessage::constant(1, 5, 400, 2)).failure,  // beyond the horizon
+  };
+  {
+    LoneRobot robot(testing::case2(0.3));  // the stall timeout
+    robot.start();
+    robot.transport.grant(robot.scenario.steps);
+    failures.push_back(robot.finish().failure);
+  }
+  {
+    LoneRobot robot(testing::case2(0.3));  // the clock's stop
+    robot.start();
+    robot.transport.stop(false, "\"robot 5 failed\"");
+    failures.push_back(robot.finish().failure);
+  }
+  {
+    LoneRobot robot(testing::case2(0.3));  // the clock is gone
+    robot.start();
+    robot.transport.grant(robot.scenario.steps);
+    robot.transport.set_clock_present(false);
+    failures.push_back(robot.finish().failure);
+  }
+  for (const std::string& failure : failures) {
+    EXPECT_EQ(failure.rfind("robot 2: ", 0), 0u) << failure;
+    EXPECT_EQ(failure.find("robot 2", 1), std::string::npos) << failure;
+  }
 }
 
 TEST(Stepper, RefusesAnAgentOfAnotherRobot) {

@@ -7,7 +7,8 @@ add_library(consensus_process STATIC
   src/pacer.cpp
 )
 target_include_directories(consensus_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(consensus_process PUBLIC consensus_run consensus_scenario consensus_realtime)
+target_link_libraries(consensus_process PUBLIC consensus_run consensus_scenario consensus_realtime
+  consensus_error)
 
 # consensus-agent: one robot as its own OS process, the process library over DDS.
 add_executable(consensus-agent agent_main.cpp agent_process.cpp dds_transport.cpp)

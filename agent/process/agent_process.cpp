@@ -69,14 +69,6 @@ void tell_launcher(int fd, const std::string& reason) {
   [[maybe_unused]] const ssize_t written = ::write(fd, line.data(), line.size());
 }
 
-/// "robot N: reason", unless the reason names the robot already.
-std::string named(int robot, const std::string& reason) {
-  const std::string name = "robot " + std::to_string(robot);
-  return reason.rfind(name + ":", 0) == 0 || reason.rfind(name + " ", 0) == 0
-             ? reason
-             : name + ": " + reason;
-}
-
 /// The robot's run: its Agent, its DDS transport, and what steps (lockstep) or paces (real
 /// time) the one over the other.
 int run_robot(const AgentOptions& options, const scenario::Scenario& scenario,
@@ -100,7 +92,7 @@ int run_robot(const AgentOptions& options, const scenario::Scenario& scenario,
                            host)
                 .run()
           : process::Stepper(scenario, options.robot, agent, link, transport, settings).run();
-  tell_launcher(options.report_fd, named(options.robot, outcome.failure));
+  tell_launcher(options.report_fd, outcome.failure);  // names the robot (Outcome)
   return outcome.exit_code;
 }
 

@@ -1,5 +1,6 @@
 #include "dds_transport.hpp"
 
+#include "consensus/error/error.hpp"
 #include "consensus/process/agent_run.hpp"
 
 namespace consensus::run {
@@ -66,7 +67,7 @@ bool DdsTransport::trusted(Check&& check) {
   try {
     return check();
   } catch (const dds::Intruder& e) {
-    throw std::runtime_error(who() + ": " + e.what());
+    throw error::Error(error::Kind::Failure, e.what(), error::Context{robot_, {}, {}});
   }
 }
 
@@ -145,7 +146,7 @@ void DdsTransport::take_samples(std::size_t in_edge,
     try {
       wire::check_agent_sample(m, form);
     } catch (const wire::Malformed& e) {
-      throw std::runtime_error(who() + ": " + e.what());
+      throw error::Error(error::Kind::Failure, e.what(), error::Context{robot_, {}, {}});
     }
     process::SampleBatch batch;
     batch.robot = m.robot;

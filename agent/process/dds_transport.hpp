@@ -45,8 +45,7 @@ class DdsTransport final : public process::Transport {
  private:
   struct Inbound;
   struct Outbound;
-  std::string who() const { return "robot " + std::to_string(robot_); }
-  /// Runs `check` (a SoleWriter check); an intruder becomes a failure naming this robot.
+  /// Runs `check` (a SoleWriter check); an intruder becomes an Error about this robot.
   template <class Check>
   bool trusted(Check&& check);
 

@@ -10,6 +10,12 @@
 
 namespace consensus::process {
 
+Stopped Stopped::failure_of(const std::exception& e, int robot) {
+  if (const auto* error = dynamic_cast<const error::Error*>(&e); error && error->robot() == robot)
+    return Stopped(error::Kind::Failure, error->context(), error->detail());
+  return Stopped(error::Kind::Failure, robot, e.what());
+}
+
 RobotEdges robot_edges(const scenario::Scenario& scenario, int robot) {
   RobotEdges edges;
   for (const auto& edge : scenario.edges) {
@@ -32,11 +38,12 @@ AgentRun::AgentRun(const scenario::Scenario& scenario, int robot, method::Agent&
       realtime_(realtime),
       csv_((std::filesystem::path(settings.out_dir) / run::robot_csv_name(robot)).string(),
            robot_) {
+  // Programming errors, named by the caller (run_agent names the robot of any exception).
   const RobotEdges edges = robot_edges(scenario, robot);
   if (edges.senders != agent_.in_neighbours())
-    throw std::logic_error(who() + ": the agent's in-neighbours are not the scenario's");
+    throw std::logic_error("the agent's in-neighbours are not the scenario's");
   if (batches.size() != edges.receivers.size())
-    throw std::logic_error(who() + ": " + std::to_string(batches.size()) + " batch sizes for " +
+    throw std::logic_error(std::to_string(batches.size()) + " batch sizes for " +
                            std::to_string(edges.receivers.size()) + " out-edges");
   for (std::size_t i = 0; i < edges.receivers.size(); ++i) {
     Outbound out;
@@ -65,9 +72,9 @@ Outcome AgentRun::run() {
     trace("computed (" + sample_counts() + ")");
   } catch (const Stopped& stopped) {
     failure = stopped.what();
-    code = stopped.exit_code;
+    code = stopped.exit_status();
   } catch (const std::exception& e) {
-    failure = e.what();
+    failure = Stopped::failure_of(e, id()).what();
     code = exit_code::kFailure;
   }
   finish(failure, code);
@@ -84,9 +91,9 @@ void AgentRun::discover() {
   for (std::string gap = transport_.unmatched(); !gap.empty(); gap = transport_.unmatched()) {
     check_stop();
     if (Clock::now() > deadline)
-      throw Stopped{exit_code::kFailure, who() + ": discovery timed out after " +
-                                             run::seconds_text(settings_.timeouts.discovery) +
-                                             ": " + gap};
+      throw Stopped(error::Kind::Failure, id(),
+                    "discovery timed out after " + run::seconds_text(settings_.timeouts.discovery) +
+                        ": " + gap);
     std::this_thread::sleep_for(timing::kDiscoveryPoll);
   }
 }
@@ -204,8 +211,9 @@ void AgentRun::report(ProgressStatus status, const std::string& message) {
 // A malformed control message is dropped and counted; a few of them end the run, named.
 void AgentRun::malformed_control(const std::string& what) {
   if (++malformed_control_ >= kMalformedControlLimit)
-    throw Stopped{exit_code::kFailure, who() + ": " + std::to_string(malformed_control_) +
-                                           " malformed messages from the clock, the last: " + what};
+    throw Stopped(error::Kind::Failure, id(),
+                  std::to_string(malformed_control_) +
+                      " malformed messages from the clock, the last: " + what);
   run::log_line("consensus-agent: " + who() + ": dropped: " + what);
 }
 
@@ -216,11 +224,10 @@ void AgentRun::take_grants() {
       return;
     }
     if ((g.start_ns != 0) != realtime_)
-      throw Stopped{exit_code::kFailure,
-                    who() +
-                        (realtime_ ? ": runs in real time, the clock in lockstep"
-                                   : ": runs in lockstep, the clock in real time") +
-                        " (start both with or both without --realtime)"};
+      throw Stopped(error::Kind::Failure, id(),
+                    std::string(realtime_ ? "runs in real time, the clock in lockstep"
+                                          : "runs in lockstep, the clock in real time") +
+                        " (start both with or both without --realtime)");
     granted_ = std::max<std::int64_t>(granted_, g.until_step);
     start_ns_ = std::max<std::int64_t>(start_ns_, g.start_ns);
   });
@@ -236,10 +243,10 @@ void AgentRun::fail(Stopped stopped) noexcept {
 
 void AgentRun::check_stop() {
   if (run::stop_requested.load())
-    throw Stopped{
-        exit_code::kInterrupted,
-        who() + ": interrupted" +
-            (run::parent_alive(settings_.parent_pid) ? std::string() : " (the launcher died)")};
+    throw Stopped(
+        error::Kind::Interrupted, id(),
+        "interrupted" +
+            (run::parent_alive(settings_.parent_pid) ? std::string() : " (the launcher died)"));
   transport_.take_stops([&](const StopOrder& stop) {
     if (!stop.malformed.empty()) {
       malformed_control(stop.malformed);
@@ -247,7 +254,7 @@ void AgentRun::check_stop() {
     }
     if (stop.horizon && agent_.step_index() >= scenario_.steps) return;
     // The clock's words are data here: quoted, control characters escaped (the transport's).
-    throw Stopped{exit_code::kStoppedByOther, who() + ": stopped by the clock: " + stop.reason};
+    throw Stopped(error::Kind::StoppedByOther, id(), "stopped by the clock: " + stop.reason);
   });
 }
 
@@ -268,9 +275,9 @@ void AgentRun::check_clock() {
   const auto now = Clock::now();
   if (!clock_absent_since_) clock_absent_since_ = now;
   if (settings_.secure && now - *clock_absent_since_ < timing::kSecureClockGrace) return;
-  throw Stopped{exit_code::kFailure, who() + ": the clock is gone at step " +
-                                         std::to_string(agent_.step_index()) +
-                                         " (it left without stopping the run)"};
+  throw Stopped(error::Kind::Failure, id(),
+                "the clock is gone at step " + std::to_string(agent_.step_index()) +
+                    " (it left without stopping the run)");
 }
 
 void AgentRun::finish(std::string& failure, int& code) {
@@ -286,9 +293,10 @@ void AgentRun::finish(std::string& failure, int& code) {
     try {
       write();
     } catch (const std::exception& e) {
-      run::log_line(std::string("consensus-agent: ") + who() + ": " + e.what());
+      const std::string reason = Stopped::failure_of(e, id()).what();
+      run::log_line("consensus-agent: " + reason);
       if (code == exit_code::kSuccess) {
-        failure = who() + ": " + e.what();
+        failure = reason;
         code = exit_code::kFailure;
       }
     }
@@ -310,9 +318,7 @@ void AgentRun::finish(std::string& failure, int& code) {
                              recorded, link ? &*link : nullptr,
                              timing_report ? &*timing_report : nullptr);
   });
-  if (!failure.empty())
-    run::log_line("consensus-agent: " + (failure.rfind(who() + ":", 0) == 0 ? "" : who() + ": ") +
-                  failure);
+  if (!failure.empty()) run::log_line("consensus-agent: " + failure);  // names this robot
   // Orphaned (the launcher died, and with it the run): nobody waits for samples or reports.
   if (!run::parent_alive(settings_.parent_pid)) return;
   try {

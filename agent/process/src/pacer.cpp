@@ -41,7 +41,7 @@ void Pacer::on_samples(std::size_t in_edge) noexcept {
   } catch (const Stopped& stopped) {
     fail(stopped);
   } catch (const std::exception& e) {
-    fail(Stopped{exit_code::kFailure, e.what()});
+    fail(Stopped::failure_of(e, id()));
   }
 }
 
@@ -71,8 +71,9 @@ std::int64_t Pacer::await_start() {
     take_grants();
     if (start_ns_ != 0) break;
     if (Clock::now() > deadline)
-      throw Stopped{exit_code::kFailure, who() + ": no start instant from the clock within " +
-                                             run::seconds_text(settings_.timeouts.discovery)};
+      throw Stopped(error::Kind::Failure, id(),
+                    "no start instant from the clock within " +
+                        run::seconds_text(settings_.timeouts.discovery));
     if (Clock::now() - last_report_ > settings_.timeouts.heartbeat) report(ProgressStatus::Running);
     if (link_ && Clock::now() - last_alive > timing::kLinkKeepAliveEvery) {
       last_alive = Clock::now();
@@ -96,8 +97,8 @@ std::int64_t Pacer::await_start() {
     for (int sender : agent_.in_neighbours())
       if (agent_.queue(sender).newest() < 0)
         missing += (missing.empty() ? "" : ", ") + std::to_string(sender);
-    throw Stopped{exit_code::kFailure,
-                  who() + ": no initial sample from robot(s) " + missing + " by the start instant"};
+    throw Stopped(error::Kind::Failure, id(),
+                  "no initial sample from robot(s) " + missing + " by the start instant");
   }
   return start_ns_;
 }

@@ -46,7 +46,7 @@ void Stepper::on_input(std::ptrdiff_t in_edge) noexcept {
   } catch (const Stopped& stopped) {
     fail(stopped);
   } catch (const std::exception& e) {
-    fail(Stopped{exit_code::kFailure, e.what()});
+    fail(Stopped::failure_of(e, id()));
   }
 }
 
@@ -129,7 +129,7 @@ void Stepper::compute() {
       const auto now = Clock::now();
       if (now - last_report_ > settings_.timeouts.heartbeat) report(ProgressStatus::Running);
       if (now - last_step_ > settings_.timeouts.stall)
-        throw Stopped{exit_code::kFailure, stall_reason()};
+        throw Stopped(error::Kind::Failure, id(), stall_reason());
       if (const Outbound* out = blocked_edge()) blocked = out - outbound_.data();
     }
     if (blocked >= 0)  // the receive thread, free of the lock, processes the acks meanwhile
@@ -142,7 +142,7 @@ void Stepper::compute() {
 
 std::string Stepper::stall_reason() const {
   const std::int64_t k = agent_.step_index();
-  std::string reason = who() + ": no progress for " + run::seconds_text(settings_.timeouts.stall) +
+  std::string reason = "no progress for " + run::seconds_text(settings_.timeouts.stall) +
                        " at step " + std::to_string(k) + ": ";
   if (const Outbound* out = blocked_edge())
     return reason + "out-neighbour robot " + std::to_string(out->receiver) +

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "consensus/error/error.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/method/agent.hpp"
 #include "consensus/process/sample_stream.hpp"
@@ -32,10 +33,18 @@ class LinkRobot;
 
 namespace consensus::process {
 
-/// Why a run ended early: what() is the reason, exit_code what the process returns.
-struct Stopped : std::runtime_error {
-  Stopped(int code, const std::string& reason) : std::runtime_error(reason), exit_code(code) {}
-  int exit_code;
+/// Why a run ended early: an Error about this robot (what() names it once, as the context
+/// says), its kind the status the process exits with. It stays private to the process
+/// library: it only carries a failure from where it is found (a check, the receive thread) to
+/// AgentRun::run(), which turns it into the Outcome; no caller outside ever sees one.
+struct Stopped : error::Error {
+  Stopped(error::Kind kind, error::Context context, std::string detail)
+      : error::Error(kind, std::move(detail), std::move(context)) {}
+  Stopped(error::Kind kind, int robot, std::string detail)
+      : Stopped(kind, error::Context{robot, {}, {}}, std::move(detail)) {}
+  /// Any exception as a failure of robot `robot`: an Error about that robot keeps its context
+  /// (its words are not said twice), any other names the robot before its text.
+  static Stopped failure_of(const std::exception& e, int robot);
 };
 
 /// What a run is told from outside its scenario.
@@ -48,7 +57,8 @@ struct RunSettings {
   long parent_pid = 0;  ///< the launcher's pid (0: started by hand)
 };
 
-/// How the run ended: the process exit code, and the reason of a failure ("" on success).
+/// How the run ended: the process exit code, and the reason of a failure ("" on success),
+/// which names the robot exactly once ("robot 2: the clock is gone at step 60 ...").
 struct Outcome {
   int exit_code = 0;
   std::string failure;
@@ -186,7 +196,7 @@ void AgentRun::take_checked_samples(std::size_t in_edge, Stamp&& stamp, Into&& i
     try {
       stream.accept(batch);
     } catch (const MalformedSample& e) {
-      throw Stopped{exit_code::kFailure, who() + ": " + e.what()};
+      throw Stopped(error::Kind::Failure, id(), e.what());
     }
     into.message(arrived, batch.sent_ns);
     for (std::int32_t i = 0; i < batch.count; ++i) {

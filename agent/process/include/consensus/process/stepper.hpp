@@ -19,8 +19,8 @@ class Stepper final : public AgentRun {
   Stepper(const scenario::Scenario& scenario, int robot, method::Agent& agent,
           plant::LinkRobot* link, Transport& transport, const RunSettings& settings);
 
-  /// Why no step is possible now ("waiting for sample 12 of robot 3 (newest 10)"), for the
-  /// stall timeout's message.
+  /// Why no step is possible now ("no progress for 2 s at step 40: waiting for sample 12 of
+  /// robot 3 (newest 10)"), for the stall timeout's message (the failure adds this robot).
   std::string stall_reason() const;
 
  private:

@@ -73,7 +73,8 @@ class TransportEvents {
 };
 
 /// Every call may throw std::exception for a fault of the network (an intruder, a malformed
-/// sample message, a failed write), its text naming this robot and the cause.
+/// sample message, a failed write), naming the cause: an error::Error whose context is this
+/// robot, or any other exception (the agent names the robot before its text, once).
 class Transport {
  public:
   virtual ~Transport() = default;
