@@ -53,7 +53,10 @@ struct SupervisorSettings {
   std::function<void(const std::string&)> report_reason;
 };
 
-/// How the run ended: the stop sent, and its text.
+/// How the run ended: the stop sent, and its text. A value, not an error::Error: every end,
+/// the horizon included, is a result the supervisor has already told the robots (the stop is
+/// sent), so there is nothing left to throw; it stays the clock's own, read only by
+/// consensus-clock's main, which turns it into its exit status.
 struct RunEnd {
   StopReason reason = StopReason::Failure;
   std::string text;
