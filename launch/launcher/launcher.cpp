@@ -647,7 +647,7 @@ class Launch {
   /// Waits until every child exited; returns why the run failed ("" if it did not).
   ///
   /// An agent that exits with exit_code::kStoppedByOther is a consequence: the clock stopped it
-  /// because something else failed (so is a consensus-robot's 3, kRobotExitWatchdog: its agent went
+  /// because something else failed (so is a consensus-robot's 3, its watchdog's: its agent went
   /// silent), and so is any exit after the launcher's own SIGTERM. The reason is, in this
   /// order: an interrupt, the first other child that failed (with the clock's account of it,
   /// if any), the wall-time limit, the clock's reason (it names a robot that went silent, e.g.

@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (long(getppid()) != parent_pid) {
       std::fprintf(stderr, "%s: the launcher (pid %ld) is gone\n", me.c_str(), parent_pid);
-      return robot::kRobotExitFailed;
+      return exit_code::kFailure;
     }
   }
   // On its own clock the robot is a real-time loop: SCHED_FIFO and locked memory where the host
@@ -126,7 +126,7 @@ int main(int argc, char** argv) {
                  server->local().to_string().c_str(), free_run ? " (free run)" : " (lockstep)");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: %s\n", me.c_str(), e.what());
-    return robot::kRobotExitFailed;
+    return exit_code::kFailure;
   }
   if (port_fd >= 0) {
     const std::string text = std::to_string(server->local().port) + "\n";
@@ -134,13 +134,13 @@ int main(int argc, char** argv) {
     ::close(port_fd);
     if (!written) {
       std::fprintf(stderr, "%s: cannot report the port on --port-fd %d\n", me.c_str(), port_fd);
-      return robot::kRobotExitFailed;
+      return exit_code::kFailure;
     }
   }
   if (!port_file.empty() &&
       !write_atomically(port_file, std::to_string(server->local().port) + "\n")) {
     std::fprintf(stderr, "%s: cannot write the port file %s\n", me.c_str(), port_file.c_str());
-    return robot::kRobotExitFailed;
+    return exit_code::kFailure;
   }
 
   struct sigaction action {};

@@ -194,7 +194,7 @@ int RobotServer::stop_on_command(const std::string& me) {
   held_tau_.setZero();
   exit_message_ = me + ": stop command at step " + std::to_string(step_) + ": zero torque";
   log(exit_message_);
-  return kRobotExitStopped;
+  return exit_code::kSuccess;
 }
 
 int RobotServer::run(bool free_run, const volatile std::sig_atomic_t* stop) {
@@ -203,7 +203,7 @@ int RobotServer::run(bool free_run, const volatile std::sig_atomic_t* stop) {
   if (!status.ok()) {
     exit_message_ = "robot " + std::to_string(robot_id_) + ": " + status.message;
     log(exit_message_);
-    return kRobotExitFailed;
+    return exit_code::kFailure;
   }
   const int code = free_run ? run_free(stop) : run_lockstep(stop);
   arm_->deactivate();
@@ -217,7 +217,7 @@ int RobotServer::run_lockstep(const volatile std::sig_atomic_t* stop) {
   for (;;) {
     if (stop && *stop) {
       exit_message_ = me + ": stopped by a signal at step " + std::to_string(step_);
-      return kRobotExitStopped;
+      return exit_code::kSuccess;
     }
     const auto now = Clock::now();
     if (now - last_valid > seconds(idle)) {
@@ -227,7 +227,7 @@ int RobotServer::run_lockstep(const volatile std::sig_atomic_t* stop) {
       exit_message_ =
           me + ": no command from the agent for " + number(idle) + " s: arm stopped (zero torque)";
       log(exit_message_);
-      return kRobotExitWatchdog;
+      return exit_code::kStoppedByOther;
     }
     UdpAddress from;
     const auto wait = std::min<Clock::duration>(kPoll, last_valid + seconds(idle) - now);
@@ -243,7 +243,7 @@ int RobotServer::run_lockstep(const volatile std::sig_atomic_t* stop) {
     if (got.status == UdpStatus::Error) {
       exit_message_ = me + ": receive failed: " + got.message();
       log(exit_message_);
-      return kRobotExitFailed;
+      return exit_code::kFailure;
     }
     switch (classify(got.size, from, false)) {
       case Incoming::Step:
@@ -277,14 +277,14 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
   while (!clock_started) {
     if (stop && *stop) {
       exit_message_ = me + ": stopped by a signal before the first command";
-      return kRobotExitStopped;
+      return exit_code::kSuccess;
     }
     const auto now = Clock::now();
     if (now - last_heard > seconds(idle)) {
       exit_message_ =
           me + ": no command from the agent for " + number(idle) + " s: arm stopped (zero torque)";
       log(exit_message_);
-      return kRobotExitWatchdog;
+      return exit_code::kStoppedByOther;
     }
     UdpAddress from;
     const UdpResult got =
@@ -301,7 +301,7 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
     const Incoming in = classify(got.size, from, true);
     if (in == Incoming::Stop) {
       exit_message_ = me + ": stop command before the first step";
-      return kRobotExitStopped;
+      return exit_code::kSuccess;
     }
     if (in == Incoming::Query) {
       last_heard = Clock::now();
@@ -322,7 +322,7 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
   for (;;) {
     if (stop && *stop) {
       exit_message_ = me + ": stopped by a signal at step " + std::to_string(step_);
-      return kRobotExitStopped;
+      return exit_code::kSuccess;
     }
     // Take commands until the tick.
     for (;;) {
@@ -370,7 +370,7 @@ int RobotServer::run_free(const volatile std::sig_atomic_t* stop) {
     send_state();
     if (fault_flags_ && ++periods_after_fault > kPeriodsAfterFault) {
       exit_message_ = me + ": stopped by its watchdog at step " + std::to_string(step_);
-      return kRobotExitWatchdog;
+      return exit_code::kStoppedByOther;
     }
     next_tick += period;
     const auto now = Clock::now();

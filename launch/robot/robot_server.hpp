@@ -37,13 +37,6 @@
 
 namespace consensus::robot {
 
-/// Exit codes of RobotServer::run (and of consensus-robot), from the project's one table:
-/// stopped (a stop command, or SIGINT/SIGTERM), failed (setup or a socket error), watchdog
-/// (the agent went silent: arm stopped).
-inline constexpr int kRobotExitStopped = exit_code::kSuccess;
-inline constexpr int kRobotExitFailed = exit_code::kFailure;
-inline constexpr int kRobotExitWatchdog = exit_code::kStoppedByOther;
-
 class RobotServer {
  public:
   /// `arm` is not yet configured; `period` [s] the control period; `endpoint` the bound
@@ -54,7 +47,9 @@ class RobotServer {
               const plant::LinkKey& key);
 
   /// Serves until a stop command, the watchdog, an error, or *stop becoming nonzero (a signal
-  /// handler's flag; polled at least every 100 ms). Returns an exit code (kRobotExit*).
+  /// handler's flag; polled at least every 100 ms). Returns the exit status (base/exit_code's
+  /// table): kSuccess when stopped (a stop command, or SIGINT/SIGTERM), kFailure for a socket
+  /// error, kStoppedByOther when the watchdog stopped the arm (the agent went silent).
   int run(bool free_run, const volatile std::sig_atomic_t* stop);
 
   /// The counters as a JSON object text (received, accepted, rejected by reason, lost, late,
