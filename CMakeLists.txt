@@ -32,6 +32,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 # Layers, bottom up (docs/architecture.md draws them; tests/include_direction.sh checks them).
 add_subdirectory(base/exit_code)   # the exit statuses of every program
 add_subdirectory(base/error)       # the one exception base and its kinds
+add_subdirectory(base/net)         # IPv4 addresses and the one multicast test
 add_subdirectory(base/realtime)    # clocks, sleeps and real-time scheduling of every process
 add_subdirectory(plant)            # robot models and plant backends
 if(CONSENSUS_WITH_DDS)

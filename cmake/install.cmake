@@ -32,9 +32,10 @@ install(DIRECTORY launch/scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/consens
 install(DIRECTORY launch/sweeps/ DESTINATION ${CMAKE_INSTALL_DATADIR}/consensus/sweeps
   FILES_MATCHING PATTERN "*.yaml")
 
-# The method core, the plant it links, the plant's real-time helpers, the error base and the
-# exit statuses (all static by default, so all are exported).
-install(TARGETS consensus_exit_code consensus_error consensus_realtime consensus_plant consensus_method
+# The method core, the plant it links, the plant's real-time helpers and IPv4 addresses, the
+# error base and the exit statuses (all static by default, so all are exported).
+install(TARGETS consensus_exit_code consensus_error consensus_realtime consensus_net consensus_plant
+  consensus_method
   EXPORT consensusTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
@@ -42,11 +43,12 @@ install(TARGETS consensus_exit_code consensus_error consensus_realtime consensus
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 set_target_properties(consensus_plant PROPERTIES EXPORT_NAME plant)
 set_target_properties(consensus_realtime PROPERTIES EXPORT_NAME realtime)
+set_target_properties(consensus_net PROPERTIES EXPORT_NAME net)
 set_target_properties(consensus_error PROPERTIES EXPORT_NAME error)
 set_target_properties(consensus_exit_code PROPERTIES EXPORT_NAME exit_code)
 set_target_properties(consensus_method PROPERTIES EXPORT_NAME method)
 install(DIRECTORY base/exit_code/include/consensus base/error/include/consensus
-  base/realtime/include/consensus plant/include/consensus
+  base/realtime/include/consensus base/net/include/consensus plant/include/consensus
   agent/method/include/consensus
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 

@@ -21,4 +21,4 @@ target_include_directories(consensus_plant PUBLIC
 # libcrypto: the link's HMAC-SHA-256 (link_key.cpp), the same OpenSSL 3 the security tools use.
 find_package(OpenSSL 3 REQUIRED)
 target_link_libraries(consensus_plant PUBLIC Eigen3::Eigen
-  PRIVATE consensus_realtime mujoco::mujoco OpenSSL::Crypto)
+  PRIVATE consensus_realtime consensus_net mujoco::mujoco OpenSSL::Crypto)

@@ -14,6 +14,7 @@ endfunction()
 
 # The one exception base: kinds, their exit statuses, the context said once.
 consensus_test(test_error consensus_error)
+consensus_test(test_net consensus_net)
 consensus_test(test_planar_arm consensus_plant)
 # The fixed-size kernels of two-joint arms against the general ones, bit for bit.
 consensus_test(test_sized_kernels consensus_method)

@@ -20,7 +20,7 @@ import tempfile
 
 # Bottom up: (layer, folders). A folder may include its own headers and those of lower layers.
 LAYERS = [
-    ("base", ["base/exit_code", "base/realtime"]),
+    ("base", ["base/exit_code", "base/realtime", "base/net"]),
     ("errors", ["base/error"]),
     ("robot", ["plant"]),
     ("wire and DDS", ["idl"]),

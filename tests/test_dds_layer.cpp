@@ -26,7 +26,6 @@
 #include <vector>
 
 #include "consensus/dds/dds.hpp"
-#include "consensus/dds/ipv4.hpp"
 
 // The layer's public headers (and the generated wire header) must not drag dds.h in.
 #ifdef DDS_H
@@ -237,10 +236,6 @@ TEST(DdsConfig, ValidationRejectsBadInput) {
   ok.peers = {"223.255.255.255", "240.0.0.1", "127.0.0.1"};  // just outside 224.0.0.0/4
   ok.tag = "Az09_-";
   EXPECT_NO_THROW(cdds::validate(ok));
-  EXPECT_TRUE(consensus::dds::is_ipv4_multicast("224.0.0.0"));
-  EXPECT_TRUE(consensus::dds::is_ipv4_multicast("239.255.255.255"));
-  EXPECT_FALSE(consensus::dds::is_ipv4_multicast("223.255.255.255"));
-  EXPECT_FALSE(consensus::dds::is_ipv4_multicast("240.0.0.0"));
   EXPECT_THROW(cdds::participant_index_for(0), std::invalid_argument);
   EXPECT_EQ(cdds::participant_index_for(7), 11);
 }
@@ -309,17 +304,6 @@ TEST(DdsLayer, OwnPortDomainListensThereAndAnEphemeralPeerMatchesIt) {
   cdds::Reader<wire::Hello> r(b.participant, tb, cdds::qos::control());
   EXPECT_TRUE(cdds::wait_for_publication_matched(w, 1, kMatchTimeout));
   EXPECT_TRUE(cdds::wait_for_subscription_matched(r, 1, kMatchTimeout));
-}
-
-TEST(DdsConfig, ParseIpv4IsStrict) {
-  EXPECT_EQ(consensus::dds::parse_ipv4("10.213.0.1"), (std::array<int, 4>{10, 213, 0, 1}));
-  EXPECT_EQ(consensus::dds::parse_ipv4("255.255.255.255"),
-            (std::array<int, 4>{255, 255, 255, 255}));
-  for (const char* bad : {"", "10.0.0", "10.0.0.1.2", "256.0.0.1", " 10.0.0.1", "10.0.0.1 ",
-                          "+10.0.0.1", "10.0.0.1:7400", "0010.0.0.1", "10..0.1", "lo"})
-    EXPECT_FALSE(consensus::dds::parse_ipv4(bad)) << bad;
-  EXPECT_TRUE(consensus::dds::is_ipv4_multicast("239.255.0.1"));
-  EXPECT_FALSE(consensus::dds::is_ipv4_multicast("240.0.0.1"));
 }
 
 TEST(DdsConfig, LargeLoopbackFragmentsAreRenderedAndAccepted) {

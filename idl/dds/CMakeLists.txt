@@ -1,11 +1,12 @@
 # Thin C++ RAII layer over the Cyclone DDS C API: the only code of the project that includes
 # <dds/dds.h> (only in src/; the public headers forward-declare what they need).
 
-# The config generator alone, without the C library: the launcher needs only this, and the
-# scenario loader its strict IPv4 parser (ipv4.hpp), so it is built also WITH_DDS=OFF.
-add_library(consensus_dds_config STATIC src/ipv4.cpp src/config.cpp)
+# The config generator alone, without the C library: the launcher needs only this, so it is
+# built also WITH_DDS=OFF.
+add_library(consensus_dds_config STATIC src/config.cpp)
 add_library(consensus::dds_config ALIAS consensus_dds_config)
 target_include_directories(consensus_dds_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(consensus_dds_config PRIVATE consensus_net)
 
 if(NOT CONSENSUS_WITH_DDS)
   return()  # the rest, the secure runs' files included, is the DDS side

@@ -5,4 +5,4 @@ find_package(Threads REQUIRED)
 add_library(consensus_live src/foxglove_server.cpp)
 target_include_directories(consensus_live PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(consensus_live PUBLIC consensus_recording
-  PRIVATE Boost::boost Threads::Threads consensus_dds_config nlohmann_json::nlohmann_json)
+  PRIVATE Boost::boost Threads::Threads consensus_net nlohmann_json::nlohmann_json)

@@ -13,10 +13,10 @@
 #include <stdexcept>
 #include <utility>
 
+#include "consensus/net/ipv4.hpp"
+
 namespace consensus::plant {
 namespace {
-
-bool is_multicast(std::uint32_t ip) { return (ip >> 28) == 0xE; }  // 224.0.0.0/4
 
 sockaddr_in to_sockaddr(const UdpAddress& address) {
   sockaddr_in sa{};
@@ -108,7 +108,7 @@ UdpEndpoint::UdpEndpoint(const UdpAddress& local) : local_(local) {
     throw std::runtime_error("UdpEndpoint " + local.to_string() +
                              ": refusing the wildcard address 0.0.0.0 (it listens on every "
                              "interface); bind 127.0.0.1 or one explicit address");
-  if (local.ip == 0xFFFFFFFFu || is_multicast(local.ip))
+  if (local.ip == 0xFFFFFFFFu || net::is_multicast(local.ip))
     throw std::runtime_error("UdpEndpoint " + local.to_string() +
                              ": refusing a broadcast or multicast address; the link is unicast");
   fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
@@ -157,7 +157,7 @@ void UdpEndpoint::close() noexcept {
 UdpResult UdpEndpoint::send_to(const UdpAddress& peer, const std::uint8_t* data,
                                std::size_t size) noexcept {
   if (fd_ < 0) return {UdpStatus::Error, 0, EBADF};
-  if (peer.ip == 0 || peer.port == 0 || peer.ip == 0xFFFFFFFFu || is_multicast(peer.ip))
+  if (peer.ip == 0 || peer.port == 0 || peer.ip == 0xFFFFFFFFu || net::is_multicast(peer.ip))
     return {UdpStatus::Error, 0, EINVAL};  // only unicast peers with a port
   const sockaddr_in sa = to_sockaddr(peer);
   for (;;) {

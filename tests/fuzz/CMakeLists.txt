@@ -27,6 +27,7 @@ set(CONSENSUS_WITH_DDS ON)  # idl/dds builds its DDS side only then
 add_subdirectory(${root}/base/exit_code exit_code)
 add_subdirectory(${root}/base/realtime realtime)
 add_subdirectory(${root}/base/error error)
+add_subdirectory(${root}/base/net net)
 add_subdirectory(${root}/plant plant)
 add_subdirectory(${root}/idl idl)
 add_subdirectory(${root}/idl/dds dds)

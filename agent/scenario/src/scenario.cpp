@@ -16,13 +16,11 @@
 #include <set>
 #include <sstream>
 
-#include "consensus/dds/ipv4.hpp"
 #include "consensus/method/graph.hpp"
+#include "consensus/net/ipv4.hpp"
 #include "consensus/plant/udp_link.hpp"
 #include "consensus/scenario/scenario_schema.hpp"
 
-using consensus::dds::is_ipv4_multicast;
-using consensus::dds::parse_ipv4;
 using consensus::method::ControllerGains;
 using consensus::method::ControlMode;
 using consensus::method::ControlSettings;
@@ -39,6 +37,7 @@ using consensus::method::RobotSetup;
 using consensus::method::SignFunction;
 using consensus::method::UpdateLaw;
 using consensus::method::VariationSpec;
+using consensus::net::parse_ipv4;
 
 namespace consensus::scenario {
 
@@ -1100,7 +1099,7 @@ void parse_hosts(const Fields& top, const std::vector<Fields>& robot_fields, Sce
       host.address = h.to_text(h.required("address"), h.field("address"));
       if (!parse_ipv4(host.address))
         fail(ctx, h["address"], h.field("address"), "expected an IPv4 address");
-      if (is_ipv4_multicast(host.address))
+      if (net::is_multicast(host.address))
         fail(ctx, h["address"], h.field("address"), "multicast addresses are not allowed");
       if (!names.insert(host.name).second)
         fail(ctx, h["name"], h.field("name"), "duplicate host '" + host.name + "'");

@@ -6,7 +6,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "consensus/dds/ipv4.hpp"
+#include "consensus/net/ipv4.hpp"
 
 namespace consensus::dds {
 
@@ -43,8 +43,8 @@ int participant_index_for(int processes, int headroom) {
 
 void validate(const NetworkConfig& c) {
   if (c.network_interface.empty()) reject("network_interface is empty");
-  if (const auto o = parse_ipv4(c.network_interface)) {
-    if (is_multicast(*o)) reject("network_interface " + c.network_interface + " is multicast");
+  if (const auto o = net::parse_ipv4(c.network_interface)) {
+    if (net::is_multicast(*o)) reject("network_interface " + c.network_interface + " is multicast");
     if (*o == std::array<int, 4>{0, 0, 0, 0}) reject("network_interface 0.0.0.0");
   } else if (!valid_interface_name(c.network_interface)) {
     reject("network_interface '" + c.network_interface + "' is neither a name nor an IPv4 address");
@@ -62,10 +62,10 @@ void validate(const NetworkConfig& c) {
       if (!digits || std::stoi(port) < 1 || std::stoi(port) > 65535)
         reject("peer '" + p + "': the port must be in 1..65535");
     }
-    const auto peer = parse_ipv4(p.substr(0, colon));
+    const auto peer = net::parse_ipv4(p.substr(0, colon));
     if (!peer) reject("peer '" + p + "' is not an IPv4 dotted quad");
     const std::array<int, 4>& o = *peer;
-    if (is_multicast(o)) reject("peer " + p + " is multicast (224.0.0.0/4)");
+    if (net::is_multicast(o)) reject("peer " + p + " is multicast (224.0.0.0/4)");
     if (o == std::array<int, 4>{0, 0, 0, 0} || o == std::array<int, 4>{255, 255, 255, 255}) {
       reject("peer " + p + " is not a unicast address");
     }
@@ -130,7 +130,7 @@ NetworkConfig graph_discovery_config(NetworkConfig base, const std::vector<Disco
 
 std::string cyclone_xml(const NetworkConfig& c) {
   validate(c);
-  const char* attribute = parse_ipv4(c.network_interface) ? "address" : "name";
+  const char* attribute = net::parse_ipv4(c.network_interface) ? "address" : "name";
   std::ostringstream x;
   x << "<CycloneDDS xmlns=\"https://cdds.io/config\">\n"
     << "  <Domain id=\"any\">\n"

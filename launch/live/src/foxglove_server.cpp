@@ -13,9 +13,9 @@
 #include <stdexcept>
 #include <thread>
 
-#include "consensus/dds/ipv4.hpp"
+#include "consensus/net/ipv4.hpp"
 
-using consensus::dds::parse_ipv4;
+using consensus::net::parse_ipv4;
 
 namespace consensus::live {
 

@@ -1,8 +1,8 @@
-#include "consensus/dds/ipv4.hpp"
+#include "consensus/net/ipv4.hpp"
 
 #include <cctype>
 
-namespace consensus::dds {
+namespace consensus::net {
 
 std::optional<std::array<int, 4>> parse_ipv4(const std::string& s) {
   std::array<int, 4> octets{};
@@ -25,9 +25,9 @@ std::optional<std::array<int, 4>> parse_ipv4(const std::string& s) {
   return octets;
 }
 
-bool is_ipv4_multicast(const std::string& address) {
-  const auto o = parse_ipv4(address);
-  return o && is_multicast(*o);
+bool is_multicast(const std::string& address) {
+  const auto octets = parse_ipv4(address);
+  return octets && is_multicast(*octets);
 }
 
-}  // namespace consensus::dds
+}  // namespace consensus::net
