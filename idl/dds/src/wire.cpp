@@ -5,6 +5,8 @@
 #include <optional>
 #include <utility>
 
+#include "consensus/dds/sample_stream.hpp"
+
 namespace consensus::dds::wire {
 
 namespace {
@@ -68,24 +70,16 @@ void check_protocol(std::int32_t robot, std::uint32_t version, const std::string
                     self + " " + std::to_string(kProtocolVersion));
 }
 
+// The form here; the stream (sender, order, horizon) by the one rule of sample_stream.hpp.
 void check_agent_sample(const AgentSample& m, const SampleExpectation& e) {
   const std::string where = "malformed sample message from robot " + std::to_string(m.robot) +
                             " at step " + std::to_string(m.step);
-  if (m.robot != e.robot)
-    throw Malformed(where + " on the stream of robot " + std::to_string(e.robot));
   check_protocol(m.robot, m.protocol_version, "this agent");
   check_run(m.run_id, e.run_id, where);
   check_agent_sample(m, e.dof);
-  if (m.step != e.next_step)
-    throw Malformed(where + ": the stream is at step " + std::to_string(e.next_step) +
-                    (m.step < e.next_step ? " (a repeated or forged sample)"
-                                          : " (samples missing, or forged ahead)"));
-  // The range first, so that the arithmetic below cannot overflow for a forged step near 2^63.
-  if (m.step < 0 || m.step > e.last_step)
-    throw Malformed(where + ": outside the run's steps 0.." + std::to_string(e.last_step));
-  if (std::int64_t(m.count) - 1 > e.last_step - m.step)
-    throw Malformed(where + ": " + std::to_string(m.count) + " samples reach beyond the horizon " +
-                    std::to_string(e.last_step));
+  const std::string broken =
+      stream_break(m.robot, m.step, m.count, StreamPosition{e.robot, e.next_step, e.last_step});
+  if (!broken.empty()) throw Malformed(broken);
 }
 
 void check_hello(const Hello& h, std::uint64_t run_id, std::size_t dof) {

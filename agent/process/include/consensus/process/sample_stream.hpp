@@ -1,8 +1,9 @@
 #pragma once
 // One in-edge's sample stream as the agent relies on it: a single sender, every step once and
-// in order (the stream is reliable and has one writer), nothing beyond the run's horizon. A
-// message that breaks this cannot be dropped (the stream would lose a sample): the caller ends
-// the run, naming what was wrong.
+// in order (the stream is reliable and has one writer), nothing beyond the run's horizon. The
+// rule itself has one home below both this and the wire check: idl/dds's sample_stream.hpp
+// (DDS-free). A message that breaks it cannot be dropped (the stream would lose a sample): the
+// caller ends the run, naming what was wrong.
 #include <cstdint>
 #include <stdexcept>
 

@@ -110,8 +110,9 @@ struct SampleExpectation {
 /// Throws Malformed, naming the sender, step and field, unless `m` carries count >= 1 samples
 /// (count x dof computed in 64 bits) with `dof` finite values each in q, vhat and qdot_r.
 void check_agent_sample(const AgentSample& m, std::size_t dof);
-/// check_agent_sample(m, e.dof), and the protocol version, run id, robot id and step range
-/// (exactly e.next_step, last sample at most e.last_step) of `e`.
+/// check_agent_sample(m, e.dof), the protocol version and run id, and the stream's rule
+/// (sample_stream.hpp: sender e.robot, first step exactly e.next_step, last sample at most
+/// e.last_step).
 void check_agent_sample(const AgentSample& m, const SampleExpectation& e);
 
 /// Checks `m` (check_agent_sample), then calls each(SampleView) for its samples in step order.
