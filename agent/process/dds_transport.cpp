@@ -1,7 +1,10 @@
 #include "dds_transport.hpp"
 
+#include <algorithm>
+
 #include "consensus/error/error.hpp"
 #include "consensus/process/agent_run.hpp"
+#include "consensus/run/process.hpp"
 
 namespace consensus::run {
 
@@ -19,6 +22,7 @@ struct DdsTransport::Inbound {
   dds::Reader<wire::AgentSample> reader;
   dds::SoleWriter writer;  ///< the writer matched at discovery, the only one accepted
   std::unique_ptr<dds::DataAvailableListener> listener;  ///< while listening
+  std::uint32_t matches_seen = 0;                        ///< note_lost_matches
 };
 
 struct DdsTransport::Outbound {
@@ -29,6 +33,7 @@ struct DdsTransport::Outbound {
   int receiver;
   dds::Topic<wire::AgentSample> topic;
   dds::Writer<wire::AgentSample> writer;
+  std::uint32_t matches_seen = 0;  ///< note_lost_matches
 };
 
 DdsTransport::DdsTransport(const Connection& connection, const scenario::Scenario& scenario,
@@ -183,10 +188,38 @@ void DdsTransport::take_grants(const std::function<void(const process::Grant&)>&
   });
 }
 
+// A stream matched again after DDS had lost it. DDS loses a live peer when its participant
+// lease expires without word from it: a process stalled longer than the lease
+// (docs/architecture.md, "Topics and QoS"). A writer that lost its reader dropped what that
+// reader had not acknowledged (a volatile writer keeps samples only for the readers it knows)
+// and, matched again, counts all it wrote as delivered: that stream now skips samples, and its
+// receiver fails on them. Said once per new match, so that such a failure has its cause in the
+// run's log.
+void DdsTransport::note_lost_matches() {
+  const std::string self = "consensus-agent: robot " + std::to_string(robot_) + ": DDS lost ";
+  const std::string why =
+      " and matched it again (a participant lease expired: was a process "
+      "stalled?)";
+  for (auto& out : outbound_) {
+    const std::uint32_t total = dds::publication_matched(out->writer).total_count;
+    if (out->matches_seen > 0 && total > out->matches_seen)
+      run::log_line(self + "the sample reader of robot " + std::to_string(out->receiver) + why +
+                    "; the samples it had not acknowledged are lost");
+    out->matches_seen = std::max(out->matches_seen, total);
+  }
+  for (auto& in : inbound_) {
+    const std::uint32_t total = dds::subscription_matched(in->reader).total_count;
+    if (in->matches_seen > 0 && total > in->matches_seen)
+      run::log_line(self + "the sample writer of robot " + std::to_string(in->sender) + why);
+    in->matches_seen = std::max(in->matches_seen, total);
+  }
+}
+
 // Every writer this agent reads from is the one it matched first: its in-neighbours' sample
 // writers and the clock's grant and stop writers.
 void DdsTransport::take_stops(const std::function<void(const process::StopOrder&)>& each) {
   for (auto& in : inbound_) trusted([&] { return in->writer.check(in->reader); });
+  note_lost_matches();
   trusted([&] { return clock_grants_.check(grant_reader_); });
   trusted([&] { return clock_stops_.check(stop_reader_); });
   stop_reader_.take([&](const wire::Stop& s, const dds::SampleInfo& info) {
@@ -207,7 +240,7 @@ void DdsTransport::take_stops(const std::function<void(const process::StopOrder&
 }
 
 // The clock's grant writer, once matched, is matched until the clock leaves DDS: at its exit,
-// or a participant lease (1 s) after it was killed.
+// or a participant lease (run::scaled_lease_duration) after it was killed.
 bool DdsTransport::clock_present() {
   return dds::subscription_matched(grant_reader_).current_count > 0;
 }

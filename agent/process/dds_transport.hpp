@@ -45,6 +45,8 @@ class DdsTransport final : public process::Transport {
  private:
   struct Inbound;
   struct Outbound;
+  /// Logs each sample stream that DDS lost and matched again since the last call.
+  void note_lost_matches();
   /// Runs `check` (a SoleWriter check); an intruder becomes an Error about this robot.
   template <class Check>
   bool trusted(Check&& check);
