@@ -106,6 +106,19 @@ TEST(Runtime, SampleTopicsArePerEdgeAndSecuredAsSampleTopics) {
 
 // Called on a thread of its own, so that the test process keeps its policy. Cyclone's threads
 // are created after the call and must inherit it.
+// A peer silent for a participant lease is dropped by DDS, and a stalled one matched again has
+// lost the samples in flight on its streams: so no lease may expire before the clock declares
+// a silent robot dead by name (docs/architecture.md, "Topics and QoS"). The lease of before
+// (1 s against a 1.5 s silence limit) let a 1.1 s stall fail a run on a stream that skipped
+// samples (bench/repro_stall_lease.sh).
+TEST(Runtime, NoLeaseExpiresBeforeTheClockNamesASilentRobot) {
+  for (int robots : {1, 6, 24, 25, 64, 128, 1000}) {
+    EXPECT_GE(scaled_lease_duration(robots), scaled_silence_limit(robots) + kLeaseBeyondSilence)
+        << robots << " robots";
+  }
+  EXPECT_EQ(scaled_lease_duration(6), std::chrono::milliseconds(2000));
+}
+
 TEST(Runtime, BatchSchedulingIsInheritedByLaterThreads) {
   int caller = -1, created = -1;
   bool granted = false;

@@ -259,8 +259,8 @@ void AgentRun::check_stop() {
 }
 
 // The clock, once there, is there until it leaves the network: at its exit, or (DDS) a
-// participant lease (1 s) after it was killed. A clock that stops a run sends its stop first
-// (check_stop comes before this), so losing it otherwise means it died.
+// participant lease (run::scaled_lease_duration) after it was killed. A clock that stops a run
+// sends its stop first (check_stop comes before this), so losing it otherwise means it died.
 bool AgentRun::clock_present() {
   const bool present = transport_.clock_present();
   clock_seen_ = clock_seen_ || present;

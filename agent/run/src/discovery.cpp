@@ -367,7 +367,7 @@ std::chrono::milliseconds scaled_silence_limit(int robots) {
 }
 
 std::chrono::milliseconds scaled_lease_duration(int robots) {
-  return std::chrono::milliseconds(1000 + 50 * std::max(0, robots - 24));
+  return scaled_silence_limit(robots) + kLeaseBeyondSilence;
 }
 
 }  // namespace consensus::run

@@ -31,8 +31,8 @@ inline constexpr milliseconds kFailureReportDelivery{2000};
 /// A secure run: Cyclone may drop the clock's endpoints and match them again while it redoes
 /// an authentication handshake (seen on a starved host). A clock missing for less than this is
 /// that, not a dead clock; grants are transient-local, so nothing of it is lost meanwhile. Plain
-/// runs keep the immediate verdict. Three participant leases (1 s each): the price is that a
-/// secure run names a clock that really died up to 3 s later.
+/// runs keep the immediate verdict. The price is that a secure run names a clock that really
+/// died up to 3 s later.
 inline constexpr milliseconds kSecureClockGrace{3000};
 
 // ---- Real time (docs/hardware.md, "Real-time mode")

@@ -117,16 +117,23 @@ class PortReservation {
 /// robot), so large runs need no hand-set timeouts.
 std::chrono::milliseconds scaled_default_timeout(int robots);
 
-/// The participant lease of a run with `robots` robots: 1 s up to 24 robots, then 50 ms more per
-/// robot (64 robots: 3 s). Starting 65 processes on two cores starves Cyclone's lease renewal
-/// for more than a second; an expired lease drops a peer and matches its writers again under a
-/// new handle, which the agents rightly refuse as a second writer.
+/// How much longer than the silence limit the participant lease is.
+inline constexpr std::chrono::milliseconds kLeaseBeyondSilence{500};
+
+/// The participant lease of a run with `robots` robots: the clock's silence limit
+/// (scaled_silence_limit) + kLeaseBeyondSilence, so 2 s up to 24 robots (128: 7.2 s). An
+/// expired lease drops a peer, and one that was only stalled (a starved process, an overloaded
+/// host) is matched again at once: its streams have lost the samples in flight, and its writers
+/// come back under new handles. So no lease may expire before the clock has declared a silent
+/// robot dead by name ("robot 4 went silent ..."): a stall shorter than the silence limit
+/// costs nothing, a longer one ends the run with its true cause (docs/architecture.md, "Topics
+/// and QoS").
 std::chrono::milliseconds scaled_lease_duration(int robots);
 
 /// How long the clock lets a robot of a run with `robots` robots be silent before it counts as
-/// dead: 1.5 s up to 24 robots, then 50 ms more per robot (128: 6.7 s, half a second beyond the
-/// lease). 129 processes on two busy cores starved one past 1.5 s (bench_scale at 128 robots
-/// under a load of 8-10), which is a slow robot, not a dead one.
+/// dead: 1.5 s up to 24 robots, then 50 ms more per robot (128: 6.7 s; the lease is half a
+/// second longer). 129 processes on two busy cores starved one past 1.5 s (bench_scale at 128
+/// robots under a load of 8-10), which is a slow robot, not a dead one.
 std::chrono::milliseconds scaled_silence_limit(int robots);
 
 }  // namespace consensus::run
