@@ -59,6 +59,13 @@ done
   fail "the clock never reported robot $victim: $(cat "$work/launch.err")"
 latency=$((detected_at - killed_at))
 echo "  the clock reported robot $victim after $latency ms: $(grep -m 1 -oE "$verdict.*" "$work/launch.err")"
+# The clock says "run stopped" once its stop is acknowledged: the killed robot's reader counts
+# until its participant lease expires (0.5 s after the silence verdict), so wait for it.
+for ((i = 0; i < 500; i++)); do
+  grep -q "consensus-clock: run stopped" "$work/launch.err" && break
+  kill -0 "$launcher" 2>/dev/null || break
+  sleep 0.01
+done
 grep -q "consensus-clock: run stopped" "$work/launch.err" || fail "the clock did not stop the run: $(cat "$work/launch.err")"
 ((latency <= detect_limit_ms)) || fail "the clock needed $latency ms (limit $detect_limit_ms ms)"
 
