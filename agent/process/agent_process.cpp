@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "consensus/error/error.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/method/agent.hpp"
 #include "consensus/method/robot_backends.hpp"
@@ -41,14 +42,16 @@ method::Agent make_agent(const method::RobotSetup& robot, const std::string& add
     return method::Agent(robot, method::make_simulated_robot(robot));
   const std::string where = address.empty() ? robot.hardware.address : address;
   const std::optional<plant::UdpAddress> peer = plant::UdpAddress::parse_endpoint(where);
+  // Errors about this robot (its context), so that run_agent names it once.
+  const error::Context about{robot.id, {}, {}};
   if (!peer)
-    throw std::invalid_argument("robot " + std::to_string(robot.id) +
-                                " has backend link but no robot address (IP:PORT), got '" + where +
-                                "'");
+    throw error::Error(error::Kind::Failure,
+                       "backend link but no robot address (IP:PORT), got '" + where + "'", about);
   if (key_fd < 0 && robot.hardware.key_file.empty())
-    throw std::invalid_argument("robot " + std::to_string(robot.id) +
-                                ": no link key for the robot at " + where +
-                                " (hardware.key_file, or --link-key-fd from the launcher)");
+    throw error::Error(error::Kind::Failure,
+                       "no link key for the robot at " + where +
+                           " (hardware.key_file, or --link-key-fd from the launcher)",
+                       about);
   const plant::LinkKey key =
       key_fd >= 0 ? plant::read_link_key_fd(key_fd, "--link-key-fd " + std::to_string(key_fd))
                   : plant::read_link_key_file(robot.hardware.key_file);
