@@ -335,7 +335,9 @@ void AgentRun::finish(std::string& failure, int& code) {
     } else
       transport_.wait_for_report_delivery(timing::kFailureReportDelivery);
   } catch (const std::exception& e) {
-    run::log_line(std::string("consensus-agent: ") + who() + ": while finishing: " + e.what());
+    const Stopped late = Stopped::failure_of(e, id());  // this robot named once
+    run::log_line("consensus-agent: " + error::context_prefix(late.context()) +
+                  "while finishing: " + late.detail());
   }
 }
 
@@ -353,7 +355,7 @@ void AgentRun::await_horizon_stop() {
     try {
       transport_.take_stops([&](const StopOrder& stop) { stopped |= stop.malformed.empty(); });
     } catch (const std::exception& e) {
-      run::log_line("consensus-agent: " + who() + ": " + e.what());
+      run::log_line(std::string("consensus-agent: ") + Stopped::failure_of(e, id()).what());
       return;
     }
     if (!stopped && !clock_present()) {
