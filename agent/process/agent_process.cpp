@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "consensus/error/error.hpp"
 #include "consensus/exit_code/exit_code.hpp"
 #include "consensus/method/agent.hpp"
 #include "consensus/method/robot_backends.hpp"
@@ -41,14 +42,16 @@ method::Agent make_agent(const method::RobotSetup& robot, const std::string& add
     return method::Agent(robot, method::make_simulated_robot(robot));
   const std::string where = address.empty() ? robot.hardware.address : address;
   const std::optional<plant::UdpAddress> peer = plant::UdpAddress::parse_endpoint(where);
+  // Errors about this robot (its context), so that run_agent names it once.
+  const error::Context about{robot.id, {}, {}};
   if (!peer)
-    throw std::invalid_argument("robot " + std::to_string(robot.id) +
-                                " has backend link but no robot address (IP:PORT), got '" + where +
-                                "'");
+    throw error::Error(error::Kind::Failure,
+                       "backend link but no robot address (IP:PORT), got '" + where + "'", about);
   if (key_fd < 0 && robot.hardware.key_file.empty())
-    throw std::invalid_argument("robot " + std::to_string(robot.id) +
-                                ": no link key for the robot at " + where +
-                                " (hardware.key_file, or --link-key-fd from the launcher)");
+    throw error::Error(error::Kind::Failure,
+                       "no link key for the robot at " + where +
+                           " (hardware.key_file, or --link-key-fd from the launcher)",
+                       about);
   const plant::LinkKey key =
       key_fd >= 0 ? plant::read_link_key_fd(key_fd, "--link-key-fd " + std::to_string(key_fd))
                   : plant::read_link_key_file(robot.hardware.key_file);
@@ -67,14 +70,6 @@ void tell_launcher(int fd, const std::string& reason) {
   std::replace(line.begin(), line.end(), '\n', ' ');
   line += '\n';
   [[maybe_unused]] const ssize_t written = ::write(fd, line.data(), line.size());
-}
-
-/// "robot N: reason", unless the reason names the robot already.
-std::string named(int robot, const std::string& reason) {
-  const std::string name = "robot " + std::to_string(robot);
-  return reason.rfind(name + ":", 0) == 0 || reason.rfind(name + " ", 0) == 0
-             ? reason
-             : name + ": " + reason;
 }
 
 /// The robot's run: its Agent, its DDS transport, and what steps (lockstep) or paces (real
@@ -101,7 +96,7 @@ int run_robot(const AgentOptions& options, const scenario::Scenario& scenario,
                            host)
                 .run()
           : process::Stepper(scenario, options.robot, agent, link, transport, settings).run();
-  tell_launcher(options.report_fd, named(options.robot, outcome.failure));
+  tell_launcher(options.report_fd, outcome.failure);  // names the robot (Outcome)
   return outcome.exit_code;
 }
 
