@@ -21,6 +21,9 @@ std::string connection_xml(const Connection& connection, std::uint64_t run_id) {
     dds::NetworkConfig config;  // loopback only, multicast off
     config.tag = run_tag(run_id);
     config.max_participant_index = dds::participant_index_for(32);
+    // Longer than the clock's silence limit, as the launcher's configs: a stalled process is
+    // named by the clock before DDS drops its matches (docs/architecture.md, "Topics and QoS").
+    config.lease_duration = run::scaled_lease_duration(32);
     return dds::cyclone_xml(config);
   }
   std::ifstream in(connection.dds_config_file);
