@@ -31,6 +31,14 @@ double thread_cpu_seconds() {
   return double(now.tv_sec) + 1e-9 * double(now.tv_nsec);
 }
 
+// A fresh folder of the benchmark's own (mkdtemp): removing it at the end removes only what the
+// benchmark made.
+std::filesystem::path fresh_temp_dir(const std::string& prefix) {
+  std::string pattern = (std::filesystem::temp_directory_path() / (prefix + "-XXXXXX")).string();
+  if (!::mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp failed for " + pattern);
+  return pattern;
+}
+
 // The simulator's speed, as consensus-sim sees it (docs/scaling.md, "The reference simulator"):
 // every iteration writes a fresh run folder, as the program does, not over the last
 // iteration's files (truncating files ext4 has just written makes a close start their
@@ -46,8 +54,8 @@ void BM_Simulate(benchmark::State& state) {
   const std::string name = kScenarios[state.range(0)];
   const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(
       std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/" + name + ".yaml");
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("consensus-bench-" + std::to_string(::getpid()));
+  const std::filesystem::path base = fresh_temp_dir("consensus-bench");
+  const std::filesystem::path dir = base / "run";
   double wall = 0.0, cpu = 0.0;
   for (auto _ : state) {
     std::filesystem::create_directories(dir);
@@ -62,6 +70,7 @@ void BM_Simulate(benchmark::State& state) {
     if (!outcome.failure.empty()) state.SkipWithError(outcome.failure.c_str());
     std::filesystem::remove_all(dir);
   }
+  std::filesystem::remove_all(base);
   state.SetLabel(name);
   const double simulated = scenario.horizon() * double(state.iterations());
   state.counters["x_realtime"] = simulated / wall;
@@ -94,9 +103,7 @@ void BM_NetworkModel(benchmark::State& state) {
       consensus::scenario::load_scenario_string(text, path);
   if (scenario.has_network_model() != (state.range(0) == 1))
     throw std::runtime_error("the network model was not added");
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("consensus-bench-net-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = fresh_temp_dir("consensus-bench-net");
   for (auto _ : state) {
     const auto outcome = consensus::sim::simulate(scenario, dir.string());
     if (!outcome.failure.empty()) state.SkipWithError(outcome.failure.c_str());
@@ -140,9 +147,7 @@ BENCHMARK(BM_AgentStep);
 void BM_SimulateGenerated(benchmark::State& state) {
   const int robots = int(state.range(0));
   const int chords = int(state.range(1)) * robots / 2 - robots;  // besides the ring's N edges
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("consensus-bench-gen-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = fresh_temp_dir("consensus-bench-gen");
   const std::string yaml = (dir / "scenario.yaml").string();
   const std::string command = "python3 " + std::string(CONSENSUS_SOURCE_DIR) +
                               "/tools/make-scenario --robots " + std::to_string(robots) +
@@ -150,6 +155,7 @@ void BM_SimulateGenerated(benchmark::State& state) {
                               " --seed 1 --horizon 0.2 --out " + yaml;
   if (std::system(command.c_str()) != 0) {
     state.SkipWithError(("failed: " + command).c_str());
+    std::filesystem::remove_all(dir);
     return;
   }
   const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(yaml);

@@ -7,6 +7,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -48,8 +49,10 @@ const char* kRing =
 class Recording : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("consensus-test-recording-" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
+    // A folder of our own (mkdtemp), so that TearDown removes only what this test made.
+    std::string pattern = (fs::temp_directory_path() / "consensus-test-recording-XXXXXX").string();
+    if (!::mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp failed");
+    dir_ = pattern;
   }
   void TearDown() override { fs::remove_all(dir_); }
   static std::string bytes_of(const fs::path& file) {
