@@ -69,3 +69,21 @@ sampels: 3" "4:1: sampels: unknown key"
 refused "$base
   generate.seed: [1, 2]" "3:3: generate.seed: generate.\* axes need a generated base"
 echo "PASS: 20 bad sweep files refused with line, column and cause"
+
+# A file the machine cannot write is the sweep's fault, not the point's result: the sweep stops
+# naming the file and its cause, and sweep.csv lists no row for the point (so that --resume runs
+# it again). Case 1's robot CSVs (~480 kB) exceed a 64 kB file size limit; with SIGXFSZ ignored,
+# write() fails with EFBIG.
+printf 'scenario: paper-case1\naxes:\n  controller.alpha: [1.0]\n' >"$work/disk.yaml"
+status=0
+(
+  trap '' XFSZ
+  ulimit -f 64
+  "$sweep" "$work/disk.yaml" --out "$work/disk" -q >/dev/null 2>"$work/err"
+) || status=$?
+[ "$status" -eq 1 ] || fail "a write failure: exit $status (expected 1): $(cat "$work/err")"
+grep -Eq "^consensus-sweep: stopped: point 0: cannot write $work/disk/points/0\.partial-[^/]+/robot_[0-9]+\.csv: File too large" \
+  "$work/err" || fail "the write failure is not named: $(cat "$work/err")"
+rows=$(($(wc -l <"$work/disk/sweep.csv") - 1))
+[ "$rows" -eq 0 ] || fail "sweep.csv records the point the disk refused: $(cat "$work/disk/sweep.csv")"
+echo "PASS: a write failure stops the sweep, named, and records no point"

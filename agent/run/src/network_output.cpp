@@ -9,6 +9,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <system_error>
 
 #include "consensus/run/run_output.hpp"
 #include "network_summary.hpp"
@@ -74,7 +75,7 @@ NetworkTraceWriter::NetworkTraceWriter(const std::string& path, const RobotSetup
     : path_(path), to_(robot.id), rows_of_(rows_of), latency_(latency) {
   for (const InEdge& e : robot.in_edges) from_.push_back(e.from);
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
-  if (fd_ < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
+  if (fd_ < 0) throw std::system_error(errno, std::generic_category(), "cannot create " + path);
   buffer_ =
       std::string(kNetworkTraceHeader) + (latency ? std::string(",") + kLatencyColumn : "") + '\n';
 }
@@ -118,7 +119,7 @@ void NetworkTraceWriter::close() {
   const int fd = fd_;
   fd_ = -1;
   if (::close(fd) != 0 && errno != EINTR)
-    throw std::runtime_error("cannot write " + path_ + ": " + std::strerror(errno));
+    throw std::system_error(errno, std::generic_category(), "cannot write " + path_);
 }
 
 void merge_network_trace(const std::string& dir, const Scenario& scenario) {

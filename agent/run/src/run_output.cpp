@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <stdexcept>
+#include <system_error>
 
 #include "consensus/plant/planar_arm.hpp"
 #include "consensus/run/network_output.hpp"
@@ -73,9 +74,11 @@ std::string format_double(double value) {
 }
 
 namespace {
-/// "cannot write PATH: No space left on device": what failed, where, and errno's text.
+/// "cannot write PATH: No space left on device": what failed, where, and errno's text. A
+/// std::system_error, so that callers tell a failed write (the machine's fault) from a run's
+/// own failure by its type, not by its words.
 [[noreturn]] void throw_write_error(const std::string& what, const std::string& path, int error) {
-  throw std::runtime_error(what + " " + path + ": " + std::strerror(error));
+  throw std::system_error(error, std::generic_category(), what + " " + path);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstring>
 #include <stdexcept>
+#include <system_error>
 
 #include "consensus/run/run_output.hpp"
 
@@ -78,7 +79,7 @@ std::uint32_t crc(std::uint32_t running, const std::string& bytes) {
 McapWriter::McapWriter(const std::string& path, McapOptions options)
     : path_(path), options_(std::move(options)) {
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
-  if (fd_ < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
+  if (fd_ < 0) throw std::system_error(errno, std::generic_category(), "cannot create " + path);
   zstd_ = ZSTD_createCCtx();
   chunk_.reserve(options_.chunk_size + 4096);
   std::string header;
@@ -366,7 +367,7 @@ void McapWriter::finish() {
   const int fd = fd_;
   fd_ = -1;
   if (::close(fd) != 0 && errno != EINTR)
-    throw std::runtime_error("cannot write " + path_ + ": " + std::strerror(errno));
+    throw std::system_error(errno, std::generic_category(), "cannot write " + path_);
 }
 
 }  // namespace consensus::recording

@@ -129,11 +129,10 @@ PointResult run_point(const SweepPlan& plan, const Point& point, const std::stri
       outcome = simulate(*scenario, folder.staging(), progress, 500);
     } catch (const std::exception& e) {
       // The method's own refusals mid-run (std::domain_error "observer: estimated inertia is
-      // not positive definite") are the point's result; a file that cannot be written
-      // ("cannot write PATH: ...", run_output.hpp) or a system error is the sweep's fault.
-      if (std::string(e.what()).rfind("cannot write ", 0) == 0 ||
-          dynamic_cast<const std::system_error*>(&e))
-        throw;
+      // not positive definite") are the point's result; a file that cannot be written (a
+      // std::system_error "cannot write PATH: ...", run_output.hpp) or another system error is
+      // the sweep's fault.
+      if (dynamic_cast<const std::system_error*>(&e)) throw;
       outcome.failure = e.what();
       write_failed_run_summary(folder.staging(), *scenario, outcome.failure);
       summarised = true;
