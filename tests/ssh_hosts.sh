@@ -108,6 +108,14 @@ stop_ssh_hosts() {
   if [[ -n $made_privsep_dir ]]; then rmdir /run/sshd 2>/dev/null || true; fi
 }
 
+# teardown_ssh_hosts: the sshds, then the namespaces the test made (namespace_hosts.sh's
+# `created`); a test sets extra_cleanup=teardown_ssh_hosts.
+teardown_ssh_hosts() {
+  local ns
+  stop_ssh_hosts
+  for ns in "${created[@]}"; do ip netns del "$ns" 2>/dev/null || true; done
+}
+
 # no_part_left: no process of the run and no part folder left on any host.
 no_part_left() {
   local left

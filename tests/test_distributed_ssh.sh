@@ -18,12 +18,7 @@ require_namespace_hosts
 started=$(now_ms)
 prefix=cnssh$$
 created=()
-teardown() {
-  local ns
-  stop_ssh_hosts
-  for ns in "${created[@]}"; do ip netns del "$ns" 2>/dev/null || true; done
-}
-extra_cleanup=teardown
+extra_cleanup=teardown_ssh_hosts
 unset SSH_AUTH_SOCK
 status=0
 make_ssh_hosts "$prefix" 10.214.0 4 || status=$?

@@ -45,12 +45,7 @@ preflight) subnet=10.218.0 hosts=3 ;;
 *) fail "unknown case $mode" ;;
 esac
 created=()
-teardown() {
-  local ns
-  stop_ssh_hosts
-  for ns in "${created[@]}"; do ip netns del "$ns" 2>/dev/null || true; done
-}
-extra_cleanup=teardown
+extra_cleanup=teardown_ssh_hosts
 unset SSH_AUTH_SOCK
 
 if [[ $mode == realtime ]]; then

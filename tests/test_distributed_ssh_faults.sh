@@ -17,12 +17,7 @@ started=$(now_ms)
 prefix=cnsf$$
 subnet=10.215.0
 created=()
-teardown() {
-  local ns
-  stop_ssh_hosts
-  for ns in "${created[@]}"; do ip netns del "$ns" 2>/dev/null || true; done
-}
-extra_cleanup=teardown
+extra_cleanup=teardown_ssh_hosts
 unset SSH_AUTH_SOCK
 status=0
 make_ssh_hosts "$prefix" $subnet 3 || status=$?
