@@ -18,6 +18,10 @@ consensus_test(test_net consensus_net)
 consensus_test(test_planar_arm consensus_plant)
 # The fixed-size kernels of two-joint arms against the general ones, bit for bit.
 consensus_test(test_sized_kernels consensus_method)
+# The two-joint kernels over lanes (two robots per register) against the general kernels.
+consensus_test(test_two_joint_lanes consensus_plant)
+# Two agents stepped as a pair against each stepped alone (records, figures, failures).
+consensus_test(test_agent_pair consensus_scenario)
 consensus_test(test_mujoco_crosscheck consensus_plant mujoco::mujoco)
 consensus_test(test_sampled_arm consensus_plant mujoco::mujoco)
 consensus_test(test_sampled_agent consensus_sim)

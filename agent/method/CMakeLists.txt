@@ -9,6 +9,7 @@ add_library(consensus_method
   src/delay_queue.cpp
   src/network_model.cpp
   src/agent.cpp
+  src/agent_pair.cpp
   src/robot_backends.cpp
 )
 add_library(consensus::method ALIAS consensus_method)

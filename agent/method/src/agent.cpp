@@ -351,9 +351,7 @@ const AgentRecord& Agent::record() {
   return record_;
 }
 
-const AgentRecord& Agent::step() {
-  if (sampled()) return sampled_step();
-  require_ready("compute");
+void Agent::load_step_inputs() {
   for (std::size_t j = 0; j < queues_.size(); ++j) {
     const std::int64_t n = queues_[j].delay_steps();
     // Column j of each stage's inputs (dof x count, column-major).
@@ -376,6 +374,12 @@ const AgentRecord& Agent::step() {
     queues_[j].lookup_used(start, end, n == 0, q_start, vhat_start, q_middle, vhat_middle, q_end,
                            vhat_end);
   }
+}
+
+const AgentRecord& Agent::step() {
+  if (sampled()) return sampled_step();
+  require_ready("compute");
+  load_step_inputs();
   count_usage();
 
   // Classic RK4 over this agent's own states; tau is re-evaluated at every stage

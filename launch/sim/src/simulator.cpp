@@ -5,11 +5,13 @@
 #include <vector>
 
 #include "consensus/method/agent.hpp"
+#include "consensus/method/agent_pair.hpp"
 #include "consensus/method/robot_backends.hpp"
 #include "consensus/run/network_output.hpp"
 #include "consensus/run/run_output.hpp"
 
 using consensus::method::Agent;
+using consensus::method::AgentPair;
 using consensus::method::AgentRecord;
 using consensus::method::ControlMode;
 using consensus::method::make_simulated_robot;
@@ -75,20 +77,39 @@ SimulationOutcome simulate(const Scenario& scenario, const std::string& dir,
     }
   };
 
+  // Neighbouring robots that can be stepped as a pair share one lane kernel (AgentPair):
+  // pair_of[i] is the pair robot i leads, or null.
+  std::vector<std::unique_ptr<AgentPair>> pair_of(count);
+  for (std::size_t i = 0; i + 1 < count; ++i)
+    if (AgentPair::can_pair(*agents[i], *agents[i + 1])) {
+      pair_of[i] = std::make_unique<AgentPair>(*agents[i], *agents[i + 1]);
+      ++i;
+    }
+
   SimulationOutcome outcome;
   publish_all();  // sample 0
   try {
     for (std::int64_t k = 0; k < scenario.steps; ++k) {
       // Every agent steps from t_k here (records of step k): one test (a division) per step.
       const bool output = is_output_step(scenario, k);
-      for (std::size_t i = 0; i < count; ++i) {
-        const AgentRecord& record = agents[i]->step();
+      const auto take = [&](std::size_t i, const AgentRecord& record) {
         if (output) {
           writers[i]->write(record);
           if (on_row) on_row(setups[i].id, writers[i]->last_row());
           report_edges(i, record.step);
         }
         if (traces[i]) traces[i]->write(record.step, *agents[i]);
+      };
+      for (std::size_t i = 0; i < count; ++i) {
+        if (AgentPair* pair = pair_of[i].get()) {
+          // Each robot of the pair takes its step, and has its rows written, in robot order.
+          pair->compute();
+          take(i, pair->take_step(0));
+          ++i;
+          take(i, pair->take_step(1));
+        } else {
+          take(i, agents[i]->step());
+        }
       }
       publish_all();
       outcome.steps_done = k + 1;

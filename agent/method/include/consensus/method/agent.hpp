@@ -155,6 +155,10 @@ class Agent {
   void require_ready(const char* what) const;
   /// The usage figures of step k_ (once per step).
   void count_usage();
+  /// The neighbour inputs of step k_'s three stage times (continuous mode). Reads the queues
+  /// only; with a network model it also advances the edge's channel to step k_ + 1.
+  void load_step_inputs();
+  friend class AgentPair;
 
   int id_;
   int dof_;
