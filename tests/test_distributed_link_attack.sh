@@ -6,7 +6,8 @@
 #           before the run
 #   replay  someone who reads the link traffic (root: a raw socket on lo; skipped with 77
 #           otherwise) captures robot commands mid-run and sends 20 of them again and 20 with a
-#           torque changed, from the agent's own address
+#           torque changed, from the agent's own address; the run and the attacker share a
+#           network namespace of their own, whose lo carries this run's link only
 # Either way no robot applies a torque its agent did not command (the run completes with
 # consensus-sim's bits), and the refusals are named in the live output and in summary.json.
 # Usage: test_distributed_link_attack.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR CASE
@@ -80,12 +81,30 @@ replay)
     echo "SKIP: reading and spoofing the link traffic needs root (a raw socket on lo)"
     exit 77
   fi
-  python3 "$attacker" replay 60 300 >"$work/replay.log" 2>&1 &
+  command -v ip >/dev/null || { echo "SKIP: ip (iproute2) is not installed"; exit 77; }
+  # The run and the sniffer in a network namespace of their own: the machine's lo also carries
+  # the link streams of other runs and tests (whose robots are numbered 1.. too), and a sniffer
+  # there locked onto one of them, or two copies of this test replayed into the same robot.
+  netns=consensus-replay-$$
+  sniffer=
+  remove_netns() {
+    [[ -n $sniffer ]] && kill "$sniffer" 2>/dev/null
+    ip netns del "$netns" 2>/dev/null
+  }
+  ip netns add "$netns" || fail "cannot create the network namespace $netns"
+  extra_cleanup=remove_netns
+  ip -n "$netns" link set lo up || fail "cannot bring lo up in $netns"
+  # distributed() runs "$launch": a wrapper that starts it inside the namespace.
+  printf '#!/bin/bash\nexec ip netns exec %q %q "$@"\n' "$netns" "$launch" >"$work/launch-in-netns"
+  chmod +x "$work/launch-in-netns"
+  launch=$work/launch-in-netns
+  ip netns exec "$netns" python3 "$attacker" replay 60 300 >"$work/replay.log" 2>&1 &
   sniffer=$!
   sleep 0.5
   kill -0 "$sniffer" 2>/dev/null || fail "the attacker did not start: $(cat "$work/replay.log")"
   distributed "$work/link.yaml" "$work/run"
   wait "$sniffer" || fail "the attacker captured nothing: $(cat "$work/replay.log")"
+  sniffer=
   echo "  $(cat "$work/replay.log")"
   read -r robot agent_at < <(sed -E 's/^replay: robot ([0-9]+), agent ([0-9.:]+),.*/\1 \2/' "$work/replay.log")
   same_csvs "$work/ref" "$work/run" "link run with 20 replayed and 20 forged commands"
