@@ -17,10 +17,10 @@
 //   secure-read      against a secure run: listen on the victim's sample topic and on Hello and
 //                    Progress for --linger seconds; prints what it received and matched.
 //   secure-write     against a secure run: write forged samples of the victim for --linger
-//                    seconds; prints how many readers matched. (Read and write are separate
+//                    seconds; prints how many readers it matched. (Read and write are separate
 //                    processes: in one, the reader would match the intruder's own writer.)
 //   secure-claim     Hello and Progress claiming the victim, written in the victim's partition
-//                    for --linger seconds; prints how many readers matched (a secure run's
+//                    for --linger seconds; prints how many readers they matched (a secure run's
 //                    access control refuses them to anyone but the victim; a plain run's clock
 //                    names the second participant and fails the run).
 //                    With --security DIR --as NAME the intruder joins with that identity
@@ -60,6 +60,10 @@ int usage() {
 
 /// Every step of a secure probe that DDS Security may refuse is tried and reported; the last
 /// line "intruder: secure-read: received R samples, wrote W, matched M" is what the test reads.
+/// M counts the matches its readers or writers ever had (the largest DDS total_count among
+/// them), not those current at some instant: against a plain run, the clock fails the run as
+/// soon as a claim arrives, and the claim's match lasts only until the run's readers are gone
+/// (10 ms at times here), shorter than a poll of it under load may be apart.
 int secure_probe(const Connection& connection, std::uint64_t run_id, int victim, int receiver,
                  double linger, const std::string& attack) {
   const bool write = attack == "secure-write", claim = attack == "secure-claim";
@@ -122,7 +126,6 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
             [&] { progress.emplace(session->participant, session->progress, in_victims); });
   }
   std::size_t received = 0, written = 0;
-  std::uint32_t matched = 0;
   const std::vector<double> forged(6, 0.5);
   const std::string hash = "0", text = "intruder: a claim of robot " + std::to_string(victim);
   const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(
@@ -131,11 +134,7 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
     if (samples) received += samples->take([](const wire::AgentSample&) {});
     if (hellos) received += hellos->take([](const wire::Hello&) {});
     if (progress) received += progress->take([](const wire::Progress&) {});
-    if (samples) matched = std::max(matched, dds::subscription_matched(*samples).current_count);
-    if (hellos) matched = std::max(matched, dds::subscription_matched(*hellos).current_count);
-    if (progress) matched = std::max(matched, dds::subscription_matched(*progress).current_count);
     if (writer) {
-      matched = std::max(matched, dds::publication_matched(*writer).current_count);
       try {
         writer->write(wire::make_agent_sample(run_id, victim, k, 0.0, forged.data(), forged.data(),
                                               forged.data(), 2, 1));
@@ -145,7 +144,6 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
       }
     }
     if (hello_claim) {
-      matched = std::max(matched, dds::publication_matched(*hello_claim).current_count);
       wire::Hello h{};
       h.robot = victim;
       h.protocol_version = wire::kProtocolVersion;
@@ -157,13 +155,20 @@ int secure_probe(const Connection& connection, std::uint64_t run_id, int victim,
       ++written;
     }
     if (progress_claim) {
-      matched = std::max(matched, dds::publication_matched(*progress_claim).current_count);
       progress_claim->write(consensus::session::make_progress(
           run_id, victim, k, wire::kProgressFailed, text, std::vector<double>(2, 0.5)));
       ++written;
     }
     std::this_thread::sleep_for(10ms);
   }
+  std::uint32_t matched = 0;
+  if (samples) matched = std::max(matched, dds::subscription_matched(*samples).total_count);
+  if (hellos) matched = std::max(matched, dds::subscription_matched(*hellos).total_count);
+  if (progress) matched = std::max(matched, dds::subscription_matched(*progress).total_count);
+  if (writer) matched = std::max(matched, dds::publication_matched(*writer).total_count);
+  if (hello_claim) matched = std::max(matched, dds::publication_matched(*hello_claim).total_count);
+  if (progress_claim)
+    matched = std::max(matched, dds::publication_matched(*progress_claim).total_count);
   say("received " + std::to_string(received) + " samples, wrote " + std::to_string(written) +
       ", matched " + std::to_string(matched));
   return 0;
