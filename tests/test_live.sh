@@ -4,12 +4,17 @@
 #   clients  two clients, one of them late: channels, subscriptions, messages that decode with
 #            their schemas, stamped with the clock's time
 #   stuck    a client that reads nothing for 10 s is told of drops, and the run is not slower
-#            than the same run without a live view (A/B in one sitting)
+#            than the same run without a live view (A/B side by side)
 set -euo pipefail
 launch="$1"; root="$2"; js="$3"; mode="$4"
 work="$(mktemp -d)"
 launcher=""
-cleanup() { [ -n "$launcher" ] && kill "$launcher" 2>/dev/null; rm -rf "$work"; }
+# The launchers (the side-by-side plain run's too) by pid: those whose command line holds $work.
+cleanup() {
+  [ -n "$launcher" ] && kill "$launcher" 2>/dev/null
+  for pid in $(pgrep -f -- "--out $work/" || true); do kill "$pid" 2>/dev/null; done
+  rm -rf "$work"
+}
 trap cleanup EXIT
 fail() { echo "FAIL: $*"; [ -f "$work/launch.log" ] && tail -n 20 "$work/launch.log"; exit 1; }
 # long_run HORIZON: case 2 for HORIZON s (the paper's 20 s take about 1 s in lockstep here).
@@ -44,28 +49,42 @@ case "$mode" in
     [ -s "$work/clients/run.mcap" ] || fail "no run.mcap next to the live view"
     ;;
   stuck)
-    # The run must outlast the client's 10 s stall on any machine: a quiet one runs 300 s of
-    # case 2 in about 6 s, so the horizon is stretched until the plain run takes 15 s or more.
+    # A/B in one sitting and under the same load: the run without a live view (A) and the run
+    # with a client that reads nothing for 10 s (B) start together, so load from elsewhere slows
+    # both. One after the other, B/A ranged from 0.71 to 2.58 on this shared machine (2 cores,
+    # load 5 to 7); side by side from 0.73 to 1.10 (15 pairs, load 6 to 12), and B was not slower
+    # on average. Each run's time is its launcher's: the client, which stalls 10 s by design,
+    # is waited for after.
+    # B must outlast the client's stall, or no drop can be reported: a quiet machine runs 300 s
+    # of case 2 in about 6 s, so the horizon is stretched until the runs take 15 s or more.
     horizon=300
     for _ in 1 2 3; do
       long_run "$horizon"
-      rm -rf "$work/plain"
+      rm -rf "$work/plain" "$work/stuck"
       start=$(now)
-      timeout 300 "$launch" "$work/s.yaml" --out "$work/plain" >"$work/plain.log" 2>&1 || fail "plain run"
-      plain=$(( ($(now) - start) / 1000000 ))
-      [ "$plain" -ge 12000 ] && break
-      horizon=$(( horizon * 15000 / (plain + 1) + 1 ))
+      ( timeout 300 "$launch" "$work/s.yaml" --out "$work/plain" >"$work/plain.log" 2>&1 &&
+          echo $(( ($(now) - start) / 1000000 )) >"$work/plain.ms" ) &
+      plain_pid=$!
+      live stuck
+      node "$js/live_check.mjs" "$url" stuck >"$work/client.log" 2>&1 &
+      client=$!
+      finished
+      stuck=$(( ($(now) - start) / 1000000 ))
+      client_status=0
+      wait "$client" || client_status=$?
+      wait "$plain_pid" || fail "plain run: $(tail -n 5 "$work/plain.log")"
+      plain=$(cat "$work/plain.ms")
+      [ "$stuck" -ge 15000 ] && break
+      echo "runs of $horizon s took $plain ms and $stuck ms: too short to hold the stall, stretched"
+      horizon=$(( horizon * 20000 / (plain + 1) + 1 ))
     done
-    start=$(now)
-    live stuck
-    node "$js/live_check.mjs" "$url" stuck || fail "live_check stuck"
-    finished
-    stuck=$(( ($(now) - start) / 1000000 ))
-    echo "run without live view: $plain ms; with a client stuck for 10 s: $stuck ms (load $(cut -d' ' -f1 /proc/loadavg))"
-    [ "$plain" -gt 10000 ] || fail "the run took $plain ms: too short to hold a 10 s stall"
-    # The noise of this shared machine: a generous bound, but a run held up by a client that
-    # reads nothing would take 10 s longer.
-    [ "$stuck" -le $(( plain * 3 / 2 + 2000 )) ] || fail "the stuck client slowed the run"
+    cat "$work/client.log"
+    echo "side by side: run without live view: $plain ms; with a client stuck for 10 s: $stuck ms (load $(cut -d' ' -f1 /proc/loadavg))"
+    [ "$stuck" -ge 15000 ] || fail "the run took $stuck ms: too short to hold a 10 s stall"
+    [ "$client_status" -eq 0 ] || fail "live_check stuck"
+    # Above the noise side by side (at most +10 %), below a run held up by a client that reads
+    # nothing (10 s longer: +50 % for the 20 s the horizon aims at).
+    [ "$stuck" -le $(( plain * 5 / 4 + 2000 )) ] || fail "the stuck client slowed the run"
     ;;
   *) echo "unknown mode $mode"; exit 2 ;;
 esac
