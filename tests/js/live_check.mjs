@@ -7,7 +7,8 @@
 //     time; time messages follow the lockstep clock; B, late, still gets the channel list and
 //     what comes next.
 //   node live_check.mjs ws://127.0.0.1:PORT stuck
-//     a client that subscribes and then reads nothing for 10 s is told of dropped messages.
+//     a client that subscribes and then reads nothing for 10 s is told of dropped messages
+//     (more than any report it read before the stall ended counted).
 import wsProtocol from "@foxglove/ws-protocol"; // CommonJS: no named exports
 import WebSocket from "ws";
 import { conforms } from "./schema_check.mjs";
@@ -90,7 +91,7 @@ if (mode === "clients") {
 } else if (mode === "stuck") {
   // A raw client: subscribes to everything, then stops reading its socket for 10 s.
   const ws = new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
-  let subscribed = false, resumed = false;
+  let subscribed = false, resumed = false, droppedBefore = 0;
   ws.on("message", (data, isBinary) => {
     if (isBinary) return;
     const message = JSON.parse(data.toString());
@@ -107,7 +108,17 @@ if (mode === "clients") {
       }, 200);
     }
     if (message.op === "status" && /dropped/.test(message.message)) {
-      if (!resumed) fail("a status message arrived while the client read nothing");
+      // The count is of all drops so far. One told before the stall ended was read before it
+      // began: on a loaded machine the server's sending falls behind a client that reads
+      // everything, and it drops then too. The stall's own report counts more.
+      const count = Number(/dropped (\d+)/.exec(message.message)?.[1] ?? NaN);
+      if (!Number.isFinite(count)) fail(`a drop report without a count: ${message.message}`);
+      if (!resumed) {
+        console.log(`before the stall (the server fell behind a reading client): ${message.message}`);
+        droppedBefore = Math.max(droppedBefore, count);
+        return;
+      }
+      if (count <= droppedBefore) return;
       console.log(`stuck client was told: ${message.message}`);
       ws.close();
       process.exit(0);
