@@ -349,7 +349,9 @@ TEST(Digraph, GraphSearchesMatchReachabilityOnRandomGraphs) {
       bool first = true;
       for (int b = 0; b < a; ++b)
         if (component[std::size_t(b)] == component[std::size_t(a)]) first = false;
-      if (first) EXPECT_EQ(component[std::size_t(a)], next++) << "trial " << trial;
+      if (first) {
+        EXPECT_EQ(component[std::size_t(a)], next++) << "trial " << trial;
+      }
       for (int b = 0; b < n; ++b)
         EXPECT_EQ(component[std::size_t(a)] == component[std::size_t(b)],
                   reach[std::size_t(a)][std::size_t(b)] && reach[std::size_t(b)][std::size_t(a)])
