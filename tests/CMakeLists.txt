@@ -30,7 +30,7 @@ consensus_test(test_delay_queue consensus_method)
 consensus_test(test_network_model consensus_method)
 consensus_test(test_network_scenario consensus_sim nlohmann_json::nlohmann_json)
 # The recording library: its thread writes the bytes a direct recorder writes; its reader.
-consensus_test(test_recording consensus_recording)
+consensus_test(test_recording consensus_recording nlohmann_json::nlohmann_json)
 consensus_test(test_controller consensus_scenario)
 consensus_test(test_observer consensus_method)
 consensus_test(test_scenario consensus_scenario)

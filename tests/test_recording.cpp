@@ -1,7 +1,7 @@
 // The recording library below its users (docs/recording.md): the recorder's own thread writes
 // the file a recorder called directly writes, byte for byte, and fails as it would; the
 // launcher's reader of its own files gets their metadata and events back, also from a file cut
-// short.
+// short; each /edge schema says which of the two kinds of edge message its file holds.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 
@@ -173,6 +174,44 @@ TEST_F(Recording, ItsFilesReadBackWithTheirMetadataAndEvents) {
   EXPECT_LT(states, 501u);
   EXPECT_THROW(recording::read_recorded_file((dir_ / "missing.mcap").string(), {}),
                std::runtime_error);
+}
+
+// The /edge schema is what a viewer shows of the channel: at the sender's rows (lockstep
+// without a network model) or at the receiver's (with one, and in real time), never both.
+TEST_F(Recording, EachEdgeSchemaSaysWhichRowsItsMessagesAre) {
+  const Scenario s = load_scenario_string(kRing);
+  auto edge_schema = [&](bool constant_edge_delays) {
+    RunInfo i = info();
+    i.constant_edge_delays = constant_edge_delays;
+    const RunRecorder r(s, i, "");
+    for (const recording::ChannelSpec& c : r.channels())
+      if (c.topic == "/edge/1_to_2") {
+        EXPECT_EQ(c.schema_name, "consensus.EdgeSample");
+        return nlohmann::json::parse(c.schema);
+      }
+    ADD_FAILURE() << "no /edge/1_to_2 channel";
+    return nlohmann::json::object();
+  };
+  auto says = [](const nlohmann::json& text, const char* words) {
+    return text.get<std::string>().find(words) != std::string::npos;
+  };
+  const nlohmann::json sender = edge_schema(true), receiver = edge_schema(false);
+  ASSERT_TRUE(sender.contains("properties") && receiver.contains("properties"));
+  EXPECT_TRUE(says(sender["description"], "at each CSV row of its sender")) << sender;
+  EXPECT_FALSE(says(sender["description"], "receiver")) << sender;
+  EXPECT_TRUE(says(sender["properties"]["t"]["description"], "sender's row")) << sender;
+  EXPECT_TRUE(says(sender["properties"]["applied_delay"]["description"], "constant delay"));
+  EXPECT_TRUE(says(sender["properties"]["lost"]["description"], "always false"));
+  EXPECT_FALSE(sender["properties"].contains("measured_latency")) << "lockstep measures nothing";
+  EXPECT_TRUE(says(receiver["description"], "at each CSV row of its receiver")) << receiver;
+  EXPECT_TRUE(says(receiver["properties"]["t"]["description"], "receiver's row")) << receiver;
+  EXPECT_TRUE(says(receiver["properties"]["applied_delay"]["description"],
+                   "sender's sample of time t - applied_delay"))
+      << receiver;
+  EXPECT_TRUE(says(receiver["properties"]["lost"]["description"], "due at t")) << receiver;
+  EXPECT_TRUE(receiver["properties"].contains("measured_latency")) << receiver;
+  for (const nlohmann::json* schema : {&sender, &receiver})
+    EXPECT_EQ((*schema)["required"], nlohmann::json::parse(R"(["t","applied_delay","lost"])"));
 }
 
 }  // namespace

@@ -44,12 +44,21 @@ std::string robot_state_schema() {
          number_list("parameter estimates") + R"js(},"required":["t","q","vhat","tau","ahat"]})js";
 }
 
-const char* kEdgeSchema =
-    R"js({"title":"consensus.EdgeSample","description":"What the network did to the sender's sample of time t","type":"object","properties":{)js"
-    R"js("t":{"type":"number","description":"time of the sample [s]"},)js"
-    R"js("applied_delay":{"type":"number","description":"delay applied to it [s]"},)js"
-    R"js("lost":{"type":"boolean","description":"the sample never arrived"},)js"
-    R"js("measured_latency":{"type":"number","description":"real time: one-way latency measured of the sample used, its arrival at the receiver minus its send stamp [s]; absent where not measured"})js"
+// An /edge message means one of two things, by who writes it (RunInfo::constant_edge_delays,
+// docs/recording.md "Edges"); each file's schema says which its messages are.
+const char* kSenderEdgeSchema =
+    R"js({"title":"consensus.EdgeSample","description":"Edge from -> to at each CSV row of its sender (lockstep without a network model): the sample the sender wrote at time t, and the edge's constant delay","type":"object","properties":{)js"
+    R"js("t":{"type":"number","description":"time of the sender's row, and of its sample [s]"},)js"
+    R"js("applied_delay":{"type":"number","description":"the edge's constant delay, applied to that sample [s]"},)js"
+    R"js("lost":{"type":"boolean","description":"always false: without a network model no sample is lost"})js"
+    R"js(},"required":["t","applied_delay","lost"]})js";
+
+const char* kReceiverEdgeSchema =
+    R"js({"title":"consensus.EdgeSample","description":"Edge from -> to at each CSV row of its receiver (with a network model, and in real time): the age of the sample the receiver's controller used at time t, and whether the sample due then was lost","type":"object","properties":{)js"
+    R"js("t":{"type":"number","description":"time of the receiver's row [s]"},)js"
+    R"js("applied_delay":{"type":"number","description":"age of the sample used at t, the sender's sample of time t - applied_delay: base delay, jitter, variation and the time a lost or late sample was held [s]"},)js"
+    R"js("lost":{"type":"boolean","description":"the sample the edge's base delay made due at t was lost, so an older one was held; always false in real time (DDS is reliable: a late sample shows as a larger applied_delay)"},)js"
+    R"js("measured_latency":{"type":"number","description":"real time: one-way latency of the sample used, its arrival at the receiver minus its send stamp, both on the clock host's CLOCK_MONOTONIC [s]; absent in lockstep"})js"
     R"js(},"required":["t","applied_delay","lost"]})js";
 
 const char* kConsensusSchema =
@@ -177,7 +186,8 @@ RunRecorder::RunRecorder(const Scenario& scenario, RunInfo info, const std::stri
     edge.delay = e.delay;
     edge.delay_text = ",\"applied_delay\":" + format_double(e.delay) + ",\"lost\":false}";
     edge.channel = add("/edge/" + std::to_string(e.from) + "_to_" + std::to_string(e.to),
-                       "consensus.EdgeSample", kEdgeSchema);
+                       "consensus.EdgeSample",
+                       info_.constant_edge_delays ? kSenderEdgeSchema : kReceiverEdgeSchema);
     robots_[std::size_t(scenario.robot_index(e.from))].out_edges.push_back(edges_.size());
     robots_[std::size_t(scenario.robot_index(e.to))].in_edges.push_back(edges_.size());
     edges_.push_back(edge);
