@@ -126,7 +126,7 @@ if(CONSENSUS_WITH_DDS)
   # no DDS (fake_transport.hpp); the reference simulator gives the expected bits.
   consensus_test(test_sample_stream consensus_process)
   consensus_test(test_stepper consensus_process consensus_sim)
-  consensus_test(test_pacer consensus_process consensus_sim)
+  consensus_test(test_pacer consensus_process consensus_sim nlohmann_json::nlohmann_json)
   # The clock master's supervision over a fake transport: no process, no DDS.
   consensus_test(test_clock_supervisor consensus_clock)
   # The launcher's clock-offset rules for real time over several hosts.

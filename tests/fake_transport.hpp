@@ -399,9 +399,12 @@ class FakeTimebase : public Timebase {
     if (real_sleep_per_call.count() > 0) std::this_thread::sleep_for(real_sleep_per_call);
     if (at_time) at_time(now);
   }
+  std::optional<realtime::ReferenceTime> reference() const override { return as_host; }
   std::function<void(std::int64_t)> at_time;
   /// Wall time each sleep also takes (for the loop's wall-clock checks).
   std::chrono::microseconds real_sleep_per_call{0};
+  /// The conversion this clock stands for (none: it says it is a test's clock).
+  std::optional<realtime::ReferenceTime> as_host;
 
  private:
   std::mutex mutex_;

@@ -67,6 +67,9 @@ for robot in s["robots"]:
     r = robot["realtime"]
     assert r["pacing"] == "host clock" and r["cycles"] == 3001, r
     assert r["period_jitter"]["count"] == 3000 and r["period_jitter"]["max_s"] > 0, r
+    # One host: every instant is on its own clock, the clock's, with no offset to apply.
+    assert r["time_base"] == {"clock": "CLOCK_MONOTONIC of the clock's host", "measured_offset": False,
+                              "offset_s": 0.0, "uncertainty_s": 0.0}, r["time_base"]
     for e in r["edges"]:
         assert e["delay_steps"] == 150 and e["late_samples"] == 0, e
         # One message per sample 0..3000; the last may come after the receiver finished, and a

@@ -453,7 +453,7 @@ PY
       fail "offsets known to a fraction of a millisecond were warned about: $(grep 'warning: real time' "$work/pcs$attempt.log")"
     fi
     python3 - "$work/pcs$attempt/summary.json" "$work/pcs$attempt.log" <<'PY' || fail "the run across shifted clocks: $(grep -E '^launch|consensus-launch' "$work/pcs$attempt.log")"
-import json, re, sys
+import json, os, re, sys
 s = json.load(open(sys.argv[1]))
 assert s["status"] == "completed", s["status"]
 hosts = {h["name"]: h for h in s["hosts"]}
@@ -466,6 +466,18 @@ for name, shift in (("h4", -300.0), ("h5", 1000.0)):
     assert abs(d["end_offset_s"] - shift) <= d["end_uncertainty_s"] + 1e-6, d
 assert s["clock_offset_warnings"] == [], s["clock_offset_warnings"]
 host_of = {r: h["name"] for h in s["hosts"] for r in h["robots"]}
+# Each robot_<id>.json says its instants are on h1's clock, through the offset measured for
+# its host as the agent was given it (whole nanoseconds: the offset rounded, the uncertainty
+# rounded up); h1's own robots apply none.
+for robot in s["robots"]:
+    c = hosts[host_of[robot["id"]]]["clock_offset"]
+    tb = json.load(open(os.path.join(os.path.dirname(sys.argv[1]), "robot_%d.json" % robot["id"])))["realtime"]["time_base"]
+    assert tb["clock"] == "CLOCK_MONOTONIC of the clock's host", (robot["id"], tb)
+    if host_of[robot["id"]] == "h1":
+        assert not tb["measured_offset"] and tb["offset_s"] == 0 and tb["uncertainty_s"] == 0, (robot["id"], tb)
+    else:
+        assert tb["measured_offset"] and abs(tb["offset_s"] - c["offset_s"]) <= 1e-9, (robot["id"], tb, c)
+        assert c["uncertainty_s"] - 1e-12 <= tb["uncertainty_s"] <= c["uncertainty_s"] + 1e-9, (robot["id"], tb, c)
 for robot in s["robots"]:
     for e in robot["realtime"]["edges"]:
         lat = e["latency"]

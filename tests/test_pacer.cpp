@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <regex>
 #include <thread>
 
@@ -187,6 +188,36 @@ TEST_F(PacerTest, ALateSampleIsCountedAndChangesTheRowsFromTheCycleThatLackedIt)
   EXPECT_NE(testing::file_text(robot.out.path() + "/robot_2.json").find("\"late_samples\": 5"),
             std::string::npos)
       << testing::file_text(robot.out.path() + "/robot_2.json");
+}
+
+// robot_<id>.json says what clock the figures were taken on (docs/hardware.md, "The figures"):
+// on a PC 300 s behind the clock's host, the clock host's CLOCK_MONOTONIC by the offset measured
+// and its uncertainty, as handed to the agent; a test's clock says it is one.
+TEST_F(PacerTest, TheMetricsRecordTheTimeBaseTheLoopRanOn) {
+  auto time_base = [&](std::optional<realtime::ReferenceTime> as_host) {
+    PacedRobot robot(*scenario_);
+    robot.time.as_host = as_host;
+    robot.arrive(*samples_, kPeriod / 2);
+    robot.transport.grant(scenario_->steps, kStart);
+    const Outcome o = robot.run();
+    EXPECT_EQ(o.exit_code, exit_code::kSuccess) << o.failure;
+    const nlohmann::json metrics =
+        nlohmann::json::parse(testing::file_text(robot.out.path() + "/robot_2.json"));
+    return metrics.at("realtime").at("time_base");
+  };
+  const nlohmann::json behind = time_base(realtime::ReferenceTime(-300'000'000'012, 66'000));
+  EXPECT_EQ(behind.at("clock"), "CLOCK_MONOTONIC of the clock's host") << behind;
+  EXPECT_EQ(behind.at("measured_offset"), true) << behind;
+  EXPECT_DOUBLE_EQ(behind.at("offset_s").get<double>(), -300.000000012) << behind;
+  EXPECT_DOUBLE_EQ(behind.at("uncertainty_s").get<double>(), 66e-6) << behind;
+  const nlohmann::json own = time_base(realtime::ReferenceTime());  // the clock's host
+  EXPECT_EQ(own.at("clock"), "CLOCK_MONOTONIC of the clock's host") << own;
+  EXPECT_EQ(own.at("measured_offset"), false) << own;
+  EXPECT_EQ(own.at("offset_s"), 0.0) << own;
+  EXPECT_EQ(own.at("uncertainty_s"), 0.0) << own;
+  const nlohmann::json test = time_base(std::nullopt);
+  EXPECT_EQ(test.at("clock"), "a test's clock") << test;
+  EXPECT_EQ(test.at("measured_offset"), false) << test;
 }
 
 // The edge rows run.mcap records (docs/recording.md, "Edges") carry the latency of the sample

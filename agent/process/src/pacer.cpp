@@ -190,6 +190,11 @@ std::optional<run::RealtimeReport> Pacer::realtime_report() const {
   };
   r.pacing = link_ ? "robot state stream" : "host clock";
   r.host = host_.summary();
+  if (const std::optional<realtime::ReferenceTime> reference = time_.reference()) {
+    r.on_reference_clock = true;
+    r.clock_offset_ns = reference->offset_ns();
+    r.clock_uncertainty_ns = reference->uncertainty_ns();
+  }
   if (loop_) {
     r.cycles = loop_->cycles();
     r.deadline_misses = loop_->deadline_misses();

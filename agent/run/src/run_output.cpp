@@ -244,6 +244,14 @@ void write_robot_metrics(const std::string& dir, const RobotSetup& robot, const 
     }
     r["late_samples"] = late;
     r["edges"] = edges;
+    // The offset measured for this host, so that a robot's figures are read on the clock they
+    // were taken on (docs/hardware.md, "The figures").
+    r["time_base"] = {
+        {"clock",
+         realtime->on_reference_clock ? "CLOCK_MONOTONIC of the clock's host" : "a test's clock"},
+        {"measured_offset", realtime->clock_offset_ns != 0 || realtime->clock_uncertainty_ns != 0},
+        {"offset_s", double(realtime->clock_offset_ns) * 1e-9},
+        {"uncertainty_s", double(realtime->clock_uncertainty_ns) * 1e-9}};
     j["realtime"] = r;
   }
   write_json(fs::path(dir) / robot_metrics_name(robot.id), j);

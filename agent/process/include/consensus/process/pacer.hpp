@@ -33,6 +33,9 @@ class Timebase {
   /// A stamp taken on this host's own CLOCK_MONOTONIC (a link robot's state arrival and
   /// command departure, realtime::monotonic_ns()) on the reference clock.
   virtual std::int64_t from_host_clock(std::int64_t host_ns) { return host_ns; }
+  /// How this host's CLOCK_MONOTONIC is read as the reference (for the robot's metrics);
+  /// none: the clock of a test.
+  virtual std::optional<realtime::ReferenceTime> reference() const { return std::nullopt; }
 };
 
 /// This host's CLOCK_MONOTONIC converted to the run's reference clock by the offset the
@@ -47,7 +50,7 @@ class HostTimebase final : public Timebase {
   std::int64_t from_host_clock(std::int64_t host_ns) override {
     return reference_.to_reference(host_ns);
   }
-  const realtime::ReferenceTime& reference() const { return reference_; }
+  std::optional<realtime::ReferenceTime> reference() const override { return reference_; }
 
  private:
   realtime::ReferenceTime reference_;

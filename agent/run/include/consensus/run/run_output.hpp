@@ -133,6 +133,12 @@ struct RealtimeReport {
     TimingFigures latency;  ///< one-way: the sender's write to this agent's receive thread
   };
   std::vector<Edge> edges;
+  /// What the loop's instants (start, deadlines, send and receive stamps) are on
+  /// (docs/hardware.md, "Several hosts"): the clock host's CLOCK_MONOTONIC, read as this host's
+  /// CLOCK_MONOTONIC minus `clock_offset_ns` (the launcher's measurement, known to
+  /// +-`clock_uncertainty_ns`; both 0 on the clock's host). False: a clock of a test.
+  bool on_reference_clock = false;
+  std::int64_t clock_offset_ns = 0, clock_uncertainty_ns = 0;
 };
 
 /// With `link`, the metrics also hold the agent's link counters under "link"; with
