@@ -478,6 +478,10 @@ for robot in s["robots"]:
     else:
         assert tb["measured_offset"] and abs(tb["offset_s"] - c["offset_s"]) <= 1e-9, (robot["id"], tb, c)
         assert c["uncertainty_s"] - 1e-12 <= tb["uncertainty_s"] <= c["uncertainty_s"] + 1e-9, (robot["id"], tb, c)
+print("  robot_<id>.json time bases: " + ", ".join(
+    "%d %+.6f s ± %.6f ms" % (r["id"], t["offset_s"], 1e3 * t["uncertainty_s"])
+    for r in s["robots"]
+    for t in [json.load(open(os.path.join(os.path.dirname(sys.argv[1]), "robot_%d.json" % r["id"])))["realtime"]["time_base"]]))
 for robot in s["robots"]:
     for e in robot["realtime"]["edges"]:
         lat = e["latency"]
