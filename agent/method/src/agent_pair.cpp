@@ -103,9 +103,8 @@ bool AgentPair::stage(const T* x, const NeighbourInputs& in_a, const NeighbourIn
   const T q0 = x[0], q1 = x[1], v0 = x[2], v1 = x[3], xhat0 = x[4], xhat1 = x[5], vhat0 = x[6],
           vhat1 = x[7];
   const T* ahat = x + 8;
+  // The trigonometry at q (the plant's and the observer's) and the plant's factorised inertia.
   const plant::TwoJointTrig<T> trig = plant::two_joint_configuration(q0, q1, gravity_);
-
-  // The plant's inertia at q and its factor.
   plant::TwoJointMatrix<T> H = plant::two_joint_inertia(true_a_, trig);
   const LaneMask plant_positive = plant::two_joint_factor(H);
 
@@ -188,7 +187,7 @@ void AgentPair::compute() {
   if (!a.ready() || !b.ready()) return;  // each agent's step() names what is missing
   a.load_step_inputs();
   b.load_step_inputs();
-  T x[kMaxState], k1[kMaxState], k2[kMaxState], k3[kMaxState], k4[kMaxState], at[kMaxState];
+  T *x = x_, *k1 = k1_, *k2 = k2_, *k3 = k3_, *k4 = k4_, *at = at_;
   for (int i = 0; i < size_; ++i) x[i] = make_pair(a.x_[i], b.x_[i]);
   floors_[0] = floors_[1] = 0;
   // Agent::rk4_stages over both states at once: the same elementwise operations.

@@ -48,6 +48,9 @@ class AgentPair {
   plant::LaneMask sliding_corrected_;
   double alpha_[2], sign_slope_[2];
   SignFunction sign_[2];
+  // compute()'s RK4 state and stage derivatives (members: zero beyond the state's size).
+  T x_[kMaxState] = {}, k1_[kMaxState] = {}, k2_[kMaxState] = {}, k3_[kMaxState] = {},
+    k4_[kMaxState] = {}, at_[kMaxState] = {};
   // compute()'s results: the new state, the record's torque and the floor's count per lane.
   bool computed_ = false;
   T x_next_[kMaxState];
