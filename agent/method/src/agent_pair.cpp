@@ -59,39 +59,32 @@ AgentPair::AgentPair(Agent& a, Agent& b) : agents_{&a, &b} {
   size_ = int(a.x_.size());
   parameters_ = a.num_parameters_;
   gravity_ = a.controller_.model().has_gravity();
-  double lanes[2][20];  // per lane: true a (5), K (2), Gamma (5), six scalars
+  // Each constant of the two robots as one lane pair (a parameter beyond the count: 0).
+  const auto both = [&](const auto& of) { return make_pair(of(a), of(b)); };
+  const auto plant_of = [](const Agent& agent) -> const plant::AnalyticPlant& {
+    return *analytic_plant(std::get<Agent::Plant>(agent.plant_).get());
+  };
+  for (int c = 0; c < 5; ++c) {
+    const bool used = c < parameters_;
+    true_a_[c] =
+        both([&](const Agent& agent) { return used ? plant_of(agent).parameters()[c] : 0.0; });
+    Gamma_[c] =
+        both([&](const Agent& agent) { return used ? agent.controller_.gains().Gamma[c] : 0.0; });
+  }
+  for (int j = 0; j < 2; ++j)
+    K_[j] = both([&](const Agent& agent) { return agent.controller_.gains().K[j]; });
+  lambda1_ = both([](const Agent& agent) { return agent.controller_.gains().lambda1; });
+  lambda2_ = both([](const Agent& agent) { return agent.controller_.gains().lambda2; });
+  eigen_floor_ = both([](const Agent& agent) { return agent.controller_.gains().eigen_floor; });
+  plant_gravity_ = both([&](const Agent& agent) { return plant_of(agent).model().gravity(); });
+  model_gravity_ = both([](const Agent& agent) { return agent.controller_.model().gravity(); });
+  h_ = both([](const Agent& agent) { return agent.h_; });
   for (int l = 0; l < 2; ++l) {
-    const Agent& agent = *agents_[l];
-    const plant::AnalyticPlant& plant = *analytic_plant(std::get<Agent::Plant>(agent.plant_).get());
-    const ControllerGains& gains = agent.controller_.gains();
-    double* lane = lanes[l];
-    for (int c = 0; c < 5; ++c) lane[c] = c < parameters_ ? plant.parameters()[c] : 0.0;
-    lane[5] = gains.K[0];
-    lane[6] = gains.K[1];
-    for (int c = 0; c < 5; ++c) lane[7 + c] = c < parameters_ ? gains.Gamma[c] : 0.0;
-    lane[12] = gains.lambda1;
-    lane[13] = gains.lambda2;
-    lane[14] = gains.eigen_floor;
-    lane[15] = plant.model().gravity();
-    lane[16] = agent.controller_.model().gravity();
-    lane[17] = agent.h_;
+    const ControllerGains& gains = agents_[l]->controller_.gains();
     alpha_[l] = gains.alpha;
     sign_slope_[l] = gains.sign_slope;
     sign_[l] = gains.sign;
   }
-  const auto pair = [&](int index) { return make_pair(lanes[0][index], lanes[1][index]); };
-  for (int c = 0; c < 5; ++c) {
-    true_a_[c] = pair(c);
-    Gamma_[c] = pair(7 + c);
-  }
-  K_[0] = pair(5);
-  K_[1] = pair(6);
-  lambda1_ = pair(12);
-  lambda2_ = pair(13);
-  eigen_floor_ = pair(14);
-  plant_gravity_ = pair(15);
-  model_gravity_ = pair(16);
-  h_ = pair(17);
   sliding_corrected_ = lane_mask(a.controller_.gains().update_law == UpdateLaw::SlidingCorrected,
                                  b.controller_.gains().update_law == UpdateLaw::SlidingCorrected);
 }
