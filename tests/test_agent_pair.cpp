@@ -2,8 +2,8 @@
 // alone: the same records, states, metrics and usage, bit for bit, at every step; and when a
 // run fails, the same failure at the same robot and step with the same figures kept. Runs the
 // shipped case 2 with per-robot gains that differ within each pair (sign function, update law,
-// a floor active at most stages), the same in a vertical plane (five parameters), and a step
-// too long for RK4, which diverges.
+// a floor active at most stages), the same in a vertical plane (five parameters), the shipped
+// network models, and steps too long for RK4, which diverge.
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -131,6 +131,8 @@ void expect_same_figures(const Agent& alone, const Agent& paired) {
   for (std::size_t j = 0; j < ua.size(); ++j) {
     EXPECT_EQ(ua[j].steps, ub[j].steps);
     EXPECT_EQ(ua[j].samples, ub[j].samples);
+    EXPECT_EQ(ua[j].lost, ub[j].lost);
+    EXPECT_EQ(ua[j].age_max, ub[j].age_max);
   }
   Sample sa, sb;
   alone.state_sample_into(sa);
@@ -213,10 +215,29 @@ TEST(AgentPair, ADivergingRunFailsAtTheSameRobotAndStepWithTheSameFigures) {
   EXPECT_NE(failure->find("not positive definite"), std::string::npos) << *failure;
 }
 
-TEST(AgentPair, RobotsWithANetworkModelOrSampledControlStepAlone) {
-  const scenario::Scenario models = scenario::load_scenario_file(
-      std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/network-models.yaml");
-  EXPECT_EQ(Network(models, true).pairs(), 0);
+// The shipped network models (jitter, loss, bursts, drift and a measured trace on every
+// edge), with the trace named by its full path so that the text loads from anywhere.
+std::string network_models() {
+  return replaced(shipped_text("network-models"), "network-delay-trace.csv",
+                  std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/network-delay-trace.csv");
+}
+
+TEST(AgentPair, PairsWithNetworkModelsStepExactlyAsAlone) {
+  EXPECT_FALSE(expect_pairs_step_as_alone(network_models(), 4000, 3));
+}
+
+TEST(AgentPair, ADivergingRunWithNetworkModelsReportsWhatAloneReports) {
+  // A pair reads both robots' inputs, and so asks the second robot's channels a step ahead,
+  // before the first takes its step: when that step ends the run, the second robot's figures
+  // (samples decided, lost) must still be those of a robot that never read them. Robot 1's
+  // observer, with a Lambda2 far too stiff for h = 20 ms, fails first, as a pair's first lane.
+  std::string yaml = replaced(network_models(), "  step: 0.001", "  step: 0.02");
+  yaml = replaced(yaml, "  - id: 1\n", "  - id: 1\n    controller: {lambda2: 5000.0}\n");
+  const std::optional<std::string> failure = expect_pairs_step_as_alone(yaml, 1000, 3);
+  ASSERT_TRUE(failure.has_value()) << "the run was expected to diverge";
+}
+
+TEST(AgentPair, SampledRobotsStepAlone) {
   const scenario::Scenario sampled = scenario::load_scenario_string(shipped_text("sampled-500hz"));
   std::vector<std::unique_ptr<Agent>> agents;
   for (const RobotSetup& robot : scenario::resolve_robots(sampled))

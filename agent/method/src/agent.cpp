@@ -380,6 +380,10 @@ const AgentRecord& Agent::step() {
   if (sampled()) return sampled_step();
   require_ready("compute");
   load_step_inputs();
+  return step_from_loaded_inputs();
+}
+
+const AgentRecord& Agent::step_from_loaded_inputs() {
   count_usage();
 
   // Classic RK4 over this agent's own states; tau is re-evaluated at every stage

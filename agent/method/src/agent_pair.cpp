@@ -40,8 +40,7 @@ bool AgentPair::can_pair(const Agent& a, const Agent& b) {
   const Agent* agents[2] = {&a, &b};
   for (int l = 0; l < 2; ++l) {
     const Agent& agent = *agents[l];
-    if (agent.sampled() || agent.hold_late_ || agent.network_model_ || agent.dof_ != 2)
-      return false;
+    if (agent.sampled() || agent.hold_late_ || agent.dof_ != 2) return false;
     const plant::AnalyticPlant* plant = analytic_plant(std::get<Agent::Plant>(agent.plant_).get());
     const plant::PlanarArmModel& model = agent.controller_.model();
     if (!plant || plant->dof() != 2 || model.dof() != 2 ||
@@ -174,12 +173,15 @@ bool AgentPair::stage(const T* x, const NeighbourInputs& in_a, const NeighbourIn
 }
 
 void AgentPair::compute() {
-  computed_ = false;
+  loaded_ = computed_ = false;
   Agent& a = *agents_[0];
   Agent& b = *agents_[1];
   if (!a.ready() || !b.ready()) return;  // each agent's step() names what is missing
   a.load_step_inputs();
+  b_counts_.clear();
+  for (const EdgeChannel& channel : b.channels_) b_counts_.push_back(channel.counts());
   b.load_step_inputs();
+  loaded_ = true;
   T *x = x_, *k1 = k1_, *k2 = k2_, *k3 = k3_, *k4 = k4_, *at = at_;
   for (int i = 0; i < size_; ++i) x[i] = make_pair(a.x_[i], b.x_[i]);
   floors_[0] = floors_[1] = 0;
@@ -203,8 +205,20 @@ void AgentPair::compute() {
 }
 
 const AgentRecord& AgentPair::take_step(int which) {
-  Agent& agent = *agents_[which];
-  if (!computed_) return agent.step();
+  if (which != 0) return take(*agents_[1], 1);
+  try {
+    return take(*agents_[0], 0);
+  } catch (...) {
+    // The run ends at a's step: b's channels were asked one step further than a lone b's.
+    if (loaded_)
+      for (std::size_t j = 0; j < b_counts_.size(); ++j)
+        agents_[1]->channels_[j].rewind_counts(b_counts_[j]);
+    throw;
+  }
+}
+
+const AgentRecord& AgentPair::take(Agent& agent, int which) {
+  if (!computed_) return loaded_ ? agent.step_from_loaded_inputs() : agent.step();
   // Agent::step's effects in its order: usage, the record of t_k (with stage 1's torque), the
   // floor's count, the new state, then the step's end (retraction, finiteness).
   agent.count_usage();

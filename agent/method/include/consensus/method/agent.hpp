@@ -158,6 +158,9 @@ class Agent {
   /// The neighbour inputs of step k_'s three stage times (continuous mode). Reads the queues
   /// only; with a network model it also advances the edge's channel to step k_ + 1.
   void load_step_inputs();
+  /// The rest of a continuous-mode step(), once load_step_inputs has run for step k_ (it may
+  /// run only once per step: a channel is asked its steps in order).
+  const AgentRecord& step_from_loaded_inputs();
   friend class AgentPair;
 
   int id_;

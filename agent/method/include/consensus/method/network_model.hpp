@@ -110,6 +110,18 @@ class EdgeChannel {
   /// Samples whose fate was decided (0 .. newest due) and how many of them were lost.
   std::int64_t samples() const { return next_sample_; }
   std::int64_t lost() const { return lost_; }
+  /// samples() and lost() as they are now, to be put back by rewind_counts.
+  struct Counts {
+    std::int64_t samples = 0, lost = 0;
+  };
+  Counts counts() const { return {next_sample_, lost_}; }
+  /// Puts back the counts of an earlier counts(), for a reader that asked a step ahead of a run
+  /// that then ended before that step (AgentPair): what the run reports is then what it would
+  /// report had the step not been asked. The channel must not be asked again.
+  void rewind_counts(Counts counts) {
+    next_sample_ = counts.samples;
+    lost_ = counts.lost;
+  }
 
  private:
   NetworkSpec spec_;
