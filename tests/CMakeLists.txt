@@ -30,7 +30,7 @@ consensus_test(test_delay_queue consensus_method)
 consensus_test(test_network_model consensus_method)
 consensus_test(test_network_scenario consensus_sim nlohmann_json::nlohmann_json)
 # The recording library: its thread writes the bytes a direct recorder writes; its reader.
-consensus_test(test_recording consensus_recording)
+consensus_test(test_recording consensus_recording nlohmann_json::nlohmann_json)
 consensus_test(test_controller consensus_scenario)
 consensus_test(test_observer consensus_method)
 consensus_test(test_scenario consensus_scenario)
@@ -126,7 +126,7 @@ if(CONSENSUS_WITH_DDS)
   # no DDS (fake_transport.hpp); the reference simulator gives the expected bits.
   consensus_test(test_sample_stream consensus_process)
   consensus_test(test_stepper consensus_process consensus_sim)
-  consensus_test(test_pacer consensus_process consensus_sim)
+  consensus_test(test_pacer consensus_process consensus_sim nlohmann_json::nlohmann_json)
   # The clock master's supervision over a fake transport: no process, no DDS.
   consensus_test(test_clock_supervisor consensus_clock)
   # The launcher's clock-offset rules for real time over several hosts.

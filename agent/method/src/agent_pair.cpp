@@ -40,8 +40,7 @@ bool AgentPair::can_pair(const Agent& a, const Agent& b) {
   const Agent* agents[2] = {&a, &b};
   for (int l = 0; l < 2; ++l) {
     const Agent& agent = *agents[l];
-    if (agent.sampled() || agent.hold_late_ || agent.network_model_ || agent.dof_ != 2)
-      return false;
+    if (agent.sampled() || agent.hold_late_ || agent.dof_ != 2) return false;
     const plant::AnalyticPlant* plant = analytic_plant(std::get<Agent::Plant>(agent.plant_).get());
     const plant::PlanarArmModel& model = agent.controller_.model();
     if (!plant || plant->dof() != 2 || model.dof() != 2 ||
@@ -59,39 +58,32 @@ AgentPair::AgentPair(Agent& a, Agent& b) : agents_{&a, &b} {
   size_ = int(a.x_.size());
   parameters_ = a.num_parameters_;
   gravity_ = a.controller_.model().has_gravity();
-  double lanes[2][20];  // per lane: true a (5), K (2), Gamma (5), six scalars
+  // Each constant of the two robots as one lane pair (a parameter beyond the count: 0).
+  const auto both = [&](const auto& of) { return make_pair(of(a), of(b)); };
+  const auto plant_of = [](const Agent& agent) -> const plant::AnalyticPlant& {
+    return *analytic_plant(std::get<Agent::Plant>(agent.plant_).get());
+  };
+  for (int c = 0; c < 5; ++c) {
+    const bool used = c < parameters_;
+    true_a_[c] =
+        both([&](const Agent& agent) { return used ? plant_of(agent).parameters()[c] : 0.0; });
+    Gamma_[c] =
+        both([&](const Agent& agent) { return used ? agent.controller_.gains().Gamma[c] : 0.0; });
+  }
+  for (int j = 0; j < 2; ++j)
+    K_[j] = both([&](const Agent& agent) { return agent.controller_.gains().K[j]; });
+  lambda1_ = both([](const Agent& agent) { return agent.controller_.gains().lambda1; });
+  lambda2_ = both([](const Agent& agent) { return agent.controller_.gains().lambda2; });
+  eigen_floor_ = both([](const Agent& agent) { return agent.controller_.gains().eigen_floor; });
+  plant_gravity_ = both([&](const Agent& agent) { return plant_of(agent).model().gravity(); });
+  model_gravity_ = both([](const Agent& agent) { return agent.controller_.model().gravity(); });
+  h_ = both([](const Agent& agent) { return agent.h_; });
   for (int l = 0; l < 2; ++l) {
-    const Agent& agent = *agents_[l];
-    const plant::AnalyticPlant& plant = *analytic_plant(std::get<Agent::Plant>(agent.plant_).get());
-    const ControllerGains& gains = agent.controller_.gains();
-    double* lane = lanes[l];
-    for (int c = 0; c < 5; ++c) lane[c] = c < parameters_ ? plant.parameters()[c] : 0.0;
-    lane[5] = gains.K[0];
-    lane[6] = gains.K[1];
-    for (int c = 0; c < 5; ++c) lane[7 + c] = c < parameters_ ? gains.Gamma[c] : 0.0;
-    lane[12] = gains.lambda1;
-    lane[13] = gains.lambda2;
-    lane[14] = gains.eigen_floor;
-    lane[15] = plant.model().gravity();
-    lane[16] = agent.controller_.model().gravity();
-    lane[17] = agent.h_;
+    const ControllerGains& gains = agents_[l]->controller_.gains();
     alpha_[l] = gains.alpha;
     sign_slope_[l] = gains.sign_slope;
     sign_[l] = gains.sign;
   }
-  const auto pair = [&](int index) { return make_pair(lanes[0][index], lanes[1][index]); };
-  for (int c = 0; c < 5; ++c) {
-    true_a_[c] = pair(c);
-    Gamma_[c] = pair(7 + c);
-  }
-  K_[0] = pair(5);
-  K_[1] = pair(6);
-  lambda1_ = pair(12);
-  lambda2_ = pair(13);
-  eigen_floor_ = pair(14);
-  plant_gravity_ = pair(15);
-  model_gravity_ = pair(16);
-  h_ = pair(17);
   sliding_corrected_ = lane_mask(a.controller_.gains().update_law == UpdateLaw::SlidingCorrected,
                                  b.controller_.gains().update_law == UpdateLaw::SlidingCorrected);
 }
@@ -103,9 +95,8 @@ bool AgentPair::stage(const T* x, const NeighbourInputs& in_a, const NeighbourIn
   const T q0 = x[0], q1 = x[1], v0 = x[2], v1 = x[3], xhat0 = x[4], xhat1 = x[5], vhat0 = x[6],
           vhat1 = x[7];
   const T* ahat = x + 8;
+  // The trigonometry at q (the plant's and the observer's) and the plant's factorised inertia.
   const plant::TwoJointTrig<T> trig = plant::two_joint_configuration(q0, q1, gravity_);
-
-  // The plant's inertia at q and its factor.
   plant::TwoJointMatrix<T> H = plant::two_joint_inertia(true_a_, trig);
   const LaneMask plant_positive = plant::two_joint_factor(H);
 
@@ -182,13 +173,16 @@ bool AgentPair::stage(const T* x, const NeighbourInputs& in_a, const NeighbourIn
 }
 
 void AgentPair::compute() {
-  computed_ = false;
+  loaded_ = computed_ = false;
   Agent& a = *agents_[0];
   Agent& b = *agents_[1];
   if (!a.ready() || !b.ready()) return;  // each agent's step() names what is missing
   a.load_step_inputs();
+  b_counts_.clear();
+  for (const EdgeChannel& channel : b.channels_) b_counts_.push_back(channel.counts());
   b.load_step_inputs();
-  T x[kMaxState], k1[kMaxState], k2[kMaxState], k3[kMaxState], k4[kMaxState], at[kMaxState];
+  loaded_ = true;
+  T *x = x_, *k1 = k1_, *k2 = k2_, *k3 = k3_, *k4 = k4_, *at = at_;
   for (int i = 0; i < size_; ++i) x[i] = make_pair(a.x_[i], b.x_[i]);
   floors_[0] = floors_[1] = 0;
   // Agent::rk4_stages over both states at once: the same elementwise operations.
@@ -211,8 +205,20 @@ void AgentPair::compute() {
 }
 
 const AgentRecord& AgentPair::take_step(int which) {
-  Agent& agent = *agents_[which];
-  if (!computed_) return agent.step();
+  if (which != 0) return take(*agents_[1], 1);
+  try {
+    return take(*agents_[0], 0);
+  } catch (...) {
+    // The run ends at a's step: b's channels were asked one step further than a lone b's.
+    if (loaded_)
+      for (std::size_t j = 0; j < b_counts_.size(); ++j)
+        agents_[1]->channels_[j].rewind_counts(b_counts_[j]);
+    throw;
+  }
+}
+
+const AgentRecord& AgentPair::take(Agent& agent, int which) {
+  if (!computed_) return loaded_ ? agent.step_from_loaded_inputs() : agent.step();
   // Agent::step's effects in its order: usage, the record of t_k (with stage 1's torque), the
   // floor's count, the new state, then the step's end (retraction, finiteness).
   agent.count_usage();
