@@ -32,6 +32,9 @@ constexpr std::uint8_t kMessageData = 0x01;
 constexpr std::uint8_t kTime = 0x02;
 /// A client that keeps losing messages hears of it at most this often.
 constexpr auto kDropReportInterval = std::chrono::seconds(1);
+/// A write to a client that has waited this long: its socket's buffers are full, the client
+/// takes less than it is sent (one that reads on takes a frame within microseconds).
+constexpr auto kClientBehind = std::chrono::milliseconds(100);
 constexpr int kSendBuffer = 64 * 1024;  // [bytes]
 
 template <class T>
@@ -95,20 +98,26 @@ struct FoxgloveServer::State {
     std::map<std::uint32_t, std::uint16_t> subscriptions;  ///< subscription id -> channel
     bool open = false, writing = false, kick_posted = false, report_queued = false;
     std::uint64_t dropped = 0, dropped_reported = 0;
-    std::chrono::steady_clock::time_point last_report{};
+    /// Of `dropped`, those lost while the client kept up (beyond burst_limit).
+    std::uint64_t dropped_keeping_up = 0, dropped_keeping_up_reported = 0;
+    std::chrono::steady_clock::time_point last_report{}, write_started{};
 
-    /// Queues `frame` (state.mutex held), dropping the oldest droppable frame when full.
+    /// Queues `frame` (state.mutex held), dropping the oldest droppable frame when full: at
+    /// queue_limit for a client that is behind, at burst_limit for one that keeps up.
     void enqueue(Frame frame) {
-      if (frame.droppable && queue.size() >= state.options.queue_limit) {
+      const auto now = std::chrono::steady_clock::now();
+      const bool behind = writing && now - write_started >= kClientBehind;
+      if (frame.droppable && queue.size() >= state.options.queue_limit &&
+          (behind || queue.size() >= state.options.burst_limit)) {
         for (auto it = queue.begin(); it != queue.end(); ++it)
           if (it->droppable) {
             queue.erase(it);
             ++dropped;
+            if (!behind) ++dropped_keeping_up;
             break;
           }
       }
       queue.push_back(std::move(frame));
-      const auto now = std::chrono::steady_clock::now();
       if (dropped > dropped_reported && !report_queued &&
           now - last_report >= kDropReportInterval) {
         queue.push_back({true, false, "", true});
@@ -210,15 +219,24 @@ struct FoxgloveServer::State {
         current = std::move(queue.front());
         queue.pop_front();
         writing = true;
+        write_started = std::chrono::steady_clock::now();
         if (current.drop_report) {  // what was lost until now, not when it was queued
+          // Named by the cause of the drops since the last report.
+          const bool client_behind =
+              dropped - dropped_reported > dropped_keeping_up - dropped_keeping_up_reported;
           current.bytes = status_json(
               1,
-              "dropped " + std::to_string(dropped) +
-                  " messages so far: this client reads slower than the run (the oldest go "
-                  "first; " +
-                  std::to_string(state.options.queue_limit) + " queued per client)",
+              "dropped " + std::to_string(dropped) + " messages so far: " +
+                  (client_behind
+                       ? "this client reads slower than the run (the oldest go first; " +
+                             std::to_string(state.options.queue_limit) +
+                             " queued per client that is behind)"
+                       : "the run published faster than they could be sent to this client "
+                         "(the oldest go first; " +
+                             std::to_string(state.options.burst_limit) + " queued per client)"),
               "dropped-messages");
           dropped_reported = dropped;
+          dropped_keeping_up_reported = dropped_keeping_up;
           report_queued = false;
           last_report = std::chrono::steady_clock::now();
         }

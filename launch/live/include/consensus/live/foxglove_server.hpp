@@ -3,7 +3,7 @@
 // (foxglove/ws-protocol, subprotocol foxglove.websocket.v1) that serves the recording's channels
 // as they are recorded. Each client has a bounded queue: a client that reads slower than the
 // run loses its oldest messages, and is told so by a status message, but never holds up the
-// thread that publishes.
+// thread that publishes. A client that keeps up is not made to lose a burst of messages.
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -19,8 +19,13 @@ struct ServerOptions {
   std::string address = "127.0.0.1";  ///< IPv4 address to listen on; loopback unless given
   std::uint16_t port = 8765;          ///< 0: any free port (port() says which)
   std::string name = "consensus";     ///< serverInfo's name
-  /// Messages queued per client before the oldest are dropped.
+  /// Messages queued per client before the oldest are dropped, once the client is behind (a
+  /// write to it has waited 100 ms: its socket's buffers are full).
   std::size_t queue_limit = 4096;
+  /// Messages queued per client that keeps up: the launcher publishes the rows it follows in
+  /// bursts (64 per agent's flush, more when it was descheduled), which a client that reads
+  /// everything takes a moment to be sent; beyond this the oldest go all the same.
+  std::size_t burst_limit = 65536;
 };
 
 /// "ADDR:PORT", "ADDR" or ":PORT" onto `options` (strict IPv4, port 0..65535); throws
