@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "consensus/method/agent.hpp"
+#include "consensus/method/agent_pair.hpp"
 #include "consensus/scenario/scenario.hpp"
 #include "consensus/sim/simulator.hpp"
 
@@ -139,6 +140,33 @@ void BM_AgentStep(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_AgentStep);
+
+// Robots 1 and 2 of case 2 stepped as one AgentPair (docs/scaling.md, "Two robots per
+// register"): one iteration is both robots' step, to compare with two BM_AgentStep.
+void BM_AgentPairStep(benchmark::State& state) {
+  const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(
+      std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml");
+  std::vector<consensus::method::Agent> agents;
+  for (const auto& robot : consensus::scenario::resolve_robots(scenario))
+    agents.emplace_back(robot);
+  consensus::method::AgentPair pair(agents[0], agents[1]);
+  auto feed = [&](consensus::method::Agent& agent) {
+    for (int sender : agent.in_neighbours()) {
+      consensus::method::Sample s = agents[std::size_t(scenario.robot_index(sender))].sample();
+      s.step = agent.queue(sender).newest() + 1;
+      agent.receive(s);
+    }
+  };
+  for (int i = 0; i < 25; ++i) feed(agents[0]), feed(agents[1]);
+  for (auto _ : state) {
+    feed(agents[0]);
+    feed(agents[1]);
+    pair.compute();
+    benchmark::DoNotOptimize(pair.take_step(0));
+    benchmark::DoNotOptimize(pair.take_step(1));
+  }
+}
+BENCHMARK(BM_AgentPairStep);
 
 // Generated networks (tools/make-scenario: two-joint arms, a ring plus random chords, delays of
 // 0/5/13/40 steps): robots N = range(0), edges about range(1)/2 * N (3: ~1.5N, 6: ~3N), a
