@@ -52,9 +52,9 @@ case "$mode" in
     # A/B in one sitting and under the same load: the run without a live view (A) and the run
     # with a client that reads nothing for 10 s (B) start together, so load from elsewhere slows
     # both. One after the other, B/A ranged from 0.71 to 2.58 on this shared machine (2 cores,
-    # load 5 to 7); side by side from 0.73 to 1.10 (15 pairs, load 6 to 12), and B was not slower
-    # on average. Each run's time is its launcher's: the client, which stalls 10 s by design,
-    # is waited for after.
+    # load 5 to 7); side by side from 0.73 to 1.10 (28 pairs, load 4 to 12), 0.97 on average.
+    # Each run's time is its launcher's: the client, which stalls 10 s by design, is waited for
+    # after.
     # B must outlast the client's stall, or no drop can be reported: a quiet machine runs 300 s
     # of case 2 in about 6 s, so the horizon is stretched until the runs take 15 s or more.
     horizon=300
