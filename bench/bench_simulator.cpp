@@ -117,25 +117,34 @@ BENCHMARK(BM_NetworkModel)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime();
 
-// One agent step (4 RK4 stages of plant + observer + controller) of a robot with two delayed
-// in-neighbours: the unit of work of both the simulator and a DDS agent.
-void BM_AgentStep(benchmark::State& state) {
-  const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(
-      std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml");
-  std::vector<consensus::method::Agent> agents;
-  for (const auto& robot : consensus::scenario::resolve_robots(scenario))
-    agents.emplace_back(robot);
-  consensus::method::Agent& agent = agents[0];
-  auto feed = [&] {
+// Case 2's agents, each fed its in-neighbours' next samples by hand (no simulator around them):
+// what the agent-step benchmarks below step.
+struct CaseTwoAgents {
+  CaseTwoAgents()
+      : scenario(consensus::scenario::load_scenario_file(
+            std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml")) {
+    for (const auto& robot : consensus::scenario::resolve_robots(scenario))
+      agents.emplace_back(robot);
+  }
+  void feed(consensus::method::Agent& agent) {
     for (int sender : agent.in_neighbours()) {
       consensus::method::Sample s = agents[std::size_t(scenario.robot_index(sender))].sample();
       s.step = agent.queue(sender).newest() + 1;
       agent.receive(s);
     }
-  };
-  for (int i = 0; i < 25; ++i) feed();
+  }
+  consensus::scenario::Scenario scenario;
+  std::vector<consensus::method::Agent> agents;
+};
+
+// One agent step (4 RK4 stages of plant + observer + controller) of a robot with two delayed
+// in-neighbours: the unit of work of both the simulator and a DDS agent.
+void BM_AgentStep(benchmark::State& state) {
+  CaseTwoAgents net;
+  consensus::method::Agent& agent = net.agents[0];
+  for (int i = 0; i < 25; ++i) net.feed(agent);
   for (auto _ : state) {
-    feed();
+    net.feed(agent);
     benchmark::DoNotOptimize(agent.step());
   }
 }
@@ -144,23 +153,13 @@ BENCHMARK(BM_AgentStep);
 // Robots 1 and 2 of case 2 stepped as one AgentPair (docs/scaling.md, "Two robots per
 // register"): one iteration is both robots' step, to compare with two BM_AgentStep.
 void BM_AgentPairStep(benchmark::State& state) {
-  const consensus::scenario::Scenario scenario = consensus::scenario::load_scenario_file(
-      std::string(CONSENSUS_SOURCE_DIR) + "/launch/scenarios/paper-case2-T0.02.yaml");
-  std::vector<consensus::method::Agent> agents;
-  for (const auto& robot : consensus::scenario::resolve_robots(scenario))
-    agents.emplace_back(robot);
-  consensus::method::AgentPair pair(agents[0], agents[1]);
-  auto feed = [&](consensus::method::Agent& agent) {
-    for (int sender : agent.in_neighbours()) {
-      consensus::method::Sample s = agents[std::size_t(scenario.robot_index(sender))].sample();
-      s.step = agent.queue(sender).newest() + 1;
-      agent.receive(s);
-    }
-  };
-  for (int i = 0; i < 25; ++i) feed(agents[0]), feed(agents[1]);
+  CaseTwoAgents net;
+  consensus::method::Agent &a = net.agents[0], &b = net.agents[1];
+  consensus::method::AgentPair pair(a, b);
+  for (int i = 0; i < 25; ++i) net.feed(a), net.feed(b);
   for (auto _ : state) {
-    feed(agents[0]);
-    feed(agents[1]);
+    net.feed(a);
+    net.feed(b);
     pair.compute();
     benchmark::DoNotOptimize(pair.take_step(0));
     benchmark::DoNotOptimize(pair.take_step(1));
