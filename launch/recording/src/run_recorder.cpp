@@ -367,27 +367,6 @@ void RunRecorder::complete_rows() {
   }
 }
 
-void RunRecorder::edge_sample(int from, int to, double t, double applied_delay, bool lost,
-                              std::optional<double> measured_latency) {
-  for (const Edge& e : edges_) {
-    if (e.from != from || e.to != to) continue;
-    json_.clear();
-    json_ += "{\"t\":";
-    append_double(json_, t);
-    json_ += ",\"applied_delay\":";
-    append_double(json_, applied_delay);
-    json_ += lost ? ",\"lost\":true" : ",\"lost\":false";
-    if (measured_latency) {
-      json_ += ",\"measured_latency\":";
-      append_double(json_, *measured_latency);
-    }
-    json_.push_back('}');
-    emit(e.channel, t, json_);
-    return;
-  }
-  throw std::invalid_argument("no edge " + std::to_string(from) + " -> " + std::to_string(to));
-}
-
 std::size_t RunRecorder::edge_index(int from, int to) const {
   const auto robot =
       std::find_if(robots_.begin(), robots_.end(), [&](const Robot& r) { return r.id == to; });

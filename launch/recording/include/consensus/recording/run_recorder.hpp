@@ -48,7 +48,7 @@ struct RunInfo {
   std::string command_line;
   std::vector<std::string> hosts;  ///< where the run's processes ran, e.g. {"localhost"}
   /// Record each edge's constant delay at every row of its sender (lockstep without a network
-  /// model); false: the writer reports per-sample figures (edge_step(), edge_sample()).
+  /// model); false: the writer reports per-row figures (edge_step()).
   bool constant_edge_delays = true;
 };
 
@@ -72,18 +72,14 @@ class RunRecorder {
   /// nothing is formatted twice. Once every robot has given its row r, /consensus gets the
   /// spread of row r. A malformed row throws std::invalid_argument naming robot and column.
   void robot_row(int robot_id, std::string_view csv_row);
-  /// What edge from -> to did to its sample of time t: the delay applied [s], whether it was
-  /// lost, and in real time the latency measured [s].
-  void edge_sample(int from, int to, double t, double applied_delay, bool lost,
-                   std::optional<double> measured_latency = std::nullopt);
   /// The index of edge from -> to for edge_step(); throws std::invalid_argument if none.
   std::size_t edge_index(int from, int to) const;
   /// What edge `edge` did at its receiver's CSV row of step `step` (a network model's or a
   /// real-time run's figures, docs/networks.md): the sample used was `age` steps old, and `lost`
-  /// says whether the sample due then was lost. t = step x the scenario's step and applied_delay =
-  /// age x step, the message edge_sample() would write, but each step's and each age's text is made
-  /// once: a row's edges share its step, and ages repeat. In real time `latency_ns` is the
-  /// one-way latency measured of the sample used (measured_latency = latency_ns / 1e9 s).
+  /// says whether the sample due then was lost. The message has t = step x the scenario's step and
+  /// applied_delay = age x step; each step's and each age's text is made once: a row's edges share
+  /// its step, and ages repeat. In real time `latency_ns` is the one-way latency measured of the
+  /// sample used (measured_latency = latency_ns / 1e9 s).
   void edge_step(std::size_t edge, std::int64_t step, std::int64_t age, bool lost,
                  std::optional<std::int64_t> latency_ns = std::nullopt);
   /// A run event at run time t [s] (start, ready, a fault, stop).
