@@ -99,7 +99,8 @@ if(CONSENSUS_WITH_DDS)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_link.sh ${consensus_distributed_args})
   set_tests_properties(distributed_link PROPERTIES TIMEOUT 300 RESOURCE_LOCK consensus_distributed_runs)
   # Attacks on the link (a hijacker of another user before the run; captured commands replayed
-  # and forged mid-run, root only, else skipped with 77): nothing moves an arm, each is named.
+  # and forged mid-run), each in a network namespace of its own (root only, else skipped with
+  # 77): nothing moves an arm, each is named.
   foreach(mode hijack replay)
     add_test(NAME distributed_link_${mode}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_distributed_link_attack.sh

@@ -1,13 +1,13 @@
 #!/bin/bash
 # Attacks on the link between the agents and their consensus-robot processes (docs/hardware.md,
 # "Threat model and keys"), played during real runs of case 2 with link robots in lockstep:
-#   hijack  another local user (a throw-away account where the test runs as root) watches
-#           /proc/net/udp and sends torque commands to every new 127.0.0.1 socket, starting
-#           before the run
-#   replay  someone who reads the link traffic (root: a raw socket on lo; skipped with 77
-#           otherwise) captures robot commands mid-run and sends 20 of them again and 20 with a
-#           torque changed, from the agent's own address; the run and the attacker share a
-#           network namespace of their own, whose lo carries this run's link only
+#   hijack  another local user (a throw-away account) watches /proc/net/udp and sends torque
+#           commands to every new 127.0.0.1 socket, starting before the run
+#   replay  someone who reads the link traffic (a raw socket on lo) captures robot commands
+#           mid-run and sends 20 of them again and 20 with a torque changed, from the agent's own
+#           address
+# Both need root (skipped with 77 otherwise): the run and the attacker share a network namespace
+# of their own, whose lo carries this run's sockets and link only.
 # Either way no robot applies a torque its agent did not command (the run completes with
 # consensus-sim's bits), and the refusals are named in the live output and in summary.json.
 # Usage: test_distributed_link_attack.sh SIM LAUNCH CLOCK AGENT SOURCE_DIR CASE
@@ -15,6 +15,43 @@ source "$(dirname "${BASH_SOURCE[0]}")/distributed_common.sh"
 mode=${6:?case: hijack or replay}
 started=$(now_ms)
 attacker=$src/tests/link_attacker.py
+
+# What the attack made, removed by the cleanup trap: the attacker, the namespace, the account.
+attacker_pid=
+netns=
+account=
+remove_attack() {
+  if [[ -n $attacker_pid ]]; then
+    kill "$attacker_pid" 2>/dev/null
+    wait "$attacker_pid" 2>/dev/null # userdel refuses an account that still runs a process
+  fi
+  [[ -z $netns ]] || ip netns del "$netns" 2>/dev/null
+  [[ -z $account ]] || userdel "$account" 2>/dev/null
+  return 0
+}
+extra_cleanup=remove_attack
+
+# own_netns: the run (consensus-launch and its children) goes into a network namespace of this
+# test's own; start the attacker with "${in_netns[@]}". The machine's lo also carries the link
+# streams and sockets of other runs and tests (whose robots are numbered 1.. too): on it a sniffer
+# locked onto one of them, two copies of this test replayed into the same robot, and a hijacker
+# sprayed forged commands at every new loopback socket of everyone's runs.
+own_netns() {
+  if ((EUID != 0)); then
+    echo "SKIP: $mode needs root (a network namespace of its own for the run and the attacker)"
+    exit 77
+  fi
+  command -v ip >/dev/null || { echo "SKIP: ip (iproute2) is not installed"; exit 77; }
+  netns=consensus-$mode-$$
+  ip netns add "$netns" || { netns=; fail "cannot create the network namespace consensus-$mode-$$"; }
+  ip -n "$netns" link set lo up || fail "cannot bring lo up in $netns"
+  # distributed() runs "$launch": a wrapper that starts it inside the namespace.
+  printf '#!/bin/bash\nexec ip netns exec %q %q "$@"\n' "$netns" "$launch" >"$work/launch-in-netns"
+  chmod +x "$work/launch-in-netns"
+  launch=$work/launch-in-netns
+  in_netns=(ip netns exec "$netns")
+}
+own_netns
 
 shorten "$scenarios/paper-case2-T0.02.yaml" "$work/short.yaml" 2.0 "[1, 2]"
 for backend in analytic link; do
@@ -37,11 +74,8 @@ PY
 
 case $mode in
 hijack)
-  account=
-  remove_account() { [[ -n $account ]] && userdel "$account" 2>/dev/null; }
-  extra_cleanup=remove_account
   as_attacker=()
-  if ((EUID == 0)) && command -v useradd >/dev/null && command -v setpriv >/dev/null; then
+  if command -v useradd >/dev/null && command -v setpriv >/dev/null; then
     account=consensus-hijack-$$
     useradd --system --no-create-home --shell /usr/sbin/nologin "$account" ||
       fail "cannot create the throw-away user $account"
@@ -49,13 +83,15 @@ hijack)
   fi
   # The script comes on stdin: the attacker cannot read this test's private work folder.
   # The system python: an interpreter under root's home is not the attacker's to run.
-  "${as_attacker[@]}" "$(command -v /usr/bin/python3 || command -v python3)" - hijack 25 <"$attacker" >"$work/hijack.log" 2>&1 &
-  hijacker=$!
+  "${in_netns[@]}" "${as_attacker[@]}" "$(command -v /usr/bin/python3 || command -v python3)" - hijack 25 \
+    <"$attacker" >"$work/hijack.log" 2>&1 &
+  attacker_pid=$!
   sleep 0.5
-  kill -0 "$hijacker" 2>/dev/null || fail "the hijacker did not start: $(cat "$work/hijack.log")"
+  kill -0 "$attacker_pid" 2>/dev/null || fail "the hijacker did not start: $(cat "$work/hijack.log")"
   distributed "$work/link.yaml" "$work/run"
-  kill "$hijacker" 2>/dev/null || true
-  wait "$hijacker" 2>/dev/null || true
+  kill "$attacker_pid" 2>/dev/null || true
+  wait "$attacker_pid" 2>/dev/null || true
+  attacker_pid=
   same_csvs "$work/ref" "$work/run" "link run under a hijacker (${account:-this user})"
   python3 - "$work/run/summary.json" <<'PY' || fail "no robot names the hijacker's refused commands"
 import json, re, sys
@@ -77,34 +113,13 @@ PY
   echo "  live output: $(grep -m1 -E '^robot [0-9] refused' "$work/run.log")"
   ;;
 replay)
-  if ((EUID != 0)); then
-    echo "SKIP: reading and spoofing the link traffic needs root (a raw socket on lo)"
-    exit 77
-  fi
-  command -v ip >/dev/null || { echo "SKIP: ip (iproute2) is not installed"; exit 77; }
-  # The run and the sniffer in a network namespace of their own: the machine's lo also carries
-  # the link streams of other runs and tests (whose robots are numbered 1.. too), and a sniffer
-  # there locked onto one of them, or two copies of this test replayed into the same robot.
-  netns=consensus-replay-$$
-  sniffer=
-  remove_netns() {
-    [[ -n $sniffer ]] && kill "$sniffer" 2>/dev/null
-    ip netns del "$netns" 2>/dev/null
-  }
-  ip netns add "$netns" || fail "cannot create the network namespace $netns"
-  extra_cleanup=remove_netns
-  ip -n "$netns" link set lo up || fail "cannot bring lo up in $netns"
-  # distributed() runs "$launch": a wrapper that starts it inside the namespace.
-  printf '#!/bin/bash\nexec ip netns exec %q %q "$@"\n' "$netns" "$launch" >"$work/launch-in-netns"
-  chmod +x "$work/launch-in-netns"
-  launch=$work/launch-in-netns
-  ip netns exec "$netns" python3 "$attacker" replay 60 300 >"$work/replay.log" 2>&1 &
-  sniffer=$!
+  "${in_netns[@]}" python3 "$attacker" replay 60 300 >"$work/replay.log" 2>&1 &
+  attacker_pid=$!
   sleep 0.5
-  kill -0 "$sniffer" 2>/dev/null || fail "the attacker did not start: $(cat "$work/replay.log")"
+  kill -0 "$attacker_pid" 2>/dev/null || fail "the attacker did not start: $(cat "$work/replay.log")"
   distributed "$work/link.yaml" "$work/run"
-  wait "$sniffer" || fail "the attacker captured nothing: $(cat "$work/replay.log")"
-  sniffer=
+  wait "$attacker_pid" || { attacker_pid=; fail "the attacker captured nothing: $(cat "$work/replay.log")"; }
+  attacker_pid=
   echo "  $(cat "$work/replay.log")"
   read -r robot agent_at < <(sed -E 's/^replay: robot ([0-9]+), agent ([0-9.:]+),.*/\1 \2/' "$work/replay.log")
   same_csvs "$work/ref" "$work/run" "link run with 20 replayed and 20 forged commands"
