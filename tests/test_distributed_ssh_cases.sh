@@ -412,11 +412,11 @@ realtime)
 import json, sys
 s = json.load(open(sys.argv[1]))
 hosts = {h["name"]: h for h in s["hosts"]}
-assert hosts["h1"]["clock_offset"] == {"time_base": "CLOCK_MONOTONIC", "against": "h1",
+assert hosts["h1"]["clock_offset"] == {"clock_id": "CLOCK_MONOTONIC", "against": "h1",
                                        "offset_s": 0.0, "uncertainty_s": 0.0}, hosts["h1"]
 for name in ("h2", "h3"):
     c = hosts[name]["clock_offset"]
-    assert c["time_base"] == "CLOCK_MONOTONIC" and c["against"] == "h1" and c["rounds"] == 8, c
+    assert c["clock_id"] == "CLOCK_MONOTONIC" and c["against"] == "h1" and c["rounds"] == 8, c
     assert abs(c["offset_s"]) <= c["uncertainty_s"] and 0 < c["round_trip_s"] == 2 * c["uncertainty_s"], c
     # CLOCK_REALTIME, stamped next to it in the same round: one kernel clock too.
     assert abs(c["realtime_offset_s"]) <= c["uncertainty_s"] + 5e-5, c

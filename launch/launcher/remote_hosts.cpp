@@ -823,7 +823,9 @@ void add_hosts_to_summary(const fs::path& dir, const Scenario& scenario,
     if (const auto found = offsets.find(host.name); found != offsets.end()) {
       const ClockOffset& c = found->second;
       nlohmann::ordered_json clock;
-      clock["time_base"] = "CLOCK_MONOTONIC";
+      // The POSIX clock compared. Not "time_base": robot_<id>.json's realtime.time_base is an
+      // object, the clock a robot's figures are on (docs/hardware.md, "The figures").
+      clock["clock_id"] = "CLOCK_MONOTONIC";
       clock["against"] = scenario.clock_host;
       clock["offset_s"] = c.offset_s;
       clock["uncertainty_s"] = c.uncertainty_s;
