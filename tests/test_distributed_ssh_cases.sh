@@ -482,11 +482,16 @@ print("  robot_<id>.json time bases: " + ", ".join(
     "%d %+.6f s ± %.6f ms" % (r["id"], t["offset_s"], 1e3 * t["uncertainty_s"])
     for r in s["robots"]
     for t in [json.load(open(os.path.join(os.path.dirname(sys.argv[1]), "robot_%d.json" % r["id"])))["realtime"]["time_base"]]))
+# A latency across hosts is the receive instant minus the send stamp, each converted by its
+# host's measured offset, so it is off by at most the two offsets' uncertainties: a little
+# below 0 is possible (a +-0.6 ms offset and a 0.1 ms latency), hundreds of seconds are not.
+uncertainty = {r["id"]: json.load(open(os.path.join(os.path.dirname(sys.argv[1]), "robot_%d.json" % r["id"])))
+               ["realtime"]["time_base"]["uncertainty_s"] for r in s["robots"]}
 for robot in s["robots"]:
     for e in robot["realtime"]["edges"]:
         lat = e["latency"]
-        # A wrong conversion would put hundreds of seconds here.
-        assert 0 < lat["p50_s"] < 0.15 and 0 < lat["max_s"] < 1.0, (robot["id"], e)
+        slack = uncertainty[robot["id"]] + uncertainty[e["from"]] + 1e-9
+        assert -slack < lat["p50_s"] < 0.15 and -slack < lat["max_s"] < 1.0, (robot["id"], e, slack)
 # The clock's view (per robot, the least of its receive time minus Progress.sent_ns).
 seen = {}
 for line in open(sys.argv[2]):
@@ -495,13 +500,21 @@ for line in open(sys.argv[2]):
         seen[int(m.group(1))] = float(m.group(2))
 assert sorted(seen) == [1, 2, 3, 4, 5, 6], seen
 for robot, ms in seen.items():
-    assert 0 < ms < 100, (robot, host_of[robot], ms)
+    # Off by at most the robot's host's offset uncertainty (the log rounds to 1 us).
+    assert -1e3 * uncertainty[robot] - 0.001 < ms < 100, (robot, host_of[robot], ms, uncertainty[robot])
 rt = s["realtime"]
 print("  across shifted clocks: the clock sees robots 3-6 at %s ms; %d late samples, %d of %d cycles missed"
       % (", ".join("%.3f" % seen[r] for r in (3, 4, 5, 6)), rt["late_samples"], rt["deadline_misses"], rt["cycles"]))
-# What one host gets on this shared machine (0.5 % in bench/bench_realtime.sh): a start
-# instant taken on the wrong clock misses every cycle or never starts.
-assert rt["deadline_misses"] <= 0.05 * rt["cycles"], rt
+# A start instant taken on the wrong clock never starts (+1000 s) or starts 300 s late, so
+# that every cycle of that robot wakes hundreds of seconds after its deadline and misses it.
+# How many cycles a loaded machine misses is the load's doing (bench/bench_realtime.sh
+# measures it on an idle one), not the clocks': each robot's worst wake-up is what is checked.
+for robot in s["robots"]:
+    r = robot["realtime"]
+    assert r["cycles"] > 0 and r["deadline_misses"] < r["cycles"], (robot["id"], r)
+    assert r["wake_latency"]["max_s"] < 1.0, (robot["id"], host_of[robot["id"]], r["wake_latency"])
+print("  worst wake-up after a deadline per robot: " + ", ".join(
+    "%d %.3f ms" % (r["id"], 1e3 * r["realtime"]["wake_latency"]["max_s"]) for r in s["robots"]))
 PY
     if [[ -n $js ]]; then
       # run.mcap, rebuilt from the three hosts' files, holds every robot, and each edge the
