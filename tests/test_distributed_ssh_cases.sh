@@ -16,7 +16,8 @@
 #              real shift, not a faked report). Every process converts by the measured offset,
 #              so that run completes as on one machine: offsets found within their bounds, the
 #              drift over the run reported (0 within its bound), the clock's view of every
-#              robot's reports and every edge's latency small and positive, no late sample,
+#              robot's reports and every edge's latency small (positive but for the offsets'
+#              uncertainty), each robot's worst wake-up under 1 s, no late sample,
 #              the CSVs consensus-sim's and the run's replay its own. Last, h6 is reached over
 #              a slow link (an ssh ProxyCommand that holds every byte 50 ms): its offset is
 #              known to +- 50 ms or worse, and 30 ms delays are refused naming host and edge.
@@ -438,8 +439,9 @@ PY
   # Separate PCs: h4's CLOCK_MONOTONIC is 300 s behind h1's, h5's 1000 s ahead (their sshds'
   # time namespaces). Every process there converts by the measured offset, so the run goes
   # as on one machine: it completes, the offsets found are the shifts, the clock sees each
-  # remote robot's reports a small positive time after their sending (not -300 s or +1000 s),
-  # the edges' latencies are small and positive, no sample is late (as in the run over
+  # remote robot's reports a small time after their sending (not -300 s or +1000 s; below 0
+  # by no more than the offset's uncertainty), the edges' latencies are small in the same
+  # sense, every robot wakes for its deadlines, no sample is late (as in the run over
   # h1..h3 above) and the run's replay in consensus-sim gives its CSVs.
   sed "s/^output:.*/output:\n  network_trace: true/" "$work/rt-plain.yaml" >"$work/pcs-plain.yaml"
   grep -q '^  network_trace: true$' "$work/pcs-plain.yaml" || fail "could not add network_trace"
