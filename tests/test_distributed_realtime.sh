@@ -2,11 +2,13 @@
 # Real-time mode (consensus-launch --realtime; docs/hardware.md, "Real-time mode"), one case
 # per call:
 #   identity  every delay covers the latency plus a period: the run reproduces the lockstep
-#             sampled run (consensus-sim) byte for byte, and says that no sample was late
+#             sampled run (consensus-sim) byte for byte, and says that no sample was late;
+#             run as root, every agent holds the idle-state limit and records it
 #   zerodelay a zero-delay edge: consensus-check --realtime warns beforehand, the run completes
 #             and counts that edge's samples late
 #   unprivileged  run as nobody (root only, else skipped with 77): the launcher says once that
-#             SCHED_FIFO and mlockall are not permitted, the run goes on and records it
+#             SCHED_FIFO, mlockall and the idle-state limit are not permitted, the run goes
+#             on and records it
 #   robotkill / robotfreeze / agentkill  a consensus-robot killed or frozen, or an agent killed,
 #             ends the run within a bounded time naming it; with the agent gone, the robot
 #             stand-in stops its arm by its own watchdog
@@ -66,6 +68,8 @@ assert rt["cycles"] == 6 * 3001, rt
 for robot in s["robots"]:
     r = robot["realtime"]
     assert r["pacing"] == "host clock" and r["cycles"] == 3001, r
+    # Run as root: every agent holds the idle-state limit, and says whether it binds here.
+    assert ", idle exit latency <= 0 us (" in r["host"], r["host"]
     assert r["period_jitter"]["count"] == 3000 and r["period_jitter"]["max_s"] > 0, r
     # One host: every instant is on its own clock, the clock's, with no offset to apply.
     assert r["time_base"] == {"clock": "CLOCK_MONOTONIC of the clock's host", "measured_offset": False,
@@ -127,7 +131,8 @@ unprivileged)
   timeout --kill-after=5 60 setpriv --reuid=65534 --regid=65534 --clear-groups \
     "$launch" "$work/s.yaml" --out "$work/out/rt" --realtime >"$work/rt.log" 2>&1 || status=$?
   ((status == 0)) || fail "the unprivileged run failed ($status): $(tail -n 10 "$work/rt.log")"
-  for what in "SCHED_FIFO 80 not permitted" "mlockall not permitted"; do
+  for what in "SCHED_FIFO 80 not permitted" "mlockall not permitted" \
+    "idle-state limit (/dev/cpu_dma_latency) not permitted (Permission denied)"; do
     [[ $(grep -c "consensus-launch: real time: $what.*the run goes on without it" "$work/rt.log") == 1 ]] ||
       fail "not said exactly once that $what: $(head -n 10 "$work/rt.log")"
   done

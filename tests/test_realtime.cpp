@@ -1,6 +1,10 @@
 // The timing pieces of the real-time loops (consensus/realtime/realtime.hpp): absolute deadlines on
-// CLOCK_MONOTONIC, the loop figures and their quantiles, host settings that never fail.
+// CLOCK_MONOTONIC, the loop figures and their quantiles, host settings that never fail
+// and name what they were refused.
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <fstream>
 
 #include "consensus/realtime/realtime.hpp"
 
@@ -71,12 +75,55 @@ TEST(Realtime, HostSettingsNeverFailAndSayWhatWasRefused) {
   HostRequest request;
   request.fifo = false;  // a test must not change its own scheduling for the other tests
   request.lock_memory = false;
-  request.cpu = 1000;  // no such CPU here: refused, named
+  request.idle_exit_latency_us = -1;  // tested alone below
+  request.cpu = 1000;                 // no such CPU here: refused, named
   const HostGrant grant = apply_host_settings(request);
   EXPECT_FALSE(grant.pinned);
   ASSERT_EQ(grant.refused.size(), 1u);
   EXPECT_NE(grant.refused[0].find("affinity to CPU"), std::string::npos) << grant.refused[0];
   EXPECT_NE(grant.summary().find("normal priority"), std::string::npos);
+}
+
+TEST(Realtime, TheIdleStateLimitIsHeldOrItsRefusalNamed) {
+  HostRequest request;
+  request.fifo = false;
+  request.lock_memory = false;
+  request.idle_exit_latency_us = 0;
+  const bool permitted = access("/dev/cpu_dma_latency", W_OK) == 0;
+  const HostGrant grant = apply_host_settings(request);
+  if (!permitted) {
+    EXPECT_FALSE(grant.idle_limited);
+    ASSERT_EQ(grant.refused.size(), 1u);
+    EXPECT_NE(grant.refused[0].find("idle-state limit (/dev/cpu_dma_latency) not permitted"),
+              std::string::npos)
+        << grant.refused[0];
+    return;
+  }
+  ASSERT_TRUE(grant.idle_limited) << grant.refused.at(0);
+  EXPECT_TRUE(grant.refused.empty());
+  // The machine's limit is the least of the requests held; ours, 0, stays after the call.
+  std::ifstream device("/dev/cpu_dma_latency", std::ios::binary);
+  std::int32_t limit = -1;
+  ASSERT_TRUE(device.read(reinterpret_cast<char*>(&limit), sizeof limit));
+  EXPECT_EQ(limit, 0);
+  // Where no cpuidle driver chooses the idle states (a VM that halts its vCPUs), it says so.
+  ASSERT_FALSE(grant.cpuidle_driver.empty());
+  const std::string enforced_by = grant.cpuidle_driver == "none"
+                                      ? "no cpuidle driver: not enforced here"
+                                      : grant.cpuidle_driver;
+  EXPECT_NE(grant.summary().find(", idle exit latency <= 0 us (" + enforced_by + ")"),
+            std::string::npos)
+      << grant.summary();
+}
+
+TEST(Realtime, TheProbeNamesTheIdleStateLimitItWouldBeRefused) {
+  HostRequest request;
+  request.fifo = false;
+  request.lock_memory = false;
+  const HostGrant grant = probe_host_settings(request);
+  const bool permitted = access("/dev/cpu_dma_latency", W_OK) == 0;
+  EXPECT_EQ(grant.idle_limited, permitted);
+  EXPECT_EQ(grant.refused.size(), permitted ? 0u : 1u);
 }
 
 }  // namespace

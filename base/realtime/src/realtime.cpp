@@ -1,5 +1,6 @@
 #include "consensus/realtime/realtime.hpp"
 
+#include <fcntl.h>
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
@@ -10,6 +11,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 
 namespace consensus::realtime {
 
@@ -60,6 +62,10 @@ std::string HostGrant::summary() const {
   std::string text = fifo ? "SCHED_FIFO" : "normal priority";
   text += locked ? ", memory locked" : ", memory not locked";
   if (pinned) text += ", pinned to a CPU";
+  if (idle_limited)
+    text += ", idle exit latency <= " + std::to_string(idle_exit_latency_us) + " us (" +
+            (cpuidle_driver == "none" ? "no cpuidle driver: not enforced here" : cpuidle_driver) +
+            ")";
   return text;
 }
 
@@ -73,6 +79,19 @@ std::string memlock_refusal() {
   if (geteuid() == 0 || limit.rlim_cur == RLIM_INFINITY) return "";
   return "mlockall not permitted (memlock limit " + std::to_string(limit.rlim_cur / 1024) +
          " kB, see ulimit -l)";
+}
+
+constexpr const char* kIdleLatencyDevice = "/dev/cpu_dma_latency";
+
+// The PM QoS request lasts while its file is open, so the descriptor is kept to the process's
+// end: an agent's loop needs it for as long as it runs.
+int idle_limit_fd = -1;
+
+std::string cpuidle_driver() {
+  std::ifstream in("/sys/devices/system/cpu/cpuidle/current_driver");
+  std::string name;
+  if (!(in >> name)) return "none";
+  return name;
 }
 
 }  // namespace
@@ -110,13 +129,36 @@ HostGrant apply_host_settings(const HostRequest& request) {
     else
       refused("affinity to CPU " + std::to_string(request.cpu));
   }
+  if (request.idle_exit_latency_us >= 0) {
+    if (idle_limit_fd < 0) idle_limit_fd = open(kIdleLatencyDevice, O_WRONLY | O_CLOEXEC);
+    const std::int32_t limit = request.idle_exit_latency_us;  // the device takes a binary s32
+    if (idle_limit_fd >= 0 && write(idle_limit_fd, &limit, sizeof limit) == sizeof limit) {
+      grant.idle_limited = true;
+      grant.idle_exit_latency_us = limit;
+      grant.cpuidle_driver = cpuidle_driver();
+    } else {
+      refused(std::string("idle-state limit (") + kIdleLatencyDevice + ")");
+    }
+  }
   return grant;
 }
 
 HostGrant probe_host_settings(const HostRequest& request) {
   HostRequest probe = request;
-  probe.lock_memory = false;  // mlockall cannot be undone cheaply: judged from the limits
+  probe.lock_memory = false;        // mlockall cannot be undone cheaply: judged from the limits
+  probe.idle_exit_latency_us = -1;  // a held limit would stay: judged from the device's access
   HostGrant grant = apply_host_settings(probe);
+  if (request.idle_exit_latency_us >= 0) {
+    if (const int fd = open(kIdleLatencyDevice, O_WRONLY | O_CLOEXEC); fd >= 0) {
+      close(fd);  // no value written: no request was made
+      grant.idle_limited = true;
+      grant.idle_exit_latency_us = request.idle_exit_latency_us;
+      grant.cpuidle_driver = cpuidle_driver();
+    } else {
+      grant.refused.push_back(std::string("idle-state limit (") + kIdleLatencyDevice +
+                              ") not permitted (" + std::strerror(errno) + ")");
+    }
+  }
   if (grant.fifo) {
     sched_param param{};
     sched_setscheduler(0, SCHED_OTHER, &param);

@@ -2,8 +2,8 @@
 // What every real-time loop of the project shares (the agents' periodic loop, consensus-robot
 // on its own clock): the CLOCK_MONOTONIC time base, absolute-deadline sleeps, the figures of a
 // periodic loop (deadline misses, period jitter, per-edge latency) and the host settings
-// (SCHED_FIFO, mlockall, CPU affinity) a real-time process asks for. docs/hardware.md, "Real-time
-// hosts", says how to read the figures.
+// (SCHED_FIFO, mlockall, CPU affinity, an idle-state limit) a real-time process asks for.
+// docs/hardware.md, "Real-time hosts", says how to read the figures.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -92,23 +92,37 @@ struct HostRequest {
   int priority = 80;        ///< 1..99
   bool lock_memory = true;  ///< mlockall(MCL_CURRENT | MCL_FUTURE)
   int cpu = -1;             ///< pin to this CPU (-1: no affinity)
+  /// Keep every CPU out of idle states that take longer than this to leave [us] (a PM QoS
+  /// request on /dev/cpu_dma_latency, held until the process exits; -1: no request). A loop
+  /// that sleeps between its cycles otherwise wakes from deep C-states, 0.1-1 ms on desktop
+  /// processors; 0 is what cyclictest holds.
+  int idle_exit_latency_us = 0;
 };
 
 /// What the host granted, and one line for each refusal ("SCHED_FIFO not permitted
 /// (Operation not permitted): running at normal priority").
 struct HostGrant {
   bool fifo = false, locked = false, pinned = false;
+  /// The idle-state limit is held. It binds only where a cpuidle driver chooses the idle
+  /// states: `cpuidle_driver` is that driver's name ("intel_idle", "acpi_idle"), or "none"
+  /// (a VM without one halts its vCPUs, and the hypervisor decides when they run again).
+  bool idle_limited = false;
+  int idle_exit_latency_us = -1;
+  std::string cpuidle_driver;
   std::vector<std::string> refused;
-  /// "SCHED_FIFO 80, memory locked, CPU 1" or "normal priority, memory not locked".
+  /// "SCHED_FIFO, memory locked, pinned to a CPU, idle exit latency <= 0 us (intel_idle)" or
+  /// "normal priority, memory not locked".
   std::string summary() const;
 };
 
 /// Applies `request` to the calling process (SCHED_FIFO and affinity to the calling thread,
-/// which threads created later inherit). Never fails: what is not permitted is listed.
+/// which threads created later inherit; the idle-state limit to the whole machine, for as long
+/// as the process lives). Never fails: what is not permitted is listed.
 HostGrant apply_host_settings(const HostRequest& request);
 
 /// What apply_host_settings would refuse, found without keeping anything (the calling process
-/// is put back to normal scheduling): for a launcher that says so once for all its children.
+/// is put back to normal scheduling, no idle-state limit stays): for a launcher that says so
+/// once for all its children.
 HostGrant probe_host_settings(const HostRequest& request);
 
 }  // namespace consensus::realtime
