@@ -522,7 +522,7 @@ PY
       # run.mcap, rebuilt from the three hosts' files, holds every robot, and each edge the
       # latency of the sample used at each row, as network.csv has it: milliseconds, not the
       # hosts' -300 s or +1000 s (a little below 0 at most, within the offsets' uncertainty).
-      node "$js/mcap_check.mjs" "$work/pcs$attempt" --time-base wall --edges-at receiver --step 0.001 \
+      node "$js/mcap_check.mjs" "$work/pcs$attempt" --log-clock wall --edges-at receiver --step 0.001 \
         --latency 1.0 --latency-floor 0.005 --ready >"$work/pcs$attempt.mcap.log" 2>&1 ||
         fail "run.mcap across shifted clocks: $(cat "$work/pcs$attempt.mcap.log")"
       grep -E "measured_latency|robots x" "$work/pcs$attempt.mcap.log" | sed 's/^/  /'

@@ -136,7 +136,7 @@ TEST_F(Recording, ItsFilesReadBackWithTheirMetadataAndEvents) {
   const Scenario s = load_scenario_string(kRing);
   const fs::path file = dir_ / "run.mcap";
   RunInfo wall = info();
-  wall.time_base = recording::TimeBase::Wall;
+  wall.log_clock = recording::LogClock::Wall;
   wall.wall_start_ns = 1234567890123456789ull;
   recording::McapOptions small;
   small.chunk_size = 16 * 1024;
@@ -153,7 +153,7 @@ TEST_F(Recording, ItsFilesReadBackWithTheirMetadataAndEvents) {
   const auto& m = back.metadata.at("consensus.run");
   EXPECT_EQ(m.at("writer"), "test_recording");
   EXPECT_EQ(m.at("time_origin_ns"), "1234567890123456789");
-  EXPECT_EQ(m.at("time_base").rfind("wall", 0), 0u);
+  EXPECT_EQ(m.at("log_clock").rfind("wall", 0), 0u);
   EXPECT_EQ(m.at("scenario"), s.source_text);
   ASSERT_EQ(back.messages.size(), 2u);
   EXPECT_EQ(back.messages[0].log_time, wall.wall_start_ns);

@@ -65,13 +65,13 @@ case "$mode" in
     # late the two agree.)
     # And the one-way latency measured of that sample, as network.csv's latency_ns has it:
     # under 0.5 s on one host (the run's largest is milliseconds).
-    check "$work/rt" --cuts 2 --time-base wall --edges-at receiver --step 0.001 --latency 0.5
+    check "$work/rt" --cuts 2 --log-clock wall --edges-at receiver --step 0.001 --latency 0.5
     # Without output.network_trace the agents write the same rows for the launcher only
     # (robot_<id>_edges.csv, removed by the summary).
     sed -e '/network_trace: true/d' "$work/rt.yaml" >"$work/rt-rows.yaml"
     if grep -q "network_trace" "$work/rt-rows.yaml"; then echo "could not drop network_trace"; exit 1; fi
     timeout 300 "$launch" "$work/rt-rows.yaml" --out "$work/rt-rows" --realtime >/dev/null
-    check "$work/rt-rows" --time-base wall --edges-at receiver --latency 0.5
+    check "$work/rt-rows" --log-clock wall --edges-at receiver --latency 0.5
     if compgen -G "$work/rt-rows/robot_*_edges.csv" >/dev/null; then
       echo "robot_<id>_edges.csv left in the real-time run folder"; exit 1
     fi

@@ -582,7 +582,7 @@ class Launch {
       info.hosts = {"localhost"};
     if (options_.realtime) {
       // The agents' t counts from the clock's common start instant, a little after this.
-      info.time_base = recording::TimeBase::Wall;
+      info.log_clock = recording::LogClock::Wall;
       info.wall_start_ns = std::uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                              std::chrono::system_clock::now().time_since_epoch())
                                              .count());

@@ -34,7 +34,7 @@ LaunchRecording::LaunchRecording(const Scenario& scenario, const std::string& di
   // With a network model, and in real time, each agent writes what its in-edges did at its
   // CSV rows, followed here; otherwise each edge's constant delay is recorded at its sender's
   // rows.
-  const bool realtime = info.time_base == recording::TimeBase::Wall;
+  const bool realtime = info.log_clock == recording::LogClock::Wall;
   realtime_ = realtime;
   const bool edge_rows = scenario.has_network_model() || realtime;
   info.constant_edge_delays = !edge_rows;
@@ -125,8 +125,8 @@ void LaunchRecording::rebuild(const Scenario& scenario, const std::string& dir) 
   info.writer = value("writer");
   info.command_line = value("command_line");
   info.hosts = nlohmann::json::parse(value("hosts")).get<std::vector<std::string>>();
-  info.time_base = value("time_base").rfind("wall", 0) == 0 ? recording::TimeBase::Wall
-                                                            : recording::TimeBase::Simulated;
+  info.log_clock = value("log_clock").rfind("wall", 0) == 0 ? recording::LogClock::Wall
+                                                            : recording::LogClock::Simulated;
   info.wall_start_ns = std::stoull(value("time_origin_ns"));
   std::vector<int> ids;
   for (const RobotSetup& robot : resolve_robots(scenario)) ids.push_back(robot.id);

@@ -1,5 +1,5 @@
 // Checks a run folder's run.mcap with the reference reader @mcap/core (docs/recording.md):
-//   node mcap_check.mjs RUN_DIR [--cuts N] [--time-base wall] [--step H] [--edges-at receiver]
+//   node mcap_check.mjs RUN_DIR [--cuts N] [--log-clock wall] [--step H] [--edges-at receiver]
 //                       [--latency BOUND [--latency-floor F]] [--ready]
 // - the indexed reader opens it (magic at both ends, footer, summary and its CRC, statistics,
 //   chunk indexes) and reads every message with chunk CRCs checked; the data section CRC is
@@ -8,7 +8,7 @@
 // - every robot's /robot_<id>/state messages equal its CSV row by row, value by value;
 // - /consensus has one message per row, /log the run's start and stop (with --ready, its ready
 //   event too), the metadata the run;
-// - log times: simulated time t (the default) or, with --time-base wall, Unix time of the run's
+// - log times: simulated time t (the default) or, with --log-clock wall, Unix time of the run's
 //   start + t, as the metadata says;
 // - with --edges-at receiver --latency BOUND: every /edge message has a measured_latency in
 //   [0, BOUND) s;
@@ -33,8 +33,8 @@ const dir = process.argv[2];
 if (!dir) fail("usage: node mcap_check.mjs RUN_DIR [--cuts N]");
 const cutsAt = process.argv.indexOf("--cuts");
 const cuts = cutsAt > 0 ? Number(process.argv[cutsAt + 1]) : 0;
-const baseAt = process.argv.indexOf("--time-base");
-const timeBase = baseAt > 0 ? process.argv[baseAt + 1] : "simulated";
+const clockAt = process.argv.indexOf("--log-clock");
+const logClock = clockAt > 0 ? process.argv[clockAt + 1] : "simulated";
 const decompressHandlers = { zstd: (data, size) => decompress(data, new Uint8Array(Number(size))) };
 
 const bytes = new Uint8Array(readFileSync(join(dir, "run.mcap")));
@@ -103,8 +103,8 @@ for (const csv of csvs) {
 // One time base for every message: t itself, or the run's start in Unix time + t.
 if (timeOffsets.size !== 1) fail(`log time - t takes ${timeOffsets.size} values, expected one`);
 const [offset] = timeOffsets;
-if (timeBase === "simulated" && offset !== 0n) fail(`log time is t + ${offset} ns, expected t`);
-if (timeBase === "wall" && (offset < BigInt(Date.now() - 86400e3) * 1000000n || offset > BigInt(Date.now()) * 1000000n))
+if (logClock === "simulated" && offset !== 0n) fail(`log time is t + ${offset} ns, expected t`);
+if (logClock === "wall" && (offset < BigInt(Date.now() - 86400e3) * 1000000n || offset > BigInt(Date.now()) * 1000000n))
   fail(`log time - t = ${offset} ns is not a start within the last day in Unix time`);
 const consensus = byTopic.get("/consensus");
 if (consensus.length !== rows / csvs.length) fail(`/consensus has ${consensus.length} messages for ${rows / csvs.length} rows`);
@@ -212,10 +212,10 @@ const metadata = [];
 for await (const m of reader.readMetadata()) metadata.push(m);
 const run = metadata.find((m) => m.name === "consensus.run");
 if (!run) fail("no consensus.run metadata");
-for (const key of ["scenario", "seed", "version", "hosts", "time_base"])
+for (const key of ["scenario", "seed", "version", "hosts", "log_clock"])
   if (!run.metadata.has(key)) fail(`metadata has no ${key}`);
 const scenarioText = readFileSync(join(dir, "scenario.yaml"), "utf8");
-if (!run.metadata.get("time_base").startsWith(timeBase)) fail(`metadata says time_base ${run.metadata.get("time_base")}, expected ${timeBase}`);
+if (!run.metadata.get("log_clock").startsWith(logClock)) fail(`metadata says log_clock ${run.metadata.get("log_clock")}, expected ${logClock}`);
 if (run.metadata.get("scenario") !== scenarioText) fail("metadata's scenario differs from scenario.yaml");
 
 // Cuts: a streaming reader reads a cut file up to its last complete chunk.

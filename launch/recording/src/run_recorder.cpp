@@ -183,7 +183,6 @@ RunRecorder::RunRecorder(const Scenario& scenario, RunInfo info, const std::stri
     Edge edge;
     edge.from = e.from;
     edge.to = e.to;
-    edge.delay = e.delay;
     edge.delay_text = ",\"applied_delay\":" + format_double(e.delay) + ",\"lost\":false}";
     edge.channel = add("/edge/" + std::to_string(e.from) + "_to_" + std::to_string(e.to),
                        "consensus.EdgeSample",
@@ -210,8 +209,8 @@ RunRecorder::RunRecorder(const Scenario& scenario, RunInfo info, const std::stri
          {"step_s", format_double(scenario.step)},
          {"steps", std::to_string(scenario.steps)},
          {"time_origin_ns",
-          std::to_string(info_.time_base == TimeBase::Wall ? info_.wall_start_ns : 0)},
-         {"time_base", info_.time_base == TimeBase::Simulated
+          std::to_string(info_.log_clock == LogClock::Wall ? info_.wall_start_ns : 0)},
+         {"log_clock", info_.log_clock == LogClock::Simulated
                            ? "simulated: log time = simulated time t, lockstep"
                            : "wall: log time = Unix time of the run's start + t, real time"}});
   }
@@ -221,7 +220,7 @@ RunRecorder::~RunRecorder() = default;
 
 std::uint64_t RunRecorder::log_time(double t) const {
   const double ns = std::max(0.0, std::round(t * 1e9));
-  return (info_.time_base == TimeBase::Wall ? info_.wall_start_ns : 0) + std::uint64_t(ns);
+  return (info_.log_clock == LogClock::Wall ? info_.wall_start_ns : 0) + std::uint64_t(ns);
 }
 
 void RunRecorder::emit(std::uint16_t channel, double t, std::string_view json) {

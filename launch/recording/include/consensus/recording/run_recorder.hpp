@@ -18,7 +18,7 @@
 namespace consensus::recording {
 
 /// Log time of a message: simulated time in lockstep, wall time in real time.
-enum class TimeBase { Simulated, Wall };
+enum class LogClock { Simulated, Wall };
 
 /// One channel: JSON messages described by a JSON Schema. `id` is the MCAP channel id and the
 /// live view's channel id.
@@ -42,7 +42,7 @@ class LiveSink {
 enum class LogLevel : int { Debug = 1, Info = 2, Warning = 3, Error = 4, Fatal = 5 };
 
 struct RunInfo {
-  TimeBase time_base = TimeBase::Simulated;
+  LogClock log_clock = LogClock::Simulated;
   std::uint64_t wall_start_ns = 0;  ///< Wall: log time = this + t [ns since the Unix epoch]
   std::string writer;               ///< "consensus-sim", "consensus-launch"
   std::string command_line;
@@ -112,7 +112,6 @@ class RunRecorder {
   };
   struct Edge {
     int from = 0, to = 0;
-    double delay = 0.0;
     std::string delay_text;  ///< ,"applied_delay":<delay>,"lost":false}
     std::uint16_t channel = 0;
   };
