@@ -4,7 +4,9 @@
 // a mutable PlanarArmData (workspace, trigonometry of the current configuration) and free
 // functions over Eigen types. No allocation happens after the data has been built. The functions
 // are templates over the joint count N (consensus/plant/sizes.hpp): PlanarArmData is the
-// general workspace, PlanarArmDataT<2> the fixed-size one of two-joint arms.
+// general workspace, PlanarArmDataT<2> the fixed-size one of two-joint arms, whose kernels are
+// the written-out two-joint ones (consensus/plant/two_joint_lanes.hpp) that also step two
+// robots at once.
 //
 // Parameter vector a (the paper's a_d for n = 2, generalised): with the link-space inertia
 //   beta_kk = I_k + m_k lc_k^2 + l_k^2 sum_{j>k} m_j,   mu_k = m_k lc_k + l_k sum_{j>k} m_j,
@@ -22,6 +24,7 @@
 #include <vector>
 
 #include "consensus/plant/sizes.hpp"
+#include "consensus/plant/two_joint_lanes.hpp"
 
 namespace consensus::plant {
 
@@ -111,6 +114,11 @@ struct PlanarArmDataT {
 };
 using PlanarArmData = PlanarArmDataT<Eigen::Dynamic>;
 
+/// The two-joint workspace's trigonometry as the two-joint kernels take it.
+inline TwoJointTrig<double> two_joint_trig(const PlanarArmDataT<2>& data) {
+  return {data.pair_cos[0], data.pair_sin[0], data.link_cos[0], data.link_cos[1]};
+}
+
 /// The workspaces of all joint counts with a fixed path, for one arm's trigonometry shared by
 /// several evaluators of the same model: within an RK4 stage the plant and the observer both
 /// configure the same q, and update_configuration computes it only once.
@@ -126,6 +134,18 @@ void update_configuration(const PlanarArmModel& model, PlanarArmDataT<N>& data,
   if (data.configured &&
       std::memcmp(data.configured_q.data(), q.data(), sizeof(double) * std::size_t(n)) == 0)
     return;
+  if constexpr (N == 2) {
+    const TwoJointTrig<double> trig = two_joint_configuration(q[0], q[1], model.has_gravity());
+    data.pair_cos[0] = trig.pair_cos;
+    data.pair_sin[0] = trig.pair_sin;
+    if (model.has_gravity()) {
+      data.link_cos[0] = trig.link_cos0;
+      data.link_cos[1] = trig.link_cos1;
+    }
+    data.configured_q = q;
+    data.configured = true;
+    return;
+  }
   int p = 0;
   for (int k = 0; k < n; ++k)
     for (int l = k + 1; l < n; ++l, ++p) {
@@ -151,24 +171,12 @@ void inertia(const PlanarArmModel& model, const PlanarArmDataT<N>& data,
              const Eigen::Ref<const Eigen::VectorXd>& a, typename ArmSizes<N>::MatrixOut H) {
   (void)model;
   const int n = data.dof();
-  if constexpr (N != Eigen::Dynamic) {
-    // Each entry summed in a register and stored once, where the general code below stores
-    // the diagonal parameters entry by entry and reloads them as pairs to add the couplings
-    // (a stalled store-to-load forward). The same additions in the same order.
-    constexpr int pairs = N * (N - 1) / 2;
-    double scale[pairs > 0 ? pairs : 1];
-    int p = 0;
-    for (int k = 0; k < N; ++k)
-      for (int l = k + 1; l < N; ++l, ++p)
-        scale[p] = a[pair_parameter_index(N, k, l)] * data.pair_cos[p];
-    for (int j = 0; j < N; ++j)
-      for (int i = 0; i < N; ++i) {
-        double entry = a[diagonal_parameter_index(N, std::max(i, j))];
-        int q = 0;
-        for (int k = 0; k < N; ++k)
-          for (int l = k + 1; l < N; ++l, ++q) entry += scale[q] * coupling_pattern(i, j, k, l);
-        H(i, j) = entry;
-      }
+  if constexpr (N == 2) {
+    const TwoJointMatrix<double> h = two_joint_inertia(a.data(), two_joint_trig(data));
+    H(0, 0) = h.m00;
+    H(1, 0) = h.m10;
+    H(0, 1) = h.m01;
+    H(1, 1) = h.m11;
     return;
   }
   for (int i = 0; i < n; ++i)
@@ -199,34 +207,6 @@ void pattern_product(int k, int l, const V& v, Out& out) {
 template <class Vec, class Scratch, class Out>
 void add_pair_coriolis(int k, int l, double scale, double sin_phi, const Vec& x, const Vec& y,
                        Scratch& Sx, Scratch& Sy, Out&& out) {
-  if constexpr (std::decay_t<Vec>::SizeAtCompileTime == 2) {
-    // Two joints: the same operations on values kept in registers, where the general code
-    // below stores S x and S y one entry at a time and reloads them as a pair (a stalled
-    // store-to-load forward). Eigen's dot of two entries is x0 y0 + x1 y1, as here.
-    (void)Sx, (void)Sy;
-    double sx[2], sy[2];
-    for (int i = 0; i < 2; ++i) {
-      double sum_x = 0.0, sum_y = 0.0;
-      for (int j = 0; j < 2; ++j) {
-        sum_x += coupling_pattern(i, j, k, l) * x[j];
-        sum_y += coupling_pattern(i, j, k, l) * y[j];
-      }
-      sx[i] = sum_x;
-      sy[i] = sum_y;
-    }
-    double chi_x = 0.0, chi_y = 0.0;
-    for (int m = k + 1; m <= l; ++m) {
-      chi_x += x[m];
-      chi_y += y[m];
-    }
-    const double ySx = y[0] * sx[0] + y[1] * sx[1];
-    const double f = -0.5 * scale * sin_phi;
-    for (int i = 0; i < 2; ++i) {
-      const double chi_i = (i > k && i <= l) ? 1.0 : 0.0;
-      out[i] += f * (sy[i] * chi_x + sx[i] * chi_y - chi_i * ySx);
-    }
-    return;
-  }
   pattern_product(k, l, x, Sx);
   pattern_product(k, l, y, Sy);
   double chi_x = 0.0, chi_y = 0.0;
@@ -252,6 +232,10 @@ void coriolis_product(const PlanarArmModel& model, PlanarArmDataT<N>& data,
                       const typename ArmSizes<N>::VectorIn& y,
                       typename ArmSizes<N>::VectorOut out) {
   (void)model;
+  if constexpr (N == 2) {
+    two_joint_coriolis(a.data(), two_joint_trig(data), x[0], x[1], y[0], y[1], out[0], out[1]);
+    return;
+  }
   const int n = data.dof();
   out.setZero();
   int p = 0;
@@ -270,6 +254,11 @@ void coriolis_matrix(const PlanarArmModel& model, PlanarArmData& data,
 template <int N>
 void gravity_torque(const PlanarArmModel& model, const PlanarArmDataT<N>& data,
                     const Eigen::Ref<const Eigen::VectorXd>& a, typename ArmSizes<N>::VectorOut g) {
+  if constexpr (N == 2) {
+    two_joint_gravity(a.data(), two_joint_trig(data), model.has_gravity(), model.gravity(), g[0],
+                      g[1]);
+    return;
+  }
   g.setZero();
   if (!model.has_gravity()) return;
   // g_i = g0 sum_{j>=i} mu_j cos(theta_j): accumulate from the tip inwards.
@@ -288,6 +277,17 @@ void regressor(const PlanarArmModel& model, PlanarArmDataT<N>& data,
                const typename ArmSizes<N>::VectorIn& psi, typename ArmSizes<N>::RegressorOut Y) {
   const int n = data.dof();
   Y.setZero();
+  if constexpr (N == 2) {
+    double columns[5][2];  // Y's columns, as two_joint_regressor writes them
+    const bool gravity = model.has_gravity();
+    two_joint_regressor(two_joint_trig(data), gravity, model.gravity(), x[0], x[1], zeta[0],
+                        zeta[1], psi[0], psi[1], columns);
+    for (int col = 0; col < (gravity ? 5 : 3); ++col) {
+      Y(0, col) = columns[col][0];
+      Y(1, col) = columns[col][1];
+    }
+    return;
+  }
   // d_m column: (D_m psi)_i with D_m_ij = [max(i,j) = m].
   for (int m = 0; m < n; ++m) {
     const int col = diagonal_parameter_index(n, m);

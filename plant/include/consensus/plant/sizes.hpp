@@ -1,8 +1,9 @@
 #pragma once
 // Compile-time sizes of the arm kernels. Every kernel is one template over the joint count N:
 // N = Eigen::Dynamic is the general path (any n, sizes from the model), a fixed N gives Eigen
-// fixed-size types, fully unrolled loops and no heap. Both run the same source, so the same
-// floating-point operations in the same order: the fixed path is a faster way to the same bits
+// fixed-size types, unrolled loops and no heap. For N = 2 the arm's kernels are the two-joint
+// ones written out (consensus/plant/two_joint_lanes.hpp), the general path's floating-point
+// operations in its order: the fixed path is a faster way to the same bits
 // (tests/test_sized_kernels.cpp checks it). Which N are fixed is decided here, once per robot.
 #include <Eigen/Core>
 #include <utility>

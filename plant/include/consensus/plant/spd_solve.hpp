@@ -1,12 +1,13 @@
 #pragma once
 // Solves H x = b for a small symmetric positive definite H (the inertia matrices): a plain
 // in-place Cholesky, faster than Eigen's dynamic-size LLT at n = 2..6 and allocation-free.
-// A template over the joint count (consensus/plant/sizes.hpp); for a fixed N, the loops unroll
-// into the closed-form 2x2 solve with the very same operations.
+// A template over the joint count (consensus/plant/sizes.hpp); for N = 2 it is the closed-form
+// 2x2 factorisation and solve of consensus/plant/two_joint_lanes.hpp, the very same operations.
 #include <Eigen/Core>
 #include <cmath>
 
 #include "consensus/plant/sizes.hpp"
+#include "consensus/plant/two_joint_lanes.hpp"
 
 namespace consensus::plant {
 
@@ -16,6 +17,14 @@ namespace consensus::plant {
 /// right-hand side (the same operations either way).
 template <int N = Eigen::Dynamic>
 bool factor_spd_in_place(typename ArmSizes<N>::MatrixOut H) {
+  if constexpr (N == 2) {
+    TwoJointMatrix<double> m{H(0, 0), H(1, 0), H(0, 1), H(1, 1)};
+    const bool positive = two_joint_factor(m);
+    H(0, 0) = m.m00;
+    H(1, 0) = m.m10;
+    H(1, 1) = m.m11;
+    return positive;
+  }
   const Eigen::Index n = H.rows();
   for (Eigen::Index j = 0; j < n; ++j) {
     double diagonal = H(j, j);
@@ -36,6 +45,11 @@ bool factor_spd_in_place(typename ArmSizes<N>::MatrixOut H) {
 template <int N = Eigen::Dynamic>
 void solve_factored(const typename ArmSizes<N>::MatrixIn& L,
                     const typename ArmSizes<N>::VectorIn& b, typename ArmSizes<N>::VectorOut x) {
+  if constexpr (N == 2) {
+    two_joint_solve(TwoJointMatrix<double>{L(0, 0), L(1, 0), L(0, 1), L(1, 1)}, b[0], b[1], x[0],
+                    x[1]);
+    return;
+  }
   const Eigen::Index n = L.rows();
   for (Eigen::Index i = 0; i < n; ++i) {  // L y = b
     double value = b[i];

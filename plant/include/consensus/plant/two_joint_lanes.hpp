@@ -1,9 +1,9 @@
 #pragma once
-// The two-joint arm's kernels (planar_arm.hpp, spd_solve.hpp) over a lane type T
-// (consensus/plant/lanes.hpp): T = double is one arm, T = DoublePair two arms at once. Each
-// function performs the IEEE operations of the fixed-size N = 2 path of its namesake in the
-// same order, written out (the coupling patterns S of pair (0, 1) are 2 1 / 1 0), so each lane
-// has that path's bits; tests/test_two_joint_lanes.cpp checks it against the general kernels.
+// The two-joint arm's kernels over a lane type T (consensus/plant/lanes.hpp): T = double is one
+// arm (planar_arm.hpp's and spd_solve.hpp's fixed-size N = 2 path calls these), T = DoublePair
+// two arms at once. Each function performs the IEEE operations of its general namesake for
+// n = 2 in the same order, written out (the coupling patterns S of pair (0, 1) are 2 1 / 1 0),
+// so each lane has the general path's bits; tests/test_two_joint_lanes.cpp checks it.
 // Parameters for two joints: a = [d_1, beta_12, d_2] and, in gravity, [mu_1, mu_2].
 #include "consensus/plant/lanes.hpp"
 
