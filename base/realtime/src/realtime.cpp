@@ -94,6 +94,17 @@ std::string cpuidle_driver() {
   return name;
 }
 
+void grant_idle_limit(HostGrant& grant, int limit_us) {
+  grant.idle_limited = true;
+  grant.idle_exit_latency_us = limit_us;
+  grant.cpuidle_driver = cpuidle_driver();
+}
+
+std::string idle_limit_refusal() {
+  return std::string("idle-state limit (") + kIdleLatencyDevice + ") not permitted (" +
+         std::strerror(errno) + ")";
+}
+
 }  // namespace
 
 HostGrant apply_host_settings(const HostRequest& request) {
@@ -132,13 +143,10 @@ HostGrant apply_host_settings(const HostRequest& request) {
   if (request.idle_exit_latency_us >= 0) {
     if (idle_limit_fd < 0) idle_limit_fd = open(kIdleLatencyDevice, O_WRONLY | O_CLOEXEC);
     const std::int32_t limit = request.idle_exit_latency_us;  // the device takes a binary s32
-    if (idle_limit_fd >= 0 && write(idle_limit_fd, &limit, sizeof limit) == sizeof limit) {
-      grant.idle_limited = true;
-      grant.idle_exit_latency_us = limit;
-      grant.cpuidle_driver = cpuidle_driver();
-    } else {
-      refused(std::string("idle-state limit (") + kIdleLatencyDevice + ")");
-    }
+    if (idle_limit_fd >= 0 && write(idle_limit_fd, &limit, sizeof limit) == sizeof limit)
+      grant_idle_limit(grant, limit);
+    else
+      grant.refused.push_back(idle_limit_refusal());
   }
   return grant;
 }
@@ -151,12 +159,9 @@ HostGrant probe_host_settings(const HostRequest& request) {
   if (request.idle_exit_latency_us >= 0) {
     if (const int fd = open(kIdleLatencyDevice, O_WRONLY | O_CLOEXEC); fd >= 0) {
       close(fd);  // no value written: no request was made
-      grant.idle_limited = true;
-      grant.idle_exit_latency_us = request.idle_exit_latency_us;
-      grant.cpuidle_driver = cpuidle_driver();
+      grant_idle_limit(grant, request.idle_exit_latency_us);
     } else {
-      grant.refused.push_back(std::string("idle-state limit (") + kIdleLatencyDevice +
-                              ") not permitted (" + std::strerror(errno) + ")");
+      grant.refused.push_back(idle_limit_refusal());
     }
   }
   if (grant.fifo) {

@@ -275,10 +275,8 @@ template <int N>
 void regressor(const PlanarArmModel& model, PlanarArmDataT<N>& data,
                const typename ArmSizes<N>::VectorIn& x, const typename ArmSizes<N>::VectorIn& zeta,
                const typename ArmSizes<N>::VectorIn& psi, typename ArmSizes<N>::RegressorOut Y) {
-  const int n = data.dof();
-  Y.setZero();
   if constexpr (N == 2) {
-    double columns[5][2];  // Y's columns, as two_joint_regressor writes them
+    double columns[5][2];  // every entry of Y, as two_joint_regressor writes them
     const bool gravity = model.has_gravity();
     two_joint_regressor(two_joint_trig(data), gravity, model.gravity(), x[0], x[1], zeta[0],
                         zeta[1], psi[0], psi[1], columns);
@@ -288,6 +286,8 @@ void regressor(const PlanarArmModel& model, PlanarArmDataT<N>& data,
     }
     return;
   }
+  const int n = data.dof();
+  Y.setZero();
   // d_m column: (D_m psi)_i with D_m_ij = [max(i,j) = m].
   for (int m = 0; m < n; ++m) {
     const int col = diagonal_parameter_index(n, m);
